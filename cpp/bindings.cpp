@@ -1,0 +1,308 @@
+// bindings.cpp - the pybind11 module lentis._core.
+//
+// Python (lentis.scene) validates every field and builds a _core.Scene
+// through the add_* calls below; these re-check what crosses the boundary
+// (finite numbers, sizes, indices) and raise ValueError, never abort. Renders
+// run on worker threads with the GIL released; the calling thread polls for
+// KeyboardInterrupt and progress every 50 ms, and a cancelled or interrupted
+// render joins every worker before the exception propagates.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <array>
+#include <stdexcept>
+#include <string>
+
+#include "render.hpp"
+
+namespace py = pybind11;
+using namespace lentis;
+
+namespace {
+
+struct RenderCancelled : std::exception {
+    const char* what() const noexcept override { return "render cancelled"; }
+};
+
+using A3 = std::array<double, 3>;
+
+void check_finite(double v, const char* field) {
+    if (!std::isfinite(v)) throw py::value_error(std::string(field) + " must be finite");
+}
+Vec3 vec(const A3& a, const char* field) {
+    for (double v : a) check_finite(v, field);
+    return {a[0], a[1], a[2]};
+}
+void check_material(const Scene& s, int m, const char* field) {
+    if (m < 0 || m >= int(s.materials.size()))
+        throw py::value_error(std::string(field) + ": material index out of range");
+}
+
+py::tuple to_tuple(Vec3 v) { return py::make_tuple(v.x, v.y, v.z); }
+
+void run_job(RenderJob& job, const py::object& progress) {
+    {
+        py::gil_scoped_release release;
+        job.start();
+    }
+    for (;;) {
+        bool finished;
+        {
+            py::gil_scoped_release release;
+            finished = job.wait_for(50);
+        }
+        bool stop = false;
+        if (PyErr_CheckSignals() != 0) {
+            job.cancel();
+            { py::gil_scoped_release release; try { job.join(); } catch (...) {} }
+            throw py::error_already_set();
+        }
+        if (!progress.is_none()) {
+            py::object r;
+            try {
+                r = progress(job.tiles_done(), job.tiles_total());
+            } catch (...) {
+                job.cancel();
+                { py::gil_scoped_release release; try { job.join(); } catch (...) {} }
+                throw;
+            }
+            stop = py::bool_(r);
+        }
+        if (stop) {
+            job.cancel();
+            { py::gil_scoped_release release; try { job.join(); } catch (...) {} }
+            throw RenderCancelled();
+        }
+        if (finished) break;
+    }
+    py::gil_scoped_release release;
+    job.join();
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+    m.doc() = "lentis ray-tracing kernel";
+    py::register_exception<RenderCancelled>(m, "RenderCancelled", PyExc_RuntimeError);
+
+    m.def("fresnel", [](double cos_i, double n1, double n2) {
+        check_finite(cos_i, "cos_i");
+        if (!(n1 > 0) || !(n2 > 0) || !std::isfinite(n1) || !std::isfinite(n2))
+            throw py::value_error("ior must be positive and finite");
+        if (cos_i < 0 || cos_i > 1) throw py::value_error("cos_i must be in [0, 1]");
+        double ct;
+        double F = fresnel_dielectric(cos_i, n1, n2, &ct);
+        return py::make_tuple(F, ct);
+    }, py::arg("cos_i"), py::arg("n1"), py::arg("n2"),
+       "Unpolarised Fresnel reflectance and transmitted cosine (0 under total internal reflection).");
+
+    m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
+
+    py::class_<Scene>(m, "Scene")
+        .def(py::init<>())
+        .def("set_camera", [](Scene& s, A3 pos, A3 fwd, A3 right, A3 up, int w, int h, int projection,
+                              double tan_half_fov, double ortho_width, double aperture, double aperture_ratio,
+                              double focus_distance, int blades, double blade_rotation) {
+            if (w < 1 || h < 1) throw py::value_error("width and height must be >= 1");
+            Camera& c = s.camera;
+            c.position = vec(pos, "camera.position");
+            c.fwd = vec(fwd, "camera.fwd"); c.right = vec(right, "camera.right"); c.up = vec(up, "camera.up");
+            c.width = w; c.height = h;
+            c.projection = Projection(projection);
+            check_finite(tan_half_fov, "camera.fov");
+            if (!(tan_half_fov > 0)) throw py::value_error("camera.fov must be in (0, 180)");
+            c.tan_half_fov = tan_half_fov;
+            c.ortho_width = ortho_width;
+            if (!(aperture >= 0) || !std::isfinite(aperture)) throw py::value_error("camera.aperture must be >= 0");
+            c.aperture = aperture;
+            c.aperture_ratio = aperture_ratio;
+            if (!(focus_distance > 0) || !std::isfinite(focus_distance))
+                throw py::value_error("camera.focus_distance must be > 0");
+            c.focus_distance = focus_distance;
+            if (blades != 0 && blades < 3) throw py::value_error("camera.blades must be 0 or >= 3");
+            c.blades = blades;
+            c.blade_rotation = blade_rotation;
+        })
+        .def("add_material", [](Scene& s, A3 diffuse, A3 diffuse2, int texture, double texture_scale,
+                                double bump, double bump_scale, A3 specular, double shininess,
+                                double reflection, double transmission, double ior, A3 absorption) {
+            Material mt;
+            mt.diffuse = vec(diffuse, "material.diffuse");
+            mt.diffuse2 = vec(diffuse2, "material.diffuse2");
+            if (texture < 0 || texture > 2) throw py::value_error("material.texture unknown");
+            mt.texture = TextureKind(texture);
+            mt.texture_scale = texture_scale; mt.bump = bump; mt.bump_scale = bump_scale;
+            mt.specular = vec(specular, "material.specular");
+            mt.shininess = shininess; mt.reflection = reflection; mt.transmission = transmission;
+            if (!(ior >= 0) || !std::isfinite(ior)) throw py::value_error("material.ior must be > 0");
+            mt.ior = ior;
+            mt.absorption = vec(absorption, "material.absorption");
+            s.materials.push_back(mt);
+            return int(s.materials.size()) - 1;
+        })
+        .def("add_sphere", [](Scene& s, A3 c, double r, int mat, int id) {
+            check_material(s, mat, "sphere.material");
+            check_finite(r, "sphere.radius");
+            if (!(r > 0)) throw py::value_error("sphere.radius must be > 0");
+            s.spheres.push_back({vec(c, "sphere.center"), r, mat, id});
+        })
+        .def("add_plane", [](Scene& s, A3 p, A3 n, int mat, int id) {
+            check_material(s, mat, "plane.material");
+            Vec3 nn = normalize(vec(n, "plane.normal"));
+            if (length_sq(nn) == 0) throw py::value_error("plane.normal must be non-zero");
+            s.planes.push_back({vec(p, "plane.point"), nn, mat, id});
+        })
+        .def("add_blob", [](Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> centers,
+                            py::array_t<double, py::array::c_style | py::array::forcecast> strengths,
+                            double radius, double threshold, int zones, int method, double tolerance,
+                            int mat, int id) {
+            check_material(s, mat, "blob.material");
+            if (centers.ndim() != 2 || centers.shape(1) != 3 || centers.shape(0) < 1)
+                throw py::value_error("blob.centers must have shape (N, 3) with N >= 1");
+            if (strengths.ndim() != 1 || strengths.shape(0) != centers.shape(0))
+                throw py::value_error("blob.strengths must have shape (N,)");
+            if (!(radius > 0) || !std::isfinite(radius)) throw py::value_error("blob.radius must be > 0");
+            if (!(threshold > 0) || !std::isfinite(threshold)) throw py::value_error("blob.threshold must be > 0");
+            if (zones < 2 || zones > 4096) throw py::value_error("blob.zones must be in [2, 4096]");
+            Blob b;
+            auto c = centers.unchecked<2>();
+            auto st = strengths.unchecked<1>();
+            for (py::ssize_t i = 0; i < centers.shape(0); ++i) {
+                b.centers.push_back(vec({c(i, 0), c(i, 1), c(i, 2)}, "blob.centers"));
+                check_finite(st(i), "blob.strengths");
+                b.strengths.push_back(st(i));
+            }
+            b.radius = radius; b.threshold = threshold; b.zones = zones;
+            b.method = BlobMethod(method); b.tolerance = tolerance;
+            b.material = mat; b.object_id = id;
+            b.prepare();
+            s.blobs.push_back(std::move(b));
+        })
+        .def("add_light", [](Scene& s, A3 p, A3 power, bool inverse_square) {
+            s.lights.push_back({vec(p, "light.position"), vec(power, "light.color"), inverse_square});
+        })
+        .def("set_environment_constant", [](Scene& s, A3 c) {
+            s.env = Environment{}; s.env.kind = EnvKind::Constant; s.env.color = vec(c, "environment.color");
+        })
+        .def("set_environment_image", [](Scene& s, py::array_t<float, py::array::c_style | py::array::forcecast> img,
+                                         bool cubemap, double scale) {
+            Environment e;
+            if (cubemap) {
+                if (img.ndim() != 4 || img.shape(0) != 6 || img.shape(1) != img.shape(2) || img.shape(3) != 3 || img.shape(1) < 1)
+                    throw py::value_error("environment cube map must have shape (6, S, S, 3)");
+                e.kind = EnvKind::CubeMap; e.height = e.width = int(img.shape(1));
+            } else {
+                if (img.ndim() != 3 || img.shape(2) != 3 || img.shape(0) < 1 || img.shape(1) < 1)
+                    throw py::value_error("environment image must have shape (H, W, 3)");
+                e.kind = EnvKind::LatLong; e.height = int(img.shape(0)); e.width = int(img.shape(1));
+            }
+            e.texels.assign(img.data(), img.data() + img.size());
+            for (float v : e.texels)
+                if (!std::isfinite(v) || v < 0) throw py::value_error("environment image texels must be finite and >= 0");
+            e.scale = scale;
+            s.env = std::move(e);
+        })
+        .def("set_environment_sky", [](Scene& s, A3 zenith, A3 horizon, A3 ground, A3 sun_dir, A3 sun_color, double sun_cos) {
+            Environment e; e.kind = EnvKind::Sky;
+            e.zenith = vec(zenith, "sky.zenith"); e.horizon = vec(horizon, "sky.horizon"); e.ground = vec(ground, "sky.ground");
+            e.sun_dir = normalize(vec(sun_dir, "sky.sun_direction")); e.sun_color = vec(sun_color, "sky.sun_color");
+            e.sun_cos = sun_cos;
+            s.env = std::move(e);
+        })
+        .def("set_options", [](Scene& s, int max_depth, int rr_depth, int sampler, int shadows) {
+            if (max_depth < 1) throw py::value_error("max_depth must be >= 1");
+            s.options.max_depth = max_depth; s.options.rr_depth = std::max(1, rr_depth);
+            s.options.sampler = SamplerKind(sampler); s.options.shadows = ShadowMode(shadows);
+        })
+        .def("render_pass", [](const Scene& s, py::array_t<double, py::array::c_style> accum,
+                               uint32_t sample_begin, uint32_t sample_end, uint64_t seed, int threads,
+                               py::object progress, py::object active) {
+            const Camera& c = s.camera;
+            if (accum.ndim() != 3 || accum.shape(0) != c.height || accum.shape(1) != c.width || accum.shape(2) != 3)
+                throw py::value_error("accumulation buffer must have shape (height, width, 3)");
+            if (sample_end < sample_begin) throw py::value_error("sample range is reversed");
+            PassSettings st;
+            st.sample_begin = sample_begin; st.sample_end = sample_end; st.seed = seed;
+            st.threads = std::max(1, threads);
+            py::array_t<uint8_t, py::array::c_style | py::array::forcecast> mask;
+            if (!active.is_none()) {
+                mask = py::array_t<uint8_t, py::array::c_style | py::array::forcecast>(active);
+                if (mask.size() != py::ssize_t(c.width) * c.height)
+                    throw py::value_error("active mask must have shape (height, width)");
+                st.active = mask.data();
+            }
+            RenderJob job(s, accum.mutable_data(), st);
+            run_job(job, progress);
+            py::dict out;
+            out["nonfinite"] = job.nonfinite();
+            return out;
+        }, py::arg("accum"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
+           py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none())
+        .def("intersect", [](const Scene& s, A3 o, A3 d) -> py::object {
+            Ray r{vec(o, "origin"), normalize(vec(d, "direction"))};
+            if (length_sq(r.d) == 0) throw py::value_error("direction must be non-zero");
+            ThreadScratch scratch;
+            Hit h;
+            if (!s.intersect(r, kInf, h, scratch)) return py::none();
+            return py::make_tuple(h.t, s.object_of(h), to_tuple(h.p), to_tuple(h.ng));
+        }, "Closest hit (t, object_id, point, outward normal) of a ray, or None.")
+        .def("render_aovs", [](const Scene& s) {
+            const Camera& c = s.camera;
+            py::array_t<float> depth({c.height, c.width});
+            py::array_t<float> normal({c.height, c.width, 3});
+            py::array_t<int32_t> object({c.height, c.width});
+            float* dp = depth.mutable_data(); float* np_ = normal.mutable_data(); int32_t* op = object.mutable_data();
+            {
+                py::gil_scoped_release release;
+                ThreadScratch scratch;
+                for (int y = 0; y < c.height; ++y)
+                    for (int x = 0; x < c.width; ++x) {
+                        Camera pin = c; pin.aperture = 0;
+                        Ray r = pin.generate(x + 0.5, y + 0.5, 0.5, 0.5);
+                        Hit h;
+                        size_t i = size_t(y) * c.width + x;
+                        if (s.intersect(r, kInf, h, scratch)) {
+                            // distance from the camera position along the unit centre ray
+                            dp[i] = float(c.projection == Projection::Orthographic ? h.t : length(h.p - c.position));
+                            np_[3 * i] = float(h.ng.x); np_[3 * i + 1] = float(h.ng.y); np_[3 * i + 2] = float(h.ng.z);
+                            op[i] = s.object_of(h);
+                        } else {
+                            dp[i] = std::numeric_limits<float>::infinity();
+                            np_[3 * i] = np_[3 * i + 1] = np_[3 * i + 2] = 0.0f;
+                            op[i] = -1;
+                        }
+                    }
+            }
+            return py::make_tuple(depth, normal, object);
+        })
+        .def("trace_path", [](const Scene& s, double px, double py_, uint64_t seed, uint32_t sample) {
+            const Camera& c = s.camera;
+            if (!(px >= 0 && px < c.width && py_ >= 0 && py_ < c.height))
+                throw py::value_error("pixel must lie on the film");
+            uint64_t pixel = uint64_t(py_) * c.width + uint64_t(px);
+            Sampler sampler(s.options.sampler, seed, pixel, sample);
+            sampler.get(); sampler.get();
+            double lu = sampler.get(), lv = sampler.get();
+            Ray r = c.generate(px, py_, lu, lv);
+            ThreadScratch scratch;
+            std::vector<PathVertex> rec;
+            Color L = trace(s, r, sampler, scratch, media_at(s, c.position), &rec);
+            static const char* names[] = {"escape", "reflect", "transmit", "shade", "mirror", "terminate"};
+            py::list out;
+            for (const auto& v : rec) {
+                py::dict d;
+                d["origin"] = to_tuple(v.origin); d["direction"] = to_tuple(v.direction);
+                d["t"] = v.t; d["point"] = to_tuple(v.p); d["normal"] = to_tuple(v.n);
+                d["object"] = v.object; d["event"] = names[v.event];
+                d["n1"] = v.n1; d["n2"] = v.n2; d["fresnel"] = v.fresnel;
+                d["throughput"] = to_tuple(v.throughput);
+                out.append(d);
+            }
+            return py::make_tuple(to_tuple(L), out);
+        })
+        .def("field", [](const Scene& s, int blob, A3 p) {
+            if (blob < 0 || blob >= int(s.blobs.size())) throw py::value_error("blob index out of range");
+            return s.blobs[blob].field(vec(p, "point")) * s.blobs[blob].threshold;
+        }, "The field (zone approximation or exact, per the blob's method) at a point.");
+}

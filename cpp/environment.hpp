@@ -1,0 +1,94 @@
+// environment.hpp - radiance arriving from infinity along a direction.
+//
+// Kinds: none (black), constant, lat-long image, cube map, procedural sky.
+// Lat-long (DESIGN.md): u = atan2(d.x, -d.z) / 2pi wrapped to [0, 1),
+// v = acos(d.y) / pi; texel x = u W - 0.5 (periodic), y = v (H - 1) (row 0 at
+// +y, clamped), bilinear. Cube map: OpenGL face layout and (s, t) rules, faces
+// +x, -x, +y, -y, +z, -z, each S x S with row 0 at t = 0, bilinear, clamped.
+#pragma once
+
+#include <vector>
+
+#include "math.hpp"
+
+namespace lentis {
+
+enum class EnvKind : int { None = 0, Constant = 1, LatLong = 2, CubeMap = 3, Sky = 4 };
+
+struct Environment {
+    EnvKind kind = EnvKind::None;
+    Color color{0, 0, 0};     // constant
+    std::vector<float> texels; // lat-long H*W*3, cube map 6*S*S*3
+    int width = 0, height = 0; // lat-long W, H; cube map S, S
+    // procedural sky: a zenith-horizon gradient over a ground colour, plus an
+    // optional sun disc of angular radius sun_size (radians)
+    Color zenith{0.1, 0.3, 0.8}, horizon{0.7, 0.8, 1.0}, ground{0.25, 0.22, 0.2};
+    Vec3 sun_dir{0, 1, 0};
+    Color sun_color{0, 0, 0};
+    double sun_cos = 1.0;
+    double scale = 1.0;        // radiance multiplier for images
+
+    Color eval(Vec3 d) const {
+        switch (kind) {
+            case EnvKind::None: return {0, 0, 0};
+            case EnvKind::Constant: return color;
+            case EnvKind::LatLong: return scale * latlong(d);
+            case EnvKind::CubeMap: return scale * cubemap(d);
+            case EnvKind::Sky: return sky(d);
+        }
+        return {0, 0, 0};
+    }
+
+private:
+    Color texel(int face, int x, int y) const {
+        size_t i = ((size_t(face) * height + y) * width + x) * 3;
+        return {texels[i], texels[i + 1], texels[i + 2]};
+    }
+
+    Color latlong(Vec3 d) const {
+        double u = std::atan2(d.x, -d.z) / (2 * kPi);
+        u -= std::floor(u);
+        double v = std::acos(std::min(1.0, std::max(-1.0, d.y))) / kPi;
+        double fx = u * width - 0.5, fy = v * (height - 1);
+        double x0f = std::floor(fx), y0f = std::floor(fy);
+        double ax = fx - x0f, ay = fy - y0f;
+        int x0 = int(x0f), y0 = int(y0f);
+        int xa = ((x0 % width) + width) % width, xb = (xa + 1) % width;
+        int ya = std::min(std::max(y0, 0), height - 1), yb = std::min(std::max(y0 + 1, 0), height - 1);
+        return (1 - ay) * ((1 - ax) * texel(0, xa, ya) + ax * texel(0, xb, ya)) +
+               ay * ((1 - ax) * texel(0, xa, yb) + ax * texel(0, xb, yb));
+    }
+
+    Color cubemap(Vec3 d) const {
+        double ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
+        int face; double sc, tc, ma;
+        if (ax >= ay && ax >= az) { ma = ax; if (d.x > 0) { face = 0; sc = -d.z; tc = -d.y; } else { face = 1; sc = d.z; tc = -d.y; } }
+        else if (ay >= az) { ma = ay; if (d.y > 0) { face = 2; sc = d.x; tc = d.z; } else { face = 3; sc = d.x; tc = -d.z; } }
+        else { ma = az; if (d.z > 0) { face = 4; sc = d.x; tc = -d.y; } else { face = 5; sc = -d.x; tc = -d.y; } }
+        if (ma == 0) return {0, 0, 0};
+        double s = 0.5 * (sc / ma + 1), t = 0.5 * (tc / ma + 1);
+        double fx = s * width - 0.5, fy = t * height - 0.5;
+        fx = std::min(std::max(fx, 0.0), double(width - 1));
+        fy = std::min(std::max(fy, 0.0), double(height - 1));
+        int x0 = int(fx), y0 = int(fy);
+        int x1 = std::min(x0 + 1, width - 1), y1 = std::min(y0 + 1, height - 1);
+        double bx = fx - x0, by = fy - y0;
+        return (1 - by) * ((1 - bx) * texel(face, x0, y0) + bx * texel(face, x1, y0)) +
+               by * ((1 - bx) * texel(face, x0, y1) + bx * texel(face, x1, y1));
+    }
+
+    Color sky(Vec3 d) const {
+        Color c;
+        if (d.y >= 0) {
+            double a = std::sqrt(d.y);
+            c = (1 - a) * horizon + a * zenith;
+        } else {
+            double a = std::min(1.0, -d.y * 8);  // short blend below the horizon
+            c = (1 - a) * horizon + a * ground;
+        }
+        if (dot(d, sun_dir) >= sun_cos) c += sun_color;
+        return c;
+    }
+};
+
+}  // namespace lentis

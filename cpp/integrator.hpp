@@ -1,0 +1,86 @@
+// integrator.hpp - the light transport of one path.
+//
+// Whitted-style transport made stochastic, as in the Codermind tutorial:
+// at each vertex an opaque material adds its local shading (Lambert +
+// Blinn-Phong under the point lights, with hard shadows) and continues along
+// the mirror direction weighted by `reflection`; a dielectric picks reflect,
+// transmit or local shading by the Fresnel-weighted probabilities (see
+// material.hpp). A ray that escapes adds the environment times the path
+// throughput. There is no diffuse interreflection.
+//
+// Termination: Russian roulette on the throughput from depth
+// Options::rr_depth on (unbiased), and a hard cap of Options::max_depth path
+// vertices (default 32) as a guard: a path that reaches the cap adds nothing
+// more, which biases the estimate darker only for paths trapped that long.
+//
+// Media: a small stack records the dielectric objects the ray is inside, so
+// nested and touching volumes refract with the relative index n1/n2, and
+// Beer-Lambert absorption of the innermost medium attenuates each segment.
+#pragma once
+
+#include <vector>
+
+#include "scene.hpp"
+
+namespace lentis {
+
+struct Medium {
+    int object = -1;
+    double ior = 1.0;
+    Color sigma{0, 0, 0};
+};
+
+struct MediumStack {
+    static constexpr int kMax = 16;
+    Medium m[kMax];
+    int n = 0;
+
+    const Medium* top() const { return n > 0 ? &m[n - 1] : nullptr; }
+    double ior() const { return n > 0 ? m[n - 1].ior : 1.0; }
+    int find(int object) const {
+        for (int i = n - 1; i >= 0; --i) if (m[i].object == object) return i;
+        return -1;
+    }
+    // index of refraction outside `object` (the medium below it on the stack)
+    double ior_outside(int object) const {
+        int i = find(object);
+        if (i < 0) return ior();
+        for (int k = i - 1; k >= 0; --k) return m[k].ior;
+        return 1.0;
+    }
+    void push(const Medium& x) {
+        if (n < kMax) m[n++] = x;
+        else { for (int i = 1; i < kMax; ++i) m[i - 1] = m[i]; m[kMax - 1] = x; }
+    }
+    void remove(int object) {
+        int i = find(object);
+        if (i < 0) return;
+        for (int k = i + 1; k < n; ++k) m[k - 1] = m[k];
+        --n;
+    }
+};
+
+// One vertex of a traced path, for lt.trace_path (debugging and optics tests).
+struct PathVertex {
+    Vec3 origin, direction;  // the ray that reached this vertex
+    double t = kInf;         // distance to the hit (inf: escaped)
+    Vec3 p, n;               // hit point, face-forwarded shading normal
+    int object = -1;
+    int event = 0;           // 0 escaped, 1 reflect, 2 transmit, 3 local shading, 4 mirror, 5 terminated
+    double n1 = 1, n2 = 1;   // indices of refraction on the incoming and far side
+    double fresnel = 0;
+    Color throughput;        // after this vertex
+};
+
+// The media the camera position lies inside, outermost first.
+MediumStack media_at(const Scene& scene, Vec3 p);
+
+// Radiance along ray r; `record`, when given, receives the path's vertices.
+Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
+            const MediumStack& start, std::vector<PathVertex>* record = nullptr);
+
+// Local shading at a hit: Lambert + Blinn-Phong from every unshadowed light.
+Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
+                    Vec3 d, double scale, ThreadScratch& scratch);
+
+}  // namespace lentis

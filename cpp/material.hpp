@@ -1,0 +1,66 @@
+// material.hpp - surface description and the optics of a dielectric interface.
+//
+// A material is opaque (ior == 0): Lambert + Blinn-Phong under the point
+// lights plus a plain mirror term weighted by `reflection`; or a dielectric
+// (ior > 0): at each hit the exact unpolarised Fresnel reflectance F picks
+// reflect with probability reflection*F, transmit with transmission*(1-F),
+// and local (diffuse + specular) shading with the rest; each branch has
+// weight 1, so the estimator is unbiased and no coefficient is applied twice.
+#pragma once
+
+#include "math.hpp"
+#include "texture.hpp"
+
+namespace lentis {
+
+struct Material {
+    Color diffuse{0.8, 0.8, 0.8};
+    Color diffuse2{0, 0, 0};  // second colour of a procedural texture
+    TextureKind texture = TextureKind::None;
+    double texture_scale = 1.0;  // noise frequency, 1 / scene units
+    double bump = 0.0;           // 0..1, tutorial-style noise bump
+    double bump_scale = 1.0;     // bump noise frequency, 1 / scene units
+    Color specular{0, 0, 0};
+    double shininess = 32;
+    double reflection = 0;
+    double transmission = 0;
+    double ior = 0;              // 0: opaque
+    Color absorption{0, 0, 0};   // Beer-Lambert sigma_a, 1 / scene units (dielectrics)
+
+    bool dielectric() const { return ior > 0; }
+
+    Color albedo(Vec3 p) const {
+        if (texture == TextureKind::None) return diffuse;
+        double w = texture_weight(texture, p, texture_scale);
+        return w * diffuse + (1 - w) * diffuse2;
+    }
+};
+
+// Unpolarised Fresnel reflectance for light meeting an interface from medium
+// n1 into medium n2 at incidence cosine cos_i in [0, 1] (exact, both
+// polarisations averaged). Returns 1 past the critical angle. At n1 == n2 the
+// result is exactly 0 (cos_t == cos_i), with no special case.
+inline double fresnel_dielectric(double cos_i, double n1, double n2, double* cos_t_out = nullptr) {
+    cos_i = std::min(1.0, std::max(0.0, cos_i));
+    double eta = n1 / n2;
+    double sin2_t = eta * eta * std::max(0.0, 1 - cos_i * cos_i);
+    if (sin2_t >= 1) { if (cos_t_out) *cos_t_out = 0; return 1.0; }
+    double cos_t = std::sqrt(1 - sin2_t);
+    if (cos_t_out) *cos_t_out = cos_t;
+    double rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    double rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    if (!(eta * cos_i + cos_t > 0)) return 1.0;  // cos_i = cos_t = 0: grazing limit
+    return 0.5 * (rs * rs + rp * rp);
+}
+
+// Mirror direction of unit d about unit n.
+inline Vec3 reflect(Vec3 d, Vec3 n) { return d - (2 * dot(d, n)) * n; }
+
+// Snell refraction of unit d through unit normal n facing the incoming side
+// (dot(d, n) < 0), eta = n1 / n2, given cos_t from fresnel_dielectric.
+inline Vec3 refract(Vec3 d, Vec3 n, double eta, double cos_t) {
+    double cos_i = -dot(d, n);
+    return normalize(eta * d + (eta * cos_i - cos_t) * n);
+}
+
+}  // namespace lentis

@@ -1,0 +1,86 @@
+#include "render.hpp"
+
+#include <chrono>
+#include <mutex>
+
+namespace lentis {
+
+RenderJob::RenderJob(const Scene& scene, double* accum, PassSettings settings)
+    : scene_(scene), accum_(accum), st_(settings) {
+    const Camera& cam = scene_.camera;
+    tiles_x_ = (cam.width + kTile - 1) / kTile;
+    int tiles_y = (cam.height + kTile - 1) / kTile;
+    n_tiles_ = tiles_x_ * tiles_y;
+    camera_media_ = media_at(scene_, cam.position);
+}
+
+RenderJob::~RenderJob() {
+    cancel_.store(true);
+    for (auto& t : threads_) if (t.joinable()) t.join();
+}
+
+void RenderJob::start() {
+    int n = std::max(1, std::min(st_.threads, std::max(1, n_tiles_)));
+    running_.store(n);
+    threads_.reserve(n);
+    for (int i = 0; i < n; ++i) threads_.emplace_back([this] { worker(); });
+}
+
+bool RenderJob::wait_for(int ms) {
+    auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(ms);
+    while (running_.load() > 0) {
+        if (std::chrono::steady_clock::now() >= until) return false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    return true;
+}
+
+void RenderJob::join() {
+    for (auto& t : threads_) if (t.joinable()) t.join();
+    threads_.clear();
+    if (error_) std::rethrow_exception(error_);
+}
+
+void RenderJob::worker() {
+    try {
+        ThreadScratch scratch;
+        const Camera& cam = scene_.camera;
+        const int W = cam.width, H = cam.height;
+        for (;;) {
+            int tile = next_.fetch_add(1);
+            if (tile >= n_tiles_ || cancel_.load(std::memory_order_relaxed)) break;
+            int x0 = (tile % tiles_x_) * kTile, y0 = (tile / tiles_x_) * kTile;
+            int x1 = std::min(x0 + kTile, W), y1 = std::min(y0 + kTile, H);
+            for (int y = y0; y < y1 && !cancel_.load(std::memory_order_relaxed); ++y) {
+                for (int x = x0; x < x1; ++x) {
+                    const uint64_t pixel = uint64_t(y) * W + x;
+                    if (st_.active && !st_.active[pixel]) continue;
+                    Color sum{0, 0, 0};
+                    for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
+                        Sampler sampler(scene_.options.sampler, st_.seed, pixel, s);
+                        double fx = sampler.get(), fy = sampler.get();
+                        double lu = sampler.get(), lv = sampler.get();
+                        Ray ray = cam.generate(x + fx, y + fy, lu, lv);
+                        Color c = trace(scene_, ray, sampler, scratch, camera_media_);
+                        if (!is_finite(c) || c.x < 0 || c.y < 0 || c.z < 0) {
+                            // never expected; counted so that tests can assert none
+                            nonfinite_.fetch_add(1);
+                            continue;
+                        }
+                        sum += c;
+                    }
+                    double* a = accum_ + pixel * 3;
+                    a[0] += sum.x; a[1] += sum.y; a[2] += sum.z;
+                }
+            }
+            done_.fetch_add(1);
+        }
+    } catch (...) {
+        bool expected = false;
+        if (has_error_.compare_exchange_strong(expected, true)) error_ = std::current_exception();
+        cancel_.store(true);
+    }
+    running_.fetch_sub(1);
+}
+
+}  // namespace lentis

@@ -1,0 +1,151 @@
+// sampling.hpp - counter-based random numbers, Owen-scrambled Sobol points and
+// the maps from the unit square to lens shapes.
+//
+// Contract: the value of sample dimension `dim` of sample `index` in pixel
+// `pixel` for a render seeded with `seed` is a pure function of those four
+// integers. Nothing here has state shared between threads, so a render is
+// bit-identical for any thread count or tile order.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "math.hpp"
+
+namespace lentis {
+
+// A strong 64-bit mixer (the splitmix64 finaliser).
+inline uint64_t mix64(uint64_t x) {
+    x ^= x >> 30; x *= 0xbf58476d1ce4e5b9ULL;
+    x ^= x >> 27; x *= 0x94d049bb133111ebULL;
+    x ^= x >> 31;
+    return x;
+}
+
+inline uint64_t hash4(uint64_t a, uint64_t b, uint64_t c, uint64_t d) {
+    uint64_t h = mix64(a + 0x9e3779b97f4a7c15ULL);
+    h = mix64(h ^ (b + 0x632be59bd9b4e019ULL));
+    h = mix64(h ^ (c + 0x8cb92ba72f3d8dd7ULL));
+    return mix64(h ^ (d + 0xd6e8feb86659fd93ULL));
+}
+
+// Uniform double in [0, 1) from the top 53 bits.
+inline double to_unit(uint64_t h) { return double(h >> 11) * 0x1.0p-53; }
+inline double to_unit32(uint32_t h) { return double(h) * 0x1.0p-32; }
+
+inline uint32_t reverse_bits(uint32_t x) {
+    x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
+    x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
+    x = ((x >> 4) & 0x0f0f0f0fu) | ((x & 0x0f0f0f0fu) << 4);
+    x = ((x >> 8) & 0x00ff00ffu) | ((x & 0x00ff00ffu) << 8);
+    return (x >> 16) | (x << 16);
+}
+
+// Nested uniform (Owen) scrambling of a 32-bit fixed-point value, using the
+// hash-based permutation of Burley, "Practical Hash-based Owen Scrambling",
+// JCGT 2020.
+inline uint32_t owen_scramble(uint32_t x, uint32_t seed) {
+    x = reverse_bits(x);
+    x += seed;
+    x ^= x * 0x6c50b47cu;
+    x ^= x * 0xb82f1e52u;
+    x ^= x * 0xc7afe638u;
+    x ^= x * 0x8d22f6e6u;
+    return reverse_bits(x);
+}
+
+// Direction numbers of the first four Sobol dimensions (Joe and Kuo), built at
+// compile time. Constant data, shared read-only by all threads.
+struct SobolMatrices {
+    uint32_t v[4][32];
+    constexpr SobolMatrices() : v() {
+        // dimension 0: van der Corput
+        for (int i = 0; i < 32; ++i) v[0][i] = 1u << (31 - i);
+        // dimensions 1..3: degree s, polynomial coefficients a, initial m
+        const int s[3] = {1, 2, 3};
+        const int a[3] = {0, 1, 1};
+        const uint32_t m0[3][3] = {{1, 0, 0}, {1, 3, 0}, {1, 3, 1}};
+        for (int d = 0; d < 3; ++d) {
+            uint32_t m[32] = {};
+            for (int k = 0; k < s[d]; ++k) m[k] = m0[d][k];
+            for (int k = s[d]; k < 32; ++k) {
+                uint32_t mk = m[k - s[d]] ^ (m[k - s[d]] << s[d]);
+                for (int j = 1; j < s[d]; ++j)
+                    if ((a[d] >> (s[d] - 1 - j)) & 1) mk ^= m[k - j] << j;
+                m[k] = mk;
+            }
+            for (int k = 0; k < 32; ++k) v[d + 1][k] = m[k] << (31 - k);
+        }
+    }
+};
+inline constexpr SobolMatrices kSobol{};
+
+inline uint32_t sobol(uint32_t index, int dim) {
+    uint32_t x = 0;
+    for (int bit = 0; index; ++bit, index >>= 1)
+        if (index & 1) x ^= kSobol.v[dim][bit];
+    return x;
+}
+
+enum class SamplerKind : int { Sobol = 0, Random = 1 };
+
+// Per-(pixel, sample) view of the sample stream. Dimensions are consumed in a
+// fixed order: 0-1 film position, 2-3 lens, then 4 per path vertex.
+class Sampler {
+public:
+    Sampler(SamplerKind kind, uint64_t seed, uint64_t pixel, uint32_t index)
+        : kind_(kind), seed_(seed), pixel_(pixel), index_(index) {}
+
+    double get() {
+        uint32_t dim = dim_++;
+        if (kind_ == SamplerKind::Random)
+            return to_unit(hash4(seed_, pixel_, index_, dim));
+        // Owen-scrambled Sobol in groups of four dimensions (Burley 2020):
+        // each group shuffles the sample order with its own per-pixel seed,
+        // which decorrelates film, lens and roulette dimensions.
+        uint32_t group = dim >> 2, comp = dim & 3;
+        if (group != cached_group_) {
+            uint32_t shuffle_seed = uint32_t(hash4(seed_, pixel_, group, 0x5eedULL));
+            shuffled_ = owen_scramble(index_, shuffle_seed);
+            cached_group_ = group;
+        }
+        uint32_t scramble_seed = uint32_t(hash4(seed_, group, comp, 0xabcdULL) >> 7);
+        double u = to_unit32(owen_scramble(sobol(shuffled_, int(comp)), scramble_seed));
+        return u < 1.0 ? u : 0x1.fffffffffffffp-1;
+    }
+
+private:
+    SamplerKind kind_;
+    uint64_t seed_, pixel_;
+    uint32_t index_;
+    uint32_t dim_ = 0;
+    uint32_t cached_group_ = 0xffffffffu;
+    uint32_t shuffled_ = 0;
+};
+
+// Uniform point on the unit disk, concentric map (Shirley and Chiu).
+inline void sample_disk(double u0, double u1, double& x, double& y) {
+    double a = 2 * u0 - 1, b = 2 * u1 - 1;
+    if (a == 0 && b == 0) { x = y = 0; return; }
+    double r, phi;
+    if (std::fabs(a) > std::fabs(b)) { r = a; phi = (kPi / 4) * (b / a); }
+    else { r = b; phi = kPi / 2 - (kPi / 4) * (a / b); }
+    x = r * std::cos(phi);
+    y = r * std::sin(phi);
+}
+
+// Uniform point in the regular polygon with `blades` vertices on the unit
+// circle, the first at angle `rotation` (radians) from the +right axis.
+inline void sample_polygon(double u0, double u1, int blades, double rotation, double& x, double& y) {
+    double fk = u0 * blades;
+    int k = std::min(int(fk), blades - 1);
+    double v = fk - k;  // remapped to [0, 1)
+    double a0 = rotation + 2 * kPi * k / blades, a1 = rotation + 2 * kPi * (k + 1) / blades;
+    // uniform in the triangle (0, p0, p1)
+    double su = std::sqrt(v);
+    double b0 = su * (1 - u1), b1 = su * u1;
+    x = b0 * std::cos(a0) + b1 * std::cos(a1);
+    y = b0 * std::sin(a0) + b1 * std::sin(a1);
+}
+
+}  // namespace lentis

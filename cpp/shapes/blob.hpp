@@ -1,0 +1,328 @@
+// blob.hpp - isosurfaces of a sum of 1/r^2 point potentials (metaballs).
+//
+// Field:   F(p) = sum_i s_i R^2 / |p - c_i|^2,   surface F(p) = threshold T.
+// Written per source in the normalised variable y_i = |p - c_i|^2 T / (|s_i| R^2)
+// the contribution is sign(s_i) T / y_i, so one source with s = T is the
+// sphere y = 1, |p - c| = R.
+//
+// method "zones" (the Codermind tutorial's march): 1/y is replaced by the
+// piecewise-linear function g_N through the knots (N, 0) and (N/k, k/N) for
+// k = 2..N, extended linearly inside y < 1 and zero outside y >= N. Each knot
+// is a sphere around the source, and along a ray y is quadratic in t, so
+// between consecutive knot crossings the approximate field is a quadratic in
+// t and the surface is found by solving it exactly. N = 10 is the tutorial's
+// table (its constants 10, 5, 3.33333, ... are N/k). Since g_N(1) = 1 exactly,
+// a single source is exactly the sphere of radius R sqrt(s/T).
+//
+// method "exact": the true field, found by conservative stepping: from a point
+// where F < T, a step delta is safe when the upper bound
+//   U(delta) = sum_{s>0} w_i/(d_i - delta)^2 + sum_{s<0} w_i/(d_i + delta)^2
+// (w_i = s_i R^2) stays below T, because no point within delta of the current
+// one can have a larger field. Steps are chosen by Newton on U and halved
+// until safe, then the crossing is bisected to `tolerance`. Symmetrically for
+// rays that start inside. Sheets thinner than the tolerance may be missed.
+//
+// Normals are the normalised gradient of the field being intersected (the
+// zone approximation for "zones", the exact field for "exact").
+//
+// Thread safety: intersect() is const; the per-ray event list lives in a
+// caller-owned BlobScratch whose capacity is reused between rays.
+#pragma once
+
+#include <vector>
+
+#include "hit.hpp"
+
+namespace lentis {
+
+enum class BlobMethod : int { Zones = 0, Exact = 1 };
+
+struct BlobEvent {
+    double t;
+    double a, b, c;  // increments of the quadratic's coefficients at t
+};
+
+struct BlobScratch {
+    std::vector<BlobEvent> events;
+};
+
+struct Blob {
+    std::vector<Vec3> centers;
+    std::vector<double> strengths;  // s_i
+    double radius = 1;              // R
+    double threshold = 1;           // T
+    int zones = 10;                 // N
+    BlobMethod method = BlobMethod::Zones;
+    double tolerance = 0;           // exact: absolute distance tolerance
+    int material = 0;
+    int object_id = 0;
+
+    // derived by prepare()
+    std::vector<double> knot_y;     // y at sphere j, j = 0..N-2 (N/(j+1))
+    std::vector<double> slope, icept;  // g_N = slope_j y + icept_j inside sphere j
+    std::vector<double> inv_k;      // per source T/(|s_i| R^2): y = inv_k |p-c|^2
+    Vec3 bound_center;
+    double bound_radius = 0;        // sphere containing every zone / bracket sphere
+    double scale = 0;
+    int n_pos = 0;
+
+    void prepare() {
+        const int N = zones;
+        knot_y.assign(N - 1, 0);
+        slope.assign(N - 1, 0);
+        icept.assign(N - 1, 0);
+        // knot values: v(y_0 = N) = 0, v(y_j = N/(j+1)) = (j+1)/N for j >= 1
+        auto ky = [N](int j) { return double(N) / (j + 1); };
+        auto kv = [N](int j) { return j == 0 ? 0.0 : double(j + 1) / N; };
+        for (int j = 0; j < N - 1; ++j) {
+            knot_y[j] = ky(j);
+            double y0 = ky(j), y1 = ky(j + 1), v0 = kv(j), v1 = kv(j + 1);
+            slope[j] = (v1 - v0) / (y1 - y0);
+            icept[j] = v0 - slope[j] * y0;
+        }
+        inv_k.resize(centers.size());
+        n_pos = 0;
+        double rr = radius * radius;
+        for (size_t i = 0; i < centers.size(); ++i) {
+            double s = std::fabs(strengths[i]);
+            inv_k[i] = s > 0 ? threshold / (s * rr) : kInf;
+            if (strengths[i] > 0) ++n_pos;
+        }
+        // Bounding sphere of the region where the surface can be. Zones: the
+        // outer knot spheres of the positive sources (outside them the
+        // approximate field of positive sources is zero). Exact: F >= T needs
+        // some positive source with s_i R^2/d^2 >= T / n_pos.
+        Vec3 lo{kInf, kInf, kInf}, hi{-kInf, -kInf, -kInf};
+        std::vector<double> reach(centers.size(), 0.0);
+        for (size_t i = 0; i < centers.size(); ++i) {
+            if (strengths[i] <= 0) continue;
+            double y_out = method == BlobMethod::Zones ? double(N) : double(n_pos);
+            reach[i] = std::sqrt(y_out / inv_k[i]);
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], centers[i][a] - reach[i]);
+                hi[a] = std::max(hi[a], centers[i][a] + reach[i]);
+            }
+        }
+        if (n_pos == 0) { bound_radius = -1; return; }
+        bound_center = 0.5 * (lo + hi);
+        bound_radius = 0;
+        for (size_t i = 0; i < centers.size(); ++i)
+            if (strengths[i] > 0)
+                bound_radius = std::max(bound_radius, length(centers[i] - bound_center) + reach[i]);
+        scale = max_abs(bound_center) + bound_radius;
+        if (tolerance <= 0) {
+            double smin = kInf;
+            for (double s : strengths) if (s != 0) smin = std::min(smin, std::fabs(s));
+            tolerance = 1e-8 * radius * std::sqrt(smin / threshold);
+        }
+    }
+
+    // Approximate (zones) or exact normalised field F/T at p.
+    double field(Vec3 p) const {
+        double f = 0;
+        for (size_t i = 0; i < centers.size(); ++i) {
+            if (strengths[i] == 0) continue;
+            double sg = strengths[i] > 0 ? 1.0 : -1.0;
+            double y = inv_k[i] * length_sq(p - centers[i]);
+            if (method == BlobMethod::Exact) { f += sg / y; continue; }
+            int j = zone_of(y);
+            if (j >= 0) f += sg * (slope[j] * y + icept[j]);
+        }
+        return f;
+    }
+
+    bool contains(Vec3 p) const { return field(p) > 1.0; }
+    double size() const { return std::max(bound_radius, 0.0); }
+
+    // Outward normal: minus the gradient of the field being intersected.
+    Vec3 normal(Vec3 p) const {
+        Vec3 g;
+        for (size_t i = 0; i < centers.size(); ++i) {
+            if (strengths[i] == 0) continue;
+            double sg = strengths[i] > 0 ? 1.0 : -1.0;
+            Vec3 r = p - centers[i];
+            double y = inv_k[i] * length_sq(r);
+            if (y == 0) continue;
+            double dfdy;  // d(contribution)/dy
+            if (method == BlobMethod::Exact) dfdy = -sg / (y * y);
+            else {
+                int j = zone_of(y);
+                if (j < 0) continue;
+                dfdy = sg * slope[j];
+            }
+            g += (dfdy * 2 * inv_k[i]) * r;  // dy/dp = 2 inv_k r
+        }
+        return normalize(-g);
+    }
+
+    double intersect(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const {
+        if (bound_radius < 0) return kInf;
+        // reject rays that miss the bounding sphere
+        Vec3 oc = r.o - bound_center;
+        double b = dot(oc, r.d);
+        double disc = bound_radius * bound_radius - length_sq(oc - b * r.d);
+        if (disc < 0) return kInf;
+        double sq = std::sqrt(disc);
+        double t_in = std::max(tmin, -b - sq), t_out = std::min(tmax, -b + sq);
+        if (t_in >= t_out) return kInf;
+        return method == BlobMethod::Zones ? intersect_zones(r, tmin, tmax, scratch)
+                                           : intersect_exact(r, t_in, t_out);
+    }
+
+    void fill(const Ray& r, double t, Hit& h) const {
+        h.p = r.at(t);
+        Vec3 n = normal(h.p);
+        h.ng = length_sq(n) > 0 ? n : -r.d;
+        h.scale = scale;
+    }
+
+private:
+    // innermost zone sphere containing normalised radius y, or -1 outside all
+    int zone_of(double y) const {
+        if (!(y < knot_y[0])) return -1;
+        // knot_y is decreasing: find the last j with y < knot_y[j]
+        int lo = 0, hi = int(knot_y.size()) - 1;
+        while (lo < hi) {
+            int mid = (lo + hi + 1) / 2;
+            if (y < knot_y[mid]) lo = mid; else hi = mid - 1;
+        }
+        return lo;
+    }
+
+    double intersect_zones(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const {
+        auto& ev = scratch.events;
+        ev.clear();
+        for (size_t i = 0; i < centers.size(); ++i) {
+            double s = strengths[i];
+            if (s == 0) continue;
+            double sg = s > 0 ? 1.0 : -1.0, k = inv_k[i];
+            Vec3 oc = r.o - centers[i];
+            double bb = dot(oc, r.d);               // t of closest approach is -bb
+            double perp2 = length_sq(oc - bb * r.d); // squared miss distance
+            double cc = length_sq(oc);
+            // y(t) = k (t^2 + 2 bb t + cc)
+            double prev_slope = 0, prev_icept = 0;
+            for (size_t j = 0; j < knot_y.size(); ++j) {
+                double r2 = knot_y[j] / k;
+                double disc = r2 - perp2;
+                if (disc < 0) break;  // inner spheres are missed too
+                double sq = std::sqrt(disc);
+                double t0 = -bb - sq, t1 = -bb + sq;
+                double ds = sg * (slope[j] - prev_slope), di = sg * (icept[j] - prev_icept);
+                prev_slope = slope[j]; prev_icept = icept[j];
+                if (t1 <= tmin || t0 >= tmax) continue;
+                // contribution increment ds * y(t) + di as a quadratic in t
+                BlobEvent e{t0, ds * k, ds * k * 2 * bb, ds * k * cc + di};
+                ev.push_back(e);
+                ev.push_back({t1, -e.a, -e.b, -e.c});
+            }
+        }
+        if (ev.size() < 2) return kInf;
+        std::sort(ev.begin(), ev.end(), [](const BlobEvent& x, const BlobEvent& y) { return x.t < y.t; });
+        double A = 0, B = 0, C = -1.0;  // field - 1
+        for (size_t e = 0; e + 1 < ev.size(); ++e) {
+            A += ev[e].a; B += ev[e].b; C += ev[e].c;
+            double lo = std::max(ev[e].t, tmin), hi = std::min(ev[e + 1].t, tmax);
+            if (!(lo < hi)) { if (ev[e].t >= tmax) break; continue; }
+            double t = smallest_root_in(A, B, C, lo, hi, tmin);
+            if (t < kInf) return t;
+        }
+        return kInf;
+    }
+
+    // Smallest root of A t^2 + B t + C in [lo, hi], or kInf. The quadratic is
+    // re-centred at lo to keep the coefficients well scaled.
+    static double smallest_root_in(double A, double B, double C, double lo, double hi, double tmin) {
+        // p(lo + u) = A u^2 + (2 A lo + B) u + (A lo^2 + B lo + C)
+        double b = 2 * A * lo + B, c = (A * lo + B) * lo + C;
+        double w = hi - lo;
+        double roots[2];
+        int n = 0;
+        if (A == 0 || std::fabs(A) * w < 1e-12 * std::fabs(b)) {
+            if (b != 0) roots[n++] = -c / b;
+        } else {
+            double disc = b * b - 4 * A * c;
+            if (disc < 0) return kInf;
+            double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+            double u0 = q / A, u1 = (q != 0) ? c / q : 0.0;
+            if (u0 > u1) std::swap(u0, u1);
+            roots[n++] = u0; roots[n++] = u1;
+        }
+        for (int i = 0; i < n; ++i)
+            if (roots[i] >= 0 && roots[i] <= w && lo + roots[i] > tmin) return lo + roots[i];
+        return kInf;
+    }
+
+    // exact normalised field and the bound U(delta) (upper if `up`, else lower)
+    double bound(Vec3 p, double delta, bool up, double* dUd) const {
+        double U = 0, dU = 0;
+        for (size_t i = 0; i < centers.size(); ++i) {
+            double s = strengths[i];
+            if (s == 0) continue;
+            double sg = s > 0 ? 1.0 : -1.0;
+            double d = std::sqrt(inv_k[i] * length_sq(p - centers[i]));  // in units of the source radius
+            double dd = delta * std::sqrt(inv_k[i]);
+            // the bound moves positive sources closer (up) or farther (down)
+            double e = (sg > 0) == up ? d - dd : d + dd;
+            if (e <= 0) { U = up ? kInf : -kInf; dU = 0; break; }
+            U += sg / (e * e);
+            double de = ((sg > 0) == up ? -1.0 : 1.0) * std::sqrt(inv_k[i]);
+            dU += -2 * sg / (e * e * e) * de;
+        }
+        if (dUd) *dUd = dU;
+        return U;
+    }
+
+    double intersect_exact(const Ray& r, double tmin, double t_end) const {
+        const double tol = tolerance;
+        double t = tmin;
+        // advance to the bounding sphere entry if the ray starts outside it
+        Vec3 oc = r.o - bound_center;
+        double b = dot(oc, r.d);
+        double disc = bound_radius * bound_radius - length_sq(oc - b * r.d);
+        if (disc >= 0) t = std::max(t, -b - std::sqrt(disc));
+        const bool inside = field(r.at(t)) > 1.0;  // then look for the exit
+        double t_prev = t;
+        for (int iter = 0; iter < 100000 && t < t_end; ++iter) {
+            Vec3 p = r.at(t);
+            double dU;
+            double U0 = bound(p, 0, !inside, &dU);  // = the field at p
+            if (inside ? (U0 <= 1.0) : (U0 >= 1.0)) return refine(r, t_prev, t, inside, tol);
+            // Newton step on U(delta) = 1 from delta = 0, halved until safe
+            double delta = (dU != 0) ? (1.0 - U0) / dU : 0.0;
+            if (!(delta > 0) || !std::isfinite(delta)) delta = tol;
+            bool safe = false;
+            for (int h = 0; h < 60 && delta >= tol; ++h) {
+                double Ud = bound(p, delta, !inside, nullptr);
+                if (inside ? (Ud > 1.0) : (Ud < 1.0)) { safe = true; break; }
+                delta *= 0.5;
+            }
+            if (!safe) {
+                // within the tolerance of the surface: look ahead in doubling
+                // steps for a sign change of the field itself
+                double h = tol;
+                for (int k = 0; k < 12; ++k, h *= 2) {
+                    double fk = field(r.at(t + h));
+                    if (inside ? (fk <= 1.0) : (fk >= 1.0)) return refine(r, t + h / 2, t + h, inside, tol);
+                }
+                delta = tol;
+            }
+            t_prev = t;
+            t += delta;
+        }
+        return kInf;
+    }
+
+    // bisection of field - 1 on [a, b] where the sign at b differs from a's
+    double refine(const Ray& r, double a, double b, bool inside, double tol) const {
+        for (int i = 0; i < 200 && (b - a) > tol; ++i) {
+            double m = 0.5 * (a + b);
+            double fm = field(r.at(m));
+            bool past = inside ? (fm <= 1.0) : (fm >= 1.0);
+            if (past) b = m; else a = m;
+        }
+        return b;
+    }
+};
+
+}  // namespace lentis

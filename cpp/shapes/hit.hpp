@@ -1,0 +1,20 @@
+// hit.hpp - what an intersection reports.
+#pragma once
+
+#include "../math.hpp"
+
+namespace lentis {
+
+// kind of primitive, for dispatch after the closest hit is known
+enum class ShapeKind : int { Sphere = 0, Plane = 1, Blob = 2 };
+
+struct Hit {
+    double t = kInf;
+    Vec3 p;            // hit point
+    Vec3 ng;           // outward unit geometric normal (not face-forwarded)
+    double scale = 0;  // magnitude bounding the rounding error of p
+    ShapeKind kind = ShapeKind::Sphere;
+    int prim = -1;     // index within its kind
+};
+
+}  // namespace lentis

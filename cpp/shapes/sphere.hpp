@@ -1,0 +1,74 @@
+// sphere.hpp - ray-sphere intersection.
+#pragma once
+
+#include "hit.hpp"
+
+namespace lentis {
+
+struct Sphere {
+    Vec3 center;
+    double radius = 1;
+    int material = 0;
+    int object_id = 0;
+
+    // Smallest root t in (tmin, tmax) of |o + t d - c| = r, or kInf.
+    // Uses the discriminant in the form r^2 - |oc - (oc.d) d|^2 (Haines et
+    // al., "Precision Improvements for Ray/Sphere Intersection", Ray Tracing
+    // Gems 2019), which stays accurate for far or tiny spheres, and the
+    // cancellation-free pair of roots q and c/q.
+    double intersect(const Ray& r, double tmin, double tmax) const {
+        Vec3 oc = r.o - center;
+        double b = dot(oc, r.d);
+        Vec3 perp = oc - b * r.d;
+        double disc = radius * radius - length_sq(perp);
+        if (disc < 0) return kInf;
+        double c = length_sq(oc) - radius * radius;
+        double q = -b - std::copysign(std::sqrt(disc), b);
+        double t0 = q, t1 = (q != 0) ? c / q : 0.0;
+        if (t0 > t1) std::swap(t0, t1);
+        if (t0 > tmin && t0 < tmax) return t0;
+        if (t1 > tmin && t1 < tmax) return t1;
+        return kInf;
+    }
+
+    // Completes a hit at distance t: the point is re-projected onto the
+    // sphere, which removes the error that t * d accumulated.
+    void fill(const Ray& r, double t, Hit& h) const {
+        Vec3 p = r.at(t);
+        Vec3 n = normalize(p - center);
+        if (length_sq(n) == 0) n = -r.d;
+        h.p = center + radius * n;
+        h.ng = n;
+        h.scale = max_abs(center) + radius;
+    }
+
+    bool contains(Vec3 p) const { return length_sq(p - center) < radius * radius; }
+    double size() const { return radius; }
+};
+
+struct Plane {
+    Vec3 point;
+    Vec3 normal{0, 1, 0};  // unit; the plane's "inside" is the half-space behind it
+    int material = 0;
+    int object_id = 0;
+
+    double intersect(const Ray& r, double tmin, double tmax) const {
+        double denom = dot(r.d, normal);
+        if (denom == 0) return kInf;
+        double t = dot(point - r.o, normal) / denom;
+        return (t > tmin && t < tmax) ? t : kInf;
+    }
+
+    void fill(const Ray& r, double t, Hit& h) const {
+        Vec3 p = r.at(t);
+        // project onto the plane to remove the error of t * d
+        h.p = p - dot(p - point, normal) * normal;
+        h.ng = normal;
+        h.scale = std::max(max_abs(point), max_abs(r.o));
+    }
+
+    bool contains(Vec3 p) const { return dot(p - point, normal) < 0; }
+    double size() const { return kInf; }
+};
+
+}  // namespace lentis

@@ -1,0 +1,26 @@
+"""lentis: a physically minded ray tracer.
+
+Thin-lens depth of field, metaball isosurfaces by the zone-table march and
+Fresnel dielectrics, traced by a multithreaded C++ kernel; scenes are Python
+dataclasses or TOML files, renders are float32 numpy arrays of linear light.
+
+>>> import lentis as lt
+>>> scene = lt.load_scene("scenes/codermind4.toml")          # doctest: +SKIP
+>>> hdr = lt.render(scene, spp=64)                          # doctest: +SKIP
+>>> lt.write_image("out.png", lt.tonemap(hdr, exposure="auto"))  # doctest: +SKIP
+"""
+
+from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
+from .render import Renderer, RenderCancelled, render, render_aovs, trace_path
+from .tonemap import auto_exposure, luminance, tonemap
+from .io import read_image, write_image
+from .scenefile import load_scene, save_scene
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Blob", "Camera", "Environment", "Material", "Plane", "PointLight", "Scene", "Sphere",
+    "Renderer", "RenderCancelled", "render", "render_aovs", "trace_path",
+    "tonemap", "auto_exposure", "luminance", "read_image", "write_image",
+    "load_scene", "save_scene",
+]

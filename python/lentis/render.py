@@ -1,0 +1,260 @@
+"""Rendering: the bridge from the scene dataclasses to the C++ kernel.
+
+:func:`render` returns a float32 ``(H, W, 3)`` array of linear radiance, the
+plain mean of ``spp`` jittered samples per pixel (box filter). The sample of
+(seed, pixel, sample index, dimension) is fixed, so the same scene, spp and
+seed give the same image for any thread count. :class:`Renderer` accumulates
+passes progressively; ``render`` is one ``Renderer.step``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from typing import Any, Callable, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _core
+from . import _validate as v
+from .scene import Blob, Plane, Scene, Sphere, SAMPLERS
+
+__all__ = ["render", "render_aovs", "Renderer", "trace_path", "RenderCancelled", "build_core_scene"]
+
+RenderCancelled = _core.RenderCancelled
+
+_TEXTURE = {None: 0, "turbulence": 1, "marble": 2}
+
+
+def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
+    """Translate a validated :class:`Scene` into the kernel's ``_core.Scene``."""
+    v.choice(sampler, "sampler", SAMPLERS)
+    cs = _core.Scene()
+    cam = scene.camera
+    fwd, right, up = cam.frame()
+    cs.set_camera(cam.position, fwd, right, up, scene.width, scene.height,
+                  0 if cam.projection == "perspective" else 1,
+                  math.tan(math.radians(cam.fov) / 2), cam.width or 1.0, cam.aperture,
+                  cam.aperture_ratio, scene.focus_distance(), cam.blades, math.radians(cam.blade_rotation))
+    index: dict[str, int] = {}
+
+    def material_index(name: str) -> int:
+        if name not in index:
+            m = scene.materials.get(name)
+            if m is None:
+                from .scene import Material
+                m = Material()
+            index[name] = cs.add_material(m.diffuse, m.diffuse2, _TEXTURE[m.texture], m.texture_scale,
+                                          m.bump, m.bump_scale, m.specular, m.shininess, m.reflection,
+                                          m.transmission, m.ior or 0.0, m.absorption)
+        return index[name]
+
+    for i, o in enumerate(scene.objects):
+        mi = material_index(o.material)
+        if isinstance(o, Sphere):
+            cs.add_sphere(o.center, o.radius, mi, i)
+        elif isinstance(o, Plane):
+            cs.add_plane(o.point, o.normal, mi, i)
+        elif isinstance(o, Blob):
+            cs.add_blob(np.asarray(o.centers, dtype=np.float64), o.strength_array(), o.radius, o.threshold,
+                        o.zones, 0 if o.method == "zones" else 1, o.tolerance or 0.0, mi, i)
+    for light in scene.lights:
+        cs.add_light(light.position, tuple(c * light.intensity for c in light.color),
+                     light.falloff == "inverse_square")
+    env = scene.environment
+    if env is not None:
+        if env.kind == "constant":
+            cs.set_environment_constant(env.color)
+        elif env.kind in ("latlong", "cubemap"):
+            cs.set_environment_image(env.image, env.kind == "cubemap", env.scale)
+        elif env.kind == "sky":
+            sun = env.sun_direction or (0.0, 1.0, 0.0)
+            sun_color = env.sun_color if env.sun_direction is not None else (0.0, 0.0, 0.0)
+            cs.set_environment_sky(env.zenith, env.horizon, env.ground, sun, sun_color,
+                                   math.cos(math.radians(env.sun_size)))
+    cs.set_options(scene.max_depth, scene.rr_depth, SAMPLERS.index(sampler),
+                   0 if scene.shadows == "opaque" else 1)
+    return cs
+
+
+def _threads(threads: Optional[int]) -> int:
+    if threads is None:
+        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+    return v.integer(threads, "threads", lo=1, hi=1024)
+
+
+class _Progress:
+    """A tqdm bar when tqdm is installed (notebook-aware), else a plain stderr line."""
+
+    def __init__(self, desc: str = "lentis") -> None:
+        self.desc, self.n, self.bar = desc, 0, None
+        self.t0 = time.perf_counter()
+        try:
+            from tqdm.auto import tqdm
+            self._tqdm: Any = tqdm
+        except ImportError:
+            self._tqdm = None
+
+    def __call__(self, done: int, total: int) -> bool:
+        if self._tqdm is not None:
+            if self.bar is None:
+                self.bar = self._tqdm(total=total, desc=self.desc, unit="tile", leave=False)
+            self.bar.update(done - self.n)
+        elif sys.stderr.isatty():
+            pct = 100.0 * done / max(total, 1)
+            sys.stderr.write(f"\r{self.desc}: {pct:5.1f}% ({time.perf_counter() - self.t0:.1f} s)")
+            sys.stderr.flush()
+        self.n = done
+        return False
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        elif self._tqdm is None and sys.stderr.isatty() and self.n:
+            sys.stderr.write("\n")
+
+
+class Renderer:
+    """Progressive renderer: each :meth:`step` adds samples to a running mean.
+
+    Parameters
+    ----------
+    scene : Scene
+    seed : int
+        Seed of the sample stream; sample k of a pixel is the same whether it
+        is rendered in one step or many.
+    threads : int or None
+        Worker threads (None: all available cores). The image does not depend on it.
+    sampler : {"sobol", "random"}
+        Owen-scrambled Sobol (default) or independent uniform samples.
+
+    Examples
+    --------
+    >>> r = Renderer(scene)             # doctest: +SKIP
+    >>> r.step(4); preview = r.image    # doctest: +SKIP
+    >>> r.step(60); final = r.image     # 64 spp, identical to render(scene, 64)
+    """
+
+    def __init__(self, scene: Scene, *, seed: int = 0, threads: Optional[int] = None,
+                 sampler: str = "sobol") -> None:
+        if not isinstance(scene, Scene):
+            raise TypeError(f"scene must be a lentis.Scene, got {type(scene).__name__}")
+        self.scene = scene
+        self.seed = v.integer(seed, "seed", lo=0, hi=(1 << 64) - 1)
+        self.threads = _threads(threads)
+        self.sampler = v.choice(sampler, "sampler", SAMPLERS)
+        self._core = build_core_scene(scene, sampler)
+        self._sum = np.zeros((scene.height, scene.width, 3), dtype=np.float64)
+        self.spp = 0
+        self.seconds = 0.0
+        self.nonfinite = 0
+
+    def step(self, spp: int = 1, *, progress: Union[bool, Callable[[int, int], Any]] = False) -> "Renderer":
+        """Render ``spp`` more samples per pixel and add them to the mean.
+
+        ``progress`` is True for a progress bar, or a callable
+        ``f(tiles_done, tiles_total)`` called about every 50 ms from the
+        calling thread; a callable returning True cancels the render
+        (:class:`RenderCancelled`), as does KeyboardInterrupt, and the
+        accumulated image is then left as it was before the step.
+        """
+        spp = v.integer(spp, "spp", lo=1, hi=1 << 24)
+        if self.spp + spp >= 1 << 32:
+            v.fail("spp", "total samples per pixel must stay below 2^32")
+        bar = None
+        cb: Any = None
+        if progress is True:
+            bar = _Progress()
+            cb = bar
+        elif callable(progress):
+            cb = progress
+        elif progress is not False and progress is not None:
+            v.fail("progress", "must be a bool or a callable(done, total)")
+        buf = np.zeros_like(self._sum)
+        t0 = time.perf_counter()
+        try:
+            stats = self._core.render_pass(buf, self.spp, self.spp + spp, self.seed, self.threads, cb)
+        finally:
+            if bar is not None:
+                bar.close()
+        self.seconds += time.perf_counter() - t0
+        self._sum += buf
+        self.spp += spp
+        self.nonfinite += int(stats["nonfinite"])
+        return self
+
+    @property
+    def image(self) -> np.ndarray:
+        """The current mean, float32 (H, W, 3) linear radiance."""
+        if self.spp == 0:
+            return np.zeros(self._sum.shape, dtype=np.float32)
+        return (self._sum / self.spp).astype(np.float32)
+
+    @property
+    def samples_per_second(self) -> float:
+        return self.spp * self.scene.width * self.scene.height / self.seconds if self.seconds > 0 else 0.0
+
+
+def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = None,
+           progress: Union[bool, Callable[[int, int], Any]] = False, *, sampler: str = "sobol") -> np.ndarray:
+    """Render a scene to a float32 ``(H, W, 3)`` array of linear radiance.
+
+    Parameters
+    ----------
+    scene : Scene
+    spp : int
+        Samples per pixel (jittered over the pixel and the lens).
+    seed : int
+        Seed; same scene, spp and seed give the same image whatever ``threads``.
+    threads : int or None
+        Worker threads; None uses every available core.
+    progress : bool or callable
+        Progress bar (True) or callback, see :meth:`Renderer.step`.
+    sampler : {"sobol", "random"}
+
+    Returns
+    -------
+    numpy.ndarray
+        float32, shape (height, width, 3), row 0 at the top.
+    """
+    return Renderer(scene, seed=seed, threads=threads, sampler=sampler).step(spp, progress=progress).image
+
+
+AOVS = ("depth", "normal", "object")
+
+
+def render_aovs(scene: Scene, aovs: Sequence[str] = AOVS) -> dict[str, np.ndarray]:
+    """Arbitrary output variables from one pinhole ray through each pixel centre.
+
+    ``depth``: float32 (H, W), distance from the camera position along the unit
+    centre ray (``inf`` where nothing is hit); ``normal``: float32 (H, W, 3),
+    outward unit geometric normal (0 on a miss); ``object``: int32 (H, W),
+    index into ``scene.objects`` (-1 on a miss).
+    """
+    if isinstance(aovs, str):
+        aovs = (aovs,)
+    for a in aovs:
+        v.choice(a, "aovs", AOVS)
+    depth, normal, obj = build_core_scene(scene).render_aovs()
+    out = {"depth": depth, "normal": normal, "object": obj}
+    return {a: out[a] for a in aovs}
+
+
+def trace_path(scene: Scene, pixel: tuple[float, float], *, seed: int = 0, sample: int = 0,
+               sampler: str = "sobol") -> dict[str, Any]:
+    """Trace one camera path and return its vertices, for debugging and optics checks.
+
+    ``pixel`` is a film point (x, y) in pixels (x right, y down; the pixel
+    centre of (i, j) is (i + 0.5, j + 0.5)). Returns ``{"radiance": (r, g, b),
+    "vertices": [...]}``; each vertex has the incoming ray (``origin``,
+    ``direction``), ``t``, ``point``, face-forwarded ``normal``, ``object``,
+    ``event`` (reflect, transmit, shade, mirror, escape, terminate), the
+    indices ``n1`` (incoming side) and ``n2`` (far side), ``fresnel`` and the
+    ``throughput`` after the vertex.
+    """
+    px, py = (v.real(c, f"pixel[{i}]") for i, c in enumerate(pixel))
+    L, verts = build_core_scene(scene, sampler).trace_path(px, py, v.integer(seed, "seed", lo=0),
+                                                          v.integer(sample, "sample", lo=0))
+    return {"radiance": L, "vertices": list(verts)}

@@ -1,0 +1,604 @@
+"""The scene model: typed, validated, immutable dataclasses.
+
+Every dataclass validates on construction and raises :class:`ValueError`
+naming the offending field; :func:`dataclasses.replace` (or the
+``replace`` method) re-validates. A scene states only what it uses: every
+field has a default, and :func:`lentis.save_scene` writes only what differs
+from it.
+
+Conventions (see DESIGN.md): right-handed world, +y up, scene units are the
+user's. The camera looks from ``position`` to ``look_at``; ``fov`` is the
+horizontal field of view in degrees; ``aperture`` is the lens radius in scene
+units (0 = pinhole); the focus surface is the plane at ``focus_distance``
+along the viewing direction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _validate as v
+from ._validate import Vec3
+
+__all__ = [
+    "Camera", "Material", "Sphere", "Plane", "Blob", "PointLight", "Environment", "Scene",
+]
+
+
+class _Replace:
+    def replace(self, **changes: Any):
+        """A copy with some fields changed, validated like a new instance."""
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)
+
+
+# --------------------------------------------------------------------------
+# camera
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Camera(_Replace):
+    """A perspective (pinhole or thin-lens) or orthographic camera.
+
+    Parameters
+    ----------
+    position, look_at, up : (3,) float
+        Eye point, a point it looks at, and the up hint (not parallel to the
+        viewing direction).
+    fov : float
+        Horizontal field of view in degrees, 0 < fov < 180 (perspective).
+    aperture : float
+        Lens radius in scene units; 0 is a pinhole.
+    focus_distance : float or None
+        Distance of the focus plane along the viewing direction; None means
+        ``|look_at - position|``. Ignored when ``focus_on`` is given.
+    focus_on : (3,) float or str or None
+        Focus on a point (its depth along the viewing direction) or on the
+        object with that ``name`` (its centre); resolved by :class:`Scene`.
+    blades : int
+        0 for a round aperture, >= 3 for a regular polygon (bokeh shape).
+    blade_rotation : float
+        Rotation of the polygon in degrees, counter-clockwise from +right.
+    aperture_ratio : float
+        Anamorphic squeeze: the lens extends ``aperture * aperture_ratio``
+        along the vertical.
+    projection : {"perspective", "orthographic"}
+    width : float or None
+        Film width in scene units (orthographic only, required there).
+    """
+
+    position: Vec3 = (0.0, 0.0, -5.0)
+    look_at: Vec3 = (0.0, 0.0, 0.0)
+    up: Vec3 = (0.0, 1.0, 0.0)
+    fov: float = 60.0
+    aperture: float = 0.0
+    focus_distance: Optional[float] = None
+    focus_on: Union[Vec3, str, None] = None
+    blades: int = 0
+    blade_rotation: float = 0.0
+    aperture_ratio: float = 1.0
+    projection: str = "perspective"
+    width: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        _set(self, "position", v.vec3(self.position, "camera.position"))
+        _set(self, "look_at", v.vec3(self.look_at, "camera.look_at"))
+        _set(self, "up", v.vec3(self.up, "camera.up", nonzero=True))
+        d = tuple(a - b for a, b in zip(self.look_at, self.position))
+        dist = math.sqrt(sum(c * c for c in d))
+        if not dist > 0:
+            v.fail("camera.look_at", "must differ from camera.position")
+        fwd = v.unit(d)  # type: ignore[arg-type]
+        up = v.unit(self.up)
+        if abs(sum(a * b for a, b in zip(fwd, up))) > 1 - 1e-12:
+            v.fail("camera.up", "must not be parallel to the viewing direction")
+        _set(self, "fov", v.real(self.fov, "camera.fov", lo=0, hi=180, lo_open=True, hi_open=True))
+        _set(self, "aperture", v.real(self.aperture, "camera.aperture", lo=0))
+        if self.focus_distance is not None:
+            _set(self, "focus_distance", v.real(self.focus_distance, "camera.focus_distance", lo=0, lo_open=True))
+        if self.focus_on is not None and not isinstance(self.focus_on, str):
+            _set(self, "focus_on", v.vec3(self.focus_on, "camera.focus_on"))
+        elif isinstance(self.focus_on, str):
+            v.name(self.focus_on, "camera.focus_on")
+        b = v.integer(self.blades, "camera.blades", lo=0, hi=64)
+        if b in (1, 2):
+            v.fail("camera.blades", f"must be 0 (round) or >= 3, got {b}")
+        _set(self, "blades", b)
+        _set(self, "blade_rotation", v.real(self.blade_rotation, "camera.blade_rotation"))
+        _set(self, "aperture_ratio", v.real(self.aperture_ratio, "camera.aperture_ratio", lo=0, lo_open=True))
+        v.choice(self.projection, "camera.projection", ("perspective", "orthographic"))
+        if self.projection == "orthographic":
+            if self.width is None:
+                v.fail("camera.width", "is required for an orthographic camera (film width in scene units)")
+            _set(self, "width", v.real(self.width, "camera.width", lo=0, lo_open=True))
+        elif self.width is not None:
+            v.fail("camera.width", "applies only to projection='orthographic'")
+
+    # -- derived quantities ------------------------------------------------
+    def frame(self) -> tuple[Vec3, Vec3, Vec3]:
+        """The orthonormal (fwd, right, up') frame of DESIGN.md."""
+        fwd = np.array(v.unit(tuple(a - b for a, b in zip(self.look_at, self.position))))  # type: ignore[arg-type]
+        right = np.cross(fwd, np.array(self.up))
+        right /= np.linalg.norm(right)
+        up = np.cross(right, fwd)
+        return tuple(fwd), tuple(right), tuple(up)  # type: ignore[return-value]
+
+    @property
+    def look_distance(self) -> float:
+        return float(np.linalg.norm(np.subtract(self.look_at, self.position)))
+
+    def depth_of(self, point: Sequence[float]) -> float:
+        """Distance of a point from the camera along the viewing direction."""
+        fwd = np.array(self.frame()[0])
+        return float(np.dot(np.subtract(point, self.position), fwd))
+
+    def pixels_per_unit_tan(self, width: int) -> float:
+        """d = (W/2) / tan(fov/2): the film distance in pixels."""
+        return (width / 2) / math.tan(math.radians(self.fov) / 2)
+
+    @classmethod
+    def physical(cls, focal_length_mm: float, f_number: float, *, sensor_width_mm: float = 36.0,
+                 focus_distance: Optional[float] = None, **kwargs: Any) -> "Camera":
+        """A thin-lens camera from photographic parameters (scene units = metres).
+
+        ``fov = 2 atan(sensor_width / (2 focal_length))`` and the lens radius
+        is ``focal_length / (2 N)``; ``focus_distance`` is in metres.
+        """
+        f = v.real(focal_length_mm, "focal_length_mm", lo=0, lo_open=True)
+        n = v.real(f_number, "f_number", lo=0, lo_open=True)
+        s = v.real(sensor_width_mm, "sensor_width_mm", lo=0, lo_open=True)
+        fov = math.degrees(2 * math.atan(s / (2 * f)))
+        aperture = (f / 1000.0) / (2 * n)
+        return cls(fov=fov, aperture=aperture, focus_distance=focus_distance, **kwargs)
+
+
+# --------------------------------------------------------------------------
+# materials
+# --------------------------------------------------------------------------
+
+TEXTURES = ("turbulence", "marble")
+
+
+@dataclass(frozen=True)
+class Material(_Replace):
+    """Surface appearance.
+
+    Opaque when ``ior`` is None: Lambert (``diffuse``) and Blinn-Phong
+    (``specular``, ``shininess``) shading under the point lights plus a mirror
+    reflection weighted by ``reflection``. With ``ior`` set the surface is a
+    dielectric interface: with the exact Fresnel reflectance F it reflects
+    with probability ``reflection * F``, transmits with
+    ``transmission * (1 - F)`` and is shaded locally with the rest.
+
+    Parameters
+    ----------
+    diffuse : RGB
+        Lambert albedo (or the first texture colour).
+    specular : float or RGB
+        Blinn-Phong weight.
+    shininess : float
+        Blinn-Phong exponent.
+    reflection, transmission : float in [0, 1]
+    ior : float > 0 or None
+        Index of refraction of the inside of the object.
+    absorption : RGB
+        Beer-Lambert absorption coefficient inside, per scene unit (requires ior).
+    texture : {None, "turbulence", "marble"}
+        Procedural blend of ``diffuse`` and ``diffuse2`` by Perlin noise.
+    texture_scale : float
+        Noise frequency, per scene unit.
+    bump : float in [0, 1)
+        Noise bump strength: n' = normalize((1 - bump) n + bump noise).
+    bump_scale : float
+        Bump noise frequency, per scene unit.
+    """
+
+    diffuse: Vec3 = (0.8, 0.8, 0.8)
+    specular: Vec3 = (0.0, 0.0, 0.0)
+    shininess: float = 32.0
+    reflection: float = 0.0
+    transmission: float = 0.0
+    ior: Optional[float] = None
+    absorption: Vec3 = (0.0, 0.0, 0.0)
+    texture: Optional[str] = None
+    diffuse2: Vec3 = (0.0, 0.0, 0.0)
+    texture_scale: float = 1.0
+    bump: float = 0.0
+    bump_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        _set(self, "diffuse", v.color(self.diffuse, "material.diffuse"))
+        _set(self, "specular", v.color(self.specular, "material.specular"))
+        _set(self, "shininess", v.real(self.shininess, "material.shininess", lo=0))
+        _set(self, "reflection", v.real(self.reflection, "material.reflection", lo=0, hi=1))
+        _set(self, "transmission", v.real(self.transmission, "material.transmission", lo=0, hi=1))
+        if self.ior is not None:
+            _set(self, "ior", v.real(self.ior, "material.ior", lo=0, lo_open=True))
+        elif self.transmission > 0:
+            v.fail("material.transmission", "needs an ior (a transparent material is a dielectric)")
+        _set(self, "absorption", v.color(self.absorption, "material.absorption"))
+        if self.ior is None and max(self.absorption) > 0:
+            v.fail("material.absorption", "needs an ior (absorption happens inside a dielectric)")
+        if self.texture is not None:
+            v.choice(self.texture, "material.texture", TEXTURES)
+        _set(self, "diffuse2", v.color(self.diffuse2, "material.diffuse2"))
+        _set(self, "texture_scale", v.real(self.texture_scale, "material.texture_scale", lo=0, lo_open=True))
+        _set(self, "bump", v.real(self.bump, "material.bump", lo=0, hi=1, hi_open=True))
+        _set(self, "bump_scale", v.real(self.bump_scale, "material.bump_scale", lo=0, lo_open=True))
+
+
+# --------------------------------------------------------------------------
+# shapes
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Sphere(_Replace):
+    """A sphere of ``radius`` around ``center``."""
+
+    center: Vec3 = (0.0, 0.0, 0.0)
+    radius: float = 1.0
+    material: str = "default"
+    name: Optional[str] = None
+
+    def __post_init__(self) -> None:
+        _set(self, "center", v.vec3(self.center, "sphere.center"))
+        _set(self, "radius", v.real(self.radius, "sphere.radius", lo=0, lo_open=True))
+        v.name(self.material, "sphere.material")
+        v.name(self.name, "sphere.name")
+
+    def centroid(self) -> Vec3:
+        return self.center
+
+
+@dataclass(frozen=True)
+class Plane(_Replace):
+    """The infinite plane through ``point`` with unit ``normal`` (normalised here)."""
+
+    point: Vec3 = (0.0, 0.0, 0.0)
+    normal: Vec3 = (0.0, 1.0, 0.0)
+    material: str = "default"
+    name: Optional[str] = None
+
+    def __post_init__(self) -> None:
+        _set(self, "point", v.vec3(self.point, "plane.point"))
+        _set(self, "normal", v.vec3(self.normal, "plane.normal", nonzero=True))
+        v.name(self.material, "plane.material")
+        v.name(self.name, "plane.name")
+
+    def centroid(self) -> Vec3:
+        return self.point
+
+
+BLOB_METHODS = ("zones", "exact")
+
+
+@dataclass(frozen=True)
+class Blob(_Replace):
+    """An isosurface ``sum_i s_i R^2 / |p - c_i|^2 = threshold`` (metaballs).
+
+    Parameters
+    ----------
+    centers : (N, 3) float
+        Source positions, N >= 1.
+    radius : float
+        R: one source of strength ``threshold`` alone is a sphere of radius R.
+    strengths : (N,) float or None
+        s_i (default all 1); negative strengths subtract.
+    threshold : float > 0
+    zones : int in [2, 4096]
+        Number of shells of the tutorial's zone table (10 in the tutorial).
+    method : {"zones", "exact"}
+        "zones" intersects the piecewise-quadratic approximation;
+        "exact" finds the true isosurface to ``tolerance``.
+    tolerance : float or None
+        Distance tolerance of "exact" (default 1e-8 R sqrt(min|s|/threshold)).
+    """
+
+    centers: tuple[Vec3, ...] = ((0.0, 0.0, 0.0),)
+    radius: float = 1.0
+    strengths: Optional[tuple[float, ...]] = None
+    threshold: float = 1.0
+    zones: int = 10
+    method: str = "zones"
+    tolerance: Optional[float] = None
+    material: str = "default"
+    name: Optional[str] = None
+
+    def __post_init__(self) -> None:
+        c = self.centers
+        if isinstance(c, np.ndarray):
+            if c.ndim != 2 or c.shape[1] != 3:
+                v.fail("blob.centers", f"must have shape (N, 3), got {c.shape}")
+            c = c.tolist()
+        if isinstance(c, (str, bytes)) or not hasattr(c, "__len__") or len(c) == 0:
+            v.fail("blob.centers", "must be a non-empty list of (x, y, z) points")
+        _set(self, "centers", tuple(v.vec3(p, f"blob.centers[{i}]") for i, p in enumerate(c)))
+        _set(self, "radius", v.real(self.radius, "blob.radius", lo=0, lo_open=True))
+        if self.strengths is not None:
+            s = self.strengths
+            if isinstance(s, np.ndarray):
+                s = s.tolist()
+            if not hasattr(s, "__len__") or len(s) != len(self.centers):
+                v.fail("blob.strengths", f"must have one value per centre ({len(self.centers)})")
+            s = tuple(v.real(x, f"blob.strengths[{i}]") for i, x in enumerate(s))
+            if not any(x > 0 for x in s):
+                v.fail("blob.strengths", "at least one strength must be > 0")
+            _set(self, "strengths", s)
+        _set(self, "threshold", v.real(self.threshold, "blob.threshold", lo=0, lo_open=True))
+        _set(self, "zones", v.integer(self.zones, "blob.zones", lo=2, hi=4096))
+        v.choice(self.method, "blob.method", BLOB_METHODS)
+        if self.tolerance is not None:
+            _set(self, "tolerance", v.real(self.tolerance, "blob.tolerance", lo=0, lo_open=True))
+        v.name(self.material, "blob.material")
+        v.name(self.name, "blob.name")
+
+    def strength_array(self) -> np.ndarray:
+        if self.strengths is None:
+            return np.ones(len(self.centers))
+        return np.asarray(self.strengths, dtype=float)
+
+    def centroid(self) -> Vec3:
+        return tuple(np.mean(np.asarray(self.centers), axis=0).tolist())  # type: ignore[return-value]
+
+
+Shape = Union[Sphere, Plane, Blob]
+
+
+# --------------------------------------------------------------------------
+# lights
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PointLight(_Replace):
+    """A point light adding ``albedo color intensity max(0, n.l) g(r)`` (Lambert)
+    and the matching Blinn-Phong term, with g = 1 (``falloff="none"``, as in the
+    tutorial) or 1/r^2 (``"inverse_square"``)."""
+
+    position: Vec3 = (0.0, 10.0, 0.0)
+    color: Vec3 = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+    falloff: str = "none"
+
+    def __post_init__(self) -> None:
+        _set(self, "position", v.vec3(self.position, "light.position"))
+        _set(self, "color", v.color(self.color, "light.color"))
+        _set(self, "intensity", v.real(self.intensity, "light.intensity", lo=0))
+        v.choice(self.falloff, "light.falloff", ("none", "inverse_square"))
+
+
+# --------------------------------------------------------------------------
+# environment
+# --------------------------------------------------------------------------
+
+ENV_KINDS = ("constant", "latlong", "cubemap", "sky")
+
+
+@dataclass(frozen=True, eq=False)
+class Environment:
+    """Radiance arriving from infinity; build with the class methods.
+
+    ``constant(color)``; ``latlong(array_or_path, scale=1)`` an equirectangular
+    image (H, W, 3) in linear light; ``cubemap(faces, scale=1)`` six square
+    images in the OpenGL order +x, -x, +y, -y, +z, -z; ``sky(...)`` a
+    procedural zenith-horizon gradient with an optional sun disc.
+    """
+
+    kind: str = "constant"
+    color: Vec3 = (0.0, 0.0, 0.0)
+    image: Optional[np.ndarray] = None        # latlong (H, W, 3) or cube (6, S, S, 3), float32
+    path: Union[str, tuple[str, ...], None] = None  # where the image came from, for save_scene
+    scale: float = 1.0
+    zenith: Vec3 = (0.1, 0.3, 0.8)
+    horizon: Vec3 = (0.7, 0.8, 1.0)
+    ground: Vec3 = (0.25, 0.22, 0.2)
+    sun_direction: Optional[Vec3] = None
+    sun_color: Vec3 = (0.0, 0.0, 0.0)
+    sun_size: float = 0.5                       # angular radius, degrees
+
+    def __post_init__(self) -> None:
+        v.choice(self.kind, "environment.kind", ENV_KINDS)
+        _set(self, "color", v.color(self.color, "environment.color"))
+        _set(self, "scale", v.real(self.scale, "environment.scale", lo=0))
+        for f in ("zenith", "horizon", "ground", "sun_color"):
+            _set(self, f, v.color(getattr(self, f), f"environment.{f}"))
+        if self.sun_direction is not None:
+            _set(self, "sun_direction", v.vec3(self.sun_direction, "environment.sun_direction", nonzero=True))
+        _set(self, "sun_size", v.real(self.sun_size, "environment.sun_size", lo=0, hi=90))
+        if self.kind in ("latlong", "cubemap"):
+            img = self.image
+            if img is None:
+                v.fail("environment.image", f"a {self.kind} environment needs an image")
+            img = np.ascontiguousarray(img, dtype=np.float32)
+            if self.kind == "latlong":
+                if img.ndim != 3 or img.shape[2] not in (3, 4) or img.shape[0] < 1 or img.shape[1] < 1:
+                    v.fail("environment.image", f"must have shape (H, W, 3) with H, W >= 1, got {img.shape}")
+                img = np.ascontiguousarray(img[:, :, :3])
+            else:
+                if img.ndim != 4 or img.shape[0] != 6 or img.shape[1] != img.shape[2] or img.shape[3] < 3 \
+                        or img.shape[1] < 1:
+                    v.fail("environment.image", f"cube map faces must be 6 square images (6, S, S, 3), got {img.shape}")
+                img = np.ascontiguousarray(img[..., :3])
+            bad = int(np.count_nonzero(~np.isfinite(img)))
+            if bad:
+                v.fail("environment.image", f"has {bad} NaN or infinite texel values")
+            if img.min() < 0:
+                v.fail("environment.image", "texels must be >= 0 (linear radiance)")
+            img.setflags(write=False)
+            _set(self, "image", img)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Environment):
+            return NotImplemented
+        for f in dataclasses.fields(self):
+            if f.name == "path":  # provenance, not content
+                continue
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+                if a is None or b is None or a.shape != b.shape or not np.array_equal(a, b):
+                    return False
+            elif a != b:
+                return False
+        return True
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @classmethod
+    def constant(cls, color: Union[float, Sequence[float]] = 1.0) -> "Environment":
+        return cls(kind="constant", color=color)  # type: ignore[arg-type]
+
+    @classmethod
+    def latlong(cls, image: Union[np.ndarray, str, Path], scale: float = 1.0) -> "Environment":
+        path = None
+        if isinstance(image, (str, Path)):
+            from .io import read_image
+            path = str(image)
+            image = read_image(image)
+        return cls(kind="latlong", image=image, path=path, scale=scale)
+
+    @classmethod
+    def cubemap(cls, faces: Union[np.ndarray, Sequence[Union[np.ndarray, str, Path]]],
+                scale: float = 1.0) -> "Environment":
+        path = None
+        if not isinstance(faces, np.ndarray):
+            if len(faces) != 6:
+                v.fail("environment.faces", f"a cube map needs 6 faces (+x, -x, +y, -y, +z, -z), got {len(faces)}")
+            if all(isinstance(f, (str, Path)) for f in faces):
+                path = tuple(str(f) for f in faces)
+            from .io import read_image
+            arrs = [read_image(f) if isinstance(f, (str, Path)) else np.asarray(f, dtype=np.float32) for f in faces]
+            shapes = {a.shape for a in arrs}
+            if len(shapes) != 1:
+                v.fail("environment.faces", f"faces differ in shape: {sorted(shapes)}")
+            faces = np.stack([a[..., :3] for a in arrs])
+        return cls(kind="cubemap", image=faces, path=path, scale=scale)
+
+    @classmethod
+    def sky(cls, zenith: Sequence[float] = (0.1, 0.3, 0.8), horizon: Sequence[float] = (0.7, 0.8, 1.0),
+            ground: Sequence[float] = (0.25, 0.22, 0.2), sun_direction: Optional[Sequence[float]] = None,
+            sun_color: Union[float, Sequence[float]] = 0.0, sun_size: float = 0.5) -> "Environment":
+        return cls(kind="sky", zenith=zenith, horizon=horizon, ground=ground,  # type: ignore[arg-type]
+                   sun_direction=sun_direction, sun_color=sun_color, sun_size=sun_size)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------
+# scene
+# --------------------------------------------------------------------------
+
+SAMPLERS = ("sobol", "random")
+SHADOWS = ("opaque", "transmissive")
+
+
+@dataclass(frozen=True, eq=False)
+class Scene(_Replace):
+    """Everything a render needs.
+
+    Parameters
+    ----------
+    width, height : int >= 1
+        Image size in pixels.
+    camera : Camera
+    materials : dict[str, Material]
+        Named materials; an object naming "default" without defining it gets
+        ``Material()``.
+    objects : list of Sphere, Plane, Blob
+        Object ids (the ``object`` AOV) are positions in this list.
+    lights : list of PointLight
+    environment : Environment or None
+        None is black.
+    max_depth : int
+        Hard cap on path vertices (Russian roulette ends most paths earlier).
+    rr_depth : int
+        Depth from which Russian roulette on the throughput starts.
+    shadows : {"opaque", "transmissive"}
+        Opaque (the tutorial's) or attenuated by dielectrics' transmission and
+        absorption, without refraction of the shadow ray (no caustics).
+    """
+
+    width: int = 640
+    height: int = 480
+    camera: Camera = field(default_factory=Camera)
+    materials: Mapping[str, Material] = field(default_factory=dict)
+    objects: Sequence[Shape] = field(default_factory=tuple)
+    lights: Sequence[PointLight] = field(default_factory=tuple)
+    environment: Optional[Environment] = None
+    max_depth: int = 32
+    rr_depth: int = 8
+    shadows: str = "opaque"
+
+    def __post_init__(self) -> None:
+        _set(self, "width", v.integer(self.width, "scene.width", lo=1, hi=1 << 15))
+        _set(self, "height", v.integer(self.height, "scene.height", lo=1, hi=1 << 15))
+        if not isinstance(self.camera, Camera):
+            v.fail("scene.camera", f"must be a lentis.Camera, got {type(self.camera).__name__}")
+        if not isinstance(self.materials, Mapping):
+            v.fail("scene.materials", "must be a dict of name -> Material")
+        mats = dict(self.materials)
+        for k, m in mats.items():
+            v.name(k, "scene.materials key")
+            if not isinstance(m, Material):
+                v.fail(f"materials.{k}", f"must be a lentis.Material, got {type(m).__name__}")
+        _set(self, "materials", mats)
+        objs = tuple(self.objects)
+        names: set[str] = set()
+        for i, o in enumerate(objs):
+            if not isinstance(o, (Sphere, Plane, Blob)):
+                v.fail(f"objects[{i}]", f"must be a Sphere, Plane or Blob, got {type(o).__name__}")
+            if o.material not in mats and o.material != "default":
+                known = ", ".join(repr(k) for k in mats) or "none defined"
+                v.fail(f"objects[{i}].material", f"unknown material {o.material!r} (known: {known})")
+            if o.name is not None:
+                if o.name in names:
+                    v.fail(f"objects[{i}].name", f"duplicate object name {o.name!r}")
+                names.add(o.name)
+        _set(self, "objects", objs)
+        lights = tuple(self.lights)
+        for i, light in enumerate(lights):
+            if not isinstance(light, PointLight):
+                v.fail(f"lights[{i}]", f"must be a lentis.PointLight, got {type(light).__name__}")
+        _set(self, "lights", lights)
+        if self.environment is not None and not isinstance(self.environment, Environment):
+            v.fail("scene.environment", "must be a lentis.Environment or None")
+        _set(self, "max_depth", v.integer(self.max_depth, "scene.max_depth", lo=1, hi=1 << 16))
+        _set(self, "rr_depth", v.integer(self.rr_depth, "scene.rr_depth", lo=1, hi=1 << 16))
+        v.choice(self.shadows, "scene.shadows", SHADOWS)
+        cam = self.camera
+        if isinstance(cam.focus_on, str) and cam.focus_on not in names:
+            v.fail("camera.focus_on", f"no object is named {cam.focus_on!r}")
+        # the focus plane must lie in front of the camera
+        self.focus_distance()
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Scene):
+            return NotImplemented
+        return all(getattr(self, f.name) == getattr(other, f.name) for f in dataclasses.fields(self))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def object_named(self, name: str) -> Shape:
+        for o in self.objects:
+            if o.name == name:
+                return o
+        raise KeyError(name)
+
+    def material_of(self, obj: Shape) -> Material:
+        return self.materials.get(obj.material, Material())
+
+    def focus_distance(self) -> float:
+        """The focus plane's distance along the viewing direction."""
+        cam = self.camera
+        if cam.focus_on is None:
+            return cam.focus_distance if cam.focus_distance is not None else cam.look_distance
+        point = cam.focus_on if not isinstance(cam.focus_on, str) else self.object_named(cam.focus_on).centroid()
+        d = cam.depth_of(point)
+        if not d > 0:
+            v.fail("camera.focus_on", f"the focus point lies behind the camera (depth {d:g})")
+        return d

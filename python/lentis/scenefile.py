@@ -1,0 +1,319 @@
+"""TOML scene files: :func:`load_scene` and :func:`save_scene`.
+
+A scene file states only what differs from the defaults::
+
+    width = 640
+    height = 480
+
+    [camera]
+    position = [0.0, 1.0, -5.0]
+    fov = 60.0
+    aperture = 0.05
+
+    [materials.glass]
+    ior = 1.5
+    transmission = 1.0
+    reflection = 1.0
+
+    [[objects]]
+    type = "sphere"          # sphere | plane | blob
+    center = [0.0, 0.0, 0.0]
+    radius = 1.0
+    material = "glass"
+
+    [[lights]]
+    position = [5.0, 5.0, -5.0]
+
+    [environment]
+    kind = "sky"             # constant | latlong | cubemap | sky
+    # latlong: path = "sky.exr" (relative to this file), cubemap: paths = [6 files]
+
+Saving then loading gives back an equal :class:`Scene` (floats are written
+with their shortest exact representation). An environment image given as an
+array is written beside the scene file as OpenEXR (float32, lossless).
+Errors name the file, the field and, where it can be found, the line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import sys
+from pathlib import Path
+from typing import Any, Optional, Union
+
+from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["load_scene", "save_scene", "scene_to_dict", "scene_from_dict"]
+
+PathLike = Union[str, Path]
+
+_SHAPES = {"sphere": Sphere, "plane": Plane, "blob": Blob}
+_SCENE_KEYS = {"width", "height", "camera", "materials", "objects", "lights", "environment",
+               "max_depth", "rr_depth", "shadows"}
+_ENV_KEYS = {"kind", "color", "path", "paths", "scale", "zenith", "horizon", "ground",
+             "sun_direction", "sun_color", "sun_size"}
+
+
+class SceneFileError(ValueError):
+    """A scene file that cannot be read: names the file, the field and the line."""
+
+
+def _fields(cls: type) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls)}
+
+
+def _line_of(text: Optional[str], key: str, after: Optional[str] = None, nth: int = 0) -> Optional[int]:
+    """Best-effort line number of `key = ...` (after the nth header `after`)."""
+    if text is None:
+        return None
+    lines = text.splitlines()
+    start = 0
+    if after is not None:
+        hdr = re.compile(r"^\s*\[+\s*" + re.escape(after) + r"\s*\]+\s*(#.*)?$")
+        hits = [i for i, ln in enumerate(lines) if hdr.match(ln)]
+        if len(hits) > nth:
+            start = hits[nth] + 1
+    pat = re.compile(r"^\s*[\"']?" + re.escape(key) + r"[\"']?\s*=")
+    for i in range(start, len(lines)):
+        if i > start and after is not None and lines[i].lstrip().startswith("["):
+            break
+        if pat.match(lines[i]):
+            return i + 1
+    return None
+
+
+class _Ctx:
+    def __init__(self, source: str, text: Optional[str], base: Path) -> None:
+        self.source, self.text, self.base = source, text, base
+
+    def error(self, field: str, msg: str, key: Optional[str] = None, section: Optional[str] = None,
+              nth: int = 0) -> SceneFileError:
+        line = _line_of(self.text, key, section, nth) if key else None
+        where = f"{self.source}:{line}" if line else self.source
+        return SceneFileError(f"{where}: {field}: {msg}")
+
+    def wrap(self, exc: ValueError, key: Optional[str] = None, section: Optional[str] = None,
+             nth: int = 0) -> SceneFileError:
+        msg = str(exc)
+        field_key = key
+        if field_key is None:
+            m = re.match(r"^[\w]+(?:\[\d+\])?\.(\w+)", msg)
+            field_key = m.group(1) if m else None
+        line = _line_of(self.text, field_key, section, nth) if field_key else None
+        where = f"{self.source}:{line}" if line else self.source
+        return SceneFileError(f"{where}: {msg}")
+
+
+def _check_keys(ctx: _Ctx, data: Any, allowed: set[str], where: str, section: Optional[str], nth: int = 0) -> None:
+    if not isinstance(data, dict):
+        raise ctx.error(where, f"must be a table, got {type(data).__name__}")
+    for k in data:
+        if k not in allowed:
+            raise ctx.error(f"{where}.{k}", f"unknown key (allowed: {', '.join(sorted(allowed))})",
+                            key=k, section=section, nth=nth)
+
+
+def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optional[str] = None,
+                    base: Optional[Path] = None) -> Scene:
+    """Build a :class:`Scene` from the parsed TOML structure."""
+    ctx = _Ctx(source, text, base or Path("."))
+    _check_keys(ctx, data, _SCENE_KEYS, "scene", None)
+    top = {k: data[k] for k in ("width", "height", "max_depth", "rr_depth", "shadows") if k in data}
+
+    cam_data = data.get("camera", {})
+    _check_keys(ctx, cam_data, _fields(Camera), "camera", "camera")
+    try:
+        camera = Camera(**cam_data)
+    except (ValueError, TypeError) as e:
+        raise ctx.wrap(ValueError(str(e)), section="camera") from None
+
+    mats_data = data.get("materials", {})
+    if not isinstance(mats_data, dict):
+        raise ctx.error("materials", "must be a table of named materials")
+    materials = {}
+    for name, md in mats_data.items():
+        _check_keys(ctx, md, _fields(Material), f"materials.{name}", f"materials.{name}")
+        try:
+            materials[name] = Material(**md)
+        except ValueError as e:
+            raise ctx.wrap(ValueError(f"materials.{name}: {e}"), section=f"materials.{name}") from None
+
+    objects = []
+    obj_list = data.get("objects", [])
+    if not isinstance(obj_list, list):
+        raise ctx.error("objects", "must be an array of tables ([[objects]])")
+    for i, od in enumerate(obj_list):
+        if not isinstance(od, dict):
+            raise ctx.error(f"objects[{i}]", "must be a table")
+        od = dict(od)
+        kind = od.pop("type", None)
+        if kind not in _SHAPES:
+            raise ctx.error(f"objects[{i}].type", f"must be one of {', '.join(_SHAPES)}, got {kind!r}",
+                            key="type", section="objects", nth=i)
+        cls = _SHAPES[kind]
+        _check_keys(ctx, od, _fields(cls), f"objects[{i}]", "objects", nth=i)
+        try:
+            objects.append(cls(**od))
+        except ValueError as e:
+            raise ctx.wrap(ValueError(f"objects[{i}].{str(e).split('.', 1)[-1]}"), section="objects",
+                           nth=i) from None
+
+    lights = []
+    light_list = data.get("lights", [])
+    if not isinstance(light_list, list):
+        raise ctx.error("lights", "must be an array of tables ([[lights]])")
+    for i, ld in enumerate(light_list):
+        _check_keys(ctx, ld, _fields(PointLight), f"lights[{i}]", "lights", nth=i)
+        try:
+            lights.append(PointLight(**ld))
+        except ValueError as e:
+            raise ctx.wrap(ValueError(f"lights[{i}].{str(e).split('.', 1)[-1]}"), section="lights",
+                           nth=i) from None
+
+    env = None
+    if "environment" in data:
+        ed = dict(data["environment"])
+        _check_keys(ctx, ed, _ENV_KEYS, "environment", "environment")
+        kind = ed.pop("kind", "constant")
+        try:
+            if kind in ("latlong", "cubemap"):
+                scale = ed.pop("scale", 1.0)
+                if kind == "latlong":
+                    if "path" not in ed:
+                        raise ctx.error("environment.path", "a latlong environment needs path = \"image\"")
+                    p = ctx.base / ed.pop("path")
+                    if not p.exists():
+                        raise ctx.error("environment.path", f"file not found: {p}", key="path",
+                                        section="environment")
+                    env = Environment.latlong(p, scale=scale)
+                else:
+                    paths = ed.pop("paths", None)
+                    if not isinstance(paths, list) or len(paths) != 6:
+                        raise ctx.error("environment.paths", "a cubemap needs 6 face files (+x, -x, +y, -y, +z, -z)",
+                                        key="paths", section="environment")
+                    files = [ctx.base / q for q in paths]
+                    for f in files:
+                        if not f.exists():
+                            raise ctx.error("environment.paths", f"file not found: {f}", key="paths",
+                                            section="environment")
+                    env = Environment.cubemap(files, scale=scale)
+                if ed:
+                    raise ctx.error("environment", f"keys {sorted(ed)} do not apply to kind {kind!r}")
+            else:
+                env = Environment(kind=kind, **ed)
+        except SceneFileError:
+            raise
+        except ValueError as e:
+            raise ctx.wrap(e, section="environment") from None
+
+    try:
+        return Scene(camera=camera, materials=materials, objects=objects, lights=lights,
+                     environment=env, **top)
+    except ValueError as e:
+        raise ctx.wrap(e) from None
+
+
+def load_scene(path: PathLike) -> Scene:
+    """Read a TOML scene file; errors name the file, the field and the line."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"scene file not found: {p}")
+    if p.suffix.lower() == ".txt":
+        raise SceneFileError(f"{p}: the tutorial's text format is not supported yet; use a .toml scene")
+    text = p.read_text(encoding="utf-8")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SceneFileError(f"{p}: malformed TOML: {e}") from None
+    return scene_from_dict(data, source=str(p), text=text, base=p.parent)
+
+
+def _changed(obj: Any, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        if f.name in skip:
+            continue
+        value = getattr(obj, f.name)
+        default = f.default if f.default is not dataclasses.MISSING else (
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else dataclasses.MISSING)  # type: ignore[misc]
+        if value is None or value == default:
+            continue
+        out[f.name] = _plain(value)
+    return out
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_plain(x) for x in value]
+    return value
+
+
+def scene_to_dict(scene: Scene, *, env_writer: Any = None) -> dict[str, Any]:
+    """The TOML structure of a scene, holding only non-default values."""
+    d: dict[str, Any] = {}
+    for k in ("width", "height", "max_depth", "rr_depth", "shadows"):
+        f = next(x for x in dataclasses.fields(Scene) if x.name == k)
+        if getattr(scene, k) != f.default:
+            d[k] = getattr(scene, k)
+    cam = _changed(scene.camera)
+    if cam:
+        d["camera"] = cam
+    if scene.materials:
+        d["materials"] = {k: _changed(m) for k, m in scene.materials.items()}
+    if scene.objects:
+        objs = []
+        for o in scene.objects:
+            kind = next(k for k, c in _SHAPES.items() if isinstance(o, c))
+            objs.append({"type": kind, **_changed(o)})
+        d["objects"] = objs
+    if scene.lights:
+        d["lights"] = [_changed(light) for light in scene.lights]
+    env = scene.environment
+    if env is not None:
+        ed: dict[str, Any] = {"kind": env.kind}
+        if env.kind in ("latlong", "cubemap"):
+            if env_writer is None:
+                raise ValueError("environment.image: an image environment needs a file to be saved with")
+            ed.update(env_writer(env))
+            if env.scale != 1.0:
+                ed["scale"] = env.scale
+        else:
+            ed.update(_changed(env, skip=("kind", "image", "path", "scale")))
+        d["environment"] = ed
+    return d
+
+
+def save_scene(scene: Scene, path: PathLike) -> None:
+    """Write a scene as TOML, only the values that differ from the defaults.
+
+    An image environment is referenced by its original file when it came
+    from one, else written beside the scene as ``<stem>.env.exr`` (latlong) or
+    ``<stem>.env.<face>.exr`` (cube map faces px, nx, py, ny, pz, nz).
+    """
+    import tomli_w
+
+    p = Path(path)
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a lentis.Scene, got {type(scene).__name__}")
+
+    def env_writer(env: Environment) -> dict[str, Any]:
+        from .io import write_image
+        if env.kind == "latlong":
+            out = p.with_name(p.stem + ".env.exr")
+            write_image(out, env.image)
+            return {"path": out.name}
+        names = []
+        for face, tag in zip(env.image, ("px", "nx", "py", "ny", "pz", "nz")):
+            out = p.with_name(f"{p.stem}.env.{tag}.exr")
+            write_image(out, face)
+            names.append(out.name)
+        return {"paths": names}
+
+    data = scene_to_dict(scene, env_writer=env_writer)
+    p.write_text(tomli_w.dumps(data), encoding="utf-8")
