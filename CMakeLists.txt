@@ -29,3 +29,5 @@ if(LENTIS_SANITIZE)
 endif()
 
 install(TARGETS _core LIBRARY DESTINATION lentis)
+# the bundled scenes, so that `lentis render` works from any directory
+install(DIRECTORY scenes/ DESTINATION lentis/scenes FILES_MATCHING PATTERN "*.toml")

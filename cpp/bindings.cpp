@@ -217,7 +217,7 @@ PYBIND11_MODULE(_core, m) {
         })
         .def("render_pass", [](const Scene& s, py::array_t<double, py::array::c_style> accum,
                                uint32_t sample_begin, uint32_t sample_end, uint64_t seed, int threads,
-                               py::object progress, py::object active) {
+                               py::object progress, py::object active, py::object accum_even) {
             const Camera& c = s.camera;
             if (accum.ndim() != 3 || accum.shape(0) != c.height || accum.shape(1) != c.width || accum.shape(2) != 3)
                 throw py::value_error("accumulation buffer must have shape (height, width, 3)");
@@ -232,13 +232,21 @@ PYBIND11_MODULE(_core, m) {
                     throw py::value_error("active mask must have shape (height, width)");
                 st.active = mask.data();
             }
+            py::array_t<double, py::array::c_style> even;
+            if (!accum_even.is_none()) {
+                even = accum_even.cast<py::array_t<double, py::array::c_style>>();
+                if (even.ndim() != 3 || even.shape(0) != c.height || even.shape(1) != c.width || even.shape(2) != 3)
+                    throw py::value_error("even accumulation buffer must have shape (height, width, 3)");
+                st.accum_even = even.mutable_data();
+            }
             RenderJob job(s, accum.mutable_data(), st);
             run_job(job, progress);
             py::dict out;
             out["nonfinite"] = job.nonfinite();
             return out;
         }, py::arg("accum"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
-           py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none())
+           py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),
+           py::arg("accum_even") = py::none())
         .def("intersect", [](const Scene& s, A3 o, A3 d) -> py::object {
             Ray r{vec(o, "origin"), normalize(vec(d, "direction"))};
             if (length_sq(r.d) == 0) throw py::value_error("direction must be non-zero");

@@ -30,7 +30,7 @@ Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, double dist, Th
         if (dot(dir, h.ng) < 0) tr *= m.transmission;
         else if (max_comp(m.absorption) > 0) tr *= vexp(-h.t * m.absorption);
         if (max_comp(tr) <= 0) return tr;
-        Vec3 no = offset_ray_origin(h.p, h.ng, dir, h.scale);
+        Vec3 no = offset_ray_origin(h.p, h.ng, dir, h.scale, h.err);
         remaining -= length(no - r.o);
         if (!(remaining > 0)) return tr;
         r.o = no;
@@ -58,12 +58,12 @@ MediumStack media_at(const Scene& scene, Vec3 p) {
 }
 
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
-                    Vec3 d, double scale, ThreadScratch& scratch) {
+                    Vec3 d, double scale, double err, ThreadScratch& scratch) {
     Color out{0, 0, 0};
     if (scene.lights.empty()) return out;
     Color albedo = mat.albedo(p);
     bool has_spec = max_comp(mat.specular) > 0;
-    Vec3 o = offset_ray_origin(p, ng_f, ng_f, scale);
+    Vec3 o = offset_ray_origin(p, ng_f, ng_f, scale, err);
     for (const PointLight& L : scene.lights) {
         Vec3 lv = L.position - p;
         double dist2 = length_sq(lv);
@@ -127,7 +127,7 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
             if (u_branch < wr) {
                 Vec3 dir = reflect(r.d, ns_f);
                 if (dot(dir, ng_f) <= 0) dir = reflect(r.d, ng_f);
-                r = {offset_ray_origin(h.p, h.ng, dir, h.scale), dir};
+                r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
                 v.event = 1;
             } else if (u_branch < wr + wt) {
                 Vec3 dir = refract(r.d, ns_f, n1 / n2, cos_t);
@@ -136,17 +136,17 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
                     fresnel_dielectric(std::max(0.0, -dot(r.d, ng_f)), n1, n2, &ct);
                     dir = refract(r.d, ng_f, n1 / n2, ct);
                 }
-                r = {offset_ray_origin(h.p, h.ng, dir, h.scale), dir};
+                r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
                 if (entering) media.push({obj, mat.ior, mat.absorption});
                 else media.remove(obj);
                 v.event = 2;
             } else {
-                L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, scratch);
+                L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, scratch);
                 if (record) { v.event = 3; v.throughput = beta; record->push_back(v); }
                 break;
             }
         } else {
-            L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, scratch);
+            L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, scratch);
             if (!(mat.reflection > 0)) {
                 if (record) { v.event = 3; v.throughput = beta; record->push_back(v); }
                 break;
@@ -154,7 +154,7 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
             beta *= mat.reflection;
             Vec3 dir = reflect(r.d, ns_f);
             if (dot(dir, ng_f) <= 0) dir = reflect(r.d, ng_f);
-            r = {offset_ray_origin(h.p, h.ng, dir, h.scale), dir};
+            r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
             v.event = 4;
         }
         if (depth + 1 >= opt.rr_depth) {

@@ -81,6 +81,6 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
 
 // Local shading at a hit: Lambert + Blinn-Phong from every unshadowed light.
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
-                    Vec3 d, double scale, ThreadScratch& scratch);
+                    Vec3 d, double scale, double err, ThreadScratch& scratch);
 
 }  // namespace lentis

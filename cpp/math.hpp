@@ -70,9 +70,11 @@ constexpr double kOffsetRel = 2.3283064365386963e-10;  // 2^-32
 
 // Offsets p along the geometric normal ng to the side that direction w leaves
 // to. `scale` is the magnitude that bounds the hit point's rounding error
-// (max |coordinate| of the point and of the primitive it lies on).
-inline Vec3 offset_ray_origin(Vec3 p, Vec3 ng, Vec3 w, double scale) {
-    double eps = kOffsetRel * std::max(scale, max_abs(p));
+// (max |coordinate| of the point and of the primitive it lies on); `err` is
+// an absolute error bound of the hit point beyond rounding (the distance
+// tolerance of an iteratively found surface), offset past fourfold.
+inline Vec3 offset_ray_origin(Vec3 p, Vec3 ng, Vec3 w, double scale, double err = 0) {
+    double eps = std::max(kOffsetRel * std::max(scale, max_abs(p)), 4 * err);
     if (eps == 0) eps = std::numeric_limits<double>::min();
     return dot(w, ng) > 0 ? p + eps * ng : p - eps * ng;
 }

@@ -55,7 +55,7 @@ void RenderJob::worker() {
                 for (int x = x0; x < x1; ++x) {
                     const uint64_t pixel = uint64_t(y) * W + x;
                     if (st_.active && !st_.active[pixel]) continue;
-                    Color sum{0, 0, 0};
+                    Color sum{0, 0, 0}, even{0, 0, 0};
                     for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
                         Sampler sampler(scene_.options.sampler, st_.seed, pixel, s);
                         double fx = sampler.get(), fy = sampler.get();
@@ -68,9 +68,14 @@ void RenderJob::worker() {
                             continue;
                         }
                         sum += c;
+                        if ((s & 1) == 0) even += c;
                     }
                     double* a = accum_ + pixel * 3;
                     a[0] += sum.x; a[1] += sum.y; a[2] += sum.z;
+                    if (st_.accum_even) {
+                        double* e = st_.accum_even + pixel * 3;
+                        e[0] += even.x; e[1] += even.y; e[2] += even.z;
+                    }
                 }
             }
             done_.fetch_add(1);

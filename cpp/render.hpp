@@ -23,6 +23,9 @@ struct PassSettings {
     int threads = 1;
     // adaptive sampling: pixels whose mask entry is 0 are skipped (may be null)
     const uint8_t* active = nullptr;
+    // when not null, also receives the sum of the even-indexed samples, from
+    // which the per-pixel error of the mean is estimated
+    double* accum_even = nullptr;
 };
 
 class RenderJob {

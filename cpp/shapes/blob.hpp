@@ -174,6 +174,7 @@ struct Blob {
         Vec3 n = normal(h.p);
         h.ng = length_sq(n) > 0 ? n : -r.d;
         h.scale = scale;
+        h.err = method == BlobMethod::Exact ? tolerance : 0.0;
     }
 
 private:

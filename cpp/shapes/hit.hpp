@@ -13,6 +13,7 @@ struct Hit {
     Vec3 p;            // hit point
     Vec3 ng;           // outward unit geometric normal (not face-forwarded)
     double scale = 0;  // magnitude bounding the rounding error of p
+    double err = 0;    // absolute error bound of p beyond rounding (iterative surfaces)
     ShapeKind kind = ShapeKind::Sphere;
     int prim = -1;     // index within its kind
 };

@@ -146,23 +146,21 @@ class Renderer:
         self.threads = _threads(threads)
         self.sampler = v.choice(sampler, "sampler", SAMPLERS)
         self._core = build_core_scene(scene, sampler)
-        self._sum = np.zeros((scene.height, scene.width, 3), dtype=np.float64)
-        self.spp = 0
+        shape = (scene.height, scene.width, 3)
+        self._sum = np.zeros(shape, dtype=np.float64)
+        self._even = np.zeros(shape, dtype=np.float64)
+        #: samples taken so far in each pixel, int64 (H, W)
+        self.pixel_spp = np.zeros(shape[:2], dtype=np.int64)
         self.seconds = 0.0
         self.nonfinite = 0
 
-    def step(self, spp: int = 1, *, progress: Union[bool, Callable[[int, int], Any]] = False) -> "Renderer":
-        """Render ``spp`` more samples per pixel and add them to the mean.
+    @property
+    def spp(self) -> int:
+        """Samples per pixel so far (the largest count when sampling was adaptive)."""
+        return int(self.pixel_spp.max())
 
-        ``progress`` is True for a progress bar, or a callable
-        ``f(tiles_done, tiles_total)`` called about every 50 ms from the
-        calling thread; a callable returning True cancels the render
-        (:class:`RenderCancelled`), as does KeyboardInterrupt, and the
-        accumulated image is then left as it was before the step.
-        """
-        spp = v.integer(spp, "spp", lo=1, hi=1 << 24)
-        if self.spp + spp >= 1 << 32:
-            v.fail("spp", "total samples per pixel must stay below 2^32")
+    def _pass(self, counts: np.ndarray, add: np.ndarray, progress: Any) -> None:
+        """Adds add[p] samples to every pixel p, grouped by current count."""
         bar = None
         cb: Any = None
         if progress is True:
@@ -173,39 +171,115 @@ class Renderer:
         elif progress is not False and progress is not None:
             v.fail("progress", "must be a bool or a callable(done, total)")
         buf = np.zeros_like(self._sum)
+        even = np.zeros_like(self._even)
         t0 = time.perf_counter()
         try:
-            stats = self._core.render_pass(buf, self.spp, self.spp + spp, self.seed, self.threads, cb)
+            groups = np.unique(np.stack([counts[add > 0], add[add > 0]], axis=1), axis=0)
+            for c, k in groups:
+                mask = (counts == c) & (add == k)
+                active = None if mask.all() else np.ascontiguousarray(mask, dtype=np.uint8)
+                stats = self._core.render_pass(buf, int(c), int(c + k), self.seed, self.threads, cb,
+                                               active, even)
+                self.nonfinite += int(stats["nonfinite"])
         finally:
             if bar is not None:
                 bar.close()
+        # only a completed step changes the image
         self.seconds += time.perf_counter() - t0
         self._sum += buf
-        self.spp += spp
-        self.nonfinite += int(stats["nonfinite"])
+        self._even += even
+        self.pixel_spp += add
+
+    def step(self, spp: int = 1, *, progress: Union[bool, Callable[[int, int], Any]] = False) -> "Renderer":
+        """Render ``spp`` more samples in every pixel and add them to the mean.
+
+        ``progress`` is True for a progress bar, or a callable
+        ``f(tiles_done, tiles_total)`` called about every 50 ms from the
+        calling thread; a callable returning True cancels the render
+        (:class:`RenderCancelled`), as does KeyboardInterrupt, and the
+        accumulated image is then left as it was before the step.
+        """
+        spp = v.integer(spp, "spp", lo=1, hi=1 << 24)
+        if self.spp + spp >= 1 << 32:
+            v.fail("spp", "total samples per pixel must stay below 2^32")
+        self._pass(self.pixel_spp, np.full_like(self.pixel_spp, spp), progress)
         return self
+
+    def error(self, floor: float = 0.1) -> np.ndarray:
+        """Estimated relative standard error of each pixel's luminance, float64 (H, W).
+
+        The mean of all n samples is compared with the mean of the even-indexed
+        ones: their difference has the variance of the full mean, so it
+        estimates its standard error without assuming independent samples (it
+        holds for the scrambled Sobol sampler too). It is divided by the pixel
+        luminance, floored at ``floor`` times the image's mean luminance so
+        that near-black pixels are not chased, and then maximised over each
+        3x3 neighbourhood, since a single difference is a noisy estimate.
+        Pixels with fewer than 2 samples get ``inf``.
+        """
+        n = self.pixel_spp
+        w = np.array([0.2126, 0.7152, 0.0722])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = (self._sum @ w) / n
+            ne = (n + 1) // 2
+            mean_even = (self._even @ w) / ne
+            lum_floor = floor * float(np.nanmean(mean)) if np.isfinite(mean).any() else 0.0
+            err = np.abs(mean - mean_even) / np.maximum(mean, max(lum_floor, 1e-300))
+        err = np.where(n >= 2, err, np.inf)
+        padded = np.pad(err, 1, mode="edge")
+        h, wd = err.shape
+        out = err.copy()
+        for dy in range(3):
+            for dx in range(3):
+                np.maximum(out, padded[dy:dy + h, dx:dx + wd], out=out)
+        return out
+
+    def adapt(self, tolerance: float, max_spp: int, *, min_spp: int = 16,
+              progress: Union[bool, Callable[[int, int], Any]] = False) -> "Renderer":
+        """Adaptive sampling: sample until each pixel's :meth:`error` is below ``tolerance``.
+
+        Every pixel first gets ``min_spp`` samples; then, in rounds, each pixel
+        whose estimated relative error exceeds ``tolerance`` doubles its sample
+        count, up to ``max_spp``. Pixels that have converged stop, the saving
+        the tutorial hoped for from "a heuristic to eliminate some of the
+        additional rays on pixels that do not benefit".
+        """
+        tol = v.real(tolerance, "tolerance", lo=0, lo_open=True)
+        max_spp = v.integer(max_spp, "max_spp", lo=2, hi=1 << 24)
+        min_spp = v.integer(min_spp, "min_spp", lo=2, hi=max_spp)
+        if self.spp < min_spp:
+            self._pass(self.pixel_spp, np.maximum(min_spp - self.pixel_spp, 0), progress)
+        while True:
+            active = (self.error() > tol) & (self.pixel_spp < max_spp)
+            if not active.any():
+                return self
+            add = np.where(active, np.minimum(self.pixel_spp, max_spp - self.pixel_spp), 0)
+            self._pass(self.pixel_spp, add, progress)
 
     @property
     def image(self) -> np.ndarray:
         """The current mean, float32 (H, W, 3) linear radiance."""
-        if self.spp == 0:
-            return np.zeros(self._sum.shape, dtype=np.float32)
-        return (self._sum / self.spp).astype(np.float32)
+        n = np.maximum(self.pixel_spp, 1)[..., None]
+        return (self._sum / n).astype(np.float32)
 
     @property
     def samples_per_second(self) -> float:
-        return self.spp * self.scene.width * self.scene.height / self.seconds if self.seconds > 0 else 0.0
+        total = float(self.pixel_spp.sum())
+        return total / self.seconds if self.seconds > 0 else 0.0
 
 
 def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = None,
-           progress: Union[bool, Callable[[int, int], Any]] = False, *, sampler: str = "sobol") -> np.ndarray:
+           progress: Union[bool, Callable[[int, int], Any]] = False, *, sampler: str = "sobol",
+           tolerance: Optional[float] = None, min_spp: int = 16,
+           return_stats: bool = False) -> Any:
     """Render a scene to a float32 ``(H, W, 3)`` array of linear radiance.
 
     Parameters
     ----------
     scene : Scene
     spp : int
-        Samples per pixel (jittered over the pixel and the lens).
+        Samples per pixel (jittered over the pixel and the lens); with
+        ``tolerance``, the most any pixel may take.
     seed : int
         Seed; same scene, spp and seed give the same image whatever ``threads``.
     threads : int or None
@@ -213,13 +287,28 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
     progress : bool or callable
         Progress bar (True) or callback, see :meth:`Renderer.step`.
     sampler : {"sobol", "random"}
+    tolerance : float or None
+        Adaptive sampling to this relative error per pixel (see
+        :meth:`Renderer.adapt`), starting from ``min_spp``.
+    return_stats : bool
+        Also return a dict with ``spp`` (per-pixel sample counts, (H, W)),
+        ``error`` (the per-pixel error estimate), ``seconds`` and
+        ``samples_per_second``.
 
     Returns
     -------
-    numpy.ndarray
+    numpy.ndarray, or (numpy.ndarray, dict) with ``return_stats``
         float32, shape (height, width, 3), row 0 at the top.
     """
-    return Renderer(scene, seed=seed, threads=threads, sampler=sampler).step(spp, progress=progress).image
+    r = Renderer(scene, seed=seed, threads=threads, sampler=sampler)
+    if tolerance is None:
+        r.step(spp, progress=progress)
+    else:
+        r.adapt(tolerance, spp, min_spp=min(min_spp, spp), progress=progress)
+    if not return_stats:
+        return r.image
+    return r.image, {"spp": r.pixel_spp.copy(), "error": r.error(), "seconds": r.seconds,
+                     "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite}
 
 
 AOVS = ("depth", "normal", "object")
