@@ -97,6 +97,14 @@ PYBIND11_MODULE(_core, m) {
     }, py::arg("cos_i"), py::arg("n1"), py::arg("n2"),
        "Unpolarised Fresnel reflectance and transmitted cosine (0 under total internal reflection).");
 
+    m.def("zone_table", [](int zones) {
+        if (zones < 2 || zones > 4096) throw py::value_error("zones must be in [2, 4096]");
+        Blob b; b.centers = {{0, 0, 0}}; b.strengths = {1.0}; b.zones = zones; b.prepare();
+        return py::make_tuple(b.knot_y, b.slope, b.icept);
+    }, py::arg("zones"),
+       "The zone table for N zones: squared normalised radii of the N-1 zone spheres (N/k) and the "
+       "slope and intercept of the piecewise-linear approximation of 1/y inside each.");
+
     m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 
     py::class_<Scene>(m, "Scene")
@@ -255,6 +263,31 @@ PYBIND11_MODULE(_core, m) {
             if (!s.intersect(r, kInf, h, scratch)) return py::none();
             return py::make_tuple(h.t, s.object_of(h), to_tuple(h.p), to_tuple(h.ng));
         }, "Closest hit (t, object_id, point, outward normal) of a ray, or None.")
+        .def("intersect_many", [](const Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> o,
+                                  py::array_t<double, py::array::c_style | py::array::forcecast> d) {
+            if (o.ndim() != 2 || o.shape(1) != 3 || d.ndim() != 2 || d.shape(1) != 3 || o.shape(0) != d.shape(0))
+                throw py::value_error("origins and directions must both have shape (N, 3)");
+            const py::ssize_t n = o.shape(0);
+            py::array_t<double> t(n);
+            py::array_t<int32_t> obj(n);
+            const double* op = o.data(); const double* dp = d.data();
+            for (py::ssize_t i = 0; i < 3 * n; ++i)
+                if (!std::isfinite(op[i]) || !std::isfinite(dp[i])) throw py::value_error("rays must be finite");
+            double* tp = t.mutable_data(); int32_t* ob = obj.mutable_data();
+            {
+                py::gil_scoped_release release;
+                ThreadScratch scratch;
+                for (py::ssize_t i = 0; i < n; ++i) {
+                    Ray r{{op[3 * i], op[3 * i + 1], op[3 * i + 2]},
+                          normalize(Vec3{dp[3 * i], dp[3 * i + 1], dp[3 * i + 2]})};
+                    Hit h;
+                    bool hit = length_sq(r.d) > 0 && s.intersect(r, kInf, h, scratch);
+                    tp[i] = hit ? h.t : kInf;
+                    ob[i] = hit ? s.object_of(h) : -1;
+                }
+            }
+            return py::make_tuple(t, obj);
+        }, "Closest-hit distances (inf on a miss) and object ids of many rays (unit-normalised directions).")
         .def("render_aovs", [](const Scene& s) {
             const Camera& c = s.camera;
             py::array_t<float> depth({c.height, c.width});

@@ -18,9 +18,18 @@
 // where F < T, a step delta is safe when the upper bound
 //   U(delta) = sum_{s>0} w_i/(d_i - delta)^2 + sum_{s<0} w_i/(d_i + delta)^2
 // (w_i = s_i R^2) stays below T, because no point within delta of the current
-// one can have a larger field. Steps are chosen by Newton on U and halved
-// until safe, then the crossing is bisected to `tolerance`. Symmetrically for
-// rays that start inside. Sheets thinner than the tolerance may be missed.
+// one can have a larger field. Far groups of sources enter U through their
+// bounding sphere and weight sums (a rigorous bound, cheap with the source
+// tree); near the surface U is summed source by source. Steps are chosen by
+// Newton on U and halved until safe, then the crossing is refined by a
+// safeguarded Newton iteration on the exact field to `tolerance`.
+// Symmetrically (lower bounds) for rays that start inside. Sheets thinner
+// than the tolerance may be missed.
+//
+// Acceleration: a bounding-sphere tree over the sources (bvh.hpp). For
+// "zones" it finds the sources whose outer zone sphere a ray meets, so a ray
+// costs what the sources along it cost, not all of them; for "exact" it bounds
+// the far field. Exact field values (near the surface, normals) are O(N).
 //
 // Normals are the normalised gradient of the field being intersected (the
 // zone approximation for "zones", the exact field for "exact").
@@ -31,6 +40,7 @@
 
 #include <vector>
 
+#include "../bvh.hpp"
 #include "hit.hpp"
 
 namespace lentis {
@@ -61,6 +71,8 @@ struct Blob {
     std::vector<double> knot_y;     // y at sphere j, j = 0..N-2 (N/(j+1))
     std::vector<double> slope, icept;  // g_N = slope_j y + icept_j inside sphere j
     std::vector<double> inv_k;      // per source T/(|s_i| R^2): y = inv_k |p-c|^2
+    std::vector<double> w;          // per source s_i R^2 / T (normalised weight)
+    SphereTree tree;                // over sources: outer zone spheres (zones) or points (exact)
     Vec3 bound_center;
     double bound_radius = 0;        // sphere containing every zone / bracket sphere
     double scale = 0;
@@ -80,35 +92,44 @@ struct Blob {
             slope[j] = (v1 - v0) / (y1 - y0);
             icept[j] = v0 - slope[j] * y0;
         }
-        inv_k.resize(centers.size());
+        const size_t n = centers.size();
+        inv_k.resize(n);
+        w.resize(n);
         n_pos = 0;
         double rr = radius * radius;
-        for (size_t i = 0; i < centers.size(); ++i) {
+        for (size_t i = 0; i < n; ++i) {
             double s = std::fabs(strengths[i]);
             inv_k[i] = s > 0 ? threshold / (s * rr) : kInf;
+            w[i] = strengths[i] * rr / threshold;
             if (strengths[i] > 0) ++n_pos;
         }
         // Bounding sphere of the region where the surface can be. Zones: the
         // outer knot spheres of the positive sources (outside them the
         // approximate field of positive sources is zero). Exact: F >= T needs
         // some positive source with s_i R^2/d^2 >= T / n_pos.
+        std::vector<double> reach(n, 0.0), tree_r(n, 0.0);
+        for (size_t i = 0; i < n; ++i) {
+            if (strengths[i] == 0) continue;
+            if (method == BlobMethod::Zones) tree_r[i] = std::sqrt(N / inv_k[i]);
+            if (strengths[i] > 0)
+                reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(double(n_pos) / inv_k[i]);
+        }
+        tree.build(centers, tree_r, w);
+        if (n_pos == 0) { bound_radius = -1; return; }
         Vec3 lo{kInf, kInf, kInf}, hi{-kInf, -kInf, -kInf};
-        std::vector<double> reach(centers.size(), 0.0);
-        for (size_t i = 0; i < centers.size(); ++i) {
+        for (size_t i = 0; i < n; ++i) {
             if (strengths[i] <= 0) continue;
-            double y_out = method == BlobMethod::Zones ? double(N) : double(n_pos);
-            reach[i] = std::sqrt(y_out / inv_k[i]);
             for (int a = 0; a < 3; ++a) {
                 lo[a] = std::min(lo[a], centers[i][a] - reach[i]);
                 hi[a] = std::max(hi[a], centers[i][a] + reach[i]);
             }
         }
-        if (n_pos == 0) { bound_radius = -1; return; }
         bound_center = 0.5 * (lo + hi);
         bound_radius = 0;
-        for (size_t i = 0; i < centers.size(); ++i)
+        for (size_t i = 0; i < n; ++i)
             if (strengths[i] > 0)
                 bound_radius = std::max(bound_radius, length(centers[i] - bound_center) + reach[i]);
+        bound_radius *= 1 + 1e-12;
         scale = max_abs(bound_center) + bound_radius;
         if (tolerance <= 0) {
             double smin = kInf;
@@ -117,17 +138,14 @@ struct Blob {
         }
     }
 
-    // Approximate (zones) or exact normalised field F/T at p.
+    // Approximate (zones) or exact field divided by the threshold, at p.
     double field(Vec3 p) const {
         double f = 0;
-        for (size_t i = 0; i < centers.size(); ++i) {
-            if (strengths[i] == 0) continue;
-            double sg = strengths[i] > 0 ? 1.0 : -1.0;
-            double y = inv_k[i] * length_sq(p - centers[i]);
-            if (method == BlobMethod::Exact) { f += sg / y; continue; }
-            int j = zone_of(y);
-            if (j >= 0) f += sg * (slope[j] * y + icept[j]);
+        if (method == BlobMethod::Exact) {
+            for (size_t i = 0; i < centers.size(); ++i) f += w[i] / length_sq(p - centers[i]);
+            return f;
         }
+        tree.query_point(p, [&](int i) { f += zone_value(i, p); });
         return f;
     }
 
@@ -137,21 +155,23 @@ struct Blob {
     // Outward normal: minus the gradient of the field being intersected.
     Vec3 normal(Vec3 p) const {
         Vec3 g;
-        for (size_t i = 0; i < centers.size(); ++i) {
-            if (strengths[i] == 0) continue;
-            double sg = strengths[i] > 0 ? 1.0 : -1.0;
+        auto add = [&](int i) {
+            if (strengths[i] == 0) return;
             Vec3 r = p - centers[i];
             double y = inv_k[i] * length_sq(r);
-            if (y == 0) continue;
+            if (y == 0) return;
+            double sg = strengths[i] > 0 ? 1.0 : -1.0;
             double dfdy;  // d(contribution)/dy
             if (method == BlobMethod::Exact) dfdy = -sg / (y * y);
             else {
                 int j = zone_of(y);
-                if (j < 0) continue;
+                if (j < 0) return;
                 dfdy = sg * slope[j];
             }
             g += (dfdy * 2 * inv_k[i]) * r;  // dy/dp = 2 inv_k r
-        }
+        };
+        if (method == BlobMethod::Exact) for (size_t i = 0; i < centers.size(); ++i) add(int(i));
+        else tree.query_point(p, add);
         return normalize(-g);
     }
 
@@ -190,12 +210,20 @@ private:
         return lo;
     }
 
+    double zone_value(int i, Vec3 p) const {
+        if (strengths[i] == 0) return 0;
+        double y = inv_k[i] * length_sq(p - centers[i]);
+        int j = zone_of(y);
+        if (j < 0) return 0;
+        return (strengths[i] > 0 ? 1.0 : -1.0) * (slope[j] * y + icept[j]);
+    }
+
     double intersect_zones(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const {
         auto& ev = scratch.events;
         ev.clear();
-        for (size_t i = 0; i < centers.size(); ++i) {
+        tree.traverse(r, tmin, tmax, [&](int i) {
             double s = strengths[i];
-            if (s == 0) continue;
+            if (s == 0) return;
             double sg = s > 0 ? 1.0 : -1.0, k = inv_k[i];
             Vec3 oc = r.o - centers[i];
             double bb = dot(oc, r.d);               // t of closest approach is -bb
@@ -217,29 +245,30 @@ private:
                 ev.push_back(e);
                 ev.push_back({t1, -e.a, -e.b, -e.c});
             }
-        }
+        });
         if (ev.size() < 2) return kInf;
         std::sort(ev.begin(), ev.end(), [](const BlobEvent& x, const BlobEvent& y) { return x.t < y.t; });
         double A = 0, B = 0, C = -1.0;  // field - 1
         for (size_t e = 0; e + 1 < ev.size(); ++e) {
             A += ev[e].a; B += ev[e].b; C += ev[e].c;
+            if (ev[e].t >= tmax) break;
             double lo = std::max(ev[e].t, tmin), hi = std::min(ev[e + 1].t, tmax);
-            if (!(lo < hi)) { if (ev[e].t >= tmax) break; continue; }
+            if (!(lo < hi)) continue;
             double t = smallest_root_in(A, B, C, lo, hi, tmin);
             if (t < kInf) return t;
         }
         return kInf;
     }
 
-    // Smallest root of A t^2 + B t + C in [lo, hi], or kInf. The quadratic is
-    // re-centred at lo to keep the coefficients well scaled.
+    // Smallest root of A t^2 + B t + C in [lo, hi] and > tmin, or kInf. The
+    // quadratic is re-centred at lo to keep the coefficients well scaled.
     static double smallest_root_in(double A, double B, double C, double lo, double hi, double tmin) {
         // p(lo + u) = A u^2 + (2 A lo + B) u + (A lo^2 + B lo + C)
         double b = 2 * A * lo + B, c = (A * lo + B) * lo + C;
-        double w = hi - lo;
+        double wd = hi - lo;
         double roots[2];
         int n = 0;
-        if (A == 0 || std::fabs(A) * w < 1e-12 * std::fabs(b)) {
+        if (A == 0 || std::fabs(A) * wd < 1e-12 * std::fabs(b)) {
             if (b != 0) roots[n++] = -c / b;
         } else {
             double disc = b * b - 4 * A * c;
@@ -250,61 +279,107 @@ private:
             roots[n++] = u0; roots[n++] = u1;
         }
         for (int i = 0; i < n; ++i)
-            if (roots[i] >= 0 && roots[i] <= w && lo + roots[i] > tmin) return lo + roots[i];
+            if (roots[i] >= 0 && roots[i] <= wd && lo + roots[i] > tmin) return lo + roots[i];
         return kInf;
     }
 
-    // exact normalised field and the bound U(delta) (upper if `up`, else lower)
-    double bound(Vec3 p, double delta, bool up, double* dUd) const {
+    // Bound of the exact normalised field over the ball of radius delta
+    // around p: an upper bound if `up`, else a lower bound, and its derivative
+    // in delta. Groups of sources whose centre sphere is small against their
+    // distance (pr < theta (D - delta)) enter through their weight sums;
+    // theta = 0 sums source by source (the tightest bound, O(N)).
+    double field_bound(Vec3 p, double delta, bool up, double theta, double* dbound) const {
         double U = 0, dU = 0;
-        for (size_t i = 0; i < centers.size(); ++i) {
-            double s = strengths[i];
-            if (s == 0) continue;
-            double sg = s > 0 ? 1.0 : -1.0;
-            double d = std::sqrt(inv_k[i] * length_sq(p - centers[i]));  // in units of the source radius
-            double dd = delta * std::sqrt(inv_k[i]);
-            // the bound moves positive sources closer (up) or farther (down)
-            double e = (sg > 0) == up ? d - dd : d + dd;
-            if (e <= 0) { U = up ? kInf : -kInf; dU = 0; break; }
-            U += sg / (e * e);
-            double de = ((sg > 0) == up ? -1.0 : 1.0) * std::sqrt(inv_k[i]);
-            dU += -2 * sg / (e * e * e) * de;
+        int stack[SphereTree::kMaxDepth * 2];
+        int sp = 0;
+        stack[sp++] = 0;
+        auto term = [&](double wt, double e, double de) {  // wt / e^2 with e' = de
+            if (e <= 0) return false;
+            U += wt / (e * e);
+            dU += -2 * wt / (e * e * e) * de;
+            return true;
+        };
+        while (sp > 0) {
+            const TreeNode& nd = tree.nodes[stack[--sp]];
+            double D = length(p - nd.pc);
+            bool aggregate = nd.count == 0 && nd.pr < theta * (D - delta) && D - nd.pr - delta > 0;
+            if (aggregate) {
+                // positive weights pulled closest (up) or pushed farthest (down); negatives opposite
+                double near = D - nd.pr - delta, far = D + nd.pr + delta;
+                bool ok = up ? term(nd.wpos, near, -1) && term(-nd.wneg, far, 1)
+                             : term(nd.wpos, far, 1) && term(-nd.wneg, near, -1);
+                if (!ok) { U = up ? kInf : -kInf; break; }
+                continue;
+            }
+            if (nd.count > 0) {
+                bool ok = true;
+                for (int k = nd.first; k < nd.first + nd.count && ok; ++k) {
+                    int i = tree.order[k];
+                    double wt = w[i];
+                    if (wt == 0) continue;
+                    double d = length(p - centers[i]);
+                    bool closer = (wt > 0) == up;
+                    ok = term(wt, closer ? d - delta : d + delta, closer ? -1 : 1);
+                }
+                if (!ok) { U = up ? kInf : -kInf; break; }
+                continue;
+            }
+            int self = int(&nd - tree.nodes.data());
+            stack[sp++] = nd.right;
+            stack[sp++] = self + 1;
         }
-        if (dUd) *dUd = dU;
+        if (dbound) *dbound = dU;
         return U;
     }
 
-    double intersect_exact(const Ray& r, double tmin, double t_end) const {
+    // exact normalised field and its derivative along the ray at t
+    void field_along(const Ray& r, double t, double& f, double& df) const {
+        Vec3 p = r.at(t);
+        f = 0; df = 0;
+        for (size_t i = 0; i < centers.size(); ++i) {
+            Vec3 q = p - centers[i];
+            double d2 = length_sq(q);
+            f += w[i] / d2;
+            df += -2 * w[i] * dot(q, r.d) / (d2 * d2);
+        }
+    }
+
+    // A step from p along the ray that cannot cross the surface: Newton on
+    // the bound, halved until the bound confirms it; 0 if none >= tol.
+    double safe_step(Vec3 p, bool inside, double theta, double tol) const {
+        double dU;
+        double U0 = field_bound(p, 0, !inside, theta, &dU);
+        if (inside ? !(U0 > 1.0) : !(U0 < 1.0)) return 0;
+        double delta = (dU != 0) ? (1.0 - U0) / dU : 0.0;
+        if (!(delta > 0) || !std::isfinite(delta)) return 0;
+        for (int h = 0; h < 60 && delta >= tol; ++h) {
+            double Ud = field_bound(p, delta, !inside, theta, nullptr);
+            if (inside ? (Ud > 1.0) : (Ud < 1.0)) return delta;
+            delta *= 0.5;
+        }
+        return 0;
+    }
+
+    double intersect_exact(const Ray& r, double t, double t_end) const {
         const double tol = tolerance;
-        double t = tmin;
-        // advance to the bounding sphere entry if the ray starts outside it
-        Vec3 oc = r.o - bound_center;
-        double b = dot(oc, r.d);
-        double disc = bound_radius * bound_radius - length_sq(oc - b * r.d);
-        if (disc >= 0) t = std::max(t, -b - std::sqrt(disc));
-        const bool inside = field(r.at(t)) > 1.0;  // then look for the exit
+        double f, df;
+        field_along(r, t, f, df);
+        const bool inside = f > 1.0;  // then look for the exit
         double t_prev = t;
         for (int iter = 0; iter < 100000 && t < t_end; ++iter) {
             Vec3 p = r.at(t);
-            double dU;
-            double U0 = bound(p, 0, !inside, &dU);  // = the field at p
-            if (inside ? (U0 <= 1.0) : (U0 >= 1.0)) return refine(r, t_prev, t, inside, tol);
-            // Newton step on U(delta) = 1 from delta = 0, halved until safe
-            double delta = (dU != 0) ? (1.0 - U0) / dU : 0.0;
-            if (!(delta > 0) || !std::isfinite(delta)) delta = tol;
-            bool safe = false;
-            for (int h = 0; h < 60 && delta >= tol; ++h) {
-                double Ud = bound(p, delta, !inside, nullptr);
-                if (inside ? (Ud > 1.0) : (Ud < 1.0)) { safe = true; break; }
-                delta *= 0.5;
-            }
-            if (!safe) {
-                // within the tolerance of the surface: look ahead in doubling
-                // steps for a sign change of the field itself
+            // cheap far-field bound first, then the source-by-source one
+            double delta = safe_step(p, inside, 0.5, tol);
+            if (delta == 0) delta = safe_step(p, inside, 0.0, tol);
+            if (delta == 0) {
+                // within the tolerance of the surface, or past it: test the
+                // field itself ahead in doubling steps
+                field_along(r, t, f, df);
+                if (inside ? (f <= 1.0) : (f >= 1.0)) return refine(r, t_prev, t, inside, tol);
                 double h = tol;
                 for (int k = 0; k < 12; ++k, h *= 2) {
-                    double fk = field(r.at(t + h));
-                    if (inside ? (fk <= 1.0) : (fk >= 1.0)) return refine(r, t + h / 2, t + h, inside, tol);
+                    field_along(r, t + h, f, df);
+                    if (inside ? (f <= 1.0) : (f >= 1.0)) return refine(r, t, t + h, inside, tol);
                 }
                 delta = tol;
             }
@@ -314,13 +389,26 @@ private:
         return kInf;
     }
 
-    // bisection of field - 1 on [a, b] where the sign at b differs from a's
+    // Root of field - 1 in [a, b] (no crossing at a, crossed at b): Newton
+    // steps kept inside the shrinking bracket, bisection when they leave it.
     double refine(const Ray& r, double a, double b, bool inside, double tol) const {
+        double t = 0.5 * (a + b);
         for (int i = 0; i < 200 && (b - a) > tol; ++i) {
-            double m = 0.5 * (a + b);
-            double fm = field(r.at(m));
-            bool past = inside ? (fm <= 1.0) : (fm >= 1.0);
-            if (past) b = m; else a = m;
+            double f, df;
+            field_along(r, t, f, df);
+            bool past = inside ? (f <= 1.0) : (f >= 1.0);
+            if (past) b = t; else a = t;
+            double tn = (df != 0) ? t - (f - 1.0) / df : 0.5 * (a + b);
+            if (!(tn > a && tn < b)) tn = 0.5 * (a + b);
+            if (std::fabs(tn - t) < 0.25 * tol) {
+                // converged: make sure the returned point is past the surface
+                double fb, dfb;
+                double tb = std::min(b, tn + 0.5 * tol);
+                field_along(r, tb, fb, dfb);
+                if (inside ? (fb <= 1.0) : (fb >= 1.0)) return tb;
+                a = std::max(a, tb);
+            }
+            t = tn;
         }
         return b;
     }

@@ -1,0 +1,221 @@
+"""Blobs: the zone table, the exact isosurface, and the error between them.
+
+Expected values come from the field's definition F(p) = sum_i s_i R^2/|p-c_i|^2
+(DESIGN.md) and from the tutorial's published zone-table construction,
+re-implemented here independently of the kernel.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import lentis as lt
+from lentis.render import build_core_scene
+from lentis.studies import blob_error, surface_distance
+
+
+def core(*objects, **kw):
+    return build_core_scene(lt.Scene(objects=list(objects), **kw))
+
+
+def tutorial_table(n):
+    """initBlobZones() of the tutorial, generalised from fCoef = 10/k to n/k."""
+    coef = [n / k for k in range(1, n + 1)]
+    gamma, beta = [], []
+    last_gamma = last_beta = last_inv = 0.0
+    for i in range(n - 1):
+        inv = 1.0 / coef[i + 1]
+        temp = (last_inv - inv) / (coef[i] - coef[i + 1])
+        gamma.append(temp - last_gamma)
+        last_gamma = temp
+        beta.append(inv - last_gamma * coef[i + 1] - last_beta)
+        last_beta = beta[-1] + last_beta
+        last_inv = inv
+    # the tutorial stores increments; the kernel stores the cumulative line
+    return coef[:-1], np.cumsum(gamma), np.cumsum(beta)
+
+
+TUTORIAL_COEF_10 = [10.0, 5.0, 3.33333, 2.5, 2.0, 1.66667, 1.42857, 1.25, 1.1111]
+
+
+def test_zone_table_reproduces_the_tutorial():
+    knots, slope, icept = lt._core.zone_table(10)
+    np.testing.assert_allclose(knots, TUTORIAL_COEF_10, rtol=1e-4)  # its printed constants
+    coef, gamma, beta = tutorial_table(10)
+    np.testing.assert_allclose(knots, coef, rtol=1e-14)
+    np.testing.assert_allclose(slope, gamma, rtol=1e-12)
+    np.testing.assert_allclose(icept, beta, rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3, 10, 17, 64, 256])
+def test_zone_table_interpolates_inverse_square(n):
+    knots, slope, icept = (np.array(a) for a in lt._core.zone_table(n))
+    # each line passes through the knots (N/k, k/N) of 1/y (and (N, 0) outside)
+    vals = np.r_[0.0, 1.0 / knots[1:]]
+    np.testing.assert_allclose(slope * knots + icept, vals, rtol=1e-12, atol=1e-15)
+    inner = np.r_[knots[1:], 1.0]
+    np.testing.assert_allclose(slope * inner + icept, 1.0 / inner, rtol=1e-12)
+
+
+def random_rays(rng, n, centre, r_out, spread=None):
+    """Rays from a sphere of radius r_out towards points in a cube of side `spread`."""
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    o = centre + r_out * u
+    spread = 0.2 * r_out if spread is None else spread
+    target = centre + rng.uniform(-0.5, 0.5, size=(n, 3)) * spread
+    return o, target - o
+
+
+@pytest.mark.parametrize("method,rtol", [("zones", 1e-10), ("exact", 1e-7)])
+@pytest.mark.parametrize("s,T", [(1.0, 1.0), (2.0, 0.5), (0.3, 1.7)])
+def test_single_source_is_a_sphere(method, rtol, s, T):
+    R = 0.8
+    c = np.array([0.3, -0.2, 1.1])
+    blob = lt.Blob(centers=[tuple(c)], radius=R, strengths=[s], threshold=T, method=method)
+    expected = R * math.sqrt(s / T)
+    o, d = random_rays(np.random.default_rng(1), 300, c, 5.0, spread=expected)
+    t, obj = core(blob).intersect_many(o, d)
+    assert np.all(obj == 0)
+    p = o + t[:, None] * d / np.linalg.norm(d, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.linalg.norm(p - c, axis=1), expected, rtol=rtol)
+    # the normal is the radial direction
+    hit = core(blob).intersect(tuple(o[0]), tuple(d[0]))
+    np.testing.assert_allclose(hit[3], (np.array(hit[2]) - c) / expected, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["zones", "exact"])
+def test_ray_from_inside_finds_the_exit(method):
+    blob = lt.Blob(centers=[(0, 0, 0)], radius=1.0, method=method)
+    hit = core(blob).intersect((0.2, 0.1, 0.0), (0, 0, 1))
+    assert hit is not None
+    assert hit[0] == pytest.approx(math.sqrt(1 - 0.05), rel=1e-7)
+
+
+def two_sources(D, R=1.0, T=1.0):
+    return lt.Blob(centers=[(-D / 2, 0, 0), (D / 2, 0, 0)], radius=R, threshold=T, method="exact")
+
+
+@pytest.mark.parametrize("T", [1.0, 0.7])
+def test_two_sources_merge_exactly_at_the_midpoint_threshold(T):
+    # F(midpoint) = 2 R^2 / (D/2)^2 = 8 R^2 / D^2: the surface joins when F >= T
+    R = 1.0
+    D_crit = math.sqrt(8 / T) * R
+    for D, joined in ((D_crit * (1 - 1e-4), True), (D_crit * (1 + 1e-4), False)):
+        cs = core(two_sources(D, R, T))
+        assert (cs.field(0, (0, 0, 0)) >= T) == joined
+        # a ray across the waist, perpendicular to the axis, meets it only if joined
+        hit = cs.intersect((0.0, -10.0, 0.0), (0, 1, 0))
+        assert (hit is not None) == joined
+        # the field along the axis between the sources has its minimum at the midpoint
+        xs = np.linspace(-D / 2 + 0.05, D / 2 - 0.05, 201)
+        f = [cs.field(0, (x, 0, 0)) for x in xs]
+        assert int(np.argmin(f)) == 100
+
+
+def test_exact_field_matches_the_definition():
+    rng = np.random.default_rng(3)
+    c = rng.normal(size=(12, 3))
+    s = rng.uniform(-0.5, 2.0, size=12)
+    s[0] = 1.0
+    blob = lt.Blob(centers=c, radius=0.7, strengths=s, threshold=1.3, method="exact")
+    cs = core(blob)
+    for p in rng.normal(size=(20, 3)) * 2:
+        expected = float(np.sum(s * 0.49 / np.sum((p - c) ** 2, axis=1)))
+        assert cs.field(0, tuple(p)) == pytest.approx(expected, rel=1e-12)
+
+
+def test_exact_hits_lie_on_the_isosurface_with_many_signed_sources():
+    rng = np.random.default_rng(4)
+    c = rng.uniform(-2, 2, size=(40, 3))
+    s = np.where(rng.uniform(size=40) < 0.2, -0.5, 1.0)
+    blob = lt.Blob(centers=c, radius=0.6, strengths=s, method="exact")
+    o, d = random_rays(rng, 400, np.zeros(3), 12.0)
+    t, _ = core(blob).intersect_many(o, d)
+    hit = np.isfinite(t)
+    assert hit.mean() > 0.3
+    p = o[hit] + t[hit, None] * d[hit] / np.linalg.norm(d[hit], axis=1, keepdims=True)
+    assert surface_distance(blob, p).max() < 1e-6 * 0.6
+
+
+def test_zone_error_falls_monotonically_with_zones(codermind4):
+    blob = codermind4.object_named("glass blob")
+    errors = [blob_error(blob, z, rays=3000).relative(blob.radius) for z in (4, 10, 16, 32, 64)]
+    rms = [e.rms for e in errors]
+    surf = [e.surface_max for e in errors]
+    assert all(a > b for a, b in zip(rms, rms[1:])), rms
+    assert all(a > b for a, b in zip(surf, surf[1:])), surf
+    assert surf[-1] < 0.01  # 64 zones: within 1 % of R everywhere probed
+    # the tutorial's 10 zones: the surface is off by ~10-25 % of R in places
+    assert 0.05 < surf[1] < 0.5
+
+
+def test_zone_normals_are_the_gradient_of_the_zone_field():
+    blob = lt.Blob(centers=[(-0.6, 0, 0), (0.6, 0.2, 0)], radius=0.8, zones=10)
+    cs = core(blob)
+    rng = np.random.default_rng(5)
+    o, d = random_rays(rng, 50, np.zeros(3), 6.0)
+    h = 1e-6
+    checked = 0
+    for oi, di in zip(o, d):
+        hit = cs.intersect(tuple(oi), tuple(di))
+        if hit is None:
+            continue
+        p = np.array(hit[2])
+        g = np.array([(cs.field(0, tuple(p + h * e)) - cs.field(0, tuple(p - h * e))) / (2 * h)
+                      for e in np.eye(3)])
+        n = -g / np.linalg.norm(g)
+        if np.allclose(n, hit[3], atol=1e-4):
+            checked += 1
+    # central differences across a shell boundary disagree; all others must match
+    assert checked >= 0.9 * 50 * 0.5
+
+
+def test_coincident_and_nearly_coincident_centres():
+    for eps in (0.0, 1e-12, 1e-6):
+        blob = lt.Blob(centers=[(0, 0, 0), (eps, 0, 0)], radius=1.0, method="exact")
+        hit = core(blob).intersect((0.0, 0.0, -5.0), (0, 0, 1))
+        # two coincident unit sources are one source of strength 2: radius sqrt(2)
+        assert hit[0] == pytest.approx(5 - math.sqrt(2), rel=1e-6)
+        blobz = blob.replace(method="zones")
+        hitz = core(blobz).intersect((0.0, 0.0, -5.0), (0, 0, 1))
+        assert np.isfinite(hitz[0]) and 5 - 1.5 < hitz[0] < 5 - 1.3
+
+
+@pytest.mark.parametrize("method", ["zones", "exact"])
+@pytest.mark.parametrize("scale", [1e-6, 1e6])
+def test_tiny_and_huge_radius_give_finite_images(method, scale):
+    blob = lt.Blob(centers=[(-0.6 * scale, 0, 0), (0.6 * scale, 0, 0)], radius=0.8 * scale, method=method)
+    scene = lt.Scene(width=24, height=16, camera=lt.Camera(position=(0, 0, -5 * scale), look_at=(0, 0, 0)),
+                     objects=[blob], lights=[lt.PointLight(position=(3 * scale, 3 * scale, -5 * scale))],
+                     environment=lt.Environment.constant(0.25))
+    r = lt.Renderer(scene).step(2)
+    img = r.image
+    assert np.isfinite(img).all() and r.nonfinite == 0
+    obj = lt.render_aovs(scene, ("object",))["object"]
+    assert obj[8, 12] == 0 and obj[0, 0] == -1
+    assert img[8, 12, 0] > 0.25  # lit, brighter than the background
+
+
+@pytest.mark.parametrize("method", ["zones", "exact"])
+def test_camera_inside_a_glass_blob(method):
+    glass = lt.Material(ior=1.5, reflection=1.0, transmission=1.0)
+    blob = lt.Blob(centers=[(0, 0, 0), (0.5, 0, 0)], radius=1.0, method=method, material="glass")
+    scene = lt.Scene(width=16, height=12, camera=lt.Camera(position=(0.2, 0, 0), look_at=(0.2, 0, 1)),
+                     materials={"glass": glass}, objects=[blob], environment=lt.Environment.constant(1.0))
+    r = lt.Renderer(scene).step(8)
+    # white furnace from inside: every path weight is 1
+    assert r.nonfinite == 0
+    np.testing.assert_allclose(r.image, 1.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["zones", "exact"])
+def test_grazing_rays_hit_or_miss_sensibly(method):
+    blob = lt.Blob(centers=[(0, 0, 0)], radius=1.0, method=method)
+    cs = core(blob)
+    for off, expect in ((1 - 1e-9, True), (1 - 1e-6, True), (1 + 1e-9, False), (1 + 1e-6, False)):
+        hit = cs.intersect((off, 0.0, -3.0), (0, 0, 1))
+        assert (hit is not None) == expect, off
+        if hit is not None:
+            assert np.isfinite(hit[0]) and 2.9 < hit[0] < 3.0
