@@ -43,13 +43,17 @@ struct Material {
 inline double fresnel_dielectric(double cos_i, double n1, double n2, double* cos_t_out = nullptr) {
     cos_i = std::min(1.0, std::max(0.0, cos_i));
     double eta = n1 / n2;
-    double sin2_t = eta * eta * std::max(0.0, 1 - cos_i * cos_i);
-    if (sin2_t >= 1) { if (cos_t_out) *cos_t_out = 0; return 1.0; }
-    double cos_t = std::sqrt(1 - sin2_t);
+    // cos_t^2 = 1 - eta^2 sin_i^2 written as (1 - eta^2) + eta^2 cos_i^2: exact
+    // (= cos_i^2) at eta = 1, so index-matched interfaces never report TIR,
+    // even at grazing incidence
+    double cos2_t = (1 - eta * eta) + eta * eta * cos_i * cos_i;
+    if (cos2_t < 0 || (cos2_t == 0 && eta != 1)) { if (cos_t_out) *cos_t_out = 0; return 1.0; }
+    double cos_t = std::sqrt(cos2_t);
     if (cos_t_out) *cos_t_out = cos_t;
+    if (eta == 1) return 0.0;
+    if (!(eta * cos_i + cos_t > 0)) return 1.0;  // cos_i = cos_t = 0: grazing limit
     double rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
     double rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-    if (!(eta * cos_i + cos_t > 0)) return 1.0;  // cos_i = cos_t = 0: grazing limit
     return 0.5 * (rs * rs + rp * rp);
 }
 

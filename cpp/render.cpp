@@ -57,6 +57,8 @@ void RenderJob::worker() {
                     if (st_.active && !st_.active[pixel]) continue;
                     Color sum{0, 0, 0}, even{0, 0, 0};
                     for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
+                        // a cancelled pass is discarded whole, so stop mid-pixel
+                        if (((s - st_.sample_begin) & 63) == 63 && cancel_.load(std::memory_order_relaxed)) break;
                         Sampler sampler(scene_.options.sampler, st_.seed, pixel, s);
                         double fx = sampler.get(), fy = sampler.get();
                         double lu = sampler.get(), lv = sampler.get();

@@ -90,7 +90,8 @@ inline uint32_t sobol(uint32_t index, int dim) {
 enum class SamplerKind : int { Sobol = 0, Random = 1 };
 
 // Per-(pixel, sample) view of the sample stream. Dimensions are consumed in a
-// fixed order: 0-1 film position, 2-3 lens, then 4 per path vertex.
+// fixed order: 0-1 film position, 2-3 lens, then 2 per path vertex (branch
+// choice and Russian roulette).
 class Sampler {
 public:
     Sampler(SamplerKind kind, uint64_t seed, uint64_t pixel, uint32_t index)
@@ -105,12 +106,16 @@ public:
         // which decorrelates film, lens and roulette dimensions.
         uint32_t group = dim >> 2, comp = dim & 3;
         if (group != cached_group_) {
-            uint32_t shuffle_seed = uint32_t(hash4(seed_, pixel_, group, 0x5eedULL));
-            shuffled_ = owen_scramble(index_, shuffle_seed);
+            // one hash per group of four dimensions: the index shuffle and the
+            // four value scrambles, all keyed by (seed, pixel, group)
+            uint64_t h = hash4(seed_, pixel_, group, 0x5eedULL);
+            shuffled_ = owen_scramble(index_, uint32_t(h));
+            uint64_t h2 = mix64(h ^ 0xabcdULL);
+            scramble_[0] = uint32_t(h >> 32); scramble_[1] = uint32_t(h2);
+            scramble_[2] = uint32_t(h2 >> 32); scramble_[3] = uint32_t(mix64(h2));
             cached_group_ = group;
         }
-        uint32_t scramble_seed = uint32_t(hash4(seed_, group, comp, 0xabcdULL) >> 7);
-        double u = to_unit32(owen_scramble(sobol(shuffled_, int(comp)), scramble_seed));
+        double u = to_unit32(owen_scramble(sobol(shuffled_, int(comp)), scramble_[comp]));
         return u < 1.0 ? u : 0x1.fffffffffffffp-1;
     }
 
@@ -121,6 +126,7 @@ private:
     uint32_t dim_ = 0;
     uint32_t cached_group_ = 0xffffffffu;
     uint32_t shuffled_ = 0;
+    uint32_t scramble_[4] = {0, 0, 0, 0};
 };
 
 // Uniform point on the unit disk, concentric map (Shirley and Chiu).

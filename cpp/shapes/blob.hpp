@@ -283,52 +283,59 @@ private:
         return kInf;
     }
 
-    // Bound of the exact normalised field over the ball of radius delta
-    // around p: an upper bound if `up`, else a lower bound, and its derivative
-    // in delta. Groups of sources whose centre sphere is small against their
-    // distance (pr < theta (D - delta)) enter through their weight sums;
-    // theta = 0 sums source by source (the tightest bound, O(N)).
-    double field_bound(Vec3 p, double delta, bool up, double theta, double* dbound) const {
-        double U = 0, dU = 0;
+    // distance from c to the segment [a, b] and to its farthest end
+    static void segment_distances(Vec3 c, Vec3 a, Vec3 ab, double& near, double& far) {
+        double L2 = length_sq(ab);
+        double u = L2 > 0 ? std::min(1.0, std::max(0.0, dot(c - a, ab) / L2)) : 0.0;
+        near = length(a + u * ab - c);
+        far = std::max(length(a - c), length(a + ab - c));
+    }
+
+    // Bound of the exact normalised field over every point of the ray segment
+    // [ta, tb]: an upper bound if `up`, else a lower bound. A term w/d^2 is
+    // largest at the segment point nearest its source; groups of sources
+    // whose centre sphere is small against that distance (pr < theta d)
+    // enter through their bounding sphere and weight sums.
+    double segment_bound(const Ray& r, double ta, double tb, bool up, double theta) const {
+        Vec3 a = r.at(ta), ab = (tb - ta) * r.d;
+        double U = 0;
         int stack[SphereTree::kMaxDepth * 2];
         int sp = 0;
         stack[sp++] = 0;
-        auto term = [&](double wt, double e, double de) {  // wt / e^2 with e' = de
-            if (e <= 0) return false;
-            U += wt / (e * e);
-            dU += -2 * wt / (e * e * e) * de;
-            return true;
-        };
+        // contributions that make the bound infinite: a source on the segment
+        const double bad = up ? kInf : -kInf;
         while (sp > 0) {
             const TreeNode& nd = tree.nodes[stack[--sp]];
-            double D = length(p - nd.pc);
-            bool aggregate = nd.count == 0 && nd.pr < theta * (D - delta) && D - nd.pr - delta > 0;
-            if (aggregate) {
-                // positive weights pulled closest (up) or pushed farthest (down); negatives opposite
-                double near = D - nd.pr - delta, far = D + nd.pr + delta;
-                bool ok = up ? term(nd.wpos, near, -1) && term(-nd.wneg, far, 1)
-                             : term(nd.wpos, far, 1) && term(-nd.wneg, near, -1);
-                if (!ok) { U = up ? kInf : -kInf; break; }
+            double dn, df;
+            segment_distances(nd.pc, a, ab, dn, df);
+            if (nd.count == 0 && nd.pr < theta * dn) {
+                double closest = dn - nd.pr, farthest = df + nd.pr;
+                if (up) {
+                    if (nd.wpos > 0) U += nd.wpos / (closest * closest);
+                    U -= nd.wneg / (farthest * farthest);
+                } else {
+                    U += nd.wpos / (farthest * farthest);
+                    if (nd.wneg > 0) U -= nd.wneg / (closest * closest);
+                }
                 continue;
             }
             if (nd.count > 0) {
-                bool ok = true;
-                for (int k = nd.first; k < nd.first + nd.count && ok; ++k) {
+                for (int k = nd.first; k < nd.first + nd.count; ++k) {
                     int i = tree.order[k];
                     double wt = w[i];
                     if (wt == 0) continue;
-                    double d = length(p - centers[i]);
-                    bool closer = (wt > 0) == up;
-                    ok = term(wt, closer ? d - delta : d + delta, closer ? -1 : 1);
+                    double d0, d1;
+                    segment_distances(centers[i], a, ab, d0, d1);
+                    double d = ((wt > 0) == up) ? d0 : d1;
+                    if (d <= 0) return bad;
+                    U += wt / (d * d);
                 }
-                if (!ok) { U = up ? kInf : -kInf; break; }
                 continue;
             }
             int self = int(&nd - tree.nodes.data());
             stack[sp++] = nd.right;
             stack[sp++] = self + 1;
         }
-        if (dbound) *dbound = dU;
         return U;
     }
 
@@ -344,49 +351,40 @@ private:
         }
     }
 
-    // A step from p along the ray that cannot cross the surface: Newton on
-    // the bound, halved until the bound confirms it; 0 if none >= tol.
-    double safe_step(Vec3 p, bool inside, double theta, double tol) const {
-        double dU;
-        double U0 = field_bound(p, 0, !inside, theta, &dU);
-        if (inside ? !(U0 > 1.0) : !(U0 < 1.0)) return 0;
-        double delta = (dU != 0) ? (1.0 - U0) / dU : 0.0;
-        if (!(delta > 0) || !std::isfinite(delta)) return 0;
-        for (int h = 0; h < 60 && delta >= tol; ++h) {
-            double Ud = field_bound(p, delta, !inside, theta, nullptr);
-            if (inside ? (Ud > 1.0) : (Ud < 1.0)) return delta;
-            delta *= 0.5;
-        }
-        return 0;
-    }
-
+    // The first crossing of F = T along the ray in [t, t_end]: segments that
+    // the far-field bound proves free of the surface are skipped with growing
+    // length; where no bound can prove it, the segment shrinks to `feature`
+    // and the exact field at its end decides. So the first crossing is found
+    // unless the surface dips in and out within less than `feature` (1e-5 of
+    // the smallest source radius) along the ray.
     double intersect_exact(const Ray& r, double t, double t_end) const {
         const double tol = tolerance;
+        const double feature = std::max(1e-5 * min_source_radius(), 4 * tol);
         double f, df;
         field_along(r, t, f, df);
         const bool inside = f > 1.0;  // then look for the exit
-        double t_prev = t;
+        double step = min_source_radius();
         for (int iter = 0; iter < 100000 && t < t_end; ++iter) {
-            Vec3 p = r.at(t);
-            // cheap far-field bound first, then the source-by-source one
-            double delta = safe_step(p, inside, 0.5, tol);
-            if (delta == 0) delta = safe_step(p, inside, 0.0, tol);
-            if (delta == 0) {
-                // within the tolerance of the surface, or past it: test the
-                // field itself ahead in doubling steps
-                field_along(r, t, f, df);
-                if (inside ? (f <= 1.0) : (f >= 1.0)) return refine(r, t_prev, t, inside, tol);
-                double h = tol;
-                for (int k = 0; k < 12; ++k, h *= 2) {
-                    field_along(r, t + h, f, df);
-                    if (inside ? (f <= 1.0) : (f >= 1.0)) return refine(r, t, t + h, inside, tol);
-                }
-                delta = tol;
+            double tb = std::min(t + step, t_end);
+            bool safe = false;
+            for (double theta : {0.5, 0.1}) {
+                double U = segment_bound(r, t, tb, !inside, theta);
+                if (inside ? (U > 1.0) : (U < 1.0)) { safe = true; break; }
             }
-            t_prev = t;
-            t += delta;
+            if (safe) { t = tb; step *= 2; continue; }
+            if (tb - t > feature) { step = 0.25 * (tb - t); continue; }
+            field_along(r, tb, f, df);
+            if (inside ? (f <= 1.0) : (f >= 1.0)) return refine(r, t, tb, inside, tol);
+            t = tb;
+            step *= 2;
         }
         return kInf;
+    }
+
+    double min_source_radius() const {
+        double m = kInf;
+        for (double k : inv_k) if (std::isfinite(k)) m = std::min(m, 1.0 / std::sqrt(k));
+        return m;
     }
 
     // Root of field - 1 in [a, b] (no crossing at a, crossed at b): Newton

@@ -18,7 +18,7 @@ from typing import Optional, Sequence
 
 def default_scene_path() -> Path:
     """scenes/codermind4.toml: the installed copy, or the source tree's."""
-    installed = Path(str(resources.files("lentis"))) / "scenes" / "codermind4.toml"
+    installed = Path(str(resources.files("lentis"))) / "data" / "codermind4.toml"
     if installed.exists():
         return installed
     return Path(__file__).resolve().parents[2] / "scenes" / "codermind4.toml"

@@ -37,6 +37,7 @@ Errors name the file, the field and, where it can be found, the line.
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 import sys
 from pathlib import Path
@@ -99,12 +100,22 @@ class _Ctx:
         return SceneFileError(f"{where}: {field}: {msg}")
 
     def wrap(self, exc: ValueError, key: Optional[str] = None, section: Optional[str] = None,
-             nth: int = 0) -> SceneFileError:
+             nth: int = 0, inner: Optional[str] = None) -> SceneFileError:
+        """`exc` with the file and line of the field it names prepended.
+
+        `inner` is the message of the dataclass's own error, whose leading
+        field path (``material.ior: ...``) names the key to look up; scene
+        level errors name ``objects[i].key`` or ``lights[i].key`` themselves.
+        """
         msg = str(exc)
         field_key = key
+        if field_key is None and section is None:
+            m = re.match(r"^(objects|lights)\[(\d+)\]\.(\w+)", msg)
+            if m:
+                section, nth, field_key = m.group(1), int(m.group(2)), m.group(3)
         if field_key is None:
-            m = re.match(r"^[\w]+(?:\[\d+\])?\.(\w+)", msg)
-            field_key = m.group(1) if m else None
+            m = re.match(r"^([\w.\[\]]+):", inner if inner is not None else msg)
+            field_key = re.sub(r"\[\d+\]$", "", m.group(1).split(".")[-1]) if m else None
         line = _line_of(self.text, field_key, section, nth) if field_key else None
         where = f"{self.source}:{line}" if line else self.source
         return SceneFileError(f"{where}: {msg}")
@@ -142,7 +153,8 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
         try:
             materials[name] = Material(**md)
         except ValueError as e:
-            raise ctx.wrap(ValueError(f"materials.{name}: {e}"), section=f"materials.{name}") from None
+            raise ctx.wrap(ValueError(f"materials.{name}: {e}"), section=f"materials.{name}",
+                           inner=str(e)) from None
 
     objects = []
     obj_list = data.get("objects", [])
@@ -162,7 +174,7 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
             objects.append(cls(**od))
         except ValueError as e:
             raise ctx.wrap(ValueError(f"objects[{i}].{str(e).split('.', 1)[-1]}"), section="objects",
-                           nth=i) from None
+                           nth=i, inner=str(e)) from None
 
     lights = []
     light_list = data.get("lights", [])
@@ -174,7 +186,7 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
             lights.append(PointLight(**ld))
         except ValueError as e:
             raise ctx.wrap(ValueError(f"lights[{i}].{str(e).split('.', 1)[-1]}"), section="lights",
-                           nth=i) from None
+                           nth=i, inner=str(e)) from None
 
     env = None
     if "environment" in data:
@@ -304,6 +316,11 @@ def save_scene(scene: Scene, path: PathLike) -> None:
 
     def env_writer(env: Environment) -> dict[str, Any]:
         from .io import write_image
+        if env.path is not None:
+            # came from files: reference them, relative to the new scene file
+            rel = [os.path.relpath(Path(q).resolve(), p.parent.resolve()) for q in
+                   ([env.path] if isinstance(env.path, str) else env.path)]
+            return {"path": rel[0]} if env.kind == "latlong" else {"paths": rel}
         if env.kind == "latlong":
             out = p.with_name(p.stem + ".env.exr")
             write_image(out, env.image)
