@@ -80,11 +80,28 @@ struct SobolMatrices {
 };
 inline constexpr SobolMatrices kSobol{};
 
+// The same matrices as byte tables: table[dim][byte k][value] is the XOR of
+// the direction numbers selected by `value` in byte k of the index, so a
+// point costs four lookups instead of a loop over 32 bits (16 KiB, built at
+// compile time, read-only).
+struct SobolTables {
+    uint32_t t[4][4][256];
+    constexpr SobolTables() : t() {
+        for (int d = 0; d < 4; ++d)
+            for (int k = 0; k < 4; ++k)
+                for (int v = 0; v < 256; ++v) {
+                    uint32_t x = 0;
+                    for (int b = 0; b < 8; ++b)
+                        if ((v >> b) & 1) x ^= kSobol.v[d][8 * k + b];
+                    t[d][k][v] = x;
+                }
+    }
+};
+inline constexpr SobolTables kSobolTables{};
+
 inline uint32_t sobol(uint32_t index, int dim) {
-    uint32_t x = 0;
-    for (int bit = 0; index; ++bit, index >>= 1)
-        if (index & 1) x ^= kSobol.v[dim][bit];
-    return x;
+    const auto& t = kSobolTables.t[dim];
+    return t[0][index & 255] ^ t[1][(index >> 8) & 255] ^ t[2][(index >> 16) & 255] ^ t[3][index >> 24];
 }
 
 enum class SamplerKind : int { Sobol = 0, Random = 1 };
