@@ -154,6 +154,7 @@ PYBIND11_MODULE(_core, m) {
             check_finite(r, "sphere.radius");
             if (!(r > 0)) throw py::value_error("sphere.radius must be > 0");
             s.spheres.push_back({vec(c, "sphere.center"), r, mat, id});
+            s.dirty = true;
         })
         .def("add_plane", [](Scene& s, A3 p, A3 n, int mat, int id) {
             check_material(s, mat, "plane.material");
@@ -186,6 +187,7 @@ PYBIND11_MODULE(_core, m) {
             b.material = mat; b.object_id = id;
             b.prepare();
             s.blobs.push_back(std::move(b));
+            s.dirty = true;
         })
         .def("add_light", [](Scene& s, A3 p, A3 power, bool inverse_square) {
             s.lights.push_back({vec(p, "light.position"), vec(power, "light.color"), inverse_square});
@@ -223,9 +225,10 @@ PYBIND11_MODULE(_core, m) {
             s.options.max_depth = max_depth; s.options.rr_depth = std::max(1, rr_depth);
             s.options.sampler = SamplerKind(sampler); s.options.shadows = ShadowMode(shadows);
         })
-        .def("render_pass", [](const Scene& s, py::array_t<double, py::array::c_style> accum,
+        .def("render_pass", [](Scene& s, py::array_t<double, py::array::c_style> accum,
                                uint32_t sample_begin, uint32_t sample_end, uint64_t seed, int threads,
                                py::object progress, py::object active, py::object accum_even) {
+            if (s.dirty) s.prepare();
             const Camera& c = s.camera;
             if (accum.ndim() != 3 || accum.shape(0) != c.height || accum.shape(1) != c.width || accum.shape(2) != 3)
                 throw py::value_error("accumulation buffer must have shape (height, width, 3)");
@@ -255,7 +258,8 @@ PYBIND11_MODULE(_core, m) {
         }, py::arg("accum"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
            py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),
            py::arg("accum_even") = py::none())
-        .def("intersect", [](const Scene& s, A3 o, A3 d) -> py::object {
+        .def("intersect", [](Scene& s, A3 o, A3 d) -> py::object {
+            if (s.dirty) s.prepare();
             Ray r{vec(o, "origin"), normalize(vec(d, "direction"))};
             if (length_sq(r.d) == 0) throw py::value_error("direction must be non-zero");
             ThreadScratch scratch;
@@ -263,8 +267,9 @@ PYBIND11_MODULE(_core, m) {
             if (!s.intersect(r, kInf, h, scratch)) return py::none();
             return py::make_tuple(h.t, s.object_of(h), to_tuple(h.p), to_tuple(h.ng));
         }, "Closest hit (t, object_id, point, outward normal) of a ray, or None.")
-        .def("intersect_many", [](const Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> o,
+        .def("intersect_many", [](Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> o,
                                   py::array_t<double, py::array::c_style | py::array::forcecast> d) {
+            if (s.dirty) s.prepare();
             if (o.ndim() != 2 || o.shape(1) != 3 || d.ndim() != 2 || d.shape(1) != 3 || o.shape(0) != d.shape(0))
                 throw py::value_error("origins and directions must both have shape (N, 3)");
             const py::ssize_t n = o.shape(0);
@@ -288,7 +293,8 @@ PYBIND11_MODULE(_core, m) {
             }
             return py::make_tuple(t, obj);
         }, "Closest-hit distances (inf on a miss) and object ids of many rays (unit-normalised directions).")
-        .def("render_aovs", [](const Scene& s) {
+        .def("render_aovs", [](Scene& s) {
+            if (s.dirty) s.prepare();
             const Camera& c = s.camera;
             py::array_t<float> depth({c.height, c.width});
             py::array_t<float> normal({c.height, c.width, 3});
@@ -317,7 +323,8 @@ PYBIND11_MODULE(_core, m) {
             }
             return py::make_tuple(depth, normal, object);
         })
-        .def("trace_path", [](const Scene& s, double px, double py_, uint64_t seed, uint32_t sample) {
+        .def("trace_path", [](Scene& s, double px, double py_, uint64_t seed, uint32_t sample) {
+            if (s.dirty) s.prepare();
             const Camera& c = s.camera;
             if (!(px >= 0 && px < c.width && py_ >= 0 && py_ < c.height))
                 throw py::value_error("pixel must lie on the film");

@@ -55,13 +55,20 @@ public:
     // (tmin, tmax) may meet (node spheres tested; items are the caller's).
     template <class F>
     void traverse(const Ray& ray, double tmin, double tmax, F&& leaf) const {
+        traverse_shrinking(ray, tmin, &tmax, leaf);
+    }
+
+    // As traverse(), but reads *tmax afresh at every node, so a closest-hit
+    // query that lowers it as it finds hits skips the subtrees behind them.
+    template <class F>
+    void traverse_shrinking(const Ray& ray, double tmin, const double* tmax, F&& leaf) const {
         if (nodes.empty()) return;
         int stack[kMaxDepth * 2];
         int sp = 0;
         stack[sp++] = 0;
         while (sp > 0) {
             const TreeNode& n = nodes[stack[--sp]];
-            if (!ray_meets_sphere(ray, n.c, n.r, tmin, tmax)) continue;
+            if (!ray_meets_sphere(ray, n.c, n.r, tmin, *tmax)) continue;
             if (n.count > 0) {
                 for (int k = n.first; k < n.first + n.count; ++k) leaf(order[k]);
             } else {

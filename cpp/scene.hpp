@@ -5,6 +5,7 @@
 
 #include <vector>
 
+#include "bvh.hpp"
 #include "camera.hpp"
 #include "environment.hpp"
 #include "material.hpp"
@@ -42,22 +43,38 @@ struct Scene {
     std::vector<PointLight> lights;
     Environment env;
     Options options;
+    // bounding-sphere hierarchy over spheres (items 0..S-1) and blobs (S..);
+    // planes are unbounded and tested one by one
+    SphereTree bvh;
+    bool dirty = true;  // objects changed since the hierarchy was built
 
-    // Closest hit with t in (tmin, tmax); false when nothing is hit.
+    // Builds the object hierarchy; done by the bindings before any query.
+    void prepare() {
+        dirty = false;
+        std::vector<Vec3> c;
+        std::vector<double> r, w;
+        for (const auto& s : spheres) { c.push_back(s.center); r.push_back(s.radius); w.push_back(0); }
+        for (const auto& b : blobs) { c.push_back(b.bound_center); r.push_back(std::max(b.bound_radius, 0.0)); w.push_back(0); }
+        bvh.build(c, r, w);
+    }
+
+    // Closest hit with t in (0, tmax); false when nothing is hit.
     bool intersect(const Ray& r, double tmax, Hit& h, ThreadScratch& s) const {
         double best = tmax;
         int kind = -1, prim = -1;
-        for (size_t i = 0; i < spheres.size(); ++i) {
-            double t = spheres[i].intersect(r, 0.0, best);
-            if (t < best) { best = t; kind = 0; prim = int(i); }
-        }
+        const int ns = int(spheres.size());
+        bvh.traverse_shrinking(r, 0.0, &best, [&](int i) {
+            if (i < ns) {
+                double t = spheres[i].intersect(r, 0.0, best);
+                if (t < best) { best = t; kind = 0; prim = i; }
+            } else {
+                double t = blobs[i - ns].intersect(r, 0.0, best, s.blob);
+                if (t < best) { best = t; kind = 2; prim = i - ns; }
+            }
+        });
         for (size_t i = 0; i < planes.size(); ++i) {
             double t = planes[i].intersect(r, 0.0, best);
             if (t < best) { best = t; kind = 1; prim = int(i); }
-        }
-        for (size_t i = 0; i < blobs.size(); ++i) {
-            double t = blobs[i].intersect(r, 0.0, best, s.blob);
-            if (t < best) { best = t; kind = 2; prim = int(i); }
         }
         if (kind < 0) return false;
         h.t = best;

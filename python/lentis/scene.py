@@ -125,21 +125,26 @@ class Camera(_Replace):
 
     # -- derived quantities ------------------------------------------------
     def frame(self) -> tuple[Vec3, Vec3, Vec3]:
-        """The orthonormal (fwd, right, up') frame of DESIGN.md."""
-        fwd = np.array(v.unit(tuple(a - b for a, b in zip(self.look_at, self.position))))  # type: ignore[arg-type]
-        right = np.cross(fwd, np.array(self.up))
-        right /= np.linalg.norm(right)
-        up = np.cross(right, fwd)
-        return tuple(fwd), tuple(right), tuple(up)  # type: ignore[return-value]
+        """The orthonormal (fwd, right, up') frame of DESIGN.md.
+
+        Plain float arithmetic (no numpy linear algebra, whose BLAS worker
+        threads would otherwise spin beside the render threads).
+        """
+        def cross(a: Vec3, b: Vec3) -> Vec3:
+            return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+        fwd = v.unit(tuple(a - b for a, b in zip(self.look_at, self.position)))  # type: ignore[arg-type]
+        right = v.unit(cross(fwd, self.up))
+        return fwd, right, cross(right, fwd)
 
     @property
     def look_distance(self) -> float:
-        return float(np.linalg.norm(np.subtract(self.look_at, self.position)))
+        return math.dist(self.look_at, self.position)
 
     def depth_of(self, point: Sequence[float]) -> float:
         """Distance of a point from the camera along the viewing direction."""
-        fwd = np.array(self.frame()[0])
-        return float(np.dot(np.subtract(point, self.position), fwd))
+        fwd = self.frame()[0]
+        return sum((p - c) * f for p, c, f in zip(point, self.position, fwd))
 
     def pixels_per_unit_tan(self, width: int) -> float:
         """d = (W/2) / tan(fov/2): the film distance in pixels."""
