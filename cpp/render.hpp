@@ -59,6 +59,8 @@ private:
     std::atomic<bool> has_error_{false};
 };
 
-constexpr int kTile = 16;
+// Tiles of 8x8 pixels: small enough that the threads stay balanced when an
+// adaptive pass leaves only a few pixels active, large enough to be cheap.
+constexpr int kTile = 8;
 
 }  // namespace lentis
