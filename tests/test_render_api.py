@@ -89,7 +89,7 @@ def test_progress_callback(small):
 
     img = lt.render(small, spp=2, threads=2, progress=cb)
     assert calls
-    total = math.ceil(32 / 16) * math.ceil(24 / 16)  # 16 x 16 tiles
+    total = math.ceil(32 / 8) * math.ceil(24 / 8)  # 8 x 8 tiles (cpp/render.hpp kTile)
     assert all(t == total for _, t in calls)
     dones = [d for d, _ in calls]
     assert dones == sorted(dones) and 0 <= dones[0] and dones[-1] == total

@@ -15,6 +15,9 @@ from .render import Renderer, RenderCancelled, render, render_aovs, trace_path
 from .tonemap import auto_exposure, luminance, tonemap
 from .io import read_image, write_image
 from .scenefile import load_scene, save_scene
+from .batch import BatchResult, Sweep, render_many, sweep
+from .tutorial_format import load_tutorial_scene
+from . import scenes, studies
 
 __version__ = "0.1.0"
 
@@ -22,5 +25,6 @@ __all__ = [
     "Blob", "Camera", "Environment", "Material", "Plane", "PointLight", "Scene", "Sphere",
     "Renderer", "RenderCancelled", "render", "render_aovs", "trace_path",
     "tonemap", "auto_exposure", "luminance", "read_image", "write_image",
-    "load_scene", "save_scene",
+    "load_scene", "save_scene", "load_tutorial_scene",
+    "render_many", "sweep", "Sweep", "BatchResult", "scenes", "studies",
 ]

@@ -219,7 +219,9 @@ def write_image(
             typedesc = oiio.FLOAT
     # Always hand OIIO a C-contiguous 3-D array: a 2-D array is interpreted
     # differently by ImageOutput.write_image (it came out transposed).
-    pixels = np.ascontiguousarray(pixels)
+    # C-contiguous AND aligned: OIIO rejects unaligned buffers (as dask's
+    # zero-copy deserialisation produces) as "wrong size"
+    pixels = np.require(pixels, requirements=("C", "A"))
     height, width, nchannels = pixels.shape
 
     parent = os.path.dirname(os.path.abspath(path))

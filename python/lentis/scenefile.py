@@ -232,12 +232,17 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
 
 
 def load_scene(path: PathLike) -> Scene:
-    """Read a TOML scene file; errors name the file, the field and the line."""
+    """Read a scene file; errors name the file, the field and the line.
+
+    ``.toml`` files are lentis scenes; ``.txt`` files are read as the
+    Codermind tutorial's own scene format (:mod:`lentis.tutorial_format`).
+    """
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"scene file not found: {p}")
     if p.suffix.lower() == ".txt":
-        raise SceneFileError(f"{p}: the tutorial's text format is not supported yet; use a .toml scene")
+        from .tutorial_format import load_tutorial_scene
+        return load_tutorial_scene(p)
     text = p.read_text(encoding="utf-8")
     try:
         data = tomllib.loads(text)

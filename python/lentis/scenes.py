@@ -13,7 +13,7 @@ import numpy as np
 from . import _validate as v
 from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
 
-__all__ = ["random_blob", "random_blobs", "focus_row"]
+__all__ = ["random_blob", "random_blobs", "focus_row", "glass_grid"]
 
 
 def random_blob(n: int, seed: int = 0, *, radius: float = 0.25, spacing: float = 4.0,
@@ -42,17 +42,42 @@ def random_blob(n: int, seed: int = 0, *, radius: float = 0.25, spacing: float =
     return Blob(centers=centers, radius=r, strengths=strengths, zones=zones, method=method, material=material)
 
 
+def _framing_camera(points: np.ndarray, margin: float, d: float, width: int, height: int,
+                    fov: float = 50.0) -> Camera:
+    """The camera at (0, 0.8 d, -1.1 d) looking at the origin, moved back until
+    every point (with ``margin`` around it) projects inside the image."""
+    t = math.tan(math.radians(fov) / 2)
+    for _ in range(200):
+        cam = Camera(position=(0.0, 0.8 * d, -1.1 * d), look_at=(0.0, 0.0, 0.0), fov=fov)
+        fwd, right, up = (np.array(x) for x in cam.frame())
+        rel = points - np.array(cam.position)
+        z = rel @ fwd - margin
+        if z.min() > 0:
+            sx = (np.abs(rel @ right) + margin) / (z * t)
+            sy = (np.abs(rel @ up) + margin) / (z * t * height / width)
+            if max(sx.max(), sy.max()) <= 1.0:
+                return cam
+        d *= 1.05
+    return cam
+
+
 def random_blobs(n: int, seed: int = 0, *, width: int = 160, height: int = 120, zones: int = 10,
                  method: str = "zones", radius: float = 0.25, spacing: float = 4.0) -> Scene:
-    """A field of ``n`` random metaball sources over a floor, seen from above at an angle."""
+    """A field of ``n`` random metaball sources over a floor, seen from above at an angle.
+
+    The camera looks down at the origin from the direction (0, 0.8, -1.1),
+    far enough back that every source (with one radius around it) is in the
+    frame whatever ``n`` and the aspect ratio.
+    """
     blob = random_blob(n, seed, radius=radius, spacing=spacing, zones=zones, method=method, material="blob")
     extent = math.ceil(math.sqrt(n)) * spacing * radius
-    d = max(2.5, 0.9 * extent)
+    camera = _framing_camera(np.asarray(blob.centers), blob.radius, max(2.5, 0.9 * extent), width, height)
+    d = float(np.linalg.norm(camera.position)) / math.hypot(0.8, 1.1)
     rng = np.random.default_rng(seed + 1)
     hue = rng.uniform(0.2, 0.9, size=3)
     return Scene(
         width=width, height=height,
-        camera=Camera(position=(0.0, 0.8 * d, -1.1 * d), look_at=(0.0, 0.0, 0.0), fov=50.0),
+        camera=camera,
         materials={"blob": Material(diffuse=tuple(hue), specular=0.4, shininess=64.0, reflection=0.15),
                    "floor": Material(diffuse=(0.6, 0.6, 0.6))},
         objects=[Plane(point=(0.0, -radius * 1.5, 0.0), material="floor", name="floor"),
@@ -80,4 +105,79 @@ def focus_row(count: int = 7, *, spacing: float = 1.0, start: float = 2.0, radiu
         objects=[Plane(point=(0.0, 0.0, 0.0), material="floor", name="floor"), *spheres],
         lights=[PointLight(position=(3.0, 5.0, 2.0), intensity=40.0, falloff="inverse_square")],
         environment=Environment.sky(),
+    )
+
+
+def _axis_values(spec, count: int, field: str, lo: float, lo_open: bool = False) -> list[float]:
+    """``(start, stop)`` spread evenly over ``count`` steps, or ``count`` explicit values."""
+    if isinstance(spec, (int, float, np.integer, np.floating)) and not isinstance(spec, bool):
+        vals = [float(spec)] * count
+    else:
+        seq = list(spec)
+        if len(seq) == 2 and count != 2:
+            vals = np.linspace(float(seq[0]), float(seq[1]), count).tolist() if count > 1 else [float(seq[0])]
+        elif len(seq) == count:
+            vals = [float(x) for x in seq]
+        else:
+            v.fail(field, f"must be a number, a (start, stop) pair or {count} values, got {len(seq)} values")
+    return [v.real(x, f"{field}[{i}]", lo=lo, lo_open=lo_open) for i, x in enumerate(vals)]
+
+
+def glass_grid(rows: int = 3, cols: int = 4, *, ior=(1.2, 2.0), absorption=(0.0, 2.0),
+               absorption_color: Sequence[float] = (0.1, 0.5, 1.0), radius: float = 0.4,
+               spacing: float = 1.0, reflection: float = 1.0, transmission: float = 1.0,
+               width: int = 320, height: int = 240, fov: float = 45.0,
+               environment: Optional[Environment] = None) -> Scene:
+    """A ``rows`` x ``cols`` grid of glass spheres in front of a marbled backdrop.
+
+    The index of refraction varies along the columns (left to right) and the
+    Beer-Lambert absorption along the rows (top to bottom), so one image
+    compares both. ``ior`` and ``absorption`` are each a number, a
+    ``(start, stop)`` pair spread evenly over the columns / rows, or one
+    value per column / row; a row's absorption coefficient (per scene unit)
+    multiplies ``absorption_color``, the RGB shape of the absorption (the
+    default absorbs red least, so thick glass turns red-orange).
+
+    Sphere (i, j) (row i from the top, column j from the left) is named
+    ``"glass i,j"``, sits at ``x = (j - (cols-1)/2) * spacing``,
+    ``y = ((rows-1)/2 - i) * spacing``, z = 0, and uses material
+    ``"glass_i_j"``. The camera looks along -z (so +x is to the right) from far
+    enough to frame the grid; a backdrop plane with a marble texture stands
+    behind it, a point light above left.
+    """
+    rows = v.integer(rows, "rows", lo=1, hi=1000)
+    cols = v.integer(cols, "cols", lo=1, hi=1000)
+    r = v.real(radius, "radius", lo=0, lo_open=True)
+    a = v.real(spacing, "spacing", lo=0, lo_open=True)
+    if a < 2 * r:
+        v.fail("spacing", f"must be >= 2 * radius ({2 * r:g}) so the spheres do not overlap, got {a:g}")
+    iors = _axis_values(ior, cols, "ior", lo=0, lo_open=True)
+    absorb = _axis_values(absorption, rows, "absorption", lo=0)
+    tint = v.color(absorption_color, "absorption_color")
+    fov = v.real(fov, "fov", lo=0, hi=180, lo_open=True, hi_open=True)
+    # distance that frames the grid (plus a margin of one spacing) in both directions
+    half_w = (cols - 1) / 2 * a + a
+    half_h = (rows - 1) / 2 * a + a
+    t = math.tan(math.radians(fov) / 2)
+    dist = max(half_w / t, half_h / (t * height / width))
+    materials = {"backdrop": Material(diffuse=(0.85, 0.85, 0.8), diffuse2=(0.1, 0.1, 0.15), texture="marble",
+                                      texture_scale=2.0 / a)}
+    objects: list = []
+    for i in range(rows):
+        for j in range(cols):
+            key = f"glass_{i}_{j}"
+            materials[key] = Material(diffuse=(0.0, 0.0, 0.0), specular=0.5, shininess=200.0,
+                                      reflection=reflection, transmission=transmission, ior=iors[j],
+                                      absorption=tuple(absorb[i] * c for c in tint))
+            objects.append(Sphere(center=((j - (cols - 1) / 2) * a, ((rows - 1) / 2 - i) * a, 0.0), radius=r,
+                                  material=key, name=f"glass {i},{j}"))
+    objects.append(Plane(point=(0.0, 0.0, -2.0 * a), normal=(0.0, 0.0, 1.0), material="backdrop",
+                         name="backdrop"))
+    return Scene(
+        width=width, height=height,
+        camera=Camera(position=(0.0, 0.0, dist), look_at=(0.0, 0.0, 0.0), fov=fov),
+        materials=materials, objects=objects,
+        lights=[PointLight(position=(-dist, dist, dist), intensity=1.0)],
+        environment=environment if environment is not None else Environment.sky(),
+        shadows="transmissive",
     )
