@@ -336,7 +336,7 @@ PYBIND11_MODULE(_core, m) {
             ThreadScratch scratch;
             std::vector<PathVertex> rec;
             Color L = trace(s, r, sampler, scratch, media_at(s, c.position), &rec);
-            static const char* names[] = {"escape", "reflect", "transmit", "shade", "mirror", "terminate"};
+            static const char* names[] = {"escape", "reflect", "transmit", "shade", "mirror", "terminate", "touch"};
             py::list out;
             for (const auto& v : rec) {
                 py::dict d;

@@ -12,23 +12,33 @@ struct Closed {
 };
 
 // Transmittance of a shadow ray to a light at distance `dist`: 0 or 1 with
-// opaque shadows; with transmissive shadows each dielectric crossed
-// multiplies by its transmission (and Beer-Lambert over the chord inside),
-// with no refraction of the shadow ray (no caustics).
-Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, double dist, ThreadScratch& s) {
+// opaque shadows; with transmissive shadows each dielectric entered
+// multiplies by its transmission, and Beer-Lambert attenuates every segment
+// by the medium it crosses (tracked on a copy of the shading point's medium
+// stack, up to the light), with no refraction of the shadow ray (no caustics).
+Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, double dist, MediumStack media,
+                           ThreadScratch& s) {
+    const bool transmissive = scene.options.shadows == ShadowMode::Transmissive;
     Color tr{1, 1, 1};
     Ray r{o, dir};
     double remaining = dist;
-    for (int guard = 0; guard < 64; ++guard) {
+    for (int guard = 0; guard < 256; ++guard) {
         Hit h;
-        if (!scene.intersect(r, remaining, h, s)) return tr;
+        bool hit = scene.intersect(r, remaining, h, s);
+        if (!transmissive) return hit ? Color{0, 0, 0} : tr;
+        const Medium* med = media.top();
+        double seg = hit ? h.t : remaining;
+        if (med && max_comp(med->sigma) > 0) tr *= vexp(-seg * med->sigma);
+        if (!hit) return tr;
         const Material& m = scene.materials[scene.material_of(h)];
-        if (scene.options.shadows == ShadowMode::Opaque || !m.dielectric() || m.transmission <= 0)
-            return {0, 0, 0};
-        // one factor of `transmission` per object (on entry) and Beer-Lambert
-        // along the chord inside it (on exit)
-        if (dot(dir, h.ng) < 0) tr *= m.transmission;
-        else if (max_comp(m.absorption) > 0) tr *= vexp(-h.t * m.absorption);
+        if (!m.dielectric() || m.transmission <= 0) return {0, 0, 0};
+        const int obj = scene.object_of(h);
+        if (dot(dir, h.ng) < 0) {
+            tr *= m.transmission;
+            media.push({obj, m.ior, m.absorption});
+        } else {
+            media.remove(obj);
+        }
         if (max_comp(tr) <= 0) return tr;
         Vec3 no = offset_ray_origin(h.p, h.ng, dir, h.scale, h.err);
         remaining -= length(no - r.o);
@@ -58,7 +68,7 @@ MediumStack media_at(const Scene& scene, Vec3 p) {
 }
 
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
-                    Vec3 d, double scale, double err, ThreadScratch& scratch) {
+                    Vec3 d, double scale, double err, const MediumStack& media, ThreadScratch& scratch) {
     Color out{0, 0, 0};
     if (scene.lights.empty()) return out;
     Color albedo = mat.albedo(p);
@@ -74,7 +84,7 @@ Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, 
         if (cos_s <= 0 || dot(ng_f, l) <= 0) continue;
         Vec3 to_light = L.position - o;
         double sdist = length(to_light);
-        Color tr = shadow_transmittance(scene, o, to_light / sdist, sdist, scratch);
+        Color tr = shadow_transmittance(scene, o, to_light / sdist, sdist, media, scratch);
         if (max_comp(tr) <= 0) continue;
         double g = L.inverse_square ? 1.0 / dist2 : 1.0;
         Color c = (cos_s * g) * (albedo * L.power);
@@ -109,7 +119,16 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         const int mat_id = scene.material_of(h);
         const Material& mat = scene.materials[mat_id];
         const int obj = scene.object_of(h);
-        const bool entering = dot(r.d, h.ng) < 0;
+        const double cos_g = dot(r.d, h.ng);
+        if (cos_g == 0) {
+            // exactly tangent: the ray touches the surface without crossing
+            // it; continue past the touching point unchanged
+            if (record) record->push_back({r.o, r.d, h.t, h.p, h.ng, obj, 6, media.ior(),
+                                           mat.dielectric() ? mat.ior : media.ior(), 0, beta});
+            r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
+            continue;
+        }
+        const bool entering = cos_g < 0;
         const Vec3 ng_f = entering ? h.ng : -h.ng;
         Vec3 ns_f = ng_f;
         if (mat.bump > 0) ns_f = bump_normal(ng_f, h.p, mat.bump, mat.bump_scale);
@@ -117,8 +136,12 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         if (record) { v.origin = r.o; v.direction = r.d; v.t = h.t; v.p = h.p; v.n = ns_f; v.object = obj; }
 
         if (mat.dielectric()) {
-            double n1 = entering ? media.ior() : mat.ior;
-            double n2 = entering ? mat.ior : media.ior_outside(obj);
+            // n1: the medium the ray is in; n2: the one it is in after crossing
+            // (for overlapping volumes, leaving an object that is not the
+            // innermost medium changes nothing)
+            const bool listed = media.find(obj) >= 0;
+            double n1 = (entering || listed) ? media.ior() : mat.ior;
+            double n2 = entering ? mat.ior : (listed ? media.ior_without(obj) : media.ior());
             double cos_i = std::min(1.0, std::max(0.0, -dot(r.d, ns_f)));
             double cos_t;
             double F = fresnel_dielectric(cos_i, n1, n2, &cos_t);
@@ -141,12 +164,12 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
                 else media.remove(obj);
                 v.event = 2;
             } else {
-                L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, scratch);
+                L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);
                 if (record) { v.event = 3; v.throughput = beta; record->push_back(v); }
                 break;
             }
         } else {
-            L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, scratch);
+            L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);
             if (!(mat.reflection > 0)) {
                 if (record) { v.event = 3; v.throughput = beta; record->push_back(v); }
                 break;

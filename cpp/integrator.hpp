@@ -10,8 +10,10 @@
 //
 // Termination: Russian roulette on the throughput from depth
 // Options::rr_depth on (unbiased), and a hard cap of Options::max_depth path
-// vertices (default 32) as a guard: a path that reaches the cap adds nothing
-// more, which biases the estimate darker only for paths trapped that long.
+// vertices (default 256) as a guard: a path that reaches the cap adds nothing
+// more. Lossless dielectrics keep a throughput of 1, so only the cap ends
+// their paths; its bias is measured in benchmarks/depth_bias.py (2e-4 of the
+// radiance of the tutorial's glass blob at 256, 1.3e-2 at 32).
 //
 // Media: a small stack records the dielectric objects the ray is inside, so
 // nested and touching volumes refract with the relative index n1/n2, and
@@ -41,12 +43,13 @@ struct MediumStack {
         for (int i = n - 1; i >= 0; --i) if (m[i].object == object) return i;
         return -1;
     }
-    // index of refraction outside `object` (the medium below it on the stack)
-    double ior_outside(int object) const {
+    // index of refraction the ray is in once it has left `object`: the
+    // innermost remaining medium (the object removed from the stack)
+    double ior_without(int object) const {
         int i = find(object);
         if (i < 0) return ior();
-        for (int k = i - 1; k >= 0; --k) return m[k].ior;
-        return 1.0;
+        if (i < n - 1) return m[n - 1].ior;   // not the innermost: no change
+        return i > 0 ? m[i - 1].ior : 1.0;
     }
     void push(const Medium& x) {
         if (n < kMax) m[n++] = x;
@@ -66,7 +69,7 @@ struct PathVertex {
     double t = kInf;         // distance to the hit (inf: escaped)
     Vec3 p, n;               // hit point, face-forwarded shading normal
     int object = -1;
-    int event = 0;           // 0 escaped, 1 reflect, 2 transmit, 3 local shading, 4 mirror, 5 terminated
+    int event = 0;           // 0 escaped, 1 reflect, 2 transmit, 3 local shading, 4 mirror, 5 terminated, 6 touch
     double n1 = 1, n2 = 1;   // indices of refraction on the incoming and far side
     double fresnel = 0;
     Color throughput;        // after this vertex
@@ -80,7 +83,8 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
             const MediumStack& start, std::vector<PathVertex>* record = nullptr);
 
 // Local shading at a hit: Lambert + Blinn-Phong from every unshadowed light.
+// `media` are the media at the shading point (for transmissive shadows).
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
-                    Vec3 d, double scale, double err, ThreadScratch& scratch);
+                    Vec3 d, double scale, double err, const MediumStack& media, ThreadScratch& scratch);
 
 }  // namespace lentis

@@ -129,7 +129,7 @@ struct Blob {
         for (size_t i = 0; i < n; ++i)
             if (strengths[i] > 0)
                 bound_radius = std::max(bound_radius, length(centers[i] - bound_center) + reach[i]);
-        bound_radius *= 1 + 1e-12;
+        bound_radius *= 1 + 1e-9;  // margin over the rounding of the entry point
         scale = max_abs(bound_center) + bound_radius;
         if (tolerance <= 0) {
             double smin = kInf;
@@ -185,8 +185,14 @@ struct Blob {
         double sq = std::sqrt(disc);
         double t_in = std::max(tmin, -b - sq), t_out = std::min(tmax, -b + sq);
         if (t_in >= t_out) return kInf;
-        return method == BlobMethod::Zones ? intersect_zones(r, tmin, tmax, scratch)
-                                           : intersect_exact(r, t_in, t_out);
+        // Re-origin the ray at the bounding sphere when it starts outside:
+        // the shell quadratics are then built from distances of the order of
+        // the blob, not of the camera distance (whose square would swamp them).
+        double shift = std::max(0.0, -b - sq);
+        Ray rr{shift > 0 ? r.at(shift) : r.o, r.d};
+        double t = method == BlobMethod::Zones ? intersect_zones(rr, tmin - shift, tmax - shift, scratch)
+                                               : intersect_exact(rr, t_in - shift, t_out - shift);
+        return t < kInf ? t + shift : kInf;
     }
 
     void fill(const Ray& r, double t, Hit& h) const {
@@ -278,8 +284,15 @@ private:
             if (u0 > u1) std::swap(u0, u1);
             roots[n++] = u0; roots[n++] = u1;
         }
+        // a root on a shell boundary (the surface passing through a knot) may
+        // round to just outside both neighbouring intervals: accept roots a
+        // hair outside and clamp them in
+        const double eps = 1e-12 * (std::fabs(lo) + wd);
         for (int i = 0; i < n; ++i)
-            if (roots[i] >= 0 && roots[i] <= wd && lo + roots[i] > tmin) return lo + roots[i];
+            if (roots[i] >= -eps && roots[i] <= wd + eps) {
+                double t = lo + std::min(std::max(roots[i], 0.0), wd);
+                if (t > tmin) return t;
+            }
         return kInf;
     }
 

@@ -87,5 +87,11 @@ def name(value: Any, field: str) -> Optional[str]:
 
 
 def unit(v: Vec3) -> Vec3:
-    n = math.sqrt(sum(c * c for c in v))
+    """v / |v|, with |v| from math.hypot (no overflow or underflow of the squares)."""
+    n = math.hypot(*v)
     return (v[0] / n, v[1] / n, v[2] / n)
+
+
+#: Largest radiance-carrying value (light power, environment radiance): far
+#: below float32's 3.4e38, so that sums of samples and the float32 image stay finite.
+MAX_RADIANCE = 1e30

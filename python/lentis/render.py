@@ -174,7 +174,12 @@ class Renderer:
         even = np.zeros_like(self._even)
         t0 = time.perf_counter()
         try:
-            groups = np.unique(np.stack([counts[add > 0], add[add > 0]], axis=1), axis=0)
+            c0, k0 = int(counts.flat[0]), int(add.flat[0])
+            if (counts == c0).all() and (add == k0).all():
+                groups = [(c0, k0)] if k0 > 0 else []  # the uniform case: one pass, no mask
+            else:
+                key = counts.astype(np.int64) * (1 << 32) + add
+                groups = [(int(g >> 32), int(g & 0xFFFFFFFF)) for g in np.unique(key[add > 0])]
             for c, k in groups:
                 mask = (counts == c) & (add == k)
                 active = None if mask.all() else np.ascontiguousarray(mask, dtype=np.uint8)

@@ -275,7 +275,7 @@ class Plane(_Replace):
 
     def __post_init__(self) -> None:
         _set(self, "point", v.vec3(self.point, "plane.point"))
-        _set(self, "normal", v.vec3(self.normal, "plane.normal", nonzero=True))
+        _set(self, "normal", v.unit(v.vec3(self.normal, "plane.normal", nonzero=True)))
         v.name(self.material, "plane.material")
         v.name(self.name, "plane.name")
 
@@ -376,7 +376,9 @@ class PointLight(_Replace):
     def __post_init__(self) -> None:
         _set(self, "position", v.vec3(self.position, "light.position"))
         _set(self, "color", v.color(self.color, "light.color"))
-        _set(self, "intensity", v.real(self.intensity, "light.intensity", lo=0))
+        _set(self, "intensity", v.real(self.intensity, "light.intensity", lo=0, hi=v.MAX_RADIANCE))
+        if max(self.color) * self.intensity > v.MAX_RADIANCE:
+            v.fail("light.intensity", f"color * intensity must be <= {v.MAX_RADIANCE:g}")
         v.choice(self.falloff, "light.falloff", ("none", "inverse_square"))
 
 
@@ -412,9 +414,12 @@ class Environment:
     def __post_init__(self) -> None:
         v.choice(self.kind, "environment.kind", ENV_KINDS)
         _set(self, "color", v.color(self.color, "environment.color"))
-        _set(self, "scale", v.real(self.scale, "environment.scale", lo=0))
+        _set(self, "scale", v.real(self.scale, "environment.scale", lo=0, hi=v.MAX_RADIANCE))
         for f in ("zenith", "horizon", "ground", "sun_color"):
             _set(self, f, v.color(getattr(self, f), f"environment.{f}"))
+        for f in ("color", "zenith", "horizon", "ground", "sun_color"):
+            if max(getattr(self, f)) > v.MAX_RADIANCE:
+                v.fail(f"environment.{f}", f"radiance must be <= {v.MAX_RADIANCE:g}")
         if self.sun_direction is not None:
             _set(self, "sun_direction", v.vec3(self.sun_direction, "environment.sun_direction", nonzero=True))
         _set(self, "sun_size", v.real(self.sun_size, "environment.sun_size", lo=0, hi=90))
@@ -437,6 +442,8 @@ class Environment:
                 v.fail("environment.image", f"has {bad} NaN or infinite texel values")
             if img.min() < 0:
                 v.fail("environment.image", "texels must be >= 0 (linear radiance)")
+            if float(img.max()) * self.scale > v.MAX_RADIANCE:
+                v.fail("environment.image", f"texel radiance (times scale) must be <= {v.MAX_RADIANCE:g}")
             img.setflags(write=False)
             _set(self, "image", img)
 
@@ -520,7 +527,10 @@ class Scene(_Replace):
     environment : Environment or None
         None is black.
     max_depth : int
-        Hard cap on path vertices (Russian roulette ends most paths earlier).
+        Hard cap on path vertices. Russian roulette on the throughput ends
+        most paths earlier, but lossless glass keeps a throughput of 1, so
+        the cap is what ends those; at 256 its bias on the tutorial's glass
+        blob is 2e-4 of the radiance (benchmarks/results/depth_bias.md).
     rr_depth : int
         Depth from which Russian roulette on the throughput starts.
     shadows : {"opaque", "transmissive"}
@@ -535,7 +545,7 @@ class Scene(_Replace):
     objects: Sequence[Shape] = field(default_factory=tuple)
     lights: Sequence[PointLight] = field(default_factory=tuple)
     environment: Optional[Environment] = None
-    max_depth: int = 32
+    max_depth: int = 256
     rr_depth: int = 8
     shadows: str = "opaque"
 

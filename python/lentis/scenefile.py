@@ -190,8 +190,8 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
 
     env = None
     if "environment" in data:
+        _check_keys(ctx, data["environment"], _ENV_KEYS, "environment", "environment")
         ed = dict(data["environment"])
-        _check_keys(ctx, ed, _ENV_KEYS, "environment", "environment")
         kind = ed.pop("kind", "constant")
         try:
             if kind in ("latlong", "cubemap"):
@@ -243,7 +243,11 @@ def load_scene(path: PathLike) -> Scene:
     if p.suffix.lower() == ".txt":
         from .tutorial_format import load_tutorial_scene
         return load_tutorial_scene(p)
-    text = p.read_text(encoding="utf-8")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        line = p.read_bytes()[:e.start].count(b"\n") + 1
+        raise SceneFileError(f"{p}:{line}: not UTF-8 text (byte {e.start}): {e.reason}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
