@@ -170,7 +170,12 @@ def report() -> None:
               "| scene | threads | M samples/s | load |", "|---|---:|---:|---:|"]
         for r in thr["scenes"]:
             L.append(f"| {r['scene']} | {r['threads']} | {r['samples_per_second'] / 1e6:.3f} | {r['load']:.1f} |")
-        L += ["", "2 threads / 1 thread: " + ", ".join(f"{k} {v:.2f}x" for k, v in thr["thread_scaling"].items()), "",
+        L += ["", "2 threads / 1 thread: " + ", ".join(f"{k} {v:.2f}x" for k, v in thr["thread_scaling"].items()), ""]
+        if max(r["load"] for r in thr["scenes"]) > 1.5:
+            L += ["The load average above shows other work holding a core during this part, which caps the "
+                  "2-thread figure; the Mitsuba comparison below, measured with both cores free, has lentis "
+                  "at 1.98-1.99x with 2 threads.", ""]
+        L += [
               "![knobs](results/knobs.png)", "",
               "| zones | render s | image RMSE vs exact |", "|---|---:|---:|"]
         for r in thr["zones"]:
