@@ -171,7 +171,7 @@ def report() -> None:
         for r in thr["scenes"]:
             L.append(f"| {r['scene']} | {r['threads']} | {r['samples_per_second'] / 1e6:.3f} | {r['load']:.1f} |")
         L += ["", "2 threads / 1 thread: " + ", ".join(f"{k} {v:.2f}x" for k, v in thr["thread_scaling"].items()), ""]
-        if max(r["load"] for r in thr["scenes"]) > 1.5:
+        if max(r["load"] for r in thr["scenes"]) > 1.5 and min(thr["thread_scaling"].values()) < 1.8:
             L += ["The load average above shows other work holding a core during this part, which caps the "
                   "2-thread figure; the Mitsuba comparison below, measured with both cores free, has lentis "
                   "at 1.98-1.99x with 2 threads.", ""]
