@@ -82,3 +82,18 @@ def gradient_latlong(h=32, w=64):
     img = np.stack([0.2 + x / w, 0.3 + y / h, 0.5 + 0.4 * np.sin(2 * np.pi * x / w) * np.cos(np.pi * y / h)],
                    axis=-1)
     return img.astype(np.float32)
+
+
+def fresnel_textbook(theta_i, n1, n2):
+    """(R, T, cos_t) of unpolarised light from the s and p amplitude coefficients
+    (Hecht, Optics, 4.4), for incidence angle theta_i below the critical angle."""
+    ci = np.cos(theta_i)
+    st = n1 / n2 * np.sin(theta_i)
+    ct = np.sqrt(1 - st * st)
+    rs = (n1 * ci - n2 * ct) / (n1 * ci + n2 * ct)
+    rp = (n2 * ci - n1 * ct) / (n2 * ci + n1 * ct)
+    ts = 2 * n1 * ci / (n1 * ci + n2 * ct)
+    tp = 2 * n1 * ci / (n2 * ci + n1 * ct)
+    R = 0.5 * (rs * rs + rp * rp)
+    T = (n2 * ct) / (n1 * ci) * 0.5 * (ts * ts + tp * tp)
+    return R, T, ct

@@ -13,7 +13,7 @@ import pytest
 
 import lentis as lt
 
-from conftest import REPO, film_dirs
+from conftest import fresnel_textbook, REPO, film_dirs
 
 ENV1 = lt.Environment.constant(1.0)
 
@@ -30,18 +30,6 @@ AIR = lt.Material(ior=1.0, reflection=0.0, transmission=1.0)
 # Fresnel table
 # --------------------------------------------------------------------------
 
-def _textbook(theta, n1, n2):
-    """(R, T, cos_t) of unpolarised light from the s/p amplitude coefficients (numpy)."""
-    ci = np.cos(theta)
-    st = n1 / n2 * np.sin(theta)
-    ct = np.sqrt(1 - st * st)
-    rs = (n1 * ci - n2 * ct) / (n1 * ci + n2 * ct)
-    rp = (n2 * ci - n1 * ct) / (n2 * ci + n1 * ct)
-    ts = 2 * n1 * ci / (n1 * ci + n2 * ct)
-    tp = 2 * n1 * ci / (n2 * ci + n1 * ct)
-    R = 0.5 * (rs * rs + rp * rp)
-    T = (n2 * ct) / (n1 * ci) * 0.5 * (ts * ts + tp * tp)
-    return R, T, ct
 
 
 FRESNEL_CASES = [(deg, n1, n2) for deg in (0.0, 30.0, 60.0, 85.0) for n in (1.33, 1.5, 2.4)
@@ -55,7 +43,7 @@ def test_fresnel_table(deg, n1, n2):
     if n1 / n2 * np.sin(th) > 1:  # past the critical angle: total internal reflection
         assert (F, ct_k) == (1.0, 0.0)
         return
-    R, T, ct = _textbook(th, n1, n2)
+    R, T, ct = fresnel_textbook(th, n1, n2)
     assert abs(F - R) <= 1e-14  # the acceptance bar is 1e-6; the kernel is exact to rounding
     assert abs(ct_k - ct) <= 1e-14
     assert abs(F + T - 1.0) <= 1e-12  # kernel R + textbook T: energy is conserved

@@ -13,7 +13,7 @@ import pytest
 import lentis as lt
 from lentis.render import build_core_scene
 
-from conftest import centre_dirs, film_dirs, frame, gradient_latlong, latlong_lookup, ray_sphere
+from conftest import fresnel_textbook, centre_dirs, film_dirs, frame, gradient_latlong, latlong_lookup, ray_sphere
 
 BLACK = lt.Environment.constant(0.0)
 
@@ -294,18 +294,6 @@ def test_furnace_trapped_path_is_cut_at_max_depth():
 # 6. Fresnel
 # --------------------------------------------------------------------------
 
-def _fresnel_textbook(theta_i, n1, n2):
-    """(R, T) of unpolarised light from the s and p amplitude coefficients."""
-    ci = math.cos(theta_i)
-    st = n1 / n2 * math.sin(theta_i)
-    ct = math.sqrt(1 - st * st)
-    rs = (n1 * ci - n2 * ct) / (n1 * ci + n2 * ct)
-    rp = (n2 * ci - n1 * ct) / (n2 * ci + n1 * ct)
-    ts = 2 * n1 * ci / (n1 * ci + n2 * ct)
-    tp = 2 * n1 * ci / (n2 * ci + n1 * ct)
-    R = 0.5 * (rs * rs + rp * rp)
-    T = (n2 * ct) / (n1 * ci) * 0.5 * (ts * ts + tp * tp)
-    return R, T, ct
 
 
 @pytest.mark.parametrize("n", [1.33, 1.5, 2.4])
@@ -323,7 +311,7 @@ def test_fresnel_normal_incidence(n):
                                        if math.sin(math.radians(deg)) < n2 / n1])  # below any critical angle
 def test_fresnel_oblique_and_energy(deg, n1, n2):
     th = math.radians(deg)
-    R, T, ct = _fresnel_textbook(th, n1, n2)
+    R, T, ct = fresnel_textbook(th, n1, n2)
     F, ct_k = lt._core.fresnel(math.cos(th), n1, n2)
     assert F == pytest.approx(R, rel=1e-12, abs=1e-15)
     assert ct_k == pytest.approx(ct, rel=1e-12)
@@ -387,7 +375,7 @@ def test_total_internal_reflection_threshold():
     for eps in (1e-6, 1e-3):
         F, ct = lt._core.fresnel(math.cos(crit - eps), 1.5, 1.0)
         assert 0 < F < 1 and ct > 0
-        R, _, ct_ref = _fresnel_textbook(crit - eps, 1.5, 1.0)
+        R, _, ct_ref = fresnel_textbook(crit - eps, 1.5, 1.0)
         assert F == pytest.approx(R, rel=1e-9)
     # no TIR going into the denser medium, even at grazing angles
     F, ct = lt._core.fresnel(math.cos(math.radians(89.9)), 1.0, 1.5)
@@ -448,7 +436,7 @@ def test_just_below_critical_angle_transmits():
         v0 = lt.trace_path(scene, (0.5, 0.5), sample=k)["vertices"][0]
         ci = -np.dot(v0["direction"], v0["normal"])
         assert ci == pytest.approx(math.sqrt(1 - sin_t**2), rel=1e-9)
-        R, _, _ = _fresnel_textbook(math.asin(sin_t), 1.5, 1.0)
+        R, _, _ = fresnel_textbook(math.asin(sin_t), 1.5, 1.0)
         assert v0["fresnel"] == pytest.approx(R, rel=1e-9) and R < 1
         seen.add(v0["event"])
     assert seen <= {"reflect", "transmit"} and "transmit" in seen
@@ -489,7 +477,7 @@ def test_snell_along_a_traced_path(px):
     np.testing.assert_allclose(v0["normal"], n, atol=1e-12)
     assert (v0["n1"], v0["n2"]) == (1.0, ior)
     sin_i = _angle_sin(d0, n)
-    R, _, _ = _fresnel_textbook(math.asin(sin_i), 1.0, ior)
+    R, _, _ = fresnel_textbook(math.asin(sin_i), 1.0, ior)
     assert v0["fresnel"] == pytest.approx(R, rel=1e-9)
     d1 = np.array(v[1]["direction"])
     assert np.dot(d1, n) < 0  # into the sphere
