@@ -51,6 +51,27 @@ public:
 
     bool empty() const { return nodes.empty(); }
 
+    // Depth-first walk: descends into every node for which enter(node) is
+    // true and calls leaf(item) for the items of the leaves it reaches.
+    template <class Enter, class F>
+    void visit(Enter&& enter, F&& leaf) const {
+        if (nodes.empty()) return;
+        int stack[kMaxDepth * 2];
+        int sp = 0;
+        stack[sp++] = 0;
+        while (sp > 0) {
+            const int self = stack[--sp];
+            const TreeNode& n = nodes[self];
+            if (!enter(n)) continue;
+            if (n.count > 0) {
+                for (int k = n.first; k < n.first + n.count; ++k) leaf(order[k]);
+            } else {
+                stack[sp++] = n.right;
+                stack[sp++] = self + 1;
+            }
+        }
+    }
+
     // Calls leaf(item) for every item whose sphere the ray segment
     // (tmin, tmax) may meet (node spheres tested; items are the caller's).
     template <class F>
@@ -62,41 +83,13 @@ public:
     // query that lowers it as it finds hits skips the subtrees behind them.
     template <class F>
     void traverse_shrinking(const Ray& ray, double tmin, const double* tmax, F&& leaf) const {
-        if (nodes.empty()) return;
-        int stack[kMaxDepth * 2];
-        int sp = 0;
-        stack[sp++] = 0;
-        while (sp > 0) {
-            const TreeNode& n = nodes[stack[--sp]];
-            if (!ray_meets_sphere(ray, n.c, n.r, tmin, *tmax)) continue;
-            if (n.count > 0) {
-                for (int k = n.first; k < n.first + n.count; ++k) leaf(order[k]);
-            } else {
-                int self = int(&n - nodes.data());
-                stack[sp++] = n.right;
-                stack[sp++] = self + 1;
-            }
-        }
+        visit([&](const TreeNode& n) { return ray_meets_sphere(ray, n.c, n.r, tmin, *tmax); }, leaf);
     }
 
     // Calls leaf(item) for every item whose sphere contains p.
     template <class F>
     void query_point(Vec3 p, F&& leaf) const {
-        if (nodes.empty()) return;
-        int stack[kMaxDepth * 2];
-        int sp = 0;
-        stack[sp++] = 0;
-        while (sp > 0) {
-            const TreeNode& n = nodes[stack[--sp]];
-            if (length_sq(p - n.c) > n.r * n.r) continue;
-            if (n.count > 0) {
-                for (int k = n.first; k < n.first + n.count; ++k) leaf(order[k]);
-            } else {
-                int self = int(&n - nodes.data());
-                stack[sp++] = n.right;
-                stack[sp++] = self + 1;
-            }
-        }
+        visit([&](const TreeNode& n) { return length_sq(p - n.c) <= n.r * n.r; }, leaf);
     }
 
     static bool ray_meets_sphere(const Ray& r, Vec3 c, double rad, double tmin, double tmax) {

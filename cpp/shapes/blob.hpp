@@ -76,6 +76,7 @@ struct Blob {
     Vec3 bound_center;
     double bound_radius = 0;        // sphere containing every zone / bracket sphere
     double scale = 0;
+    double r_min = kInf;            // smallest source sphere radius R sqrt(|s|/T)
     int n_pos = 0;
 
     void prepare() {
@@ -115,6 +116,8 @@ struct Blob {
                 reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(double(n_pos) / inv_k[i]);
         }
         tree.build(centers, tree_r, w);
+        r_min = kInf;
+        for (double k : inv_k) if (std::isfinite(k)) r_min = std::min(r_min, 1.0 / std::sqrt(k));
         if (n_pos == 0) { bound_radius = -1; return; }
         Vec3 lo{kInf, kInf, kInf}, hi{-kInf, -kInf, -kInf};
         for (size_t i = 0; i < n; ++i) {
@@ -312,16 +315,14 @@ private:
     double segment_bound(const Ray& r, double ta, double tb, bool up, double theta) const {
         Vec3 a = r.at(ta), ab = (tb - ta) * r.d;
         double U = 0;
-        int stack[SphereTree::kMaxDepth * 2];
-        int sp = 0;
-        stack[sp++] = 0;
-        // contributions that make the bound infinite: a source on the segment
-        const double bad = up ? kInf : -kInf;
-        while (sp > 0) {
-            const TreeNode& nd = tree.nodes[stack[--sp]];
-            double dn, df;
-            segment_distances(nd.pc, a, ab, dn, df);
-            if (nd.count == 0 && nd.pr < theta * dn) {
+        bool on_segment = false;  // a source on the segment: the bound is infinite
+        tree.visit(
+            [&](const TreeNode& nd) {
+                if (on_segment) return false;
+                if (nd.count > 0) return true;  // leaves: source by source
+                double dn, df;
+                segment_distances(nd.pc, a, ab, dn, df);
+                if (!(nd.pr < theta * dn)) return true;  // too close to aggregate: open it
                 double closest = dn - nd.pr, farthest = df + nd.pr;
                 if (up) {
                     if (nd.wpos > 0) U += nd.wpos / (closest * closest);
@@ -330,26 +331,18 @@ private:
                     U += nd.wpos / (farthest * farthest);
                     if (nd.wneg > 0) U -= nd.wneg / (closest * closest);
                 }
-                continue;
-            }
-            if (nd.count > 0) {
-                for (int k = nd.first; k < nd.first + nd.count; ++k) {
-                    int i = tree.order[k];
-                    double wt = w[i];
-                    if (wt == 0) continue;
-                    double d0, d1;
-                    segment_distances(centers[i], a, ab, d0, d1);
-                    double d = ((wt > 0) == up) ? d0 : d1;
-                    if (d <= 0) return bad;
-                    U += wt / (d * d);
-                }
-                continue;
-            }
-            int self = int(&nd - tree.nodes.data());
-            stack[sp++] = nd.right;
-            stack[sp++] = self + 1;
-        }
-        return U;
+                return false;
+            },
+            [&](int i) {
+                double wt = w[i];
+                if (wt == 0 || on_segment) return;
+                double d0, d1;
+                segment_distances(centers[i], a, ab, d0, d1);
+                double d = ((wt > 0) == up) ? d0 : d1;
+                if (d <= 0) { on_segment = true; return; }
+                U += wt / (d * d);
+            });
+        return on_segment ? (up ? kInf : -kInf) : U;
     }
 
     // exact normalised field and its derivative along the ray at t
@@ -372,11 +365,11 @@ private:
     // the smallest source radius) along the ray.
     double intersect_exact(const Ray& r, double t, double t_end) const {
         const double tol = tolerance;
-        const double feature = std::max(1e-5 * min_source_radius(), 4 * tol);
+        const double feature = std::max(1e-5 * r_min, 4 * tol);
         double f, df;
         field_along(r, t, f, df);
         const bool inside = f > 1.0;  // then look for the exit
-        double step = min_source_radius();
+        double step = r_min;
         for (int iter = 0; iter < 100000 && t < t_end; ++iter) {
             double tb = std::min(t + step, t_end);
             bool safe = false;
@@ -392,12 +385,6 @@ private:
             step *= 2;
         }
         return kInf;
-    }
-
-    double min_source_radius() const {
-        double m = kInf;
-        for (double k : inv_k) if (std::isfinite(k)) m = std::min(m, 1.0 / std::sqrt(k));
-        return m;
     }
 
     // Root of field - 1 in [a, b] (no crossing at a, crossed at b): Newton

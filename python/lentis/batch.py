@@ -706,6 +706,14 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
         return entry
 
     bar = _Bar(progress, len(norm), result.cached)
+
+    def finish(i: int, task: dict, res: Optional[dict], exc: Optional[BaseException]) -> None:
+        """Record one finished item, advance the bar, tell the caller."""
+        entry = record(i, task, res, exc)
+        bar.update(result.samples)
+        if on_item is not None:
+            on_item(entry)
+
     try:
         if not tasks:
             pass
@@ -717,12 +725,9 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
                     if errors == "raise":
                         raise
                     res, exc = None, e
-                entry = record(i, task, res, exc)
-                bar.update(result.samples)
-                if on_item is not None:
-                    on_item(entry)
+                finish(i, task, res, exc)
         elif _is_dask_client(executor):
-            _run_dask(executor, tasks, record, bar, result, errors, on_item)
+            _run_dask(executor, tasks, finish, errors)
         else:
             own = isinstance(executor, str)
             if own:
@@ -748,10 +753,7 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
                     exc = fut.exception()
                     if exc is not None and errors == "raise":
                         raise exc
-                    entry = record(i, task, fut.result() if exc is None else None, exc)
-                    bar.update(result.samples)
-                    if on_item is not None:
-                        on_item(entry)
+                    finish(i, task, fut.result() if exc is None else None, exc)
             finally:
                 for fut in futures:
                     fut.cancel()
@@ -763,8 +765,7 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
     return result
 
 
-def _run_dask(client: Any, tasks: list, record: Callable, bar: _Bar, result: BatchResult, errors: str,
-              on_item: Optional[Callable]) -> None:
+def _run_dask(client: Any, tasks: list, finish: Callable, errors: str) -> None:
     from distributed import as_completed
     futures = {}
     try:
@@ -776,10 +777,7 @@ def _run_dask(client: Any, tasks: list, record: Callable, bar: _Bar, result: Bat
             exc = fut.exception() if fut.status == "error" else None
             if exc is not None and errors == "raise":
                 raise exc
-            entry = record(i, task, fut.result() if exc is None else None, exc)
-            bar.update(result.samples)
-            if on_item is not None:
-                on_item(entry)
+            finish(i, task, fut.result() if exc is None else None, exc)
     finally:
         pending = [f for f in futures if not f.done()]
         if pending:
