@@ -30,6 +30,9 @@ struct Camera {
     int blades = 0;              // 0 = round, >= 3 = regular polygon
     double blade_rotation = 0.0; // radians
 
+    // Whether generate() reads its lens sample (a thin lens with an aperture).
+    bool uses_lens() const { return projection == Projection::Perspective && aperture > 0; }
+
     // Direction (not normalised) of the pinhole ray through film point (px, py).
     Vec3 film_direction(double px, double py) const {
         double sx = (2 * px / width - 1) * tan_half_fov;

@@ -44,7 +44,9 @@ void RenderJob::join() {
 void RenderJob::worker() {
     try {
         ThreadScratch scratch;
+        PixelKeys keys;
         const Camera& cam = scene_.camera;
+        const bool lens = cam.uses_lens();
         const int W = cam.width, H = cam.height;
         for (;;) {
             int tile = next_.fetch_add(1);
@@ -56,12 +58,15 @@ void RenderJob::worker() {
                     const uint64_t pixel = uint64_t(y) * W + x;
                     if (st_.active && !st_.active[pixel]) continue;
                     Color sum{0, 0, 0}, even{0, 0, 0};
+                    keys.reset(st_.seed, pixel);
                     for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
                         // a cancelled pass is discarded whole, so stop mid-pixel
                         if (((s - st_.sample_begin) & 63) == 63 && cancel_.load(std::memory_order_relaxed)) break;
-                        Sampler sampler(scene_.options.sampler, st_.seed, pixel, s);
-                        double fx = sampler.get(), fy = sampler.get();
-                        double lu = sampler.get(), lv = sampler.get();
+                        Sampler sampler(scene_.options.sampler, st_.seed, pixel, s, &keys);
+                        double fx, fy, lu = 0, lv = 0;
+                        sampler.get2(fx, fy);
+                        if (lens) sampler.get2(lu, lv);
+                        else sampler.skip(2);  // the path's dimensions do not depend on the lens
                         Ray ray = cam.generate(x + fx, y + fy, lu, lv);
                         Color c = trace(scene_, ray, sampler, scratch, camera_media_);
                         if (!is_finite(c) || c.x < 0 || c.y < 0 || c.z < 0) {

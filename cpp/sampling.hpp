@@ -33,25 +33,29 @@ inline uint64_t hash4(uint64_t a, uint64_t b, uint64_t c, uint64_t d) {
 inline double to_unit(uint64_t h) { return double(h >> 11) * 0x1.0p-53; }
 inline double to_unit32(uint32_t h) { return double(h) * 0x1.0p-32; }
 
+// Bit reversal: a byte swap, then the bits within each byte (three steps).
 inline uint32_t reverse_bits(uint32_t x) {
+    x = __builtin_bswap32(x);
     x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
     x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
-    x = ((x >> 4) & 0x0f0f0f0fu) | ((x & 0x0f0f0f0fu) << 4);
-    x = ((x >> 8) & 0x00ff00ffu) | ((x & 0x00ff00ffu) << 8);
-    return (x >> 16) | (x << 16);
+    return ((x >> 4) & 0x0f0f0f0fu) | ((x & 0x0f0f0f0fu) << 4);
+}
+
+// The hash of Burley's scramble, applied to a bit-reversed value.
+inline uint32_t owen_hash_reversed(uint32_t x, uint32_t seed) {
+    x += seed;
+    x ^= x * 0x6c50b47cu;
+    x ^= x * 0xb82f1e52u;
+    x ^= x * 0xc7afe638u;
+    x ^= x * 0x8d22f6e6u;
+    return x;
 }
 
 // Nested uniform (Owen) scrambling of a 32-bit fixed-point value, using the
 // hash-based permutation of Burley, "Practical Hash-based Owen Scrambling",
 // JCGT 2020.
 inline uint32_t owen_scramble(uint32_t x, uint32_t seed) {
-    x = reverse_bits(x);
-    x += seed;
-    x ^= x * 0x6c50b47cu;
-    x ^= x * 0xb82f1e52u;
-    x ^= x * 0xc7afe638u;
-    x ^= x * 0x8d22f6e6u;
-    return reverse_bits(x);
+    return reverse_bits(owen_hash_reversed(reverse_bits(x), seed));
 }
 
 // Direction numbers of the first four Sobol dimensions (Joe and Kuo), built at
@@ -81,9 +85,10 @@ struct SobolMatrices {
 inline constexpr SobolMatrices kSobol{};
 
 // The same matrices as byte tables: table[dim][byte k][value] is the XOR of
-// the direction numbers selected by `value` in byte k of the index, so a
-// point costs four lookups instead of a loop over 32 bits (16 KiB, built at
-// compile time, read-only).
+// the direction numbers selected by `value` in byte k of the index, stored
+// bit-reversed (the order Owen scrambling works in), so a point costs four
+// lookups instead of a loop over 32 bits and one reversal less (16 KiB,
+// built at compile time, read-only).
 struct SobolTables {
     uint32_t t[4][4][256];
     constexpr SobolTables() : t() {
@@ -93,57 +98,114 @@ struct SobolTables {
                     uint32_t x = 0;
                     for (int b = 0; b < 8; ++b)
                         if ((v >> b) & 1) x ^= kSobol.v[d][8 * k + b];
-                    t[d][k][v] = x;
+                    uint32_t rev = 0;
+                    for (int b = 0; b < 32; ++b) rev |= ((x >> b) & 1u) << (31 - b);
+                    t[d][k][v] = rev;
                 }
     }
 };
 inline constexpr SobolTables kSobolTables{};
 
-inline uint32_t sobol(uint32_t index, int dim) {
+// Sobol point `index` of dimension `dim`, bit-reversed.
+inline uint32_t sobol_reversed(uint32_t index, int dim) {
     const auto& t = kSobolTables.t[dim];
     return t[0][index & 255] ^ t[1][(index >> 8) & 255] ^ t[2][(index >> 16) & 255] ^ t[3][index >> 24];
 }
+inline uint32_t sobol(uint32_t index, int dim) { return reverse_bits(sobol_reversed(index, dim)); }
 
 enum class SamplerKind : int { Sobol = 0, Random = 1 };
+
+// The keys of one group of four Sobol dimensions in one pixel: the seed of
+// the sample-order shuffle and the four value scrambles.
+struct SobolGroupKey {
+    uint32_t shuffle = 0;
+    uint32_t scramble[4] = {0, 0, 0, 0};
+};
+
+inline SobolGroupKey sobol_group_key(uint64_t seed, uint64_t pixel, uint32_t group) {
+    uint64_t h = hash4(seed, pixel, group, 0x5eedULL);
+    uint64_t h2 = mix64(h ^ 0xabcdULL);
+    SobolGroupKey k;
+    k.shuffle = uint32_t(h);
+    k.scramble[0] = uint32_t(h >> 32); k.scramble[1] = uint32_t(h2);
+    k.scramble[2] = uint32_t(h2 >> 32); k.scramble[3] = uint32_t(mix64(h2));
+    return k;
+}
+
+// The group keys of one pixel, which do not depend on the sample index:
+// computed on first use and shared by all the pixel's samples (a per-thread
+// object, reset for each pixel).
+class PixelKeys {
+public:
+    static constexpr uint32_t kGroups = 16;  // dimensions 0..63 (30 path vertices)
+    void reset(uint64_t seed, uint64_t pixel) { seed_ = seed; pixel_ = pixel; valid_ = 0; }
+    const SobolGroupKey& get(uint32_t group) {
+        if (!((valid_ >> group) & 1u)) { keys_[group] = sobol_group_key(seed_, pixel_, group); valid_ |= 1u << group; }
+        return keys_[group];
+    }
+private:
+    uint64_t seed_ = 0, pixel_ = 0;
+    uint32_t valid_ = 0;
+    SobolGroupKey keys_[kGroups];
+};
 
 // Per-(pixel, sample) view of the sample stream. Dimensions are consumed in a
 // fixed order: 0-1 film position, 2-3 lens, then 2 per path vertex (branch
 // choice and Russian roulette).
+//
+// Sobol: Owen-scrambled Sobol in groups of four dimensions (Burley 2020):
+// each group shuffles the sample order with its own per-pixel seed, which
+// decorrelates film, lens and roulette dimensions. Random: a hash of (seed,
+// pixel, index, dimension).
 class Sampler {
 public:
-    Sampler(SamplerKind kind, uint64_t seed, uint64_t pixel, uint32_t index)
-        : kind_(kind), seed_(seed), pixel_(pixel), index_(index) {}
+    // `keys` (optional) caches the pixel's group keys across its samples.
+    Sampler(SamplerKind kind, uint64_t seed, uint64_t pixel, uint32_t index, PixelKeys* keys = nullptr)
+        : kind_(kind), seed_(seed), pixel_(pixel), index_(index), keys_(keys) {}
 
-    double get() {
+    inline __attribute__((always_inline)) double get() {
         uint32_t dim = dim_++;
-        if (kind_ == SamplerKind::Random)
-            return to_unit(hash4(seed_, pixel_, index_, dim));
-        // Owen-scrambled Sobol in groups of four dimensions (Burley 2020):
-        // each group shuffles the sample order with its own per-pixel seed,
-        // which decorrelates film, lens and roulette dimensions.
+        if (kind_ == SamplerKind::Random) return to_unit(hash4(seed_, pixel_, index_, dim));
         uint32_t group = dim >> 2, comp = dim & 3;
-        if (group != cached_group_) {
-            // one hash per group of four dimensions: the index shuffle and the
-            // four value scrambles, all keyed by (seed, pixel, group)
-            uint64_t h = hash4(seed_, pixel_, group, 0x5eedULL);
-            shuffled_ = owen_scramble(index_, uint32_t(h));
-            uint64_t h2 = mix64(h ^ 0xabcdULL);
-            scramble_[0] = uint32_t(h >> 32); scramble_[1] = uint32_t(h2);
-            scramble_[2] = uint32_t(h2 >> 32); scramble_[3] = uint32_t(mix64(h2));
-            cached_group_ = group;
-        }
-        double u = to_unit32(owen_scramble(sobol(shuffled_, int(comp)), scramble_[comp]));
-        return u < 1.0 ? u : 0x1.fffffffffffffp-1;
+        if (group != cached_group_) enter_group(group);
+        uint32_t x = owen_hash_reversed(sobol_reversed(shuffled_, int(comp)), key_.scramble[comp]);
+        return to_unit32(reverse_bits(x));  // < 1: 32 bits fit in a double exactly
     }
 
+    // The next two dimensions (dimension pairs start at even numbers, so
+    // both lie in one group of four: two independent hash chains, which the
+    // processor overlaps).
+    void get2(double& u0, double& u1) {
+        if (kind_ == SamplerKind::Random || (dim_ & 1)) { u0 = get(); u1 = get(); return; }
+        uint32_t dim = dim_;
+        dim_ += 2;
+        uint32_t group = dim >> 2, comp = dim & 3;
+        if (group != cached_group_) enter_group(group);
+        uint32_t x0 = owen_hash_reversed(sobol_reversed(shuffled_, int(comp)), key_.scramble[comp]);
+        uint32_t x1 = owen_hash_reversed(sobol_reversed(shuffled_, int(comp + 1)), key_.scramble[comp + 1]);
+        u0 = to_unit32(reverse_bits(x0));
+        u1 = to_unit32(reverse_bits(x1));
+    }
+
+    // Skips n dimensions (a sample the caller does not need, such as the lens
+    // of a pinhole camera): the later dimensions keep their values.
+    void skip(uint32_t n) { dim_ += n; }
+
 private:
+    __attribute__((noinline)) void enter_group(uint32_t group) {
+        key_ = (keys_ && group < PixelKeys::kGroups) ? keys_->get(group) : sobol_group_key(seed_, pixel_, group);
+        shuffled_ = owen_scramble(index_, key_.shuffle);
+        cached_group_ = group;
+    }
+
     SamplerKind kind_;
     uint64_t seed_, pixel_;
     uint32_t index_;
+    PixelKeys* keys_;
     uint32_t dim_ = 0;
     uint32_t cached_group_ = 0xffffffffu;
     uint32_t shuffled_ = 0;
-    uint32_t scramble_[4] = {0, 0, 0, 0};
+    SobolGroupKey key_;
 };
 
 // Uniform point on the unit disk, concentric map (Shirley and Chiu).
