@@ -46,14 +46,20 @@ private:
     }
 
     Color latlong(Vec3 d) const {
-        double u = std::atan2(d.x, -d.z) / (2 * kPi);
-        u -= std::floor(u);
-        double v = std::acos(std::min(1.0, std::max(-1.0, d.y))) / kPi;
+        // polar angle as atan2(|d_xz|, d_y): acos of d.y, but accurate near the
+        // poles and with the fast atan2 (within 3e-11 rad)
+        double u = fast_atan2(d.x, -d.z) * (0.5 / kPi);  // in [-1/2, 1/2]
+        if (u < 0) u += 1;  // = u - floor(u) here
+        double v = fast_atan2(std::sqrt(d.x * d.x + d.z * d.z), d.y) * (1 / kPi);
         double fx = u * width - 0.5, fy = v * (height - 1);
-        double x0f = std::floor(fx), y0f = std::floor(fy);
-        double ax = fx - x0f, ay = fy - y0f;
-        int x0 = int(x0f), y0 = int(y0f);
-        int xa = ((x0 % width) + width) % width, xb = (xa + 1) % width;
+        // floor by truncation (fx >= -1/2, fy >= 0): a libm call less without SSE4.1
+        int x0 = int(fx), y0 = int(fy);
+        if (fx < x0) --x0;
+        double ax = fx - x0, ay = fy - y0;
+        // u in [0, 1] puts x0 in [-1, W - 1]: wrap without integer division
+        int xa = x0 < 0 ? x0 + width : (x0 >= width ? x0 - width : x0);
+        xa = std::min(std::max(xa, 0), width - 1);
+        int xb = xa + 1 < width ? xa + 1 : 0;
         int ya = std::min(std::max(y0, 0), height - 1), yb = std::min(std::max(y0 + 1, 0), height - 1);
         return (1 - ay) * ((1 - ax) * texel(0, xa, ya) + ax * texel(0, xb, ya)) +
                ay * ((1 - ax) * texel(0, xa, yb) + ax * texel(0, xb, yb));

@@ -1,6 +1,7 @@
 #include "integrator.hpp"
 
 #include <algorithm>
+#include <optional>
 
 namespace lentis {
 
@@ -16,19 +17,21 @@ struct Closed {
 // multiplies by its transmission, and Beer-Lambert attenuates every segment
 // by the medium it crosses (tracked on a copy of the shading point's medium
 // stack, up to the light), with no refraction of the shadow ray (no caustics).
-Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, double dist, MediumStack media,
+Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, double dist, const MediumStack& start,
                            ThreadScratch& s) {
-    const bool transmissive = scene.options.shadows == ShadowMode::Transmissive;
-    Color tr{1, 1, 1};
     Ray r{o, dir};
+    if (scene.options.shadows != ShadowMode::Transmissive) {
+        Hit h;
+        return scene.intersect(r, dist, h, s) ? Color{0, 0, 0} : Color{1, 1, 1};
+    }
+    MediumStack media = start;
+    Color tr{1, 1, 1};
     double remaining = dist;
     for (int guard = 0; guard < 256; ++guard) {
         Hit h;
         bool hit = scene.intersect(r, remaining, h, s);
-        if (!transmissive) return hit ? Color{0, 0, 0} : tr;
-        const Medium* med = media.top();
         double seg = hit ? h.t : remaining;
-        if (med && max_comp(med->sigma) > 0) tr *= vexp(-seg * med->sigma);
+        if (media.absorbing()) tr *= vexp(-seg * media.sigma());
         if (!hit) return tr;
         const Material& m = scene.materials[scene.material_of(h)];
         if (!m.dielectric() || m.transmission <= 0) return {0, 0, 0};
@@ -105,12 +108,11 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
     MediumStack media = start;
     for (int depth = 0; depth < opt.max_depth; ++depth) {
         // two sample dimensions per vertex, consumed whatever the branch
-        double u_branch = sampler.get(), u_rr = sampler.get();
+        double u_branch, u_rr;
+        sampler.get2(u_branch, u_rr);
         Hit h;
         bool hit = scene.intersect(r, kInf, h, scratch);
-        const Medium* med = media.top();
-        if (med && max_comp(med->sigma) > 0)
-            beta *= hit ? vexp(-h.t * med->sigma) : Color{0, 0, 0};
+        if (media.absorbing()) beta *= hit ? vexp(-h.t * media.sigma()) : Color{0, 0, 0};
         if (!hit) {
             L += beta * scene.env.eval(r.d);
             if (record) record->push_back({r.o, r.d, kInf, {}, {}, -1, 0, media.ior(), media.ior(), 0, beta});
@@ -132,8 +134,13 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         const Vec3 ng_f = entering ? h.ng : -h.ng;
         Vec3 ns_f = ng_f;
         if (mat.bump > 0) ns_f = bump_normal(ng_f, h.p, mat.bump, mat.bump_scale);
-        PathVertex v;
-        if (record) { v.origin = r.o; v.direction = r.d; v.t = h.t; v.p = h.p; v.n = ns_f; v.object = obj; }
+        // the vertex is only built when a path is recorded (it is 200 bytes)
+        std::optional<PathVertex> v;
+        if (record) {
+            v.emplace();
+            v->origin = r.o; v->direction = r.d; v->t = h.t; v->p = h.p; v->n = ns_f; v->object = obj;
+        }
+        int event = 0;
 
         if (mat.dielectric()) {
             // n1: the medium the ray is in; n2: the one it is in after crossing
@@ -146,12 +153,12 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
             double cos_t;
             double F = fresnel_dielectric(cos_i, n1, n2, &cos_t);
             double wr = mat.reflection * F, wt = mat.transmission * (1 - F);
-            if (record) { v.n1 = n1; v.n2 = n2; v.fresnel = F; }
+            if (record) { v->n1 = n1; v->n2 = n2; v->fresnel = F; }
             if (u_branch < wr) {
                 Vec3 dir = reflect(r.d, ns_f);
                 if (dot(dir, ng_f) <= 0) dir = reflect(r.d, ng_f);
                 r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
-                v.event = 1;
+                event = 1;
             } else if (u_branch < wr + wt) {
                 Vec3 dir = refract(r.d, ns_f, n1 / n2, cos_t);
                 if (dot(dir, ng_f) >= 0) {
@@ -162,32 +169,32 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
                 r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
                 if (entering) media.push({obj, mat.ior, mat.absorption});
                 else media.remove(obj);
-                v.event = 2;
+                event = 2;
             } else {
                 L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);
-                if (record) { v.event = 3; v.throughput = beta; record->push_back(v); }
+                if (record) { v->event = 3; v->throughput = beta; record->push_back(*v); }
                 break;
             }
         } else {
             L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);
             if (!(mat.reflection > 0)) {
-                if (record) { v.event = 3; v.throughput = beta; record->push_back(v); }
+                if (record) { v->event = 3; v->throughput = beta; record->push_back(*v); }
                 break;
             }
             beta *= mat.reflection;
             Vec3 dir = reflect(r.d, ns_f);
             if (dot(dir, ng_f) <= 0) dir = reflect(r.d, ng_f);
             r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
-            v.event = 4;
+            event = 4;
         }
         if (depth + 1 >= opt.rr_depth) {
             double q = std::min(1.0, max_comp(beta));
             if (q < 1) {
-                if (u_rr >= q) { if (record) { v.event = 5; v.throughput = {0, 0, 0}; record->push_back(v); } break; }
+                if (u_rr >= q) { if (record) { v->event = 5; v->throughput = {0, 0, 0}; record->push_back(*v); } break; }
                 beta *= 1.0 / q;
             }
         }
-        if (record) { v.throughput = beta; record->push_back(v); }
+        if (record) { v->event = event; v->throughput = beta; record->push_back(*v); }
         if (!(max_comp(beta) > 0)) break;
     }
     return L;

@@ -20,6 +20,7 @@
 // Beer-Lambert absorption of the innermost medium attenuates each segment.
 #pragma once
 
+#include <algorithm>
 #include <vector>
 
 #include "scene.hpp"
@@ -32,15 +33,28 @@ struct Medium {
     Color sigma{0, 0, 0};
 };
 
-struct MediumStack {
+// The media a path is inside, innermost last. Copied once per path, so it
+// keeps its entries in trivially constructible storage and copies only the
+// live ones (a full copy of 16 entries was a tenth of a sample's time).
+class MediumStack {
+public:
     static constexpr int kMax = 16;
-    Medium m[kMax];
-    int n = 0;
 
-    const Medium* top() const { return n > 0 ? &m[n - 1] : nullptr; }
-    double ior() const { return n > 0 ? m[n - 1].ior : 1.0; }
+    MediumStack() {}
+    MediumStack(const MediumStack& o) : n_(o.n_) { std::copy(o.s_, o.s_ + n_, s_); }
+    MediumStack& operator=(const MediumStack& o) {
+        n_ = o.n_;
+        std::copy(o.s_, o.s_ + n_, s_);
+        return *this;
+    }
+
+    int size() const { return n_; }
+    double ior() const { return n_ > 0 ? s_[n_ - 1].ior : 1.0; }
+    // Beer-Lambert coefficient of the innermost medium, and whether it is non-zero
+    bool absorbing() const { return n_ > 0 && s_[n_ - 1].absorbing; }
+    Color sigma() const { const Slot& t = s_[n_ - 1]; return {t.sigma[0], t.sigma[1], t.sigma[2]}; }
     int find(int object) const {
-        for (int i = n - 1; i >= 0; --i) if (m[i].object == object) return i;
+        for (int i = n_ - 1; i >= 0; --i) if (s_[i].object == object) return i;
         return -1;
     }
     // index of refraction the ray is in once it has left `object`: the
@@ -48,19 +62,31 @@ struct MediumStack {
     double ior_without(int object) const {
         int i = find(object);
         if (i < 0) return ior();
-        if (i < n - 1) return m[n - 1].ior;   // not the innermost: no change
-        return i > 0 ? m[i - 1].ior : 1.0;
+        if (i < n_ - 1) return s_[n_ - 1].ior;   // not the innermost: no change
+        return i > 0 ? s_[i - 1].ior : 1.0;
     }
+    // Past kMax nested media the outermost is forgotten.
     void push(const Medium& x) {
-        if (n < kMax) m[n++] = x;
-        else { for (int i = 1; i < kMax; ++i) m[i - 1] = m[i]; m[kMax - 1] = x; }
+        Slot t{x.object, x.ior, {x.sigma.x, x.sigma.y, x.sigma.z}, max_comp(x.sigma) > 0};
+        if (n_ < kMax) s_[n_++] = t;
+        else { std::copy(s_ + 1, s_ + kMax, s_); s_[kMax - 1] = t; }
     }
     void remove(int object) {
         int i = find(object);
         if (i < 0) return;
-        for (int k = i + 1; k < n; ++k) m[k - 1] = m[k];
-        --n;
+        std::copy(s_ + i + 1, s_ + n_, s_ + i);
+        --n_;
     }
+
+private:
+    struct Slot {  // trivial: an array of them is not zero-filled
+        int object;
+        double ior;
+        double sigma[3];
+        bool absorbing;
+    };
+    Slot s_[kMax];
+    int n_ = 0;
 };
 
 // One vertex of a traced path, for lt.trace_path (debugging and optics tests).

@@ -43,9 +43,10 @@ inline Vec3 cross(Vec3 a, Vec3 b) {
 inline double length_sq(Vec3 a) { return dot(a, a); }
 inline double length(Vec3 a) { return std::sqrt(dot(a, a)); }
 // Returns a unit vector, or the zero vector for a zero (or non-finite) input.
+// (One division and three products: within an ulp of dividing each component.)
 inline Vec3 normalize(Vec3 a) {
     double l = length(a);
-    return (l > 0 && std::isfinite(l)) ? a / l : Vec3{};
+    return (l > 0 && std::isfinite(l)) ? (1.0 / l) * a : Vec3{};
 }
 inline double max_abs(Vec3 a) { return std::max({std::fabs(a.x), std::fabs(a.y), std::fabs(a.z)}); }
 inline double max_comp(Vec3 a) { return std::max({a.x, a.y, a.z}); }
@@ -53,6 +54,46 @@ inline bool is_finite(Vec3 a) { return std::isfinite(a.x) && std::isfinite(a.y) 
 inline Vec3 vexp(Vec3 a) { return {std::exp(a.x), std::exp(a.y), std::exp(a.z)}; }
 
 using Color = Vec3;
+
+// sin and cos of |x| <= pi/4 by their Taylor series to x^15 and x^16, whose
+// remainders are below 5e-17 there: as accurate as libm, without its range
+// reduction and call (the lens sample needs both for every ray).
+inline void sincos_quarter(double x, double& s, double& c) {
+    double x2 = x * x;
+    s = x * (1 + x2 * (-1.0 / 6 + x2 * (1.0 / 120 + x2 * (-1.0 / 5040 + x2 * (1.0 / 362880 +
+        x2 * (-1.0 / 39916800 + x2 * (1.0 / 6227020800 + x2 * (-1.0 / 1307674368000))))))));
+    c = 1 + x2 * (-0.5 + x2 * (1.0 / 24 + x2 * (-1.0 / 720 + x2 * (1.0 / 40320 + x2 * (-1.0 / 3628800 +
+        x2 * (1.0 / 479001600 + x2 * (-1.0 / 87178291200 + x2 * (1.0 / 20922789888000))))))));
+}
+
+// atan2(y, x) within 3e-11 rad of the exact value (libm's takes ~3x as long
+// and dominated environment lookups). Octant reduction to a = min/max in
+// [0, 1], then an odd minimax polynomial of degree 23 for atan(a) (fitted by
+// iteratively reweighted least squares; max error 2.2e-11 over [0, 1]).
+// Exact at the axes (atan(0) = 0). Same signs as std::atan2, including
+// atan2(+-0, x < 0) = +-pi; NaN in, NaN out. For finite arguments.
+inline double fast_atan2(double y, double x) {
+    if (std::isnan(x) || std::isnan(y)) return x + y;
+    double ax = std::fabs(x), ay = std::fabs(y);
+    double mx = std::max(ax, ay), mn = std::min(ax, ay);
+    double a = mx > 0 ? mn / mx : 0.0;
+    double s = a * a, s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
+    // Estrin's scheme, for instruction-level parallelism
+    double p01 = 0.9999999994271076 + -0.33333327022293785 * s;
+    double p23 = 0.19999793165829977 + -0.14282547613269969 * s;
+    double p45 = 0.11083648964910041 + -0.089410368819020231 * s;
+    double p67 = 0.071428778230106196 + -0.052511398989455824 * s;
+    double p89 = 0.032229227149516967 + -0.014718980360368443 * s;
+    double pab = 0.004292787542162578 + -0.00058755575646245867 * s;
+    double q0 = p01 + p23 * s2, q1 = p45 + p67 * s2, q2 = p89 + pab * s2;
+    double r = a * ((q0 + q1 * s4) + q2 * s8);
+    // octant fix-ups as selects, not branches (their direction is random
+    // from sample to sample and mispredicted half the time)
+    double flip = ay > ax ? 1.0 : 0.0, back = std::signbit(x) ? 1.0 : 0.0;
+    r = flip * (0.5 * kPi) + (1 - 2 * flip) * r;
+    r = back * kPi + (1 - 2 * back) * r;
+    return std::copysign(r, y);
+}
 
 struct Ray {
     Vec3 o;  // origin

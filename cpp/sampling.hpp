@@ -212,11 +212,15 @@ private:
 inline void sample_disk(double u0, double u1, double& x, double& y) {
     double a = 2 * u0 - 1, b = 2 * u1 - 1;
     if (a == 0 && b == 0) { x = y = 0; return; }
-    double r, phi;
-    if (std::fabs(a) > std::fabs(b)) { r = a; phi = (kPi / 4) * (b / a); }
-    else { r = b; phi = kPi / 2 - (kPi / 4) * (a / b); }
-    x = r * std::cos(phi);
-    y = r * std::sin(phi);
+    // angle phi = (pi/4)(b/a), or pi/2 - (pi/4)(a/b) with cos and sin swapped
+    double s, c;
+    if (std::fabs(a) > std::fabs(b)) {
+        sincos_quarter((kPi / 4) * (b / a), s, c);
+        x = a * c; y = a * s;
+    } else {
+        sincos_quarter((kPi / 4) * (a / b), s, c);
+        x = b * s; y = b * c;
+    }
 }
 
 // Uniform point in the regular polygon with `blades` vertices on the unit

@@ -47,6 +47,7 @@ struct Scene {
     // planes are unbounded and tested one by one
     SphereTree bvh;
     bool dirty = true;  // objects changed since the hierarchy was built
+    static constexpr int kDirect = 4;  // up to this many bounded objects, no tree walk
 
     // Builds the object hierarchy; done by the bindings before any query.
     void prepare() {
@@ -62,8 +63,8 @@ struct Scene {
     bool intersect(const Ray& r, double tmax, Hit& h, ThreadScratch& s) const {
         double best = tmax;
         int kind = -1, prim = -1;
-        const int ns = int(spheres.size());
-        bvh.traverse_shrinking(r, 0.0, &best, [&](int i) {
+        const int ns = int(spheres.size()), nb = int(blobs.size());
+        auto test = [&](int i) {
             if (i < ns) {
                 double t = spheres[i].intersect(r, 0.0, best);
                 if (t < best) { best = t; kind = 0; prim = i; }
@@ -71,7 +72,10 @@ struct Scene {
                 double t = blobs[i - ns].intersect(r, 0.0, best, s.blob);
                 if (t < best) { best = t; kind = 2; prim = i - ns; }
             }
-        });
+        };
+        // a handful of objects costs less tested in turn than through the tree
+        if (ns + nb <= kDirect) for (int i = 0; i < ns + nb; ++i) test(i);
+        else bvh.traverse_shrinking(r, 0.0, &best, test);
         for (size_t i = 0; i < planes.size(); ++i) {
             double t = planes[i].intersect(r, 0.0, best);
             if (t < best) { best = t; kind = 1; prim = int(i); }
