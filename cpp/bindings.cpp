@@ -293,6 +293,22 @@ PYBIND11_MODULE(_core, m) {
             }
             return py::make_tuple(t, obj);
         }, "Closest-hit distances (inf on a miss) and object ids of many rays (unit-normalised directions).")
+        .def("environment_many", [](const Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> d) {
+            if (d.ndim() != 2 || d.shape(1) != 3) throw py::value_error("directions must have shape (N, 3)");
+            const py::ssize_t n = d.shape(0);
+            const double* dp = d.data();
+            for (py::ssize_t i = 0; i < 3 * n; ++i)
+                if (!std::isfinite(dp[i])) throw py::value_error("directions must be finite");
+            py::array_t<double> out({n, py::ssize_t(3)});
+            double* o = out.mutable_data();
+            for (py::ssize_t i = 0; i < n; ++i) {
+                Vec3 u = normalize(Vec3{dp[3 * i], dp[3 * i + 1], dp[3 * i + 2]});
+                if (length_sq(u) == 0) throw py::value_error("directions must be non-zero");
+                Color c = s.env.eval(u);
+                o[3 * i] = c.x; o[3 * i + 1] = c.y; o[3 * i + 2] = c.z;
+            }
+            return out;
+        }, "Environment radiance along many directions (unit-normalised), (N, 3) float64.")
         .def("render_aovs", [](Scene& s) {
             if (s.dirty) s.prepare();
             const Camera& c = s.camera;

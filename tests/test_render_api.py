@@ -236,6 +236,28 @@ def test_latlong_lookup_follows_design(coded_latlong, d):
     np.testing.assert_allclose(got, expect, atol=2e-3, rtol=0)
 
 
+def test_latlong_kernel_matches_design_formula_everywhere(coded_latlong):
+    # the kernel's lat-long lookup (fast polynomial atan2, truncating floor)
+    # against the DESIGN.md formula in numpy's float64 atan2/arccos, over
+    # random directions plus the poles, the seam (both signed zeros) and axes
+    from lentis.render import build_core_scene
+    rng = np.random.default_rng(7)
+    d = rng.normal(size=(4000, 3))
+    special = [(0, 1, 0), (0, -1, 0), (0, 0, -1), (-0.0, 0, -1), (1e-300, 0, -1), (-1e-300, 0, -1),
+               (1, 0, 0), (-1, 0, 0), (0, 0, 1), (1e-9, 1, 0), (0.3, -0.999, 1e-12)]
+    d = np.concatenate([d, np.array(special, float)])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    core = build_core_scene(lt.Scene(width=1, height=1, environment=lt.Environment.latlong(coded_latlong)))
+    got = core.environment_many(d)
+    expect = np.array([latlong_lookup(coded_latlong, x) for x in d])
+    # 2.2e-11 rad of atan2 error is ~1e-10 texel: far below 1e-8 of a value
+    np.testing.assert_allclose(got, expect, atol=1e-8, rtol=0)
+    with pytest.raises(ValueError, match="finite"):
+        core.environment_many(np.array([[np.nan, 0.0, 1.0]]))
+    with pytest.raises(ValueError, match="non-zero"):
+        core.environment_many(np.zeros((1, 3)))
+
+
 def test_latlong_landmarks(coded_latlong):
     # hand-computed texel coordinates: x = u W - 0.5, y = v (H - 1)
     env = lt.Environment.latlong(coded_latlong)
