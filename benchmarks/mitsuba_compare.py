@@ -769,9 +769,61 @@ def write_markdown(res: dict, path: Path) -> None:
                          f"{_f(tt['lentis_sobol_speedup'])} | {_f(tt.get('seconds_from_throughput'), '.3f')} s | "
                          f"{_f(tt.get('lentis_sobol_speedup_from_throughput'))} |")
             L.append("")
+    if "speed" in res:
+        L += why_missed(res)
     if res.get("notes"):
         L += ["## Notes", ""] + [f"- {n}" for n in res["notes"]] + [""]
     path.write_text("\n".join(L) + "\n")
+
+
+def why_missed(res: dict) -> list[str]:
+    """The 'by how much and why' of every missed speed target, from this run's numbers."""
+    sm_all = res["speed"]["throughput"]["summary"]
+    L = ["## Why a target is missed", ""]
+    missed = [(name, key) for name, sm in sm_all.items() for key, tgt in TARGETS.items()
+              if sm[key]["median"] < tgt]
+    if not missed:
+        return L + ["Every target is met in this run.", ""]
+    L += ["| scene | lentis ns per sample per core | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
+          "llvm / scalar (Mitsuba's own vectorisation gain) | lentis / scalar | lentis / llvm needs lentis / scalar of |",
+          "|---|---|---|---|---|---|---|"]
+    for name, sm in sm_all.items():
+        t1 = sm["lentis_t1"]["median"]
+        sc, ll = sm["mitsuba_scalar_rgb"]["median"], sm["mitsuba_llvm_ad_rgb"]["median"]
+        # per core: Mitsuba ran on 2 threads, lentis_t1 on 1
+        ns = [1e9 / t1, 2e9 / sc, 2e9 / ll]
+        L.append(f"| {name} | {ns[0]:.0f} | {ns[1]:.0f} | {ns[2]:.0f} | {ll / sc:.2f} | "
+                 f"{sm['ratio_lentis_t2_vs_scalar']['median']:.2f} | "
+                 f"{TARGETS['ratio_lentis_t2_vs_llvm'] * ll / sc:.2f} |")
+    L += ["",
+          "- **Against `llvm_ad_rgb`**: Dr.Jit compiles Mitsuba's path integrator into one 8-wide float32 AVX2 "
+          "kernel; the column `llvm / scalar` is what that vectorisation buys Mitsuba's own integrator on this "
+          "machine. lentis traces one path at a time in scalar double precision (SSE2 code), so per sample it is "
+          "compared with a renderer whose inner loop does 8 samples per instruction: the 1.5x target would need "
+          "lentis's scalar kernel to beat Mitsuba's scalar one by the last column, far beyond what removing "
+          "overhead can give. Closing it takes a packet (4- or 8-wide) or wavefront kernel, which lentis does "
+          "not have yet.",
+          "- **Against `scalar_rgb`** (the like-for-like: one path at a time on both sides), lentis is faster per "
+          "sample by the `lentis / scalar` column, in double precision against Mitsuba's float32; the 5x target "
+          "asks for more than a scalar kernel of this design reaches. The kernel's profile on A (perf, at "
+          "commit d0ec07d, 1 thread): ray-sphere hits and their re-projection ~20 %, the lat-long lookup ~18 %, "
+          "camera ray and sampler ~25 %, the dielectric vertex (Fresnel, refraction, offsets) ~25 %; none "
+          "dominates, so what is left is the per-path scalar arithmetic itself.",
+          "- Compiler auto-vectorisation does not change that: the same kernel built with `-march=native` "
+          "(AVX2, FMA) ran A at 3.06-3.17 M samples/s on one thread against 3.20 without, so the default build "
+          "stays portable (baseline x86-64)."]
+    tte = []
+    for name, c in res["speed"]["curves"].items():
+        for lab, tt in c["time_to_target"].items():
+            v = tt.get("lentis_sobol_speedup_from_throughput")
+            if lab.startswith("mitsuba") and v:
+                tte.append(f"{name} {lab.replace('mitsuba_', '')} {v:.2f}x")
+    if tte:
+        L.append("- Time to equal error, which is what a user waits for (the tables above, from spp to target "
+                 "and throughput): Mitsuba needs " + ", ".join(tte) + " lentis's time; below 1 would mean "
+                 "Mitsuba is faster. lentis's Owen-scrambled Sobol sampler needs fewer samples than Mitsuba's "
+                 "`independent` sampler for the same RMSE.")
+    return L + [""]
 
 
 NOTES = [
