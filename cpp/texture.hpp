@@ -29,10 +29,26 @@ inline constexpr PerlinTable kPerlin{};
 
 inline double noise_fade(double t) { return t * t * t * (t * (t * 6 - 15) + 10); }
 inline double noise_lerp(double t, double a, double b) { return a + t * (b - a); }
+// Perlin's gradient choice, h = hash & 15: u = h < 8 ? x : y, v = h < 4 ? y :
+// (h == 12 || h == 14 ? x : z), value (h & 1 ? -u : u) + (h & 2 ? -v : v),
+// tabulated as coefficients in {-1, 0, 1} of (x, y, z): the same values (the
+// products are exact and adding 0 changes nothing but a zero's sign) without
+// the four data-dependent branches, which mispredicted on every other call.
+struct NoiseGradients {
+    double g[16][3];
+    constexpr NoiseGradients() : g() {
+        for (int h = 0; h < 16; ++h) {
+            int u = h < 8 ? 0 : 1, v = h < 4 ? 1 : (h == 12 || h == 14 ? 0 : 2);
+            g[h][u] += (h & 1) ? -1 : 1;
+            g[h][v] += (h & 2) ? -1 : 1;
+        }
+    }
+};
+inline constexpr NoiseGradients kNoiseGradients{};
+
 inline double noise_grad(int hash, double x, double y, double z) {
-    int h = hash & 15;
-    double u = h < 8 ? x : y, v = h < 4 ? y : (h == 12 || h == 14 ? x : z);
-    return ((h & 1) == 0 ? u : -u) + ((h & 2) == 0 ? v : -v);
+    const double* c = kNoiseGradients.g[hash & 15];
+    return c[0] * x + c[1] * y + c[2] * z;
 }
 
 // floor(x), and the lattice cell index floor(x) mod 256. Below 2^52 by
