@@ -20,10 +20,8 @@ struct Closed {
 Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, double dist, const MediumStack& start,
                            ThreadScratch& s) {
     Ray r{o, dir};
-    if (scene.options.shadows != ShadowMode::Transmissive) {
-        Hit h;
-        return scene.intersect(r, dist, h, s) ? Color{0, 0, 0} : Color{1, 1, 1};
-    }
+    if (scene.options.shadows != ShadowMode::Transmissive)
+        return scene.occluded(r, dist, s) ? Color{0, 0, 0} : Color{1, 1, 1};
     MediumStack media = start;
     Color tr{1, 1, 1};
     double remaining = dist;

@@ -90,6 +90,27 @@ struct Scene {
         return true;
     }
 
+    // Whether anything lies on the ray within t in (0, tmax): the shadow
+    // query of opaque shadows, which needs neither the closest hit nor its
+    // surface data, so it stops at the first hit found.
+    bool occluded(const Ray& r, double tmax, ThreadScratch& s) const {
+        const int ns = int(spheres.size()), nb = int(blobs.size());
+        for (const Plane& p : planes)
+            if (p.intersect(r, 0.0, tmax) < tmax) return true;
+        auto hits = [&](int i) {
+            return i < ns ? spheres[i].intersect(r, 0.0, tmax) < tmax
+                          : blobs[i - ns].intersect(r, 0.0, tmax, s.blob) < tmax;
+        };
+        if (ns + nb <= kDirect) {
+            for (int i = 0; i < ns + nb; ++i) if (hits(i)) return true;
+            return false;
+        }
+        bool found = false;
+        bvh.visit([&](const TreeNode& n) { return !found && SphereTree::ray_meets_sphere(r, n.c, n.r, 0.0, tmax); },
+                  [&](int i) { if (!found && hits(i)) found = true; });
+        return found;
+    }
+
     int material_of(const Hit& h) const {
         switch (h.kind) {
             case ShapeKind::Sphere: return spheres[h.prim].material;
