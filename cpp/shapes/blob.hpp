@@ -14,28 +14,85 @@
 // table (its constants 10, 5, 3.33333, ... are N/k). Since g_N(1) = 1 exactly,
 // a single source is exactly the sphere of radius R sqrt(s/T).
 //
-// method "exact": the true field, found by conservative stepping: from a point
-// where F < T, a step delta is safe when the upper bound
-//   U(delta) = sum_{s>0} w_i/(d_i - delta)^2 + sum_{s<0} w_i/(d_i + delta)^2
-// (w_i = s_i R^2) stays below T, because no point within delta of the current
-// one can have a larger field. Far groups of sources enter U through their
-// bounding sphere and weight sums (a rigorous bound, cheap with the source
-// tree); near the surface U is summed source by source. Steps are chosen by
-// Newton on U and halved until safe, then the crossing is refined by a
-// safeguarded Newton iteration on the exact field to `tolerance`.
-// Symmetrically (lower bounds) for rays that start inside. Sheets thinner
-// than the tolerance may be missed.
+// method "exact": the true field. The first crossing along a ray is found by
+// proving ray segments free of the surface with rigorous bounds, then
+// locating the crossing on the exact field. In w_i = s_i R^2 / T the field
+// is F = sum w_i / |p - c_i|^2 and the surface F = 1.
+//
+//  * Node bounds (the 1/r^2 analogue of a multipole bound). For the weights
+//    of one sign of a tree node, with sum W, centroid m, second moment
+//    S2 = sum |w_i| |c_i - m|^2 and radius rho >= |c_i - m|: for a point at
+//    distance D > rho from m, write u_i = c_i - m, x_i = |u_i| / D. The
+//    generating function of the Chebyshev polynomials of the second kind,
+//    1 / (1 - 2 x t + x^2) = sum_n U_n(t) x^n, gives
+//        sum_i w_i / |p - c_i|^2 = sum_i (w_i / D^2) sum_n U_n(cos g_i) x_i^n.
+//    The n = 0 terms sum to W / D^2; the n = 1 terms, 2 (e . sum_i w_i u_i)
+//    / D^3, vanish about the centroid; |U_n| <= n + 1 bounds the rest by
+//        sum_i (w_i / D^2) sum_{n>=2} (n + 1) x_i^n
+//          = sum_i (w_i / D^2) x_i^2 (3 - 2 x_i) / (1 - x_i)^2
+//          <= g(rho / D) S2 / D^4,   g(q) = (3 - 2q) / (1 - q)^2
+//    (g increases on [0, 1)). So the node's sum lies within W/D^2 +- g S2/D^4:
+//    a relative error of second order in rho/D, where the bound sphere
+//    W / (D - rho)^2 of the previous version was first order (4x at rho/D =
+//    1/2). The upper bound decreases with D, so over a segment it is taken at
+//    the segment point nearest m; the lower bound used for the other sign is
+//    max(W / (Df + rho)^2, W / Df^2 - g(rho/Dn) S2 / Dn^4) with Df, Dn the
+//    farthest and nearest distances. Nodes with rho >= 0.7 D are opened.
+//  * A segment bound: an upper bound of F (of -F for rays that start inside
+//    and look for the exit) over a ray segment, from the root's children
+//    down: nodes near the segment are opened, leaves enter source by source
+//    (w / d_near^2, or w / d_far^2 for the other sign), and of the nodes
+//    bounded whole those with the largest remainder g S2 / D^4 are opened
+//    first, up to 48 openings, until the bound proves the segment free or
+//    opening cannot (the bound without any remainder still fails). The
+//    cost depends on how close the segment passes to sources, not on N.
+//  * The march tries the whole span first (most misses end there), then
+//    segments that double when proved free and shrink 4x when not, down to
+//    2 r_min (r_min the smallest source radius R sqrt(|s|/T)).
+//  * There a window of length 4 r_min takes over. The sources within 8
+//    window lengths of it (at most 64; the window shrinks where they crowd)
+//    are summed exactly at every evaluation; the rest, the far field, enters
+//    through its Taylor polynomial of degree 2 about an anchor t0, summed
+//    exactly (one O(N) pass, SoA, two sources per SSE2 vector) per anchor,
+//    with the remainder K3 |t - t0|^3 / 6, K3 = sum 24 |w_i| / d_i^5 over the
+//    far sources (d_i their distance to the window; along a line,
+//    |d^3/dt^3 w / (tau^2 + b^2)| = 24 |w tau (b^2 - tau^2)| / (tau^2 + b^2)^4
+//    <= 24 |w| / (tau^2 + b^2)^(5/2)). The first anchor goes where the
+//    crossing is expected; a new one is taken when the remainder is what
+//    stops the march. Inside the window, segments are proved free by the
+//    exact per-source maxima of the near list plus the polynomial's maximum
+//    plus the remainder, so the bound closes in on the crossing.
+//  * Feature rule (as before): where no bound proves a step of `feature` =
+//    max(1e-5 r_min, 4 tolerance) free, the field at its end decides. So the
+//    first crossing is found unless the surface dips in and out within less
+//    than `feature` along the ray (a tangent graze that shallow).
+//  * The crossing is then refined by Newton on the window model inside the
+//    bracket; the result is a point proved past the surface within
+//    `tolerance` of a point proved before it, on the true field.
+//  Rigour: every bound above holds in exact arithmetic; rounding is covered
+//  by explicit margins (node moments and radii inflated, the residual
+//  dipole of the rounded centroid bounded, sums compared with a relative
+//  margin, the O(N) sums with an N eps allowance), not interval arithmetic.
+//  Cost (benchmarks/blob_scaling.py, a jittered sheet, where the summed far
+//  field is ~0.4 of the threshold): a miss costs 1-3 segment bounds of
+//  O(100) nodes; a hit ~15 segment bounds, one window with 1-2 O(N) passes,
+//  and the O(N) normal. No step can fail to make progress (every iteration
+//  advances by at least `feature` or shrinks a step that has a floor); a
+//  cap of 1e6 iterations remains, and a ray that reaches it is returned as
+//  a miss and counted in BlobScratch::unresolved.
 //
 // Acceleration: a bounding-sphere tree over the sources (bvh.hpp). For
 // "zones" it finds the sources whose outer zone sphere a ray meets, so a ray
-// costs what the sources along it cost, not all of them; for "exact" it bounds
-// the far field. Exact field values (near the surface, normals) are O(N).
+// costs what the sources along it cost, not all of them; for "exact" it
+// carries the moments above. Exact field values and normals are O(N) SoA
+// loops.
 //
 // Normals are the normalised gradient of the field being intersected (the
 // zone approximation for "zones", the exact field for "exact").
 //
-// Thread safety: intersect() is const; the per-ray event list lives in a
-// caller-owned BlobScratch whose capacity is reused between rays.
+// Thread safety: intersect() is const; the per-ray lists (zone events, the
+// exact method's node heap and near list) live in a caller-owned BlobScratch
+// whose capacity is reused between rays: no allocation per ray after warm-up.
 #pragma once
 
 #include <vector>
@@ -52,8 +109,39 @@ struct BlobEvent {
     double a, b, c;  // increments of the quadratic's coefficients at t
 };
 
+// exact: an entry of a segment bound (a tree node bounded as a whole)
+struct BlobBoundItem {
+    double err;  // the bound minus the node's monopole value: what opening may gain
+    double hi;   // the node's share of the bound
+    int node;
+};
+
+// exact: a source summed exactly in a window, as seen along the ray
+struct BlobNear {
+    double w;   // normalised weight
+    double tc;  // ray parameter of the closest approach
+    double b2;  // squared distance of the closest approach
+    int index;  // in tree order
+};
+
 struct BlobScratch {
-    std::vector<BlobEvent> events;
+    std::vector<BlobEvent> events;     // zones: shell crossings
+    std::vector<BlobBoundItem> heap;   // exact: nodes of the segment bound
+    std::vector<BlobNear> near;        // exact: the near list of a window
+    long long unresolved = 0;          // exact: rays given up at the iteration cap (returned as misses)
+};
+
+// exact: one sign's weights (0 positive, 1 negative, as magnitudes) of a
+// tree node, with what a traversal needs on one cache line
+struct alignas(64) BlobNodeSide {
+    Vec3 m;             // weight centroid
+    double W = 0;       // weight sum
+    double S2 = 0;      // sum |w| |c - m|^2
+    double rho = 0;     // bound of |c - m|
+    double dip = 0;     // bound of the dipole moment about the rounded centroid
+    int link = 0;       // inner node: right child; leaf: first source (tree order)
+    int count = 0;      // leaf: number of sources; 0 for an inner node
+    bool other = false; // the node has weights of the other sign too
 };
 
 struct Blob {
@@ -78,6 +166,19 @@ struct Blob {
     double scale = 0;
     double r_min = kInf;            // smallest source sphere radius R sqrt(|s|/T)
     int n_pos = 0;
+    std::vector<BlobNodeSide> side[2];          // exact: per sign, per tree node
+    std::vector<double> ex, ey, ez, ew, eaw;    // exact: centres, w, |w| in tree order (SoA)
+
+    // exact: tuning of the march (see the header); none affects rigour
+    static constexpr double kOpen = 0.7;     // a node is bounded whole if rho < kOpen * distance
+    static constexpr int kBudget = 48;       // node openings per segment bound
+    static constexpr double kSettle = 2e-5;  // nodes with smaller remainders are never opened
+    static constexpr double kLocal = 2.0;    // window march below segments of kLocal * r_min
+    static constexpr double kWindow = 2.0;   // window length, in units of kLocal * r_min
+    static constexpr double kNear = 8.0;     // near list radius, in window lengths
+    static constexpr int kMaxNear = 64;      // longest near list before the window is shortened
+    static constexpr int kMaxAnchors = 6;    // Taylor anchors per window before falling to feature steps
+    static constexpr long kMaxIter = 1000000;
 
     void prepare() {
         const int N = zones;
@@ -116,6 +217,7 @@ struct Blob {
                 reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(double(n_pos) / inv_k[i]);
         }
         tree.build(centers, tree_r, w);
+        if (method == BlobMethod::Exact) prepare_exact();
         r_min = kInf;
         for (double k : inv_k) if (std::isfinite(k)) r_min = std::min(r_min, 1.0 / std::sqrt(k));
         if (n_pos == 0) { bound_radius = -1; return; }
@@ -143,11 +245,8 @@ struct Blob {
 
     // Approximate (zones) or exact field divided by the threshold, at p.
     double field(Vec3 p) const {
+        if (method == BlobMethod::Exact) return exact_field(p);
         double f = 0;
-        if (method == BlobMethod::Exact) {
-            for (size_t i = 0; i < centers.size(); ++i) f += w[i] / length_sq(p - centers[i]);
-            return f;
-        }
         tree.query_point(p, [&](int i) { f += zone_value(i, p); });
         return f;
     }
@@ -157,6 +256,7 @@ struct Blob {
 
     // Outward normal: minus the gradient of the field being intersected.
     Vec3 normal(Vec3 p) const {
+        if (method == BlobMethod::Exact) return normalize(-exact_gradient(p));
         Vec3 g;
         auto add = [&](int i) {
             if (strengths[i] == 0) return;
@@ -164,17 +264,12 @@ struct Blob {
             double y = inv_k[i] * length_sq(r);
             if (y == 0) return;
             double sg = strengths[i] > 0 ? 1.0 : -1.0;
-            double dfdy;  // d(contribution)/dy
-            if (method == BlobMethod::Exact) dfdy = -sg / (y * y);
-            else {
-                int j = zone_of(y);
-                if (j < 0) return;
-                dfdy = sg * slope[j];
-            }
+            int j = zone_of(y);
+            if (j < 0) return;
+            double dfdy = sg * slope[j];     // d(contribution)/dy
             g += (dfdy * 2 * inv_k[i]) * r;  // dy/dp = 2 inv_k r
         };
-        if (method == BlobMethod::Exact) for (size_t i = 0; i < centers.size(); ++i) add(int(i));
-        else tree.query_point(p, add);
+        tree.query_point(p, add);
         return normalize(-g);
     }
 
@@ -194,7 +289,7 @@ struct Blob {
         double shift = std::max(0.0, -b - sq);
         Ray rr{shift > 0 ? r.at(shift) : r.o, r.d};
         double t = method == BlobMethod::Zones ? intersect_zones(rr, tmin - shift, tmax - shift, scratch)
-                                               : intersect_exact(rr, t_in - shift, t_out - shift);
+                                               : intersect_exact(rr, t_in - shift, t_out - shift, shift > 0 && tmin <= shift, scratch);
         return t < kInf ? t + shift : kInf;
     }
 
@@ -299,116 +394,523 @@ private:
         return kInf;
     }
 
-    // distance from c to the segment [a, b] and to its farthest end
-    static void segment_distances(Vec3 c, Vec3 a, Vec3 ab, double& near, double& far) {
-        double L2 = length_sq(ab);
-        double u = L2 > 0 ? std::min(1.0, std::max(0.0, dot(c - a, ab) / L2)) : 0.0;
-        near = length(a + u * ab - c);
-        far = std::max(length(a - c), length(a + ab - c));
+    // ---------------------------------------------------------------- exact
+
+    static double sq(double x) { return x * x; }
+
+    // squared distances from c to the nearest and to the farthest point of
+    // the ray segment r(t), t in [ta, tb]
+    static double near_dist2(const Ray& r, double ta, double tb, Vec3 c) {
+        Vec3 rel = c - r.o;
+        double u = std::min(tb, std::max(ta, dot(rel, r.d)));
+        return length_sq(rel - u * r.d);
+    }
+    static double far_dist2(const Ray& r, double ta, double tb, Vec3 c) {
+        return std::max(length_sq(r.at(ta) - c), length_sq(r.at(tb) - c));
     }
 
-    // Bound of the exact normalised field over every point of the ray segment
-    // [ta, tb]: an upper bound if `up`, else a lower bound. A term w/d^2 is
-    // largest at the segment point nearest its source; groups of sources
-    // whose centre sphere is small against that distance (pr < theta d)
-    // enter through their bounding sphere and weight sums.
-    double segment_bound(const Ray& r, double ta, double tb, bool up, double theta) const {
-        Vec3 a = r.at(ta), ab = (tb - ta) * r.d;
-        double U = 0;
-        bool on_segment = false;  // a source on the segment: the bound is infinite
-        tree.visit(
-            [&](const TreeNode& nd) {
-                if (on_segment) return false;
-                if (nd.count > 0) return true;  // leaves: source by source
-                double dn, df;
-                segment_distances(nd.pc, a, ab, dn, df);
-                if (!(nd.pr < theta * dn)) return true;  // too close to aggregate: open it
-                double closest = dn - nd.pr, farthest = df + nd.pr;
-                if (up) {
-                    if (nd.wpos > 0) U += nd.wpos / (closest * closest);
-                    U -= nd.wneg / (farthest * farthest);
+    // Sources in tree (leaf) order, SoA, and per node and sign the moments,
+    // bottom-up (children have larger indices than their parent).
+    void prepare_exact() {
+        const size_t n = centers.size();
+        ex.resize(n); ey.resize(n); ez.resize(n); ew.resize(n); eaw.resize(n);
+        for (size_t q = 0; q < n; ++q) {
+            int i = tree.order[q];
+            ex[q] = centers[i].x; ey[q] = centers[i].y; ez[q] = centers[i].z;
+            ew[q] = w[i]; eaw[q] = std::fabs(w[i]);
+        }
+        const int nn = int(tree.nodes.size());
+        for (auto& s : side) s.assign(nn, BlobNodeSide{});
+        for (int k = nn - 1; k >= 0; --k) {
+            const TreeNode& nd = tree.nodes[k];
+            for (int s = 0; s < 2; ++s) {
+                BlobNodeSide& M = side[s][k];
+                double W = 0, S2 = 0, rho = 0;
+                Vec3 m;
+                if (nd.count > 0) {
+                    auto part = [&](int q) { return s == 0 ? std::max(ew[q], 0.0) : std::max(-ew[q], 0.0); };
+                    for (int q = nd.first; q < nd.first + nd.count; ++q) {
+                        W += part(q); m += part(q) * Vec3{ex[q], ey[q], ez[q]};
+                    }
+                    if (W > 0) m = m / W;
+                    for (int q = nd.first; q < nd.first + nd.count; ++q) {
+                        if (part(q) == 0) continue;
+                        double d2 = length_sq(Vec3{ex[q], ey[q], ez[q]} - m);
+                        S2 += part(q) * d2; rho = std::max(rho, std::sqrt(d2));
+                    }
+                    M.link = nd.first; M.count = nd.count;
                 } else {
-                    U += nd.wpos / (farthest * farthest);
-                    if (nd.wneg > 0) U -= nd.wneg / (closest * closest);
+                    const BlobNodeSide& L = side[s][k + 1];
+                    const BlobNodeSide& R = side[s][nd.right];
+                    W = L.W + R.W;
+                    if (W > 0) m = (L.W * L.m + R.W * R.m) / W;
+                    for (const BlobNodeSide* c : {&L, &R}) {
+                        if (!(c->W > 0)) continue;
+                        double d2 = length_sq(c->m - m);  // parallel axes
+                        S2 += c->S2 + c->W * d2;
+                        rho = std::max(rho, std::sqrt(d2) + c->rho);
+                    }
+                    M.link = nd.right; M.count = 0;
                 }
-                return false;
-            },
-            [&](int i) {
-                double wt = w[i];
-                if (wt == 0 || on_segment) return;
-                double d0, d1;
-                segment_distances(centers[i], a, ab, d0, d1);
-                double d = ((wt > 0) == up) ? d0 : d1;
-                if (d <= 0) { on_segment = true; return; }
-                U += wt / (d * d);
-            });
-        return on_segment ? (up ? kInf : -kInf) : U;
-    }
-
-    // exact normalised field and its derivative along the ray at t
-    void field_along(const Ray& r, double t, double& f, double& df) const {
-        Vec3 p = r.at(t);
-        f = 0; df = 0;
-        for (size_t i = 0; i < centers.size(); ++i) {
-            Vec3 q = p - centers[i];
-            double d2 = length_sq(q);
-            f += w[i] / d2;
-            df += -2 * w[i] * dot(q, r.d) / (d2 * d2);
-        }
-    }
-
-    // The first crossing of F = T along the ray in [t, t_end]: segments that
-    // the far-field bound proves free of the surface are skipped with growing
-    // length; where no bound can prove it, the segment shrinks to `feature`
-    // and the exact field at its end decides. So the first crossing is found
-    // unless the surface dips in and out within less than `feature` (1e-5 of
-    // the smallest source radius) along the ray.
-    double intersect_exact(const Ray& r, double t, double t_end) const {
-        const double tol = tolerance;
-        const double feature = std::max(1e-5 * r_min, 4 * tol);
-        double f, df;
-        field_along(r, t, f, df);
-        const bool inside = f > 1.0;  // then look for the exit
-        double step = r_min;
-        for (int iter = 0; iter < 100000 && t < t_end; ++iter) {
-            double tb = std::min(t + step, t_end);
-            bool safe = false;
-            for (double theta : {0.5, 0.1}) {
-                double U = segment_bound(r, t, tb, !inside, theta);
-                if (inside ? (U > 1.0) : (U < 1.0)) { safe = true; break; }
+                // margins for rounding: the second moment and the radius
+                // inflated, and the dipole moment about the rounded centroid
+                // (zero in exact arithmetic) bounded by W |m_exact - m|, with
+                // |m_exact - m| a few eps per tree level times the coordinates
+                M.W = W; M.m = m;
+                M.S2 = S2 * (1 + 1e-12);
+                M.rho = rho * (1 + 1e-12);
+                M.dip = 2 * W * 300 * 2.3e-16 * (max_abs(m) + M.rho);
             }
-            if (safe) { t = tb; step *= 2; continue; }
-            if (tb - t > feature) { step = 0.25 * (tb - t); continue; }
-            field_along(r, tb, f, df);
-            if (inside ? (f <= 1.0) : (f >= 1.0)) return refine(r, t, tb, inside, tol);
-            t = tb;
-            step *= 2;
+            side[0][k].other = side[1][k].W > 0;
+            side[1][k].other = side[0][k].W > 0;
         }
-        return kInf;
     }
 
-    // Root of field - 1 in [a, b] (no crossing at a, crossed at b): Newton
-    // steps kept inside the shrinking bracket, bisection when they leave it.
-    double refine(const Ray& r, double a, double b, bool inside, double tol) const {
-        double t = 0.5 * (a + b);
-        for (int i = 0; i < 200 && (b - a) > tol; ++i) {
-            double f, df;
-            field_along(r, t, f, df);
-            bool past = inside ? (f <= 1.0) : (f >= 1.0);
-            if (past) b = t; else a = t;
-            double tn = (df != 0) ? t - (f - 1.0) / df : 0.5 * (a + b);
+    // One node's share of an upper bound of sg*F over the ray segment
+    // [ta, tb] (P: the side of the sign sought); false if the node is too
+    // close to the segment to be bounded as a whole, and must be opened.
+    // Derivation in the header.
+    bool node_bound(const Ray& r, double ta, double tb, int k, int P, BlobBoundItem& it) const {
+        const BlobNodeSide& M = side[P][k];
+        double hi = 0, err = 0;
+        if (M.W > 0) {  // the terms of the sign sought, from above
+            double D2 = near_dist2(r, ta, tb, M.m), rho = M.rho;
+            if (!(rho * rho < kOpen * kOpen * D2)) return false;
+            // W/D^2 + g(rho/D) S2/D^4 + dip/D^3, g(q)/D^4 = (3 - 2q)/(D^2 (D - rho)^2)
+            double D = std::sqrt(D2), e2 = sq(D - rho);
+            double den = 1 / (D2 * D * e2);
+            err = ((3 * D - 2 * rho) * M.S2 + M.dip * e2) * den;
+            hi = M.W * D * e2 * den + err;
+        }
+        if (M.other) {  // the terms of the other sign, from below
+            const BlobNodeSide& O = side[1 - P][k];
+            double Df2 = far_dist2(r, ta, tb, O.m), rho = O.rho;
+            double Df = std::sqrt(Df2);
+            double lo = O.W / sq(Df + rho);
+            double mono_far = O.W / Df2;
+            if (rho * rho < kOpen * kOpen * Df2) {
+                double Dn2 = near_dist2(r, ta, tb, O.m);
+                if (rho * rho < kOpen * kOpen * Dn2) {
+                    double Dn = std::sqrt(Dn2);
+                    double g = (3 * Dn - 2 * rho) / (Dn2 * Dn * sq(Dn - rho));  // g(rho/Dn) / Dn^4
+                    lo = std::max(lo, mono_far - g * O.S2 - O.dip / (Dn2 * Dn));
+                }
+            }
+            hi -= lo; err += mono_far - lo;
+        }
+        it = {err, hi, k};
+        return true;
+    }
+
+    // Is sg*F < sg (F < 1 for sg = +1, F > 1 for sg = -1) at every point of
+    // the ray segment [ta, tb]? Nodes enter through their centroid bounds;
+    // those with the largest remainders are opened first, up to a budget,
+    // until the bound proves it or opening cannot help (the bound without
+    // any remainder still fails). Sources in opened leaves enter exactly:
+    // w/d_near^2 for the sign sought, w/d_far^2 for the other.
+    bool tree_proves(const Ray& r, double ta, double tb, int sg, BlobScratch& sc) const {
+        const int P = sg > 0 ? 0 : 1;
+        const std::vector<BlobNodeSide>& S = side[P];
+        auto& heap = sc.heap;
+        heap.clear();
+        auto by_err = [](const BlobBoundItem& x, const BlobBoundItem& y) { return x.err < y.err; };
+        double H = 0, E = 0, exact = 0, exact_abs = 0;
+        double settled = 0, settled_abs = 0;  // nodes whose remainder is too small to be worth opening
+        bool blocked = false;
+        auto add_leaf = [&](int first, int count) {
+            for (int q = first; q < first + count; ++q) {
+                double ws = sg * ew[q];
+                if (ws == 0) continue;
+                Vec3 c{ex[q], ey[q], ez[q]};
+                double d2 = ws > 0 ? near_dist2(r, ta, tb, c) : far_dist2(r, ta, tb, c);
+                if (!(d2 > 0)) { blocked = true; return; }  // a source on the segment
+                exact += ws / d2; exact_abs += std::fabs(ws) / d2;
+            }
+        };
+        auto expand = [&](int root) {
+            int stack[SphereTree::kMaxDepth + 4];
+            int sp = 0;
+            stack[sp++] = root;
+            while (sp > 0 && !blocked) {
+                const int k = stack[--sp];
+                BlobBoundItem it;
+                if (node_bound(r, ta, tb, k, P, it)) {
+                    E += it.err;
+                    if (it.err < kSettle) { settled += it.hi; settled_abs += std::fabs(it.hi); continue; }
+                    heap.push_back(it);
+                    std::push_heap(heap.begin(), heap.end(), by_err);
+                    H += it.hi;
+                    continue;
+                }
+                const BlobNodeSide& nd = S[k];
+                if (nd.count > 0) add_leaf(nd.link, nd.count);
+                else { stack[sp++] = nd.link; stack[sp++] = k + 1; }
+            }
+        };
+        expand(0);
+        for (int opened = 0; !blocked && !(exact + settled + H < sg) && !heap.empty() && opened < kBudget; ++opened) {
+            if (exact + settled + H - E >= sg) break;  // remainders are not what is in the way
+            std::pop_heap(heap.begin(), heap.end(), by_err);
+            const BlobBoundItem it = heap.back();
+            heap.pop_back();
+            H -= it.hi; E -= it.err;
+            const BlobNodeSide& nd = S[it.node];
+            if (nd.count > 0) add_leaf(nd.link, nd.count);
+            else { expand(it.node + 1); expand(nd.link); }
+        }
+        if (blocked) return false;
+        // re-sum (the running sum has seen subtractions), with a rounding margin
+        double h = exact + settled, mag = exact_abs + settled_abs;
+        for (const auto& it : heap) { h += it.hi; mag += std::fabs(it.hi); }
+        return h + 1e-13 * mag < sg;
+    }
+
+    // The exact field and its first two derivatives along direction d at p,
+    // summed over the sources [lo, hi) (tree order): a branch-free loop over
+    // the SoA copies, two sources per SSE2 vector with vector extensions.
+    struct Taylor { double f = 0, f1 = 0, f2 = 0, abs = 0; };
+    void taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out) const {
+        size_t i = lo;
+#if defined(__GNUC__) || defined(__clang__)
+        typedef double v2d __attribute__((vector_size(16)));
+        auto load = [](const double* a) { v2d v; __builtin_memcpy(&v, a, sizeof v); return v; };
+        const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z};
+        const v2d dx = {d.x, d.x}, dy = {d.y, d.y}, dz = {d.z, d.z};
+        const v2d two = {2, 2}, eight = {8, 8}, one = {1, 1};
+        v2d f[2] = {}, f1[2] = {}, f2[2] = {}, ab[2] = {};
+        for (; i + 4 <= hi; i += 4) {
+            for (int k = 0; k < 2; ++k) {
+                const size_t j = i + 2 * k;
+                v2d qx = px - load(&ex[j]), qy = py - load(&ey[j]), qz = pz - load(&ez[j]);
+                v2d inv = one / (qx * qx + qy * qy + qz * qz);
+                v2d tau = qx * dx + qy * dy + qz * dz;
+                v2d wi = load(&ew[j]) * inv;
+                f[k] += wi;
+                f1[k] -= two * wi * tau * inv;
+                f2[k] += wi * inv * (eight * tau * tau * inv - two);
+                ab[k] += load(&eaw[j]) * inv;
+            }
+        }
+        out.f += (f[0][0] + f[0][1]) + (f[1][0] + f[1][1]);
+        out.f1 += (f1[0][0] + f1[0][1]) + (f1[1][0] + f1[1][1]);
+        out.f2 += (f2[0][0] + f2[0][1]) + (f2[1][0] + f2[1][1]);
+        out.abs += (ab[0][0] + ab[0][1]) + (ab[1][0] + ab[1][1]);
+#endif
+        for (; i < hi; ++i) {
+            double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+            double inv = 1 / (qx * qx + qy * qy + qz * qz);
+            double tau = qx * d.x + qy * d.y + qz * d.z;
+            double wi = ew[i] * inv;
+            out.f += wi;
+            out.f1 -= 2 * wi * tau * inv;
+            out.f2 += wi * inv * (8 * tau * tau * inv - 2);
+            out.abs += eaw[i] * inv;
+        }
+    }
+
+    // the exact normalised field at p
+    double exact_field(Vec3 p) const {
+        const size_t n = ex.size();
+        size_t i = 0;
+        double f = 0;
+#if defined(__GNUC__) || defined(__clang__)
+        typedef double v2d __attribute__((vector_size(16)));
+        auto load = [](const double* a) { v2d v; __builtin_memcpy(&v, a, sizeof v); return v; };
+        const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z};
+        v2d acc[2] = {};
+        for (; i + 4 <= n; i += 4)
+            for (int k = 0; k < 2; ++k) {
+                const size_t j = i + 2 * k;
+                v2d qx = px - load(&ex[j]), qy = py - load(&ey[j]), qz = pz - load(&ez[j]);
+                acc[k] += load(&ew[j]) / (qx * qx + qy * qy + qz * qz);
+            }
+        f = (acc[0][0] + acc[0][1]) + (acc[1][0] + acc[1][1]);
+#endif
+        for (; i < n; ++i) {
+            double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+            f += ew[i] / (qx * qx + qy * qy + qz * qz);
+        }
+        return f;
+    }
+
+    // the gradient of the exact normalised field at p
+    Vec3 exact_gradient(Vec3 p) const {
+        const size_t n = ex.size();
+        size_t i = 0;
+        Vec3 g;
+#if defined(__GNUC__) || defined(__clang__)
+        typedef double v2d __attribute__((vector_size(16)));
+        auto load = [](const double* a) { v2d v; __builtin_memcpy(&v, a, sizeof v); return v; };
+        const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z}, m2 = {-2, -2};
+        v2d gx = {}, gy = {}, gz = {};
+        for (; i + 2 <= n; i += 2) {
+            v2d qx = px - load(&ex[i]), qy = py - load(&ey[i]), qz = pz - load(&ez[i]);
+            v2d d2 = qx * qx + qy * qy + qz * qz;
+            v2d c = m2 * load(&ew[i]) / (d2 * d2);
+            gx += c * qx; gy += c * qy; gz += c * qz;
+        }
+        g = Vec3{gx[0] + gx[1], gy[0] + gy[1], gz[0] + gz[1]};
+#endif
+        for (; i < n; ++i) {
+            double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+            double d2 = qx * qx + qy * qy + qz * qz;
+            double c = -2 * ew[i] / (d2 * d2);
+            g += Vec3{c * qx, c * qy, c * qz};
+        }
+        return g;
+    }
+
+    // A window [wa, wb] of the ray near the surface. The sources within
+    // kNear (wb - wa) of it (the near list, in the scratch) are summed
+    // exactly at every evaluation; the others (the far field) through their
+    // Taylor polynomial of degree 2 about an anchor t0, summed exactly once
+    // per anchor, with remainder K3 |t - t0|^3 / 6 (K3 bounds |far'''| on the
+    // window) plus a rounding allowance E0.
+    struct Window {
+        double wa = 0, wb = 0;
+        double t0 = 0, A = 0, B = 0, C = 0, K3 = 0, E0 = 0;
+        double far_estimate = 0;  // rough far field at wa, to place the first anchor
+    };
+
+    bool collect_near(const Ray& r, Window& L, BlobScratch& sc, size_t max_near) const {
+        const double Rn = kNear * (L.wb - L.wa);
+        auto& near = sc.near;
+        near.clear();
+        double K3 = 0, est = 0;
+        const Vec3 pa = r.at(L.wa);
+        if (tree.empty()) return true;
+        int stack[SphereTree::kMaxDepth * 2];
+        int sp = 0;
+        stack[sp++] = 0;
+        while (sp > 0) {
+            const int k = stack[--sp];
+            const TreeNode& nd = tree.nodes[k];
+            double dn = std::sqrt(near_dist2(r, L.wa, L.wb, nd.pc));
+            double dmin = dn - nd.pr;
+            if (dmin >= Rn && nd.pr <= 0.25 * dn) {  // every source is far: bound the node
+                K3 += 24 * (nd.wpos + nd.wneg) / (sq(sq(dmin)) * dmin);
+                est += (nd.wpos - nd.wneg) / length_sq(nd.pc - pa);
+                continue;
+            }
+            if (nd.count == 0) { stack[sp++] = nd.right; stack[sp++] = k + 1; continue; }
+            for (int q = nd.first; q < nd.first + nd.count; ++q) {
+                if (ew[q] == 0) continue;
+                Vec3 c{ex[q], ey[q], ez[q]};
+                double d2 = near_dist2(r, L.wa, L.wb, c);
+                if (d2 >= Rn * Rn) {
+                    K3 += 24 * eaw[q] / (sq(d2) * std::sqrt(d2));
+                    est += ew[q] / length_sq(c - pa);
+                    continue;
+                }
+                if (near.size() >= max_near) return false;
+                Vec3 rel = c - r.o;
+                double tc = dot(rel, r.d);
+                near.push_back({ew[q], tc, length_sq(rel - tc * r.d), q});
+            }
+        }
+        std::sort(near.begin(), near.end(), [](const BlobNear& a, const BlobNear& b) { return a.index < b.index; });
+        L.K3 = K3 * (1 + 1e-12);
+        L.far_estimate = est;
+        return true;
+    }
+
+    // the far field's Taylor coefficients about t0: every source not near
+    void anchor(const Ray& r, Window& L, double t0, const BlobScratch& sc) const {
+        Vec3 p = r.at(t0);
+        Taylor tf;
+        size_t lo = 0;
+        for (const auto& nr : sc.near) {
+            taylor_range(p, r.d, lo, size_t(nr.index), tf);
+            lo = size_t(nr.index) + 1;
+        }
+        taylor_range(p, r.d, lo, ex.size(), tf);
+        L.t0 = t0; L.A = tf.f; L.B = tf.f1; L.C = tf.f2;
+        L.E0 = (double(ex.size()) + 16) * 2.3e-16 * tf.abs;
+    }
+
+    // Where the window's crossing is expected: Newton on the near sum plus
+    // the far field's estimate at wa (a guide for placing the anchor)
+    double expected_crossing(const Window& L, const BlobScratch& sc) const {
+        double t = L.wa;
+        for (int i = 0; i < 12; ++i) {
+            double f, df, mag;
+            near_value(sc, t, f, df, mag);
+            f += L.far_estimate - 1;
+            if (!(df != 0) || !std::isfinite(f)) break;
+            double tn = t - f / df;
+            if (!(tn >= L.wa && tn <= L.wb)) break;
+            if (std::fabs(tn - t) < 1e-6 * (L.wb - L.wa)) return tn;
+            t = tn;
+        }
+        return t;
+    }
+
+    // the near sum at t, its derivative, and the sum of |terms|
+    static void near_value(const BlobScratch& sc, double t, double& f, double& df, double& mag) {
+        f = 0; df = 0; mag = 0;
+        for (const auto& nr : sc.near) {
+            double u = t - nr.tc, d2 = nr.b2 + u * u;
+            double v = nr.w / d2;
+            f += v; mag += std::fabs(v);
+            df -= 2 * v * u / d2;
+        }
+    }
+
+    // F(t) lies within m +- err; dm is the model's derivative
+    void model_at(const Window& L, const BlobScratch& sc, double t, double& m, double& dm, double& err) const {
+        double fn, dfn, mag;
+        near_value(sc, t, fn, dfn, mag);
+        double s = t - L.t0;
+        m = fn + L.A + s * (L.B + 0.5 * s * L.C);
+        dm = dfn + L.B + s * L.C;
+        err = L.K3 * sq(s) * std::fabs(s) / 6 + L.E0 +
+              1e-14 * (mag + std::fabs(L.A) + std::fabs(s * L.B) + std::fabs(0.5 * s * s * L.C));
+    }
+
+    // +1: past the surface for sure (sg (F - 1) >= 0), -1: before it, 0: undecided
+    int classify(const Window& L, const BlobScratch& sc, double t, int sg) const {
+        double m, dm, e;
+        model_at(L, sc, t, m, dm, e);
+        double v = sg * (m - 1);
+        if (v - e >= 0) return 1;
+        if (v + e < 0) return -1;
+        return 0;
+    }
+
+    // an upper bound of sg F over [a, b] inside the window
+    double window_bound(const Window& L, const BlobScratch& sc, double a, double b, int sg) const {
+        double u = 0, mag = 0;
+        for (const auto& nr : sc.near) {
+            double ws = sg * nr.w;
+            double gap = nr.tc < a ? a - nr.tc : (nr.tc > b ? nr.tc - b : 0.0);
+            double d2 = ws > 0 ? nr.b2 + gap * gap : nr.b2 + std::max(sq(a - nr.tc), sq(b - nr.tc));
+            double v = ws / d2;  // +inf for a source of the sign sought on the segment
+            u += v; mag += std::fabs(v);
+        }
+        // the far polynomial's maximum over s in [sa, sb]
+        double sa = a - L.t0, sb = b - L.t0;
+        double A = sg * L.A, B = sg * L.B, C = sg * L.C;
+        auto q = [&](double s) { return A + s * (B + 0.5 * s * C); };
+        double qm = std::max(q(sa), q(sb));
+        if (C < 0) {
+            double sv = -B / C;
+            if (sv > sa && sv < sb) qm = std::max(qm, q(sv));
+        }
+        double smax = std::max(std::fabs(sa), std::fabs(sb));
+        double err = L.K3 * sq(smax) * smax / 6 + L.E0 +
+                     1e-14 * (mag + std::fabs(A) + smax * std::fabs(B) + 0.5 * smax * smax * std::fabs(C));
+        return u + qm + err;
+    }
+
+    struct LocalResult { int state; double t, step; };  // state 1: hit at t; 0: free up to t; -1: gave up
+
+    // The march through one window that starts at t (free) after the tree
+    // bound failed on [t, t + l_fail].
+    LocalResult local_march(const Ray& r, double t, double l_fail, double t_end, int sg, BlobScratch& sc,
+                            long& iters) const {
+        const double feature = feature_size();
+        Window L;
+        L.wa = t; L.wb = std::min(t_end, t + kWindow * l_loc());
+        // shorter windows where the sources crowd (a window of one feature
+        // takes whatever the near list is)
+        while (!collect_near(r, L, sc, L.wb - L.wa > feature ? size_t(kMaxNear) : ex.size()))
+            L.wb = L.wa + std::max(feature, 0.25 * (L.wb - L.wa));
+        anchor(r, L, expected_crossing(L, sc), sc);
+        int anchors = 1;
+        double a = t, l = std::max(feature, 0.5 * std::min(l_fail, L.wb - L.wa));
+        while (++iters < kMaxIter) {
+            if (a >= L.wb) return {0, L.wb, l};
+            double b = std::min(a + l, L.wb);
+            double ub = window_bound(L, sc, a, b, sg);
+            if (ub < sg) { a = b; l *= 2; continue; }
+            if (b - a > 1.01 * feature) {  // (a margin: a + feature - a may round up)
+                double ua = window_bound(L, sc, a, a, sg);
+                double frac = ub > ua ? (sg - ua) / (ub - ua) : 0.5;
+                // the Taylor remainder is in the way: re-anchor where the
+                // surface is expected
+                double s = std::max(std::fabs(b - L.t0), std::fabs(a - L.t0));
+                double rem = L.K3 * s * s * s / 6;
+                if (anchors < kMaxAnchors && !(rem < 0.25 * (sg - ua))) {
+                    anchor(r, L, a + std::min(1.0, std::max(0.0, frac)) * (b - a), sc);
+                    ++anchors;
+                    continue;
+                }
+                l = std::max(feature, (b - a) * std::min(0.5, std::max(0.05, 0.9 * frac)));
+                continue;
+            }
+            // a feature-sized step that no bound proves free: the value at b decides
+            int c = classify(L, sc, b, sg);
+            if (c == 0) { anchor(r, L, b, sc); ++anchors; c = classify(L, sc, b, sg); }
+            // (still undecided with the anchor at b: on the surface to rounding)
+            if (c >= 0) return {1, refine(r, L, sc, a, b, sg), 0};
+            a = b;
+            l *= 2;
+        }
+        return {-1, a, l};
+    }
+
+    // The crossing in [a, b] (a before it, b past it) to `tolerance`: Newton
+    // on the window model inside the shrinking bracket; once it has
+    // converged, two points straddling the estimate close the bracket.
+    // Returns a point past the surface within `tolerance` of one before it.
+    double refine(const Ray& r, Window& L, const BlobScratch& sc, double a, double b, int sg) const {
+        const double tol = tolerance;
+        int anchors = 0;
+        auto decide = [&](double t) {
+            int c = classify(L, sc, t, sg);
+            if (c == 0 && anchors < 8) { anchor(r, L, t, sc); ++anchors; c = classify(L, sc, t, sg); }
+            return c;  // 0: within rounding of the surface
+        };
+        double t = b;
+        for (int i = 0; i < 100 && b - a > tol; ++i) {
+            double m, dm, e;
+            model_at(L, sc, t, m, dm, e);
+            double tn = (dm != 0 && std::isfinite(m)) ? t - (m - 1) / dm : 0.5 * (a + b);
             if (!(tn > a && tn < b)) tn = 0.5 * (a + b);
             if (std::fabs(tn - t) < 0.25 * tol) {
-                // converged: make sure the returned point is past the surface
-                double fb, dfb;
-                double tb = std::min(b, tn + 0.5 * tol);
-                field_along(r, tb, fb, dfb);
-                if (inside ? (fb <= 1.0) : (fb >= 1.0)) return tb;
-                a = std::max(a, tb);
+                double lo = std::max(a, tn - 0.45 * tol), hi = std::min(b, tn + 0.45 * tol);
+                int cl = lo > a ? decide(lo) : -1, ch = hi < b ? decide(hi) : 1;
+                if (cl == 0) return lo;
+                if (ch == 0) return hi;
+                if (cl > 0) b = lo; else a = lo;
+                if (ch > 0) b = std::min(b, hi); else a = std::max(a, hi);
+                t = 0.5 * (a + b);
+                continue;
             }
+            int c = decide(tn);
+            if (c == 0) return tn;
+            if (c > 0) b = tn; else a = tn;
             t = tn;
         }
         return b;
+    }
+
+    double l_loc() const { return kLocal * r_min; }
+    double feature_size() const { return std::max(1e-5 * r_min, 4 * tolerance); }
+
+    // The first crossing of F = 1 along the ray in [t, t_end] (header).
+    double intersect_exact(const Ray& r, double t, double t_end, bool outside_known, BlobScratch& sc) const {
+        int sg;
+        // most misses: F < 1 is proved on the whole span at once
+        if (!outside_known && tree_proves(r, t, t_end, +1, sc)) return kInf;
+        if (outside_known || tree_proves(r, t, t, +1, sc)) sg = +1;
+        else if (tree_proves(r, t, t, -1, sc)) sg = -1;
+        else sg = exact_field(r.at(t)) > 1.0 ? -1 : +1;
+        double step = t_end - t;  // misses are often proved free in one segment
+        long iters = 0;
+        while (t < t_end) {
+            if (++iters >= kMaxIter) break;
+            double tb = std::min(t + step, t_end);
+            if (tree_proves(r, t, tb, sg, sc)) { t = tb; step *= 2; continue; }
+            if (tb - t > l_loc()) { step = 0.25 * (tb - t); continue; }
+            LocalResult res = local_march(r, t, tb - t, t_end, sg, sc, iters);
+            if (res.state == 1) return res.t;
+            if (res.state < 0) break;
+            t = res.t;
+            step = std::max(res.step, l_loc());
+        }
+        if (t < t_end) ++sc.unresolved;  // the iteration cap: a miss, but counted
+        return kInf;
     }
 };
 
