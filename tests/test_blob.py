@@ -219,3 +219,140 @@ def test_grazing_rays_hit_or_miss_sensibly(method):
         assert (hit is not None) == expect, off
         if hit is not None:
             assert np.isfinite(hit[0]) and 2.9 < hit[0] < 3.0
+
+
+# --- exact method: rigour against brute force, and the large sheet ---------
+
+def _field(c, w, p):
+    """Normalised exact field sum w_i / |p - c_i|^2 at points p (m, 3)."""
+    q = p[:, None, :] - c[None]
+    with np.errstate(divide="ignore"):  # samples on a source centre: +-inf, as the field
+        return (w / np.einsum("mnk,mnk->mn", q, q)).sum(axis=1)
+
+
+def _brute_first_crossing(c, w, o, d, length, h, inside):
+    """First crossing along o + t d, t in [0, length], sampled every h and
+    bisected on the exact field; and the length of the crossed run sampled."""
+    ts = np.arange(0.0, length, h)
+    f = _field(c, w, o + ts[:, None] * d)
+    past = f <= 1 if inside else f >= 1
+    k = np.flatnonzero(past)
+    if not k.size:
+        return math.inf, 0.0
+    k = int(k[0])
+    if k == 0:
+        return 0.0, math.inf
+    a, b = ts[k - 1], ts[k]
+    for _ in range(60):
+        m = 0.5 * (a + b)
+        fm = _field(c, w, (o + m * d)[None])[0]
+        if (fm <= 1) if inside else (fm >= 1):
+            b = m
+        else:
+            a = m
+    rest = np.flatnonzero(~past[k:])
+    return b, (rest[0] * h if rest.size else math.inf)
+
+
+def _check_against_brute_force(blob, o, d, length, h):
+    c = np.asarray(blob.centers, float)
+    s = blob.strength_array()
+    w = s * blob.radius ** 2 / blob.threshold
+    tol = 1e-8 * blob.radius * math.sqrt(np.abs(s).min() / blob.threshold)
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    te, _ = core(blob).intersect_many(o, d)
+    for i in range(len(o)):
+        inside = _field(c, w, o[i][None])[0] > 1
+        tb, _ = _brute_first_crossing(c, w, o[i], d[i], length, h, inside)
+        if math.isfinite(tb):
+            # the exact method never reports a sampled crossing late or missing
+            assert te[i] <= tb + 2 * tol, (i, te[i], tb)
+        if math.isfinite(te[i]) and te[i] < tb - 2 * tol:
+            # an earlier crossing the sampling stepped over: it must be real,
+            # the returned point just past the surface
+            fe = _field(c, w, (o[i] + te[i] * d[i])[None])[0]
+            assert (fe <= 1 + 1e-9) if inside else (fe >= 1 - 1e-9), (i, te[i], fe)
+        if math.isfinite(te[i]) and math.isfinite(tb):
+            assert abs(te[i] - tb) <= 2 * tol or te[i] < tb, (i, te[i], tb)
+    return te
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_exact_first_hit_matches_brute_force_with_signed_sources(seed):
+    # random clusters with ~25 % negative sources, at scales 1e-3 .. 1e3,
+    # rays from outside and from inside (starting next to a source)
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(4):
+        n = int(rng.integers(2, 16))
+        scale = 10.0 ** rng.uniform(-3, 3)
+        c = rng.normal(size=(n, 3)) * scale
+        s = rng.uniform(0.3, 2.0, size=n)
+        neg = rng.uniform(size=n) < 0.25
+        s[neg] *= -rng.uniform(0.2, 1.0, size=neg.sum())
+        s[0] = abs(s[0]) + 0.5
+        blob = lt.Blob(centers=c, radius=0.7 * scale, strengths=s, threshold=rng.uniform(0.5, 2.0),
+                       method="exact")
+        m = 10
+        u = rng.normal(size=(m, 3))
+        o = c.mean(axis=0) + 6 * scale * u / np.linalg.norm(u, axis=1, keepdims=True)
+        target = c[rng.integers(0, n, size=m)] + rng.normal(size=(m, 3)) * 0.5 * scale
+        o[:3] = target[:3] + rng.normal(size=(3, 3)) * 0.1 * scale  # inside, near a source
+        target[:3] = o[:3] + rng.normal(size=(3, 3))
+        _check_against_brute_force(blob, o, target - o, 14 * scale, 2e-4 * scale)
+
+
+def test_exact_finds_a_thin_neck_and_a_negative_dimple():
+    # two unit sources just closer than the merging distance: a neck of
+    # radius ~ D sqrt(eps) at the midpoint; rays across the waist at offsets
+    # inside and outside the neck
+    D = math.sqrt(8.0) * (1 - 1e-4)
+    neck = lt.Blob(centers=[(-D / 2, 0, 0), (D / 2, 0, 0)], radius=1.0, method="exact")
+    off = np.linspace(-0.03, 0.03, 25)  # the neck radius is sqrt(2 - D^2/4) ~ 0.02
+    o = np.stack([np.zeros_like(off), np.full_like(off, -3.0), off], axis=1)
+    d = np.tile([0.0, 1.0, 0.0], (len(off), 1))
+    te = _check_against_brute_force(neck, o, d, 6.0, 1e-4)
+    assert np.isfinite(te).sum() >= 3 and not np.isfinite(te).all()  # the neck is hit, but only near the axis
+    # a negative source just under the surface of a positive one: a dimple
+    dimple = lt.Blob(centers=[(0, 0, 0), (0, 0, -1.1)], radius=1.0, strengths=[1.5, -0.05], method="exact")
+    xs = np.linspace(-0.4, 0.4, 21)
+    o = np.stack([xs, np.zeros_like(xs), np.full_like(xs, -4.0)], axis=1)
+    d = np.tile([0.0, 0.0, 1.0], (len(xs), 1))
+    te = _check_against_brute_force(dimple, o, d, 8.0, 1e-4)
+    assert np.isfinite(te).all()
+
+
+def test_exact_agrees_with_64_zones_on_a_sheet_of_10000_sources():
+    # the benchmark's sheet (benchmarks/blob_scaling.py): the old exact march
+    # hit its iteration cap here and reported every ray as a miss
+    from lentis.scenes import random_blob
+    blob = random_blob(10_000, seed=1, method="exact", spacing=8)
+    R = blob.radius
+    rng = np.random.default_rng(7)
+    c = np.asarray(blob.centers)
+    target = rng.uniform(c.min(axis=0), c.max(axis=0), size=(1500, 3))
+    target[:, 1] = 0.0
+    o = target + np.array([0.3, 1.0, -0.4]) * (20 * R)
+    d = target - o
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    te, _ = core(blob).intersect_many(o, d)
+    tz, _ = core(blob.replace(method="zones", zones=64)).intersect_many(o, d)
+    he, hz = np.isfinite(te), np.isfinite(tz)
+    assert he.mean() > 0.05 and hz.mean() > 0.04
+    # zones cut each source's field off at 8 R; in a sheet the cut tails add
+    # up (~0.3 of the threshold here), so the zone surface lies inside the
+    # exact one, by ~0.3 R: it misses some exact hits and hits later. Hit or
+    # miss still agrees on nearly all rays, and the exact hit comes first
+    assert (he == hz).mean() > 0.95
+    assert (hz & ~he).mean() < 0.005
+    both = he & hz
+    dt = (tz[both] - te[both]) / R
+    assert np.all(dt > -1e-6) and np.median(dt) < 0.5
+    # where they disagree, the exact answer is the true field's: exact hits
+    # are on the surface, exact misses stay below the threshold along the ray
+    w = blob.strength_array() * R ** 2 / blob.threshold
+    for i in np.flatnonzero(he & ~hz)[:10]:
+        p = o[i] + te[i] * d[i]
+        assert abs(_field(c, w, p[None])[0] - 1) < 1e-6
+    for i in np.flatnonzero(hz & ~he)[:5]:
+        ts = np.linspace(tz[i] - 2 * R, tz[i] + 2 * R, 801)
+        assert _field(c, w, o[i] + ts[:, None] * d[i]).max() < 1
