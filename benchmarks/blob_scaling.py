@@ -3,7 +3,18 @@
 Rays are shot from above at random points of a sheet of n sources
 (lentis.scenes.random_blob, grid spacing 8 source radii so that the sources
 stay separate shapes), one thread, through the kernel's batch intersection;
-the time per ray is the median of several repeats.
+the time per ray is the median of several repeats. Hits and misses cost
+very differently for the exact method (a hit needs the crossing located on
+the true field, a miss usually one bound over the whole ray), so the rays
+that hit and those that miss are also timed separately.
+
+Also reported: how many rays the exact method and zones at 64 zones agree
+on (hit or miss), and, where both hit, the largest distance between their
+hits in source radii. Zones truncate each source's field at sqrt(zones)
+source radii; in a sheet the truncated tails add up (the summed far field
+grows like log n), so the zone surface is smaller than the exact one and
+misses some of its hits at large n - an error of the approximation, which
+tests/test_blob.py checks against a brute-force sampling of the exact field.
 
     python -m benchmarks.blob_scaling
 """
@@ -24,6 +35,7 @@ from lentis.scenes import random_blob
 
 OUT = Path(__file__).parent / "results"
 SPACING = 8.0
+SIZES = (1, 10, 100, 1000, 10000)
 
 
 def rays_at(blob: lt.Blob, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -36,31 +48,59 @@ def rays_at(blob: lt.Blob, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return origin, target - origin
 
 
-def time_per_ray(blob: lt.Blob, n_rays: int, repeats: int = 3) -> tuple[float, float]:
-    cs = build_core_scene(lt.Scene(objects=[blob.replace(material="default")]))
-    o, d = rays_at(blob, n_rays, 7)
-    cs.intersect_many(o[:64], d[:64])  # warm up
+def median_time(cs, o: np.ndarray, d: np.ndarray, repeats: int) -> tuple[float, np.ndarray]:
+    """Median seconds per ray of intersect_many over `repeats` runs, and the distances."""
+    if len(o) == 0:
+        return float("nan"), np.empty(0)
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         t, _ = cs.intersect_many(o, d)
         times.append(time.perf_counter() - t0)
-    return float(np.median(times)) / n_rays, float(np.isfinite(t).mean())
+    return float(np.median(times)) / len(o), t
+
+
+def measure(blob: lt.Blob, n_rays: int, repeats: int = 5) -> dict:
+    cs = build_core_scene(lt.Scene(objects=[blob.replace(material="default")]))
+    o, d = rays_at(blob, n_rays, 7)
+    cs.intersect_many(o[:64], d[:64])  # warm up
+    tpr, t = median_time(cs, o, d, repeats)
+    hit = np.isfinite(t)
+    t_hit, _ = median_time(cs, o[hit], d[hit], repeats)
+    t_miss, _ = median_time(cs, o[~hit], d[~hit], repeats)
+    return {"us_per_ray": tpr * 1e6, "hit_fraction": float(hit.mean()), "us_per_hit": t_hit * 1e6,
+            "us_per_miss": t_miss * 1e6, "t": t}
 
 
 def main() -> dict:
     rows = []
-    for n in (1, 10, 100, 1000, 10000):
+    for n in SIZES:
+        per_method = {}
         for method in ("zones", "exact"):
             blob = random_blob(n, seed=1, method=method, spacing=SPACING)
             t0 = time.perf_counter()
             build_core_scene(lt.Scene(objects=[blob.replace(material="default")]))
             build = time.perf_counter() - t0
-            rays = 20000 if method == "zones" else {1: 4000, 10: 4000, 100: 2000, 1000: 200}.get(n, 20)
-            tpr, hit = time_per_ray(blob, rays)
-            rows.append({"sources": n, "method": method, "us_per_ray": tpr * 1e6, "hit_fraction": hit,
-                         "build_s": build, "rays": rays})
-            print(f"{n:6d} {method:6s} {tpr * 1e6:9.2f} us/ray  hits {hit:.2f}  build {build:.3f} s")
+            rays = 20000 if method == "zones" else 4000
+            m = measure(blob, rays)
+            per_method[method] = m
+            rows.append({"sources": n, "method": method, "us_per_ray": m["us_per_ray"],
+                         "us_per_hit": m["us_per_hit"], "us_per_miss": m["us_per_miss"],
+                         "hit_fraction": m["hit_fraction"], "build_s": build, "rays": rays})
+            print(f"{n:6d} {method:6s} {m['us_per_ray']:9.2f} us/ray  (hit {m['us_per_hit']:8.2f}, "
+                  f"miss {m['us_per_miss']:7.2f})  hits {m['hit_fraction']:.3f}  build {build:.3f} s")
+        # exact against zones at 64 zones, on the exact rows' rays
+        blob = random_blob(n, seed=1, method="zones", zones=64, spacing=SPACING)
+        cs = build_core_scene(lt.Scene(objects=[blob.replace(material="default")]))
+        o, d = rays_at(blob, rays, 7)
+        tz, _ = cs.intersect_many(o, d)
+        te = per_method["exact"]["t"]
+        both = np.isfinite(te) & np.isfinite(tz)
+        agree = float((np.isfinite(te) == np.isfinite(tz)).mean())
+        dmax = float(np.abs(te[both] - tz[both]).max() / blob.radius) if both.any() else float("nan")
+        rows[-1].update({"agree_with_zones64": agree, "max_distance_vs_zones64_R": dmax,
+                         "zones64_hit_fraction": float(np.isfinite(tz).mean())})
+        print(f"{'':6s} exact vs zones=64: agree on {agree:.4f} of rays, max |t_exact - t_zones| {dmax:.3f} R")
     base = {m: next(r["us_per_ray"] for r in rows if r["method"] == m and r["sources"] == 1)
             for m in ("zones", "exact")}
     for r in rows:
@@ -70,12 +110,43 @@ def main() -> dict:
     OUT.mkdir(exist_ok=True)
     (OUT / "blob_scaling.json").write_text(json.dumps(record, indent=2))
     lines = [f"# Blob cost versus sources ({record['date']}, {record['machine']}, 1 thread)", "",
-             "| sources | method | us / ray | x (1 source) | hit fraction |", "|---:|---|---:|---:|---:|"]
+             "Zones: 20000 rays per row, exact: 4000; times are medians of 5 repeats on a shared machine.",
+             "",
+             "| sources | method | us / ray | us / hit ray | us / missed ray | x (1 source) | hit fraction "
+             "| agrees with zones=64 | max dist. to zones=64 (R) |",
+             "|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['relative_to_1']:.1f} "
-                     f"| {r['hit_fraction']:.2f} |")
+        extra = (f"{r['agree_with_zones64']:.4f} | {r['max_distance_vs_zones64_R']:.3f}"
+                 if "agree_with_zones64" in r else " | ")
+        lines.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['us_per_hit']:.2f} "
+                     f"| {r['us_per_miss']:.2f} | {r['relative_to_1']:.1f} | {r['hit_fraction']:.3f} | {extra} |")
     (OUT / "blob_scaling.md").write_text("\n".join(lines) + "\n")
+    plot(rows)
     return record
+
+
+def plot(rows: list) -> None:
+    """The same figure as benchmarks/run.py draws from the JSON."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, ax = plt.subplots(figsize=(5, 3.8))
+    for m, marker in (("zones", "o"), ("exact", "s")):
+        rs = [r for r in rows if r["method"] == m]
+        ax.loglog([r["sources"] for r in rs], [r["us_per_ray"] for r in rs], marker=marker, label=m)
+    xs = [1, 10000]
+    base = [r for r in rows if r["method"] == "zones"][0]["us_per_ray"]
+    ax.loglog(xs, [base * x for x in xs], "k:", label="linear growth")
+    ax.set_xlabel("sources")
+    ax.set_ylabel("time per ray (us)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(OUT / "blob_scaling.png", dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
