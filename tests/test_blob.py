@@ -356,3 +356,16 @@ def test_exact_agrees_with_64_zones_on_a_sheet_of_10000_sources():
     for i in np.flatnonzero(hz & ~he)[:5]:
         ts = np.linspace(tz[i] - 2 * R, tz[i] + 2 * R, 801)
         assert _field(c, w, o[i] + ts[:, None] * d[i]).max() < 1
+
+
+def test_exact_blob_render_is_the_same_for_any_thread_count():
+    # the exact method's per-ray lists live in per-thread scratch buffers that
+    # are reused from ray to ray: nothing of one ray may leak into the next,
+    # or the image would depend on which thread traced which tile
+    scene = lt.scenes.random_blobs(300, seed=3, width=40, height=30, method="exact")
+    a = lt.render(scene, spp=2, seed=1, threads=1)
+    b = lt.render(scene, spp=2, seed=1, threads=2)
+    c = lt.render(scene, spp=2, seed=1, threads=3)
+    assert np.array_equal(a, b) and np.array_equal(a, c)
+    aov = lt.render_aovs(scene)
+    assert np.isfinite(a).all() and (aov["object"] == 1).mean() > 0.05  # objects: floor, blobs
