@@ -107,21 +107,24 @@ def main(spp: int = 64) -> dict:
     tm = {name: {r["max_depth"]: r["seconds"] for r in rows} for name, rows in results.items()}
     two = {r["max_depth"]: r["deficit"] for r in results["two-source blob"]}
     first_ok = next((D for D in DEPTHS if cm[D] < 1e-3), None)
+    default = lt.Scene().max_depth
     lines += ["## Reading", "",
-              f"- At the default max_depth 32 the codermind4 blob (ior 2, critical angle 30 deg) loses "
-              f"{cm[32]:.1%} of its light, {cm[32] / 1e-3:.0f}x the 1e-3 bar; the first cap below the bar is "
-              f"{first_ok}. The two-source blob (ior 1.5) loses {two[32]:.1e} at 32. The deficit halves "
-              "per doubling of the cap at first (paths that undergo TIR for a while, then leave), then falls "
-              "faster.",
+              f"- At max_depth 32 (the cap lentis had before this measurement) the codermind4 blob (ior 2, "
+              f"critical angle 30 deg) loses {cm[32]:.1%} of its light, {cm[32] / 1e-3:.0f}x the 1e-3 bar; the "
+              f"first cap below the bar is {first_ok}. The two-source blob (ior 1.5) loses {two[32]:.1e} at 32. "
+              "The deficit halves per doubling of the cap at first (paths that undergo TIR for a while, then "
+              "leave), then falls faster.",
               f"- Cost: where paths do leave, a higher cap is nearly free (codermind4 blob: "
               f"{tm['codermind4 blob'][256] / tm['codermind4 blob'][32]:.1f}x the time of cap 32 at cap 256); "
               f"where they are trapped forever the time grows with the cap (sphere: "
               f"{tm['sphere, inside'][256] / tm['sphere, inside'][32]:.1f}x) and no cap removes the deficit "
               "(the physics of a perfect sphere: those pixels are black).",
-              "- So raising the default to 128-256 would meet the bar on these scenes at a small cost, but "
-              "a camera inside a sphere would pay the full cap on every trapped path. An unbiased alternative "
-              "to the hard cut: past rr_depth, roulette on depth too (survive with q < 1, weight 1/q), "
-              "keeping only a far guard against endless TIR.", ""]
+              f"- So the default is now {default}"
+              + (f" (codermind4 blob deficit {cm[default]:.1e})" if default in cm else "")
+              + ": it meets the bar on these scenes at a small cost, while a camera inside a sphere pays the "
+              "full cap on every trapped path. An unbiased alternative to the hard cut: past rr_depth, "
+              "roulette on depth too (survive with q < 1, weight 1/q), keeping only a far guard against "
+              "endless TIR.", ""]
     OUT.mkdir(exist_ok=True)
     (OUT / "depth_bias.md").write_text("\n".join(lines))
     print("\n".join(lines))
