@@ -153,7 +153,7 @@ PYBIND11_MODULE(_core, m) {
             check_material(s, mat, "sphere.material");
             check_finite(r, "sphere.radius");
             if (!(r > 0)) throw py::value_error("sphere.radius must be > 0");
-            s.spheres.push_back({vec(c, "sphere.center"), r, mat, id});
+            s.spheres.push_back({vec(c, "sphere.center"), r, mat, id, 1.0 / r});
             s.dirty = true;
         })
         .def("add_plane", [](Scene& s, A3 p, A3 n, int mat, int id) {

@@ -64,7 +64,8 @@ inline Vec3 reflect(Vec3 d, Vec3 n) { return d - (2 * dot(d, n)) * n; }
 // (dot(d, n) < 0), eta = n1 / n2, given cos_t from fresnel_dielectric.
 inline Vec3 refract(Vec3 d, Vec3 n, double eta, double cos_t) {
     double cos_i = -dot(d, n);
-    return normalize(eta * d + (eta * cos_i - cos_t) * n);
+    // unit in exact arithmetic (Snell), so only rounding is left to remove
+    return renormalize(eta * d + (eta * cos_i - cos_t) * n);
 }
 
 }  // namespace lentis

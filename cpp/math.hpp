@@ -48,6 +48,15 @@ inline Vec3 normalize(Vec3 a) {
     double l = length(a);
     return (l > 0 && std::isfinite(l)) ? (1.0 / l) * a : Vec3{};
 }
+// A vector that is unit up to rounding or a small relative error e (|a|^2 =
+// 1 + e, |e| < 1e-8), made unit by one Newton step for 1/sqrt (the result's
+// length is 1 + O(e^2), below an ulp): no square root or division on the
+// path's critical chain. Anything farther from unit is normalised exactly.
+inline Vec3 renormalize(Vec3 a) {
+    double l2 = length_sq(a);
+    double e = l2 - 1;
+    return std::fabs(e) < 1e-8 ? (1.5 - 0.5 * l2) * a : normalize(a);
+}
 inline double max_abs(Vec3 a) { return std::max({std::fabs(a.x), std::fabs(a.y), std::fabs(a.z)}); }
 inline double max_comp(Vec3 a) { return std::max({a.x, a.y, a.z}); }
 inline bool is_finite(Vec3 a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); }

@@ -10,6 +10,7 @@ struct Sphere {
     double radius = 1;
     int material = 0;
     int object_id = 0;
+    double inv_radius = 1;  // 1 / radius, set with it
 
     // Smallest root t in (tmin, tmax) of |o + t d - c| = r, or kInf.
     // Uses the discriminant in the form r^2 - |oc - (oc.d) d|^2 (Haines et
@@ -35,7 +36,9 @@ struct Sphere {
     // sphere, which removes the error that t * d accumulated.
     void fill(const Ray& r, double t, Hit& h) const {
         Vec3 p = r.at(t);
-        Vec3 n = normalize(p - center);
+        // (p - c) / radius is unit up to the error of t * d: renormalised
+        // without a square root or division (exactly when it is farther off)
+        Vec3 n = std::isfinite(inv_radius) ? renormalize((p - center) * inv_radius) : normalize(p - center);
         if (length_sq(n) == 0) n = -r.d;
         h.p = center + radius * n;
         h.ng = n;
