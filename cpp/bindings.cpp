@@ -254,6 +254,7 @@ PYBIND11_MODULE(_core, m) {
             run_job(job, progress);
             py::dict out;
             out["nonfinite"] = job.nonfinite();
+            out["unresolved"] = job.unresolved();
             return out;
         }, py::arg("accum"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
            py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),

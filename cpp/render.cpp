@@ -87,6 +87,7 @@ void RenderJob::worker() {
             }
             done_.fetch_add(1);
         }
+        unresolved_.fetch_add(scratch.blob.unresolved);
     } catch (...) {
         bool expected = false;
         if (has_error_.compare_exchange_strong(expected, true)) error_ = std::current_exception();

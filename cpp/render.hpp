@@ -43,6 +43,8 @@ public:
     int tiles_done() const { return done_.load(); }
     int tiles_total() const { return n_tiles_; }
     int64_t nonfinite() const { return nonfinite_.load(); }
+    // rays that an exact blob gave up on (its iteration cap) and treated as misses
+    int64_t unresolved() const { return unresolved_.load(); }
 
 private:
     void worker();
@@ -53,7 +55,7 @@ private:
     int tiles_x_ = 0, n_tiles_ = 0;
     std::atomic<int> next_{0}, done_{0}, running_{0};
     std::atomic<bool> cancel_{false};
-    std::atomic<int64_t> nonfinite_{0};
+    std::atomic<int64_t> nonfinite_{0}, unresolved_{0};
     std::vector<std::thread> threads_;
     std::exception_ptr error_;
     std::atomic<bool> has_error_{false};

@@ -363,9 +363,34 @@ def test_exact_blob_render_is_the_same_for_any_thread_count():
     # are reused from ray to ray: nothing of one ray may leak into the next,
     # or the image would depend on which thread traced which tile
     scene = lt.scenes.random_blobs(300, seed=3, width=40, height=30, method="exact")
-    a = lt.render(scene, spp=2, seed=1, threads=1)
+    a, stats = lt.render(scene, spp=2, seed=1, threads=1, return_stats=True)
+    assert stats["unresolved"] == 0 and stats["nonfinite"] == 0  # no ray gave up at the iteration cap
     b = lt.render(scene, spp=2, seed=1, threads=2)
     c = lt.render(scene, spp=2, seed=1, threads=3)
     assert np.array_equal(a, b) and np.array_equal(a, c)
     aov = lt.render_aovs(scene)
     assert np.isfinite(a).all() and (aov["object"] == 1).mean() > 0.05  # objects: floor, blobs
+
+
+def test_rays_given_up_by_the_kernel_are_reported_not_silent():
+    # the cap is unreachable in practice, so the kernel's report is faked at
+    # the boundary: a pass that says 3 rays were given up must warn and count
+    scene = lt.Scene(width=4, height=3, objects=[lt.Blob(centers=[(0, 0, 0)], radius=1.0, method="exact")])
+    r = lt.Renderer(scene, threads=1)
+    real = r._core
+
+    class Reporting:
+        def __getattr__(self, name):
+            return getattr(real, name)
+
+        def render_pass(self, *args):
+            stats = dict(real.render_pass(*args))
+            assert stats["unresolved"] == 0
+            stats["unresolved"] = 3
+            return stats
+
+    r._core = Reporting()
+    with pytest.warns(RuntimeWarning, match="3 rays reached the exact blob's iteration cap"):
+        r.step(2)
+    assert r.unresolved == 3
+

@@ -13,6 +13,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
@@ -130,6 +131,15 @@ class Renderer:
     sampler : {"sobol", "random"}
         Owen-scrambled Sobol (default) or independent uniform samples.
 
+    Attributes
+    ----------
+    nonfinite : int
+        Samples discarded as non-finite or negative (never expected).
+    unresolved : int
+        Rays (camera, secondary or shadow) that an exact blob gave up on at
+        its iteration cap and treated as misses (never expected either; a
+        RuntimeWarning says so when it happens).
+
     Examples
     --------
     >>> r = Renderer(scene)             # doctest: +SKIP
@@ -153,6 +163,7 @@ class Renderer:
         self.pixel_spp = np.zeros(shape[:2], dtype=np.int64)
         self.seconds = 0.0
         self.nonfinite = 0
+        self.unresolved = 0
 
     @property
     def spp(self) -> int:
@@ -186,6 +197,11 @@ class Renderer:
                 stats = self._core.render_pass(buf, int(c), int(c + k), self.seed, self.threads, cb,
                                                active, even)
                 self.nonfinite += int(stats["nonfinite"])
+                if stats["unresolved"]:
+                    self.unresolved += int(stats["unresolved"])
+                    warnings.warn(f"{stats['unresolved']} rays reached the exact blob's iteration cap and "
+                                  "were treated as misses; the image may miss parts of the surface",
+                                  RuntimeWarning, stacklevel=3)
         finally:
             if bar is not None:
                 bar.close()
@@ -297,7 +313,8 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
         :meth:`Renderer.adapt`), starting from ``min_spp``.
     return_stats : bool
         Also return a dict with ``spp`` (per-pixel sample counts, (H, W)),
-        ``error`` (the per-pixel error estimate), ``seconds`` and
+        ``error`` (the per-pixel error estimate), ``seconds``, ``nonfinite``,
+        ``unresolved`` (see :class:`Renderer`) and
         ``samples_per_second``.
 
     Returns
@@ -313,7 +330,8 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
     if not return_stats:
         return r.image
     return r.image, {"spp": r.pixel_spp.copy(), "error": r.error(), "seconds": r.seconds,
-                     "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite}
+                     "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite,
+                     "unresolved": r.unresolved}
 
 
 AOVS = ("depth", "normal", "object")
