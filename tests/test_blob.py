@@ -394,3 +394,23 @@ def test_rays_given_up_by_the_kernel_are_reported_not_silent():
         r.step(2)
     assert r.unresolved == 3
 
+
+def test_a_negligible_source_does_not_stall_the_exact_march():
+    # found by the property test once rays that give up were reported: a
+    # source of strength -2.2e-308 has a sphere 1e-154 as large as the others,
+    # and the march's step scale (the smallest source radius) shrank to it, so
+    # rays ran into the iteration cap and became misses. The step scale is now
+    # floored at 1e-6 of the largest source radius.
+    blob = lt.Blob(centers=[(1.448, 0.0, 1.1), (0.1243, -0.4346, 0.0), (0.0722, 0.0, -1.0389),
+                            (-0.3333, 0.5306, 1.6559)], radius=0.7886,
+                   strengths=[1.506, 1.431, 1.623, -2.2250738585072014e-308], threshold=1.591, method="exact")
+    cam = lt.Camera(position=(-3.15, 0.537, 0.812), look_at=(-0.158, 0.126, 0.0), fov=37.7, aperture=0.2325)
+    scene = lt.Scene(width=8, height=6, camera=cam, objects=[blob],
+                     lights=[lt.PointLight((1.0, 4.0, -2.0), intensity=1.0)])
+    img, stats = lt.render(scene, spp=2, seed=31, threads=1, return_stats=True)
+    assert stats["unresolved"] == 0
+    assert (lt.render_aovs(scene)["object"] == 0).mean() > 0.5
+    # the default tolerance follows the floored scale, not the 1e-162 the
+    # negligible source alone would give
+    t, _ = build_core_scene(scene).intersect_many(np.array([cam.position]), np.array([[3.15, -0.5, -0.4]]))
+    assert np.isfinite(t).all()

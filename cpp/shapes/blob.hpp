@@ -48,7 +48,8 @@
 //    cost depends on how close the segment passes to sources, not on N.
 //  * The march tries the whole span first (most misses end there), then
 //    segments that double when proved free and shrink 4x when not, down to
-//    2 r_min (r_min the smallest source radius R sqrt(|s|/T)).
+//    2 r_min (r_min the smallest source radius R sqrt(|s|/T), floored at
+//    1e-6 of the largest: see prepare()).
 //  * There a window of length 4 r_min takes over. The sources within 8
 //    window lengths of it (at most 64; the window shrinks where they crowd)
 //    are summed exactly at every evaluation; the rest, the far field, enters
@@ -179,6 +180,7 @@ struct Blob {
     static constexpr int kMaxNear = 64;      // longest near list before the window is shortened
     static constexpr int kMaxAnchors = 6;    // Taylor anchors per window before falling to feature steps
     static constexpr long kMaxIter = 1000000;
+    static constexpr double kResolve = 1e-6; // floor of r_min, relative to the largest source radius
 
     void prepare() {
         const int N = zones;
@@ -218,8 +220,21 @@ struct Blob {
         }
         tree.build(centers, tree_r, w);
         if (method == BlobMethod::Exact) prepare_exact();
+        // r_min sets the exact march's step scale and the default tolerance.
+        // It is floored at kResolve of the largest source radius: a source of
+        // strength 1e-300 next to ones of strength 1 (a sphere 1e-150 as
+        // large) would otherwise shrink every step to nothing and run the
+        // march into its iteration cap. Its field still enters every bound;
+        // only surface pieces thinner than the feature size below are not
+        // resolved (as stated there).
         r_min = kInf;
-        for (double k : inv_k) if (std::isfinite(k)) r_min = std::min(r_min, 1.0 / std::sqrt(k));
+        double r_max = 0;
+        for (double k : inv_k)
+            if (std::isfinite(k)) {
+                r_min = std::min(r_min, 1.0 / std::sqrt(k));
+                r_max = std::max(r_max, 1.0 / std::sqrt(k));
+            }
+        if (r_max > 0) r_min = std::max(r_min, kResolve * r_max);
         if (n_pos == 0) { bound_radius = -1; return; }
         Vec3 lo{kInf, kInf, kInf}, hi{-kInf, -kInf, -kInf};
         for (size_t i = 0; i < n; ++i) {
@@ -236,11 +251,7 @@ struct Blob {
                 bound_radius = std::max(bound_radius, length(centers[i] - bound_center) + reach[i]);
         bound_radius *= 1 + 1e-9;  // margin over the rounding of the entry point
         scale = max_abs(bound_center) + bound_radius;
-        if (tolerance <= 0) {
-            double smin = kInf;
-            for (double s : strengths) if (s != 0) smin = std::min(smin, std::fabs(s));
-            tolerance = 1e-8 * radius * std::sqrt(smin / threshold);
-        }
+        if (tolerance <= 0) tolerance = 1e-8 * (std::isfinite(r_min) ? r_min : radius);
     }
 
     // Approximate (zones) or exact field divided by the threshold, at p.

@@ -305,7 +305,8 @@ class Blob(_Replace):
         "zones" intersects the piecewise-quadratic approximation;
         "exact" finds the true isosurface to ``tolerance``.
     tolerance : float or None
-        Distance tolerance of "exact" (default 1e-8 R sqrt(min|s|/threshold)).
+        Distance tolerance of "exact" (default 1e-8 of the smallest source
+        radius R sqrt(|s|/threshold), that radius floored at 1e-6 of the largest).
     """
 
     centers: tuple[Vec3, ...] = ((0.0, 0.0, 0.0),)
