@@ -269,7 +269,8 @@ PYBIND11_MODULE(_core, m) {
             return py::make_tuple(h.t, s.object_of(h), to_tuple(h.p), to_tuple(h.ng));
         }, "Closest hit (t, object_id, point, outward normal) of a ray, or None.")
         .def("intersect_many", [](Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> o,
-                                  py::array_t<double, py::array::c_style | py::array::forcecast> d) {
+                                  py::array_t<double, py::array::c_style | py::array::forcecast> d,
+                                  bool report) -> py::tuple {
             if (s.dirty) s.prepare();
             if (o.ndim() != 2 || o.shape(1) != 3 || d.ndim() != 2 || d.shape(1) != 3 || o.shape(0) != d.shape(0))
                 throw py::value_error("origins and directions must both have shape (N, 3)");
@@ -280,6 +281,7 @@ PYBIND11_MODULE(_core, m) {
             for (py::ssize_t i = 0; i < 3 * n; ++i)
                 if (!std::isfinite(op[i]) || !std::isfinite(dp[i])) throw py::value_error("rays must be finite");
             double* tp = t.mutable_data(); int32_t* ob = obj.mutable_data();
+            long long unresolved = 0;
             {
                 py::gil_scoped_release release;
                 ThreadScratch scratch;
@@ -291,9 +293,13 @@ PYBIND11_MODULE(_core, m) {
                     tp[i] = hit ? h.t : kInf;
                     ob[i] = hit ? s.object_of(h) : -1;
                 }
+                unresolved = scratch.blob.unresolved;
             }
+            if (report) return py::make_tuple(t, obj, unresolved);
             return py::make_tuple(t, obj);
-        }, "Closest-hit distances (inf on a miss) and object ids of many rays (unit-normalised directions).")
+        }, py::arg("origins"), py::arg("directions"), py::arg("report") = false,
+           "Closest-hit distances (inf on a miss) and object ids of many rays (unit-normalised directions); "
+           "with report=True also the number of rays an exact blob gave up on (returned as misses).")
         .def("environment_many", [](const Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> d) {
             if (d.ndim() != 2 || d.shape(1) != 3) throw py::value_error("directions must have shape (N, 3)");
             const py::ssize_t n = d.shape(0);

@@ -412,5 +412,6 @@ def test_a_negligible_source_does_not_stall_the_exact_march():
     assert (lt.render_aovs(scene)["object"] == 0).mean() > 0.5
     # the default tolerance follows the floored scale, not the 1e-162 the
     # negligible source alone would give
-    t, _ = build_core_scene(scene).intersect_many(np.array([cam.position]), np.array([[3.15, -0.5, -0.4]]))
-    assert np.isfinite(t).all()
+    t, _, gave_up = build_core_scene(scene).intersect_many(np.array([cam.position]), np.array([[3.15, -0.5, -0.4]]),
+                                                           report=True)
+    assert np.isfinite(t).all() and gave_up == 0

@@ -6,6 +6,7 @@ from the true isosurface of the same blob.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Optional
 
@@ -93,7 +94,11 @@ def blob_error(blob: Blob, zones: Optional[int] = None, *, rays: int = 20000, se
     approx = Scene(objects=[blob.replace(zones=z, method="zones", material="default")])
     exact = Scene(objects=[blob.replace(method="exact", material="default")])
     tz, _ = build_core_scene(approx).intersect_many(o, d)
-    te, _ = build_core_scene(exact).intersect_many(o, d)
+    te, _, gave_up = build_core_scene(exact).intersect_many(o, d, report=True)
+    if gave_up:
+        # the reference itself is incomplete on those rays: say so
+        warnings.warn(f"blob_error: {gave_up} of {n} probe rays reached the exact blob's iteration cap and "
+                      "count as misses of the reference", RuntimeWarning, stacklevel=2)
     both = np.isfinite(tz) & np.isfinite(te)
     one = np.isfinite(tz) ^ np.isfinite(te)
     dist = np.abs(tz[both] - te[both])
