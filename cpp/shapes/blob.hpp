@@ -127,6 +127,8 @@ struct BlobNear {
 
 struct BlobScratch {
     std::vector<BlobEvent> events;     // zones: shell crossings
+    std::vector<BlobEvent> exits, merged;  // zones: one source's exit crossings; merge buffer
+    std::vector<size_t> blocks;        // zones: where each source's sorted crossings start
     std::vector<BlobBoundItem> heap;   // exact: nodes of the segment bound
     std::vector<BlobNear> near;        // exact: the near list of a window
     long long unresolved = 0;          // exact: rays given up at the iteration cap (returned as misses)
@@ -333,9 +335,15 @@ private:
         return (strengths[i] > 0 ? 1.0 : -1.0) * (slope[j] * y + icept[j]);
     }
 
+    // Crossings of one source's shells come out sorted: entries move inwards
+    // (t0 grows from shell to shell), exits outwards. So each source adds a
+    // sorted block, and a few blocks are merged (linear each) rather than
+    // sorted (a tenth of codermind4's time went to the sort).
     double intersect_zones(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const {
         auto& ev = scratch.events;
+        auto& ex = scratch.exits;
         ev.clear();
+        scratch.blocks.clear();
         tree.traverse(r, tmin, tmax, [&](int i) {
             double s = strengths[i];
             if (s == 0) return;
@@ -346,6 +354,8 @@ private:
             double cc = length_sq(oc);
             // y(t) = k (t^2 + 2 bb t + cc)
             double prev_slope = 0, prev_icept = 0;
+            const size_t start = ev.size();
+            ex.clear();
             for (size_t j = 0; j < knot_y.size(); ++j) {
                 double r2 = knot_y[j] / k;
                 double disc = r2 - perp2;
@@ -358,11 +368,13 @@ private:
                 // contribution increment ds * y(t) + di as a quadratic in t
                 BlobEvent e{t0, ds * k, ds * k * 2 * bb, ds * k * cc + di};
                 ev.push_back(e);
-                ev.push_back({t1, -e.a, -e.b, -e.c});
+                ex.push_back({t1, -e.a, -e.b, -e.c});
             }
+            ev.insert(ev.end(), ex.rbegin(), ex.rend());
+            if (ev.size() > start) scratch.blocks.push_back(start);
         });
         if (ev.size() < 2) return kInf;
-        std::sort(ev.begin(), ev.end(), [](const BlobEvent& x, const BlobEvent& y) { return x.t < y.t; });
+        sort_blocks(scratch);
         double A = 0, B = 0, C = -1.0;  // field - 1
         for (size_t e = 0; e + 1 < ev.size(); ++e) {
             A += ev[e].a; B += ev[e].b; C += ev[e].c;
@@ -373,6 +385,24 @@ private:
             if (t < kInf) return t;
         }
         return kInf;
+    }
+
+    // Sorts scratch.events by t, given that each block (from scratch.blocks[k]
+    // to the next) is sorted: merged pairwise into scratch.merged when there
+    // are few blocks, sorted whole otherwise. No allocation once the buffers
+    // have grown.
+    static void sort_blocks(BlobScratch& sc) {
+        auto& ev = sc.events;
+        auto by_t = [](const BlobEvent& x, const BlobEvent& y) { return x.t < y.t; };
+        const size_t nb = sc.blocks.size();
+        if (nb <= 1) return;
+        if (nb > 8) { std::sort(ev.begin(), ev.end(), by_t); return; }
+        for (size_t k = 1; k < nb; ++k) {
+            const size_t mid = sc.blocks[k], end = k + 1 < nb ? sc.blocks[k + 1] : ev.size();
+            sc.merged.resize(end);
+            std::merge(ev.begin(), ev.begin() + mid, ev.begin() + mid, ev.begin() + end, sc.merged.begin(), by_t);
+            std::copy(sc.merged.begin(), sc.merged.begin() + end, ev.begin());
+        }
     }
 
     // Smallest root of A t^2 + B t + C in [lo, hi] and > tmin, or kInf. The
