@@ -52,10 +52,9 @@ private:
         if (u < 0) u += 1;  // = u - floor(u) here
         double v = fast_atan2(std::sqrt(d.x * d.x + d.z * d.z), d.y) * (1 / kPi);
         double fx = u * width - 0.5, fy = v * (height - 1);
-        // floor by truncation (fx >= -1/2, fy >= 0): a libm call less without SSE4.1
-        int x0 = int(fx), y0 = int(fy);
-        if (fx < x0) --x0;
-        double ax = fx - x0, ay = fy - y0;
+        double x0f = fast_floor(fx), y0f = fast_floor(fy);
+        double ax = fx - x0f, ay = fy - y0f;
+        int x0 = int(x0f), y0 = int(y0f);
         // u in [0, 1] puts x0 in [-1, W - 1]: wrap without integer division
         int xa = x0 < 0 ? x0 + width : (x0 >= width ? x0 - width : x0);
         xa = std::min(std::max(xa, 0), width - 1);

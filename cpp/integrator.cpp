@@ -106,8 +106,7 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
     MediumStack media = start;
     for (int depth = 0; depth < opt.max_depth; ++depth) {
         // two sample dimensions per vertex, consumed whatever the branch
-        double u_branch, u_rr;
-        sampler.get2(u_branch, u_rr);
+        double u_branch = sampler.get(), u_rr = sampler.get();
         Hit h;
         bool hit = scene.intersect(r, kInf, h, scratch);
         if (media.absorbing()) beta *= hit ? vexp(-h.t * media.sigma()) : Color{0, 0, 0};

@@ -48,7 +48,6 @@ public:
         return *this;
     }
 
-    int size() const { return n_; }
     double ior() const { return n_ > 0 ? s_[n_ - 1].ior : 1.0; }
     // Beer-Lambert coefficient of the innermost medium, and whether it is non-zero
     bool absorbing() const { return n_ > 0 && s_[n_ - 1].absorbing; }

@@ -48,6 +48,16 @@ inline Vec3 normalize(Vec3 a) {
     double l = length(a);
     return (l > 0 && std::isfinite(l)) ? (1.0 / l) * a : Vec3{};
 }
+// floor(x) by integer truncation below 2^52 (without SSE4.1, std::floor is a
+// libm call); larger and non-finite x go through std::floor.
+inline double fast_floor(double x) {
+    if (std::fabs(x) < 0x1p52) {
+        double t = double(int64_t(x));
+        return t > x ? t - 1 : t;
+    }
+    return std::floor(x);
+}
+
 // A vector that is unit up to rounding or a small relative error e (|a|^2 =
 // 1 + e, |e| < 1e-8), made unit by one Newton step for 1/sqrt (the result's
 // length is 1 + O(e^2), below an ulp): no square root or division on the
@@ -96,11 +106,8 @@ inline double fast_atan2(double y, double x) {
     double pab = 0.004292787542162578 + -0.00058755575646245867 * s;
     double q0 = p01 + p23 * s2, q1 = p45 + p67 * s2, q2 = p89 + pab * s2;
     double r = a * ((q0 + q1 * s4) + q2 * s8);
-    // octant fix-ups as selects, not branches (their direction is random
-    // from sample to sample and mispredicted half the time)
-    double flip = ay > ax ? 1.0 : 0.0, back = std::signbit(x) ? 1.0 : 0.0;
-    r = flip * (0.5 * kPi) + (1 - 2 * flip) * r;
-    r = back * kPi + (1 - 2 * back) * r;
+    if (ay > ax) r = 0.5 * kPi - r;
+    if (std::signbit(x)) r = kPi - r;
     return std::copysign(r, y);
 }
 

@@ -63,9 +63,8 @@ void RenderJob::worker() {
                         // a cancelled pass is discarded whole, so stop mid-pixel
                         if (((s - st_.sample_begin) & 63) == 63 && cancel_.load(std::memory_order_relaxed)) break;
                         Sampler sampler(scene_.options.sampler, st_.seed, pixel, s, &keys);
-                        double fx, fy, lu = 0, lv = 0;
-                        sampler.get2(fx, fy);
-                        if (lens) sampler.get2(lu, lv);
+                        double fx = sampler.get(), fy = sampler.get(), lu = 0, lv = 0;
+                        if (lens) { lu = sampler.get(); lv = sampler.get(); }
                         else sampler.skip(2);  // the path's dimensions do not depend on the lens
                         Ray ray = cam.generate(x + fx, y + fy, lu, lv);
                         Color c = trace(scene_, ray, sampler, scratch, camera_media_);

@@ -111,7 +111,6 @@ inline uint32_t sobol_reversed(uint32_t index, int dim) {
     const auto& t = kSobolTables.t[dim];
     return t[0][index & 255] ^ t[1][(index >> 8) & 255] ^ t[2][(index >> 16) & 255] ^ t[3][index >> 24];
 }
-inline uint32_t sobol(uint32_t index, int dim) { return reverse_bits(sobol_reversed(index, dim)); }
 
 enum class SamplerKind : int { Sobol = 0, Random = 1 };
 
@@ -170,21 +169,6 @@ public:
         if (group != cached_group_) enter_group(group);
         uint32_t x = owen_hash_reversed(sobol_reversed(shuffled_, int(comp)), key_.scramble[comp]);
         return to_unit32(reverse_bits(x));  // < 1: 32 bits fit in a double exactly
-    }
-
-    // The next two dimensions (dimension pairs start at even numbers, so
-    // both lie in one group of four: two independent hash chains, which the
-    // processor overlaps).
-    void get2(double& u0, double& u1) {
-        if (kind_ == SamplerKind::Random || (dim_ & 1)) { u0 = get(); u1 = get(); return; }
-        uint32_t dim = dim_;
-        dim_ += 2;
-        uint32_t group = dim >> 2, comp = dim & 3;
-        if (group != cached_group_) enter_group(group);
-        uint32_t x0 = owen_hash_reversed(sobol_reversed(shuffled_, int(comp)), key_.scramble[comp]);
-        uint32_t x1 = owen_hash_reversed(sobol_reversed(shuffled_, int(comp + 1)), key_.scramble[comp + 1]);
-        u0 = to_unit32(reverse_bits(x0));
-        u1 = to_unit32(reverse_bits(x1));
     }
 
     // Skips n dimensions (a sample the caller does not need, such as the lens

@@ -51,17 +51,10 @@ inline double noise_grad(int hash, double x, double y, double z) {
     return c[0] * x + c[1] * y + c[2] * z;
 }
 
-// floor(x), and the lattice cell index floor(x) mod 256. Below 2^52 by
-// integer truncation (without SSE4.1, floor and fmod are libm calls, and a
-// turbulence texture makes 36 of them per shading point); beyond, and for
-// non-finite x, through floor and fmod, which stay well defined.
-inline double lattice_floor(double x) {
-    if (std::fabs(x) < 0x1p52) {
-        double t = double(int64_t(x));
-        return t > x ? t - 1 : t;
-    }
-    return std::floor(x);
-}
+// The lattice cell index floor(x) mod 256 of an integral f = fast_floor(x).
+// Below 2^52 by integer truncation (without SSE4.1, floor and fmod are libm
+// calls, and a turbulence texture makes 36 of each per shading point);
+// beyond, and for non-finite f, through fmod, which stays well defined.
 inline int lattice_wrap(double f) {
     if (std::fabs(f) < 0x1p52) return int(int64_t(f) & 255);  // two's complement: mod 256
     return int(int64_t(std::fmod(f, 256.0) + 256.0) & 255);
@@ -69,7 +62,7 @@ inline int lattice_wrap(double f) {
 
 // Improved noise (Perlin 2002), values in about [-1, 1], zero on the lattice.
 inline double perlin_noise(double x, double y, double z) {
-    double fx = lattice_floor(x), fy = lattice_floor(y), fz = lattice_floor(z);
+    double fx = fast_floor(x), fy = fast_floor(y), fz = fast_floor(z);
     int X = lattice_wrap(fx), Y = lattice_wrap(fy), Z = lattice_wrap(fz);
     x -= fx; y -= fy; z -= fz;
     double u = noise_fade(x), v = noise_fade(y), w = noise_fade(z);
