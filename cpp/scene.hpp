@@ -63,7 +63,7 @@ struct Scene {
     bool intersect(const Ray& r, double tmax, Hit& h, ThreadScratch& s) const {
         double best = tmax;
         int kind = -1, prim = -1;
-        const int ns = int(spheres.size()), nb = int(blobs.size());
+        const int ns = int(spheres.size());
         auto test = [&](int i) {
             if (i < ns) {
                 double t = spheres[i].intersect(r, 0.0, best);
@@ -73,9 +73,7 @@ struct Scene {
                 if (t < best) { best = t; kind = 2; prim = i - ns; }
             }
         };
-        // a handful of objects costs less tested in turn than through the tree
-        if (ns + nb <= kDirect) for (int i = 0; i < ns + nb; ++i) test(i);
-        else bvh.traverse_shrinking(r, 0.0, &best, test);
+        for_bounded(r, &best, test);
         for (size_t i = 0; i < planes.size(); ++i) {
             double t = planes[i].intersect(r, 0.0, best);
             if (t < best) { best = t; kind = 1; prim = int(i); }
@@ -94,21 +92,32 @@ struct Scene {
     // query of opaque shadows, which needs neither the closest hit nor its
     // surface data, so it stops at the first hit found.
     bool occluded(const Ray& r, double tmax, ThreadScratch& s) const {
-        const int ns = int(spheres.size()), nb = int(blobs.size());
         for (const Plane& p : planes)
             if (p.intersect(r, 0.0, tmax) < tmax) return true;
-        auto hits = [&](int i) {
-            return i < ns ? spheres[i].intersect(r, 0.0, tmax) < tmax
-                          : blobs[i - ns].intersect(r, 0.0, tmax, s.blob) < tmax;
-        };
-        if (ns + nb <= kDirect) {
-            for (int i = 0; i < ns + nb; ++i) if (hits(i)) return true;
-            return false;
-        }
+        const int ns = int(spheres.size());
         bool found = false;
-        bvh.visit([&](const TreeNode& n) { return !found && SphereTree::ray_meets_sphere(r, n.c, n.r, 0.0, tmax); },
-                  [&](int i) { if (!found && hits(i)) found = true; });
+        double limit = tmax;  // -inf once something is found: then no object or node passes
+        for_bounded(r, &limit, [&](int i) {
+            if (!found && (i < ns ? spheres[i].intersect(r, 0.0, tmax)
+                                  : blobs[i - ns].intersect(r, 0.0, tmax, s.blob)) < tmax) {
+                found = true;
+                limit = -kInf;
+            }
+        });
         return found;
+    }
+
+    // Calls f(i) for every bounded object (spheres 0..S-1, then blobs) that
+    // the ray may meet in (0, *tmax), reading *tmax afresh as f lowers it. A
+    // handful of objects costs less tested in turn than through the tree.
+    template <class F>
+    void for_bounded(const Ray& r, const double* tmax, F&& f) const {
+        const int n = int(spheres.size() + blobs.size());
+        if (n <= kDirect) {
+            for (int i = 0; i < n && *tmax > 0; ++i) f(i);
+        } else {
+            bvh.traverse_shrinking(r, 0.0, tmax, f);
+        }
     }
 
     int material_of(const Hit& h) const {
