@@ -606,6 +606,14 @@ private:
         return h + 1e-13 * mag < sg;
     }
 
+#if defined(__GNUC__) || defined(__clang__)
+    // Two doubles per SSE2 register (GCC/Clang vector extensions), for the
+    // O(N) loops over the SoA source copies below; load2 reads two adjacent
+    // (unaligned) values.
+    typedef double v2d __attribute__((vector_size(16)));
+    static v2d load2(const double* a) { v2d v; __builtin_memcpy(&v, a, sizeof v); return v; }
+#endif
+
     // The exact field and its first two derivatives along direction d at p,
     // summed over the sources [lo, hi) (tree order): a branch-free loop over
     // the SoA copies, two sources per SSE2 vector with vector extensions.
@@ -613,8 +621,6 @@ private:
     void taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out) const {
         size_t i = lo;
 #if defined(__GNUC__) || defined(__clang__)
-        typedef double v2d __attribute__((vector_size(16)));
-        auto load = [](const double* a) { v2d v; __builtin_memcpy(&v, a, sizeof v); return v; };
         const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z};
         const v2d dx = {d.x, d.x}, dy = {d.y, d.y}, dz = {d.z, d.z};
         const v2d two = {2, 2}, eight = {8, 8}, one = {1, 1};
@@ -622,14 +628,14 @@ private:
         for (; i + 4 <= hi; i += 4) {
             for (int k = 0; k < 2; ++k) {
                 const size_t j = i + 2 * k;
-                v2d qx = px - load(&ex[j]), qy = py - load(&ey[j]), qz = pz - load(&ez[j]);
+                v2d qx = px - load2(&ex[j]), qy = py - load2(&ey[j]), qz = pz - load2(&ez[j]);
                 v2d inv = one / (qx * qx + qy * qy + qz * qz);
                 v2d tau = qx * dx + qy * dy + qz * dz;
-                v2d wi = load(&ew[j]) * inv;
+                v2d wi = load2(&ew[j]) * inv;
                 f[k] += wi;
                 f1[k] -= two * wi * tau * inv;
                 f2[k] += wi * inv * (eight * tau * tau * inv - two);
-                ab[k] += load(&eaw[j]) * inv;
+                ab[k] += load2(&eaw[j]) * inv;
             }
         }
         out.f += (f[0][0] + f[0][1]) + (f[1][0] + f[1][1]);
@@ -655,15 +661,13 @@ private:
         size_t i = 0;
         double f = 0;
 #if defined(__GNUC__) || defined(__clang__)
-        typedef double v2d __attribute__((vector_size(16)));
-        auto load = [](const double* a) { v2d v; __builtin_memcpy(&v, a, sizeof v); return v; };
         const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z};
         v2d acc[2] = {};
         for (; i + 4 <= n; i += 4)
             for (int k = 0; k < 2; ++k) {
                 const size_t j = i + 2 * k;
-                v2d qx = px - load(&ex[j]), qy = py - load(&ey[j]), qz = pz - load(&ez[j]);
-                acc[k] += load(&ew[j]) / (qx * qx + qy * qy + qz * qz);
+                v2d qx = px - load2(&ex[j]), qy = py - load2(&ey[j]), qz = pz - load2(&ez[j]);
+                acc[k] += load2(&ew[j]) / (qx * qx + qy * qy + qz * qz);
             }
         f = (acc[0][0] + acc[0][1]) + (acc[1][0] + acc[1][1]);
 #endif
@@ -680,14 +684,12 @@ private:
         size_t i = 0;
         Vec3 g;
 #if defined(__GNUC__) || defined(__clang__)
-        typedef double v2d __attribute__((vector_size(16)));
-        auto load = [](const double* a) { v2d v; __builtin_memcpy(&v, a, sizeof v); return v; };
         const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z}, m2 = {-2, -2};
         v2d gx = {}, gy = {}, gz = {};
         for (; i + 2 <= n; i += 2) {
-            v2d qx = px - load(&ex[i]), qy = py - load(&ey[i]), qz = pz - load(&ez[i]);
+            v2d qx = px - load2(&ex[i]), qy = py - load2(&ey[i]), qz = pz - load2(&ez[i]);
             v2d d2 = qx * qx + qy * qy + qz * qz;
-            v2d c = m2 * load(&ew[i]) / (d2 * d2);
+            v2d c = m2 * load2(&ew[i]) / (d2 * d2);
             gx += c * qx; gy += c * qy; gz += c * qz;
         }
         g = Vec3{gx[0] + gx[1], gy[0] + gy[1], gz[0] + gz[1]};
