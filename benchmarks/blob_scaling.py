@@ -126,7 +126,8 @@ def main() -> dict:
 
 
 def plot(rows: list) -> None:
-    """The same figure as benchmarks/run.py draws from the JSON."""
+    """Time per ray against sources, both methods, with linear growth for scale
+    (also redrawn from the JSON by benchmarks/run.py --reuse)."""
     try:
         import matplotlib
         matplotlib.use("Agg")

@@ -72,19 +72,8 @@ def plots(conv, thr, blob) -> list[str]:
         fig.savefig(RESULTS / "error_vs_time.png", dpi=110)
         made.append("error_vs_time.png")
     if blob:
-        fig, ax = plt.subplots(figsize=(5, 3.8))
-        for m, marker in (("zones", "o"), ("exact", "s")):
-            rows = [r for r in blob["rows"] if r["method"] == m]
-            ax.loglog([r["sources"] for r in rows], [r["us_per_ray"] for r in rows], marker=marker, label=m)
-        xs = [1, 10000]
-        base = [r for r in blob["rows"] if r["method"] == "zones"][0]["us_per_ray"]
-        ax.loglog(xs, [base * x for x in xs], "k:", label="linear growth")
-        ax.set_xlabel("sources")
-        ax.set_ylabel("time per ray (us)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(RESULTS / "blob_scaling.png", dpi=110)
+        from benchmarks.blob_scaling import plot as plot_blob_scaling  # the part draws its own figure
+        plot_blob_scaling(blob["rows"])
         made.append("blob_scaling.png")
     if thr:
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
