@@ -105,19 +105,37 @@ PYBIND11_MODULE(_core, m) {
        "The zone table for N zones: squared normalised radii of the N-1 zone spheres (N/k) and the "
        "slope and intercept of the piecewise-linear approximation of 1/y inside each.");
 
+    m.def("perlin_noise", [](py::array_t<double, py::array::c_style | py::array::forcecast> p) {
+        if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("points must have shape (N, 3)");
+        const py::ssize_t n = p.shape(0);
+        py::array_t<double> out(n);
+        const double* a = p.data();
+        double* o = out.mutable_data();
+        for (py::ssize_t i = 0; i < n; ++i) o[i] = perlin_noise(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
+        return out;
+    }, py::arg("points"), "Perlin's improved noise at each (x, y, z) row, as textures evaluate it.");
+
     m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
+
+    py::enum_<Projection>(m, "Projection")
+        .value("perspective", Projection::Perspective).value("orthographic", Projection::Orthographic);
+    py::enum_<FocusSurface>(m, "FocusSurface")
+        .value("plane", FocusSurface::Plane).value("sphere", FocusSurface::Sphere);
+    py::enum_<TextureKind>(m, "TextureKind")
+        .value("none", TextureKind::None).value("turbulence", TextureKind::Turbulence)
+        .value("marble", TextureKind::Marble);
 
     py::class_<Scene>(m, "Scene")
         .def(py::init<>())
-        .def("set_camera", [](Scene& s, A3 pos, A3 fwd, A3 right, A3 up, int w, int h, int projection,
+        .def("set_camera", [](Scene& s, A3 pos, A3 fwd, A3 right, A3 up, int w, int h, Projection projection,
                               double tan_half_fov, double ortho_width, double aperture, double aperture_ratio,
-                              double focus_distance, int blades, double blade_rotation) {
+                              double focus_distance, FocusSurface focus_surface, int blades, double blade_rotation) {
             if (w < 1 || h < 1) throw py::value_error("width and height must be >= 1");
             Camera& c = s.camera;
             c.position = vec(pos, "camera.position");
             c.fwd = vec(fwd, "camera.fwd"); c.right = vec(right, "camera.right"); c.up = vec(up, "camera.up");
             c.width = w; c.height = h;
-            c.projection = Projection(projection);
+            c.projection = projection;
             check_finite(tan_half_fov, "camera.fov");
             if (!(tan_half_fov > 0)) throw py::value_error("camera.fov must be in (0, 180)");
             c.tan_half_fov = tan_half_fov;
@@ -128,19 +146,26 @@ PYBIND11_MODULE(_core, m) {
             if (!(focus_distance > 0) || !std::isfinite(focus_distance))
                 throw py::value_error("camera.focus_distance must be > 0");
             c.focus_distance = focus_distance;
+            c.focus_surface = focus_surface;
             if (blades != 0 && blades < 3) throw py::value_error("camera.blades must be 0 or >= 3");
             c.blades = blades;
             c.blade_rotation = blade_rotation;
-        })
-        .def("add_material", [](Scene& s, A3 diffuse, A3 diffuse2, int texture, double texture_scale,
-                                double bump, double bump_scale, A3 specular, double shininess,
-                                double reflection, double transmission, double ior, A3 absorption) {
+        }, py::kw_only(), py::arg("position"), py::arg("fwd"), py::arg("right"), py::arg("up"), py::arg("width"),
+           py::arg("height"), py::arg("projection"), py::arg("tan_half_fov"), py::arg("ortho_width"),
+           py::arg("aperture"), py::arg("aperture_ratio"), py::arg("focus_distance"), py::arg("focus_surface"),
+           py::arg("blades"), py::arg("blade_rotation"))
+        .def("add_material", [](Scene& s, A3 diffuse, A3 diffuse2, TextureKind texture, double texture_scale,
+                                const std::array<A3, 3>& texture_frame, double bump, double bump_scale,
+                                A3 specular, double shininess, double reflection, double transmission,
+                                double ior, A3 absorption) {
             Material mt;
             mt.diffuse = vec(diffuse, "material.diffuse");
             mt.diffuse2 = vec(diffuse2, "material.diffuse2");
-            if (texture < 0 || texture > 2) throw py::value_error("material.texture unknown");
-            mt.texture = TextureKind(texture);
+            mt.texture = texture;
             mt.texture_scale = texture_scale; mt.bump = bump; mt.bump_scale = bump_scale;
+            mt.texture_frame = {vec(texture_frame[0], "material.texture_frame"),
+                                vec(texture_frame[1], "material.texture_frame"),
+                                vec(texture_frame[2], "material.texture_frame")};
             mt.specular = vec(specular, "material.specular");
             mt.shininess = shininess; mt.reflection = reflection; mt.transmission = transmission;
             if (!(ior >= 0) || !std::isfinite(ior)) throw py::value_error("material.ior must be > 0");
@@ -148,7 +173,10 @@ PYBIND11_MODULE(_core, m) {
             mt.absorption = vec(absorption, "material.absorption");
             s.materials.push_back(mt);
             return int(s.materials.size()) - 1;
-        })
+        }, py::kw_only(), py::arg("diffuse"), py::arg("diffuse2"), py::arg("texture"), py::arg("texture_scale"),
+           py::arg("texture_frame"), py::arg("bump"), py::arg("bump_scale"), py::arg("specular"),
+           py::arg("shininess"), py::arg("reflection"), py::arg("transmission"), py::arg("ior"),
+           py::arg("absorption"))
         .def("add_sphere", [](Scene& s, A3 c, double r, int mat, int id) {
             check_material(s, mat, "sphere.material");
             check_finite(r, "sphere.radius");
@@ -335,7 +363,7 @@ PYBIND11_MODULE(_core, m) {
                         if (s.intersect(r, kInf, h, scratch)) {
                             // distance from the camera position along the unit centre ray
                             dp[i] = float(c.projection == Projection::Orthographic ? h.t : length(h.p - c.position));
-                            np_[3 * i] = float(h.ng.x); np_[3 * i + 1] = float(h.ng.y); np_[3 * i + 2] = float(h.ng.z);
+                            np_[3 * i] = float(h.ns.x); np_[3 * i + 1] = float(h.ns.y); np_[3 * i + 2] = float(h.ns.z);
                             op[i] = s.object_of(h);
                         } else {
                             dp[i] = std::numeric_limits<float>::infinity();
@@ -359,13 +387,12 @@ PYBIND11_MODULE(_core, m) {
             ThreadScratch scratch;
             std::vector<PathVertex> rec;
             Color L = trace(s, r, sampler, scratch, media_at(s, c.position), &rec);
-            static const char* names[] = {"escape", "reflect", "transmit", "shade", "mirror", "terminate", "touch"};
             py::list out;
             for (const auto& v : rec) {
                 py::dict d;
                 d["origin"] = to_tuple(v.origin); d["direction"] = to_tuple(v.direction);
                 d["t"] = v.t; d["point"] = to_tuple(v.p); d["normal"] = to_tuple(v.n);
-                d["object"] = v.object; d["event"] = names[v.event];
+                d["object"] = v.object; d["event"] = event_name(v.event);
                 d["n1"] = v.n1; d["n2"] = v.n2; d["fresnel"] = v.fresnel;
                 d["throughput"] = to_tuple(v.throughput);
                 out.append(d);

@@ -1,13 +1,14 @@
 // camera.hpp - perspective (pinhole or thin lens) and orthographic cameras.
 //
-// Conventions (DESIGN.md, the same as Mitsuba 3): fwd = normalize(look_at -
+// Conventions (docs/conventions.md, the same as Mitsuba 3): fwd = normalize(look_at -
 // position), right = normalize(cross(fwd, up)), up' = cross(right, fwd).
 // Film point (px, py), px in [0, W), py in [0, H), row 0 at the top, maps to
 //   d = (2 px/W - 1) tan(fov/2) right + (1 - 2 py/H) tan(fov/2) (H/W) up' + fwd.
 // Thin lens: lens point a = aperture * shape(u) in the plane through the
-// position spanned by right and up'; the focus surface is the PLANE at
-// focus_distance along fwd; the ray runs from a to where the pinhole ray meets
-// that plane. Rays carry unit directions.
+// position spanned by right and up'; the ray runs from a to where the pinhole
+// ray meets the focus surface: by default the PLANE at focus_distance along
+// fwd, or (FocusSurface::Sphere, the tutorial's) the sphere of radius
+// focus_distance about the lens centre. Rays carry unit directions.
 #pragma once
 
 #include "math.hpp"
@@ -16,6 +17,7 @@
 namespace lentis {
 
 enum class Projection : int { Perspective = 0, Orthographic = 1 };
+enum class FocusSurface : int { Plane = 0, Sphere = 1 };
 
 struct Camera {
     Vec3 position{0, 0, -5};
@@ -26,7 +28,8 @@ struct Camera {
     double ortho_width = 1.0;    // orthographic: film width in scene units
     double aperture = 0.0;       // lens radius, scene units; 0 = pinhole
     double aperture_ratio = 1.0; // anamorphic squeeze: lens radius along up' = aperture*ratio
-    double focus_distance = 1.0; // distance of the focus plane along fwd
+    double focus_distance = 1.0; // distance of the focus plane along fwd (or the sphere's radius)
+    FocusSurface focus_surface = FocusSurface::Plane;
     int blades = 0;              // 0 = round, >= 3 = regular polygon
     double blade_rotation = 0.0; // radians
 
@@ -55,9 +58,11 @@ struct Camera {
         else sample_disk(u0, u1, lx, ly);
         Vec3 off = (aperture * lx) * right + (aperture * aperture_ratio * ly) * up;
         // d has unit component along fwd, so the focus plane is met at
-        // position + focus_distance * d; the direction from the lens point is
+        // position + focus_distance * d (the sphere at position +
+        // focus_distance * d / |d|); the direction from the lens point is
         // focus_distance * d - off, written scale-free so that a focus at 1e12
         // or 1e-9 loses no precision.
+        if (focus_surface == FocusSurface::Sphere) d = normalize(d);
         Vec3 dir = normalize(d - off / focus_distance);
         return {position + off, dir};
     }

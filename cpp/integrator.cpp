@@ -1,7 +1,6 @@
 #include "integrator.hpp"
 
 #include <algorithm>
-#include <optional>
 
 namespace lentis {
 
@@ -99,11 +98,66 @@ Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, 
     return out;
 }
 
+namespace {
+
+// What the roulette chose at a surface, with the relative index of the
+// interface (dielectrics) for the path record.
+struct Scatter {
+    PathEvent event;
+    Ray next;
+    double n1 = 1, n2 = 1, fresnel = 0;
+};
+
+// The page-4 roulette at hit h (material.hpp): follow the mirror with
+// probability P_r, refract with P_t, shade locally with the rest. Shading
+// directions use the shading normal ns_f, with the geometric normal ng_f as
+// the fallback where ns_f would send the ray through the wrong side.
+Scatter scatter(const Material& mat, const Hit& h, const Ray& r, Vec3 ng_f, Vec3 ns_f, bool entering,
+                int obj, double u, MediumStack& media) {
+    Scatter out{PathEvent::Shade, r};
+    double cos_t = 0;
+    if (mat.dielectric()) {
+        // n1: the medium the ray is in; n2: the one it is in after crossing
+        // (for overlapping volumes, leaving an object that is not the
+        // innermost medium changes nothing)
+        const bool listed = media.find(obj) >= 0;
+        out.n1 = (entering || listed) ? media.ior() : mat.ior;
+        out.n2 = entering ? mat.ior : (listed ? media.ior_without(obj) : media.ior());
+        double cos_i = std::min(1.0, std::max(0.0, -dot(r.d, ns_f)));
+        out.fresnel = fresnel_dielectric(cos_i, out.n1, out.n2, &cos_t);
+    } else {
+        out.n1 = out.n2 = media.ior();
+    }
+    const double pr = mat.p_reflect(out.fresnel), pt = mat.p_transmit(out.fresnel);
+    if (u < pr) {
+        Vec3 dir = reflect(r.d, ns_f);
+        if (dot(dir, ng_f) <= 0) dir = reflect(r.d, ng_f);
+        out.next = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
+        out.event = mat.dielectric() ? PathEvent::Reflect : PathEvent::Mirror;
+    } else if (u < pr + pt) {
+        const double eta = out.n1 / out.n2;
+        Vec3 dir = refract(r.d, ns_f, eta, cos_t);
+        if (dot(dir, ng_f) >= 0) {
+            double ct;
+            fresnel_dielectric(std::max(0.0, -dot(r.d, ng_f)), out.n1, out.n2, &ct);
+            dir = refract(r.d, ng_f, eta, ct);
+        }
+        out.next = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
+        if (entering) media.push({obj, mat.ior, mat.absorption});
+        else media.remove(obj);
+        out.event = PathEvent::Transmit;
+    }
+    return out;
+}
+
+}  // namespace
+
 Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
             const MediumStack& start, std::vector<PathVertex>* record) {
     const Options& opt = scene.options;
     Color L{0, 0, 0}, beta{1, 1, 1};
     MediumStack media = start;
+    auto log = [&](PathVertex v) { if (record) record->push_back(v); };
     for (int depth = 0; depth < opt.max_depth; ++depth) {
         // two sample dimensions per vertex, consumed whatever the branch
         double u_branch = sampler.get(), u_rr = sampler.get();
@@ -112,86 +166,43 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         if (media.absorbing()) beta *= hit ? vexp(-h.t * media.sigma()) : Color{0, 0, 0};
         if (!hit) {
             L += beta * scene.env.eval(r.d);
-            if (record) record->push_back({r.o, r.d, kInf, {}, {}, -1, 0, media.ior(), media.ior(), 0, beta});
+            log({r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta});
             break;
         }
-        const int mat_id = scene.material_of(h);
-        const Material& mat = scene.materials[mat_id];
+        const Material& mat = scene.materials[scene.material_of(h)];
         const int obj = scene.object_of(h);
         const double cos_g = dot(r.d, h.ng);
         if (cos_g == 0) {
             // exactly tangent: the ray touches the surface without crossing
             // it; continue past the touching point unchanged
-            if (record) record->push_back({r.o, r.d, h.t, h.p, h.ng, obj, 6, media.ior(),
-                                           mat.dielectric() ? mat.ior : media.ior(), 0, beta});
+            log({r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
+                 mat.dielectric() ? mat.ior : media.ior(), 0, beta});
             r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
             continue;
         }
         const bool entering = cos_g < 0;
         const Vec3 ng_f = entering ? h.ng : -h.ng;
-        Vec3 ns_f = ng_f;
-        if (mat.bump > 0) ns_f = bump_normal(ng_f, h.p, mat.bump, mat.bump_scale);
-        // the vertex is only built when a path is recorded (it is 200 bytes)
-        std::optional<PathVertex> v;
-        if (record) {
-            v.emplace();
-            v->origin = r.o; v->direction = r.d; v->t = h.t; v->p = h.p; v->n = ns_f; v->object = obj;
-        }
-        int event = 0;
-
-        if (mat.dielectric()) {
-            // n1: the medium the ray is in; n2: the one it is in after crossing
-            // (for overlapping volumes, leaving an object that is not the
-            // innermost medium changes nothing)
-            const bool listed = media.find(obj) >= 0;
-            double n1 = (entering || listed) ? media.ior() : mat.ior;
-            double n2 = entering ? mat.ior : (listed ? media.ior_without(obj) : media.ior());
-            double cos_i = std::min(1.0, std::max(0.0, -dot(r.d, ns_f)));
-            double cos_t;
-            double F = fresnel_dielectric(cos_i, n1, n2, &cos_t);
-            double wr = mat.reflection * F, wt = mat.transmission * (1 - F);
-            if (record) { v->n1 = n1; v->n2 = n2; v->fresnel = F; }
-            if (u_branch < wr) {
-                Vec3 dir = reflect(r.d, ns_f);
-                if (dot(dir, ng_f) <= 0) dir = reflect(r.d, ng_f);
-                r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
-                event = 1;
-            } else if (u_branch < wr + wt) {
-                Vec3 dir = refract(r.d, ns_f, n1 / n2, cos_t);
-                if (dot(dir, ng_f) >= 0) {
-                    double ct;
-                    fresnel_dielectric(std::max(0.0, -dot(r.d, ng_f)), n1, n2, &ct);
-                    dir = refract(r.d, ng_f, n1 / n2, ct);
-                }
-                r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
-                if (entering) media.push({obj, mat.ior, mat.absorption});
-                else media.remove(obj);
-                event = 2;
-            } else {
-                L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);
-                if (record) { v->event = 3; v->throughput = beta; record->push_back(*v); }
-                break;
-            }
-        } else {
+        Vec3 ns_f = entering ? h.ns : -h.ns;
+        if (mat.bump > 0) ns_f = bump_normal(ns_f, h.p, mat.bump, mat.bump_scale, mat.texture_frame);
+        const Ray incoming = r;
+        Scatter sc = scatter(mat, h, r, ng_f, ns_f, entering, obj, u_branch, media);
+        auto vertex = [&](PathEvent e, Color tp) {
+            return PathVertex{incoming.o, incoming.d, h.t, h.p, ns_f, obj, e, sc.n1, sc.n2, sc.fresnel, tp};
+        };
+        if (sc.event == PathEvent::Shade) {
             L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);
-            if (!(mat.reflection > 0)) {
-                if (record) { v->event = 3; v->throughput = beta; record->push_back(*v); }
-                break;
-            }
-            beta *= mat.reflection;
-            Vec3 dir = reflect(r.d, ns_f);
-            if (dot(dir, ng_f) <= 0) dir = reflect(r.d, ng_f);
-            r = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
-            event = 4;
+            log(vertex(PathEvent::Shade, beta));
+            break;
         }
+        r = sc.next;
         if (depth + 1 >= opt.rr_depth) {
             double q = std::min(1.0, max_comp(beta));
             if (q < 1) {
-                if (u_rr >= q) { if (record) { v->event = 5; v->throughput = {0, 0, 0}; record->push_back(*v); } break; }
+                if (u_rr >= q) { log(vertex(PathEvent::Terminate, {0, 0, 0})); break; }
                 beta *= 1.0 / q;
             }
         }
-        if (record) { v->event = event; v->throughput = beta; record->push_back(*v); }
+        log(vertex(sc.event, beta));
         if (!(max_comp(beta) > 0)) break;
     }
     return L;

@@ -1,19 +1,19 @@
 // integrator.hpp - the light transport of one path.
 //
 // Whitted-style transport made stochastic, as in the Codermind tutorial:
-// at each vertex an opaque material adds its local shading (Lambert +
-// Blinn-Phong under the point lights, with hard shadows) and continues along
-// the mirror direction weighted by `reflection`; a dielectric picks reflect,
-// transmit or local shading by the Fresnel-weighted probabilities (see
-// material.hpp). A ray that escapes adds the environment times the path
+// at each vertex one roulette (material.hpp) follows the mirror, refracts
+// (dielectrics), or ends the path with local shading (Lambert + Blinn-Phong
+// under the point lights, with hard shadows). A ray that escapes adds the environment times the path
 // throughput. There is no diffuse interreflection.
 //
 // Termination: Russian roulette on the throughput from depth
 // Options::rr_depth on (unbiased), and a hard cap of Options::max_depth path
-// vertices (default 256) as a guard: a path that reaches the cap adds nothing
+// vertices (default 1024) as a guard: a path that reaches the cap adds nothing
 // more. Lossless dielectrics keep a throughput of 1, so only the cap ends
-// their paths; its bias is measured in benchmarks/depth_bias.py (2e-4 of the
-// radiance of the tutorial's glass blob at 256, 1.3e-2 at 32).
+// their paths; its bias is measured in benchmarks/depth_bias.py (3e-4 of the
+// radiance of the tutorial's glass blob at 1024, 1.3e-3 at 256, where shading
+// with the true field's normals traps more paths by total internal
+// reflection than the zone normals did).
 //
 // Media: a small stack records the dielectric objects the ray is inside, so
 // nested and touching volumes refract with the relative index n1/n2, and
@@ -88,13 +88,20 @@ private:
     int n_ = 0;
 };
 
+// What happened at a path vertex (names as lt.trace_path reports them).
+enum class PathEvent : int { Escape, Reflect, Transmit, Shade, Mirror, Terminate, Touch };
+inline const char* event_name(PathEvent e) {
+    static const char* names[] = {"escape", "reflect", "transmit", "shade", "mirror", "terminate", "touch"};
+    return names[int(e)];
+}
+
 // One vertex of a traced path, for lt.trace_path (debugging and optics tests).
 struct PathVertex {
     Vec3 origin, direction;  // the ray that reached this vertex
     double t = kInf;         // distance to the hit (inf: escaped)
     Vec3 p, n;               // hit point, face-forwarded shading normal
     int object = -1;
-    int event = 0;           // 0 escaped, 1 reflect, 2 transmit, 3 local shading, 4 mirror, 5 terminated, 6 touch
+    PathEvent event = PathEvent::Escape;
     double n1 = 1, n2 = 1;   // indices of refraction on the incoming and far side
     double fresnel = 0;
     Color throughput;        // after this vertex

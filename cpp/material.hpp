@@ -1,11 +1,13 @@
 // material.hpp - surface description and the optics of a dielectric interface.
 //
-// A material is opaque (ior == 0): Lambert + Blinn-Phong under the point
-// lights plus a plain mirror term weighted by `reflection`; or a dielectric
-// (ior > 0): at each hit the exact unpolarised Fresnel reflectance F picks
-// reflect with probability reflection*F, transmit with transmission*(1-F),
-// and local (diffuse + specular) shading with the rest; each branch has
-// weight 1, so the estimator is unbiased and no coefficient is applied twice.
+// One roulette for every material (the tutorial's page-4 rule): at a hit
+// the path follows the mirror with probability P_r, refracts with P_t, and
+// is shaded locally (Lambert + Blinn-Phong under the point lights) with the
+// rest, each branch with weight 1, so the estimator is unbiased and no
+// coefficient is applied twice. Opaque (ior == 0): P_r = reflection, P_t =
+// 0, so a perfect mirror shows only what it reflects (no highlight).
+// Dielectric (ior > 0): with the exact unpolarised Fresnel reflectance F,
+// P_r = reflection*F and P_t = transmission*(1-F).
 #pragma once
 
 #include "math.hpp"
@@ -26,13 +28,24 @@ struct Material {
     double transmission = 0;
     double ior = 0;              // 0: opaque
     Color absorption{0, 0, 0};   // Beer-Lambert sigma_a, 1 / scene units (dielectrics)
+    TextureFrame texture_frame;  // where texture and bump noise are evaluated
 
     bool dielectric() const { return ior > 0; }
 
+    // Probabilities of the mirror and the refracted branch at a hit whose
+    // Fresnel reflectance is F (unused for opaque materials).
+    double p_reflect(double F) const { return dielectric() ? reflection * F : reflection; }
+    double p_transmit(double F) const { return dielectric() ? transmission * (1 - F) : 0.0; }
+
+    // The tutorial's blend w d1 + (1 - w) d2 with its unclamped turbulence
+    // weight (w up to 2.83). Where that extrapolation turns a channel
+    // negative (d2 above d1 there) the channel is floored at 0: the one
+    // guard kept, since a negative albedo would emit negative light.
     Color albedo(Vec3 p) const {
         if (texture == TextureKind::None) return diffuse;
-        double w = texture_weight(texture, p, texture_scale);
-        return w * diffuse + (1 - w) * diffuse2;
+        double w = texture_weight(texture, texture_frame.to_texture(p), texture_scale);
+        Color c = w * diffuse + (1 - w) * diffuse2;
+        return {std::max(0.0, c.x), std::max(0.0, c.y), std::max(0.0, c.z)};
     }
 };
 

@@ -23,7 +23,7 @@ struct PointLight {
 enum class ShadowMode : int { Opaque = 0, Transmissive = 1 };
 
 struct Options {
-    int max_depth = 256;     // hard cap on path vertices (see integrator.hpp)
+    int max_depth = 1024;    // hard cap on path vertices (see integrator.hpp)
     int rr_depth = 8;        // Russian roulette on throughput from this depth on
     SamplerKind sampler = SamplerKind::Sobol;
     ShadowMode shadows = ShadowMode::Opaque;

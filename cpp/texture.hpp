@@ -9,19 +9,24 @@
 
 namespace lentis {
 
-// A fixed permutation of 0..255 (Fisher-Yates driven by a 64-bit LCG),
-// built at compile time: read-only data shared by all threads.
+// Ken Perlin's permutation of 0..255 from his reference implementation of
+// improved noise (2002), repeated once so that p[p[X] + Y + 1] needs no mask.
 struct PerlinTable {
     uint8_t p[512];
     constexpr PerlinTable() : p() {
-        uint8_t perm[256] = {};
-        for (int i = 0; i < 256; ++i) perm[i] = uint8_t(i);
-        uint64_t state = 0x853c49e6748fea9bULL;
-        for (int i = 255; i > 0; --i) {
-            state = state * 6364136223846793005ULL + 1442695040888963407ULL;
-            int j = int((state >> 33) % uint64_t(i + 1));
-            uint8_t tmp = perm[i]; perm[i] = perm[j]; perm[j] = tmp;
-        }
+        constexpr uint8_t perm[256] = {
+            151, 160, 137, 91, 90, 15, 131, 13, 201, 95, 96, 53, 194, 233, 7, 225, 140, 36, 103, 30, 69, 142,
+            8, 99, 37, 240, 21, 10, 23, 190, 6, 148, 247, 120, 234, 75, 0, 26, 197, 62, 94, 252, 219, 203, 117,
+            35, 11, 32, 57, 177, 33, 88, 237, 149, 56, 87, 174, 20, 125, 136, 171, 168, 68, 175, 74, 165, 71,
+            134, 139, 48, 27, 166, 77, 146, 158, 231, 83, 111, 229, 122, 60, 211, 133, 230, 220, 105, 92, 41,
+            55, 46, 245, 40, 244, 102, 143, 54, 65, 25, 63, 161, 1, 216, 80, 73, 209, 76, 132, 187, 208, 89,
+            18, 169, 200, 196, 135, 130, 116, 188, 159, 86, 164, 100, 109, 198, 173, 186, 3, 64, 52, 217, 226,
+            250, 124, 123, 5, 202, 38, 147, 118, 126, 255, 82, 85, 212, 207, 206, 59, 227, 47, 16, 58, 17, 182,
+            189, 28, 42, 223, 183, 170, 213, 119, 248, 152, 2, 44, 154, 163, 70, 221, 153, 101, 155, 167, 43,
+            172, 9, 129, 22, 39, 253, 19, 98, 108, 110, 79, 113, 224, 232, 178, 185, 112, 104, 218, 246, 97,
+            228, 251, 34, 242, 193, 238, 210, 144, 12, 191, 179, 162, 241, 81, 51, 145, 235, 249, 14, 239,
+            107, 49, 192, 214, 31, 181, 199, 106, 157, 184, 84, 204, 176, 115, 121, 50, 45, 127, 4, 150, 254,
+            138, 236, 205, 93, 222, 114, 67, 29, 24, 72, 243, 141, 128, 195, 78, 66, 215, 61, 156, 180};
         for (int i = 0; i < 512; ++i) p[i] = perm[i & 255];
     }
 };
@@ -29,16 +34,19 @@ inline constexpr PerlinTable kPerlin{};
 
 inline double noise_fade(double t) { return t * t * t * (t * (t * 6 - 15) + 10); }
 inline double noise_lerp(double t, double a, double b) { return a + t * (b - a); }
-// Perlin's gradient choice, h = hash & 15: u = h < 8 ? x : y, v = h < 4 ? y :
-// (h == 12 || h == 14 ? x : z), value (h & 1 ? -u : u) + (h & 2 ? -v : v),
-// tabulated as coefficients in {-1, 0, 1} of (x, y, z): the same values (the
+// The gradient of hash h = hash & 15, as in the 2002 paper's listing (and the
+// tutorial's copy of it): u = (h < 8 || h == 12 || h == 13) ? x : y,
+// v = (h < 4 || h == 12 || h == 13) ? y : z, value (h & 1 ? -u : u) +
+// (h & 2 ? -v : v). The twelve cube-edge directions, four of them twice.
+// Tabulated as coefficients in {-1, 0, 1} of (x, y, z): the same values (the
 // products are exact and adding 0 changes nothing but a zero's sign) without
-// the four data-dependent branches, which mispredicted on every other call.
+// data-dependent branches, which mispredicted on every other call.
 struct NoiseGradients {
     double g[16][3];
     constexpr NoiseGradients() : g() {
         for (int h = 0; h < 16; ++h) {
-            int u = h < 8 ? 0 : 1, v = h < 4 ? 1 : (h == 12 || h == 14 ? 0 : 2);
+            const bool pair = h == 12 || h == 13;
+            int u = (h < 8 || pair) ? 0 : 1, v = (h < 4 || pair) ? 1 : 2;
             g[h][u] += (h & 1) ? -1 : 1;
             g[h][v] += (h & 2) ? -1 : 1;
         }
@@ -78,27 +86,44 @@ inline double perlin_noise(double x, double y, double z) {
 
 enum class TextureKind : int { None = 0, Turbulence = 1, Marble = 2 };
 
-// The tutorial's turbulence sum: sum over levels 1..9 of |noise(level f p)| / level.
-inline double turbulence(Vec3 p, double freq) {
+// The frame textures are evaluated in: texture point q = (rx . p, ry . p,
+// rz . p) for a world point p. Identity by default; a tutorial scene uses
+// the tutorial's left-handed frame (z flipped), so its patterns land where
+// the tutorial draws them.
+struct TextureFrame {
+    Vec3 rx{1, 0, 0}, ry{0, 1, 0}, rz{0, 0, 1};
+    Vec3 to_texture(Vec3 p) const { return {dot(rx, p), dot(ry, p), dot(rz, p)}; }
+    // a texture-space vector back in the world (the transpose: the frame is orthonormal)
+    Vec3 to_world(Vec3 v) const { return v.x * rx + v.y * ry + v.z * rz; }
+};
+
+// The tutorial's turbulence sum at texture point q: sum over levels 1..9 of
+// |noise(level f q)| / level. It lies in [0, H_9 max|noise|] (H_9 = 2.83), so
+// it is not a blend weight in [0, 1]: the tutorial extrapolates past it, and
+// so does lentis (see Material::albedo for the guard on the colour).
+inline double turbulence(Vec3 q, double freq) {
     double c = 0;
     for (int level = 1; level < 10; ++level) {
         double s = level * freq;
-        c += std::fabs(perlin_noise(s * p.x, s * p.y, s * p.z)) / level;
+        c += std::fabs(perlin_noise(s * q.x, s * q.y, s * q.z)) / level;
     }
     return c;
 }
 
-// Blend weight of the first colour, in [0, 1].
-inline double texture_weight(TextureKind kind, Vec3 p, double freq) {
-    double c = turbulence(p, freq);
-    if (kind == TextureKind::Marble) c = 0.5 * std::sin((p.x + p.y) * freq + c) + 0.5;
-    return std::min(1.0, std::max(0.0, c));
+// Weight of the first colour at texture point q, as the tutorial computes
+// it: the turbulence sum, or marble's 0.5 sin((q.x + q.y) f + turbulence) +
+// 0.5, in [0, 1]. Not clamped.
+inline double texture_weight(TextureKind kind, Vec3 q, double freq) {
+    double c = turbulence(q, freq);
+    if (kind == TextureKind::Marble) c = 0.5 * std::sin((q.x + q.y) * freq + c) + 0.5;
+    return c;
 }
 
-// The tutorial's bump: n' = normalize((1 - b) n + b noise3(f p)).
-inline Vec3 bump_normal(Vec3 n, Vec3 p, double bump, double freq) {
-    Vec3 q = freq * p;
-    Vec3 nv{perlin_noise(q.x, q.y, q.z), perlin_noise(q.y, q.z, q.x), perlin_noise(q.z, q.x, q.y)};
+// The tutorial's bump: n' = normalize((1 - b) n + b noise3(f q)), with the
+// noise vector taken in the texture frame and brought back to the world.
+inline Vec3 bump_normal(Vec3 n, Vec3 p, double bump, double freq, const TextureFrame& frame) {
+    Vec3 q = freq * frame.to_texture(p);
+    Vec3 nv = frame.to_world({perlin_noise(q.x, q.y, q.z), perlin_noise(q.y, q.z, q.x), perlin_noise(q.z, q.x, q.y)});
     Vec3 b = normalize((1 - bump) * n + bump * nv);
     return length_sq(b) > 0 ? b : n;
 }

@@ -1,7 +1,7 @@
 """Blobs: the zone table, the exact isosurface, and the error between them.
 
 Expected values come from the field's definition F(p) = sum_i s_i R^2/|p-c_i|^2
-(DESIGN.md) and from the tutorial's published zone-table construction,
+(docs/conventions.md) and from the tutorial's published zone-table construction,
 re-implemented here independently of the kernel.
 """
 
@@ -170,6 +170,91 @@ def test_zone_normals_are_the_gradient_of_the_zone_field():
             checked += 1
     # central differences across a shell boundary disagree; all others must match
     assert checked >= 0.9 * 50 * 0.5
+
+
+def _true_gradient(c, w, p):
+    """Gradient of F = sum w / |p - c|^2 at points p (numpy, independent)."""
+    q = p[:, None, :] - c[None, :, :]
+    r2 = np.sum(q * q, axis=-1)
+    return np.sum((-2 * w / r2 ** 2)[..., None] * q, axis=1)
+
+
+def _centre_hits(scene):
+    """Double-precision hit points of the pixel-centre rays, through the
+    kernel's batch intersection of rays built here from the camera frame."""
+    cam = scene.camera
+    fwd, right, up = (np.array(v) for v in cam.frame())
+    t = math.tan(math.radians(cam.fov) / 2)
+    j, i = np.mgrid[0:scene.height, 0:scene.width]
+    d = (((2 * (i + 0.5) / scene.width - 1) * t)[..., None] * right
+         + ((1 - 2 * (j + 0.5) / scene.height) * t * scene.height / scene.width)[..., None] * up + fwd)
+    d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).reshape(-1, 3)
+    o = np.broadcast_to(np.array(cam.position), d.shape)
+    th, _ = build_core_scene(scene).intersect_many(o, d)
+    return o + th[:, None] * d, np.isfinite(th)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_shading_normal_is_the_true_field_gradient(seed):
+    """The normal AOV of zone (4..64) and exact blobs with signed strengths
+    is the normalised gradient of the TRUE field at the hit, within 1e-6 rad."""
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(2, 9))
+    centers = rng.uniform(-1, 1, size=(n, 3))
+    strengths = rng.uniform(0.5, 1.5, size=n) * np.where(rng.uniform(size=n) < 0.25, -0.4, 1.0)
+    strengths[0] = abs(strengths[0])
+    method = "exact" if seed % 3 == 2 else "zones"
+    zones = int(rng.choice([4, 7, 10, 23, 64]))
+    blob = lt.Blob(centers=centers, strengths=strengths, radius=0.9, zones=zones, method=method,
+                   material="default")
+    scene = lt.Scene(width=40, height=30, camera=lt.Camera(position=(0.4, 0.9, -6), look_at=(0, 0, 0), fov=45),
+                     objects=[blob])
+    p, hit = _centre_hits(scene)
+    aov = lt.render_aovs(scene, ("normal", "object"))
+    assert np.array_equal(aov["object"].reshape(-1) == 0, hit)
+    assert hit.sum() > 50
+    g = _true_gradient(np.asarray(blob.centers), np.asarray(blob.strength_array()) * 0.81, p[hit])
+    want = -g / np.linalg.norm(g, axis=1)[:, None]
+    got = aov["normal"].reshape(-1, 3)[hit].astype(np.float64)
+    ang = np.arccos(np.clip(np.sum(want * got, axis=1) / np.linalg.norm(got, axis=1), -1, 1))
+    assert ang.max() < 1e-6, (method, zones, ang.max())
+
+
+def _neck_sweep(zones, n=400):
+    """Hit points and AOV normals of a row of rays across the neck of two
+    sources, looking along +z (orthographic), 0.35 R off the axis."""
+    blob = lt.Blob(centers=[(-0.75, 0, 0), (0.75, 0, 0)], radius=1.0, zones=zones, material="default")
+    cam = lt.Camera(projection="orthographic", width=2.0, position=(0, 0.35, -5), look_at=(0, 0.35, 0))
+    scene = lt.Scene(width=n, height=1, camera=cam, objects=[blob])
+    return blob, lt.render_aovs(scene, ("normal", "object"))
+
+
+def _largest_to_median_jump(normals):
+    ang = np.arccos(np.clip(np.sum(normals[1:] * normals[:-1], axis=1), -1, 1))
+    return ang.max() / np.median(ang)
+
+
+@pytest.mark.parametrize("zones", [6, 10, 64])
+def test_zone_blob_normals_are_smooth_across_the_neck(zones):
+    blob, aov = _neck_sweep(zones)
+    assert np.all(aov["object"] == 0)  # the whole sweep is on the blob
+    assert _largest_to_median_jump(aov["normal"][0].astype(np.float64)) <= 3.0
+    # control: the zone field's own gradient at the same points steps at the
+    # shells, which this statistic catches
+    knot_y, slope, _ = lt._core.zone_table(zones)
+    cs = build_core_scene(lt.Scene(objects=[blob]))
+    xs = (np.arange(400) + 0.5) / 400 * 2 - 1
+    o = np.stack([xs, np.full_like(xs, 0.35), np.full_like(xs, -5.0)], axis=1)
+    t, _ = cs.intersect_many(o, np.tile([0.0, 0.0, 1.0], (400, 1)))
+    p = o + t[:, None] * np.array([0.0, 0.0, 1.0])
+    g = np.zeros_like(p)
+    for c in np.asarray(blob.centers):
+        q = p - c
+        y = np.sum(q * q, axis=1)  # radius 1, strength 1, threshold 1
+        j = np.array([np.max(np.nonzero(yy < np.asarray(knot_y))[0], initial=-1) for yy in y])
+        g += np.where(j[:, None] >= 0, (np.asarray(slope)[j] * 2)[:, None] * q, 0.0)
+    zone_n = -g / np.linalg.norm(g, axis=1)[:, None]
+    assert _largest_to_median_jump(zone_n) > 3.0
 
 
 def test_coincident_and_nearly_coincident_centres():

@@ -34,6 +34,7 @@ import numpy as np
 import pytest
 
 import lentis as lt
+from conftest import film_dirs
 
 REPO = Path(__file__).resolve().parent.parent
 ENV1 = lt.Environment.constant(1.0)
@@ -693,3 +694,45 @@ def test_adaptive_sampling_bounds_determinism_and_gain(cm4_small):
     uni = lt.render(scene, spp=uniform_spp, seed=3, threads=2)
     e_adapt, e_uni = _rmse(a.image, ref), _rmse(uni, ref)
     assert e_adapt < 0.85 * e_uni, (e_adapt, e_uni, budget / npix)   # ~0.64 when written
+
+
+# --------------------------------------------------------------------------
+# the focus surface: plane (a real lens) or sphere (the tutorial's camera)
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("surface", ["plane", "sphere"])
+def test_circle_of_confusion_off_axis_for_both_focus_surfaces(surface):
+    """Every lens ray through an off-axis film point meets the pinhole ray on
+    the focus surface, and crosses a plane at depth z (along fwd) offset from
+    the pinhole ray by a (1 - z / z_f): the lens point a scaled by the
+    thin-lens factor, z_f the depth where that pixel is in focus (fd on the
+    plane, fd cos(theta) on the sphere)."""
+    fd, A = 7.0, 0.4
+    cam = lt.Camera(position=(0.3, 0.2, -5.0), look_at=(0.1, -0.2, 2.0), up=(0.1, 1.0, 0.0), fov=70,
+                    aperture=A, focus_distance=fd, focus_surface=surface)
+    scene = lt.Scene(width=64, height=48, camera=cam)
+    fwd, right, up = (np.array(v) for v in cam.frame())
+    pos = np.array(cam.position)
+    px, py = 57.3, 6.1  # near a corner: theta about 34 degrees
+    d_pin = film_dirs(cam, 64, 48, np.array(px), np.array(py)).reshape(3)
+    cos_theta = float(d_pin @ fwd)
+    assert cos_theta < 0.85  # far enough off axis that the two surfaces differ by 15%
+    z_f = fd if surface == "plane" else fd * cos_theta
+    focus_point = pos + (z_f / cos_theta) * d_pin
+    for sample in range(24):
+        (v0, *_) = lt.trace_path(scene, (px, py), seed=3, sample=sample)["vertices"]
+        o, d = np.array(v0["origin"]), np.array(v0["direction"])
+        a = o - pos
+        assert abs(a @ fwd) < 1e-12 and np.linalg.norm(a) <= A * (1 + 1e-12)
+        # it passes through the focus point
+        s = (focus_point - o) @ d
+        assert np.linalg.norm(o + s * d - focus_point) < 1e-9 * fd
+        for z in (0.5 * z_f, 1.7 * z_f):
+            cross = o + ((z - a @ fwd) / (d @ fwd)) * d
+            pin = pos + (z / cos_theta) * d_pin
+            np.testing.assert_allclose(cross - pin, a * (1 - z / z_f), atol=1e-9 * fd)
+
+
+def test_focus_surface_is_validated():
+    with pytest.raises(ValueError, match="camera.focus_surface"):
+        lt.Camera(focus_surface="cylinder")

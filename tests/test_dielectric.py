@@ -330,7 +330,7 @@ def test_max_depth_deficit_falls_monotonically(depth_deficits):
 # with q = min(1, max_comp(beta)) * 0.95 past max_depth, weight 1/q), keeping
 # only a far guard (e.g. 4096) that truncates with negligible probability.
 def test_max_depth_default_deficit_below_1e3(depth_deficits):
-    assert lt.Scene().max_depth == 256
+    assert lt.Scene().max_depth == 1024
     assert depth_deficits[lt.Scene().max_depth] < 1e-3
 
 

@@ -206,13 +206,17 @@ def test_blob_field_values():
 # --------------------------------------------------------------------------
 
 def _backdrop_scene(objects, shadows):
-    mats = {"floor": lt.Material(diffuse=(0.6, 0.5, 0.4), specular=0.3, shininess=20, reflection=0.3),
+    # no partial mirror: that is a random choice per vertex, and the ghosts'
+    # vertices would shift which sample dimension makes it; the back wall is
+    # a perfect mirror (always followed), so it shows the environment
+    mats = {"floor": lt.Material(diffuse=(0.6, 0.5, 0.4), specular=0.3, shininess=20),
+            "wall": lt.Material(diffuse=(0.6, 0.5, 0.4), reflection=1.0),
             "ghost": lt.Material(ior=1.0, reflection=0.0, transmission=1.0)}
     return lt.Scene(width=32, height=24,
                     camera=lt.Camera(position=(0.5, 1.0, -4.0), look_at=(0.0, 0.0, 0.0), fov=60),
                     materials=mats,
                     objects=[lt.Plane((0, -1, 0), (0, 1, 0), "floor"),
-                             lt.Plane((0, 0, 3), (0, 0, -1), "floor")] + objects,
+                             lt.Plane((0, 0, 3), (0, 0, -1), "wall")] + objects,
                     lights=[lt.PointLight((1.0, 3.0, -2.0), intensity=1.5)],
                     environment=lt.Environment.latlong(gradient_latlong()), shadows=shadows,
                     # the ghosts add path vertices; with Russian roulette from a
@@ -707,17 +711,67 @@ def test_mirror_reflects_the_environment(refl):
     np.testing.assert_allclose(img, np.broadcast_to(refl * c, img.shape), rtol=1e-6)
 
 
+def _page4_mirror(reflection):
+    """A sphere, diffuse 0 and specular 1.2, under a point light, in a
+    constant environment of 0.5 (with no shadow caster anywhere)."""
+    return lt.Scene(width=32, height=24, camera=lt.Camera(position=(0, 0, -4), look_at=(0, 0, 0), fov=40),
+                    materials={"m": lt.Material(diffuse=0.0, specular=1.2, shininess=8, reflection=reflection)},
+                    objects=[lt.Sphere((0, 0, 0), 1.0, "m")],
+                    lights=[lt.PointLight((2.0, 3.0, -4.0), intensity=1.0)],
+                    environment=lt.Environment.constant(0.5))
+
+
+def test_perfect_mirror_shows_only_what_it_reflects():
+    # the page-4 rule: reflection is the probability of following the
+    # mirror, so reflection 1 never shades locally: no highlight
+    scene = _page4_mirror(1.0)
+    assert (lt.render_aovs(scene)["object"] == 0).sum() > 150
+    img = lt.render(scene, spp=16, seed=4)
+    assert np.all(img == np.float32(0.5))
+
+
+def test_partial_mirror_mixes_reflection_and_local_shading():
+    # E = r * env + (1 - r) * local; local is Blinn-Phong alone (diffuse 0),
+    # computed here in numpy at the pixel centres of pixels inside the disc
+    r = 0.3
+    scene = _page4_mirror(r)
+    d = centre_dirs(scene)
+    o = np.array(scene.camera.position)
+    t = ray_sphere(o, d, (0, 0, 0), 1.0)
+    inside = np.isfinite(t)
+    for ax in (0, 1):
+        for sh in (-1, 1):
+            inside &= np.roll(np.isfinite(t), sh, axis=ax)  # whole pixels only
+    p = o + t[inside][:, None] * d[inside]
+    n = p  # unit sphere at the origin
+    light = np.array(scene.lights[0].position)
+    l = (light - p) / np.linalg.norm(light - p, axis=1)[:, None]
+    h = l - d[inside]
+    h /= np.linalg.norm(h, axis=1)[:, None]
+    lit = np.sum(n * l, axis=1) > 0
+    local = np.where(lit, 1.2 * np.maximum(0.0, np.sum(n * h, axis=1)) ** 8, 0.0)
+    assert local.max() > 0.5  # the highlight is in view
+    img = lt.render(scene, spp=256, seed=5, threads=2)[..., 0][inside]
+    want = r * 0.5 + (1 - r) * local
+    # the pixel mean is over a jittered pixel area, the reference at its
+    # centre: compared over all inner pixels, within the roulette's noise
+    noise = np.sqrt(r * (1 - r) / 256) * np.abs(0.5 - local)
+    assert abs(img.mean() - want.mean()) < 4 * np.sqrt(np.sum(noise ** 2)) / len(img) + 2e-3
+    # the old rule (local + r * mirror) is far outside that
+    assert abs(img.mean() - (r * 0.5 + local).mean()) > 0.05
+
+
 def test_mirror_reflection_direction():
     # a 1-pixel narrow camera looking down at a mirror sees the environment
     # along the mirrored direction (dx, -dy, dz)
     img = gradient_latlong()
     cam = lt.Camera(position=(0, 2, 0), look_at=(1.0, 0.0, -0.5), fov=1e-3)
     scene = lt.Scene(width=1, height=1, camera=cam,
-                     materials={"mirror": lt.Material(diffuse=0.0, reflection=0.5)},
+                     materials={"mirror": lt.Material(diffuse=0.0, reflection=1.0)},
                      objects=[lt.Plane((0, 0, 0), (0, 1, 0), "mirror")],
                      environment=lt.Environment.latlong(img))
     d, _, _ = frame(cam.position, cam.look_at, cam.up)
-    expect = 0.5 * latlong_lookup(img, d * np.array([1, -1, 1]))
+    expect = latlong_lookup(img, d * np.array([1, -1, 1]))
     np.testing.assert_allclose(lt.render(scene, spp=1)[0, 0], expect, rtol=1e-4)
 
 

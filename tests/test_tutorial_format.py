@@ -161,7 +161,7 @@ ONE_SPHERE = ("NumberOfMaterials = 1; NumberOfSpheres = 1; NumberOfLights = 1;",
 def test_page4_matches_codermind4_toml(page4, codermind4):
     scene, info = load_tutorial_scene(page4, with_info=True)
     assert (scene.width, scene.height) == (640, 480)
-    assert scene.camera == codermind4.camera     # aperture sqrt(10^2/pi), focus plane at 450
+    assert scene.camera == codermind4.camera     # aperture sqrt(10^2/pi), focus sphere of radius 450
     assert scene.camera.aperture == math.sqrt(100 / math.pi)
     assert list(scene.lights) == list(codermind4.lights)
     assert [o.name for o in scene.objects] == list(OBJECTS)

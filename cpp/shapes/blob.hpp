@@ -88,8 +88,21 @@
 // carries the moments above. Exact field values and normals are O(N) SoA
 // loops.
 //
-// Normals are the normalised gradient of the field being intersected (the
-// zone approximation for "zones", the exact field for "exact").
+// Two normals (docs/conventions.md). The SHADING normal is the normalised
+// gradient of the TRUE field at the hit point for both methods, as the
+// tutorial computes it whatever found the hit, so refraction through a zone
+// blob is smooth across its shells. The GEOMETRIC normal is that of the
+// surface intersected (the zone approximation's gradient for "zones"): ray
+// offsets and the side a ray leaves on use it, so a spawned ray starts on the
+// side of the surface it actually hit.
+// The shading normal is an O(N) SIMD sum over all sources (exact_gradient),
+// not a sum through the source tree. Per source the gradient is -2 w h(q),
+// h(q) = q / |q|^4; a node's monopole about its centroid is exact to first
+// order, and |d^2 h / de^2| = |q|^-5 |-8 cos(a) e - 4 q^ + 24 cos^2(a) q^| <=
+// 28 / |q|^5 bounds the rest by 28 S2 / (D - rho)^5. On a 10,000-source sheet
+// that bound came to 1.5e-3 of |grad F| at opening angle 0.2 (3e-5 rad
+// measured); the 1e-6 rad the normals promise needs an angle near 0.01,
+// where the tree visits about every source: the plain loop is cheaper.
 //
 // Thread safety: intersect() is const; the per-ray lists (zone events, the
 // exact method's node heap and near list) live in a caller-owned BlobScratch
@@ -221,7 +234,7 @@ struct Blob {
                 reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(double(n_pos) / inv_k[i]);
         }
         tree.build(centers, tree_r, w);
-        if (method == BlobMethod::Exact) prepare_exact();
+        prepare_moments();  // both methods: shading normals use the true field
         // r_min sets the exact march's step scale and the default tolerance.
         // It is floored at kResolve of the largest source radius: a source of
         // strength 1e-300 next to ones of strength 1 (a sphere 1e-150 as
@@ -267,9 +280,10 @@ struct Blob {
     bool contains(Vec3 p) const { return field(p) > 1.0; }
     double size() const { return std::max(bound_radius, 0.0); }
 
-    // Outward normal: minus the gradient of the field being intersected.
-    Vec3 normal(Vec3 p) const {
-        if (method == BlobMethod::Exact) return normalize(-exact_gradient(p));
+    // Outward geometric normal: minus the gradient of the field being
+    // intersected (the zone approximation for "zones"), the normal of the
+    // surface the hit lies on, which ray offsets and sidedness use.
+    Vec3 zone_normal(Vec3 p) const {
         Vec3 g;
         auto add = [&](int i) {
             if (strengths[i] == 0) return;
@@ -285,6 +299,12 @@ struct Blob {
         tree.query_point(p, add);
         return normalize(-g);
     }
+
+    // Outward shading normal: minus the gradient of the TRUE field, for both
+    // methods (the tutorial's n ~ sum_i s_i R^2 (p - c_i) / |p - c_i|^4).
+    // Summed over every source (the SoA loop of exact_gradient), so it is
+    // the true gradient to rounding; see the header for why not a tree sum.
+    Vec3 shading_normal(Vec3 p) const { return normalize(-exact_gradient(p)); }
 
     double intersect(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const {
         if (bound_radius < 0) return kInf;
@@ -306,10 +326,14 @@ struct Blob {
         return t < kInf ? t + shift : kInf;
     }
 
+    // The hit at t: the geometric normal of the surface intersected, and the
+    // shading normal of the true field (the same vector for "exact").
     void fill(const Ray& r, double t, Hit& h) const {
         h.p = r.at(t);
-        Vec3 n = normal(h.p);
-        h.ng = length_sq(n) > 0 ? n : -r.d;
+        Vec3 ns = shading_normal(h.p);
+        Vec3 ng = method == BlobMethod::Exact ? ns : zone_normal(h.p);
+        h.ng = length_sq(ng) > 0 ? ng : -r.d;
+        h.ns = length_sq(ns) > 0 ? ns : h.ng;
         h.scale = scale;
         h.err = method == BlobMethod::Exact ? tolerance : 0.0;
     }
@@ -452,7 +476,7 @@ private:
 
     // Sources in tree (leaf) order, SoA, and per node and sign the moments,
     // bottom-up (children have larger indices than their parent).
-    void prepare_exact() {
+    void prepare_moments() {
         const size_t n = centers.size();
         ex.resize(n); ey.resize(n); ez.resize(n); ew.resize(n); eaw.resize(n);
         for (size_t q = 0; q < n; ++q) {

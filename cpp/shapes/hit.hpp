@@ -11,7 +11,8 @@ enum class ShapeKind : int { Sphere = 0, Plane = 1, Blob = 2 };
 struct Hit {
     double t = kInf;
     Vec3 p;            // hit point
-    Vec3 ng;           // outward unit geometric normal (not face-forwarded)
+    Vec3 ng;           // outward unit geometric normal of the surface intersected (ray offsets, sidedness)
+    Vec3 ns;           // outward unit shading normal (equal to ng except for zone blobs: blob.hpp)
     double scale = 0;  // magnitude bounding the rounding error of p
     double err = 0;    // absolute error bound of p beyond rounding (iterative surfaces)
     ShapeKind kind = ShapeKind::Sphere;

@@ -41,7 +41,7 @@ struct Sphere {
         Vec3 n = std::isfinite(inv_radius) ? renormalize((p - center) * inv_radius) : normalize(p - center);
         if (length_sq(n) == 0) n = -r.d;
         h.p = center + radius * n;
-        h.ng = n;
+        h.ng = h.ns = n;
         h.scale = max_abs(center) + radius;
     }
 
@@ -66,7 +66,7 @@ struct Plane {
         Vec3 p = r.at(t);
         // project onto the plane to remove the error of t * d
         h.p = p - dot(p - point, normal) * normal;
-        h.ng = normal;
+        h.ng = h.ns = normal;
         h.scale = std::max(max_abs(point), max_abs(r.o));
     }
 

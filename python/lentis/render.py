@@ -26,7 +26,6 @@ __all__ = ["render", "render_aovs", "Renderer", "trace_path", "RenderCancelled",
 
 RenderCancelled = _core.RenderCancelled
 
-_TEXTURE = {None: 0, "turbulence": 1, "marble": 2}
 
 
 def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
@@ -35,10 +34,13 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
     cs = _core.Scene()
     cam = scene.camera
     fwd, right, up = cam.frame()
-    cs.set_camera(cam.position, fwd, right, up, scene.width, scene.height,
-                  0 if cam.projection == "perspective" else 1,
-                  math.tan(math.radians(cam.fov) / 2), cam.width or 1.0, cam.aperture,
-                  cam.aperture_ratio, scene.focus_distance(), cam.blades, math.radians(cam.blade_rotation))
+    cs.set_camera(position=cam.position, fwd=fwd, right=right, up=up, width=scene.width, height=scene.height,
+                  projection=_core.Projection.__members__[cam.projection],
+                  tan_half_fov=math.tan(math.radians(cam.fov) / 2), ortho_width=cam.width or 1.0,
+                  aperture=cam.aperture, aperture_ratio=cam.aperture_ratio,
+                  focus_distance=scene.focus_distance(),
+                  focus_surface=_core.FocusSurface.__members__[cam.focus_surface],
+                  blades=cam.blades, blade_rotation=math.radians(cam.blade_rotation))
     index: dict[str, int] = {}
 
     def material_index(name: str) -> int:
@@ -47,9 +49,11 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
             if m is None:
                 from .scene import Material
                 m = Material()
-            index[name] = cs.add_material(m.diffuse, m.diffuse2, _TEXTURE[m.texture], m.texture_scale,
-                                          m.bump, m.bump_scale, m.specular, m.shininess, m.reflection,
-                                          m.transmission, m.ior or 0.0, m.absorption)
+            index[name] = cs.add_material(
+                diffuse=m.diffuse, diffuse2=m.diffuse2, texture=_core.TextureKind.__members__[m.texture or "none"],
+                texture_scale=m.texture_scale, texture_frame=m.texture_frame, bump=m.bump,
+                bump_scale=m.bump_scale, specular=m.specular, shininess=m.shininess, reflection=m.reflection,
+                transmission=m.transmission, ior=m.ior or 0.0, absorption=m.absorption)
         return index[name]
 
     for i, o in enumerate(scene.objects):

@@ -74,6 +74,11 @@ class Camera(_Replace):
     projection : {"perspective", "orthographic"}
     width : float or None
         Film width in scene units (orthographic only, required there).
+    focus_surface : {"plane", "sphere"}
+        Where the rays through the lens converge: the plane at
+        ``focus_distance`` along the viewing direction (a real lens), or the
+        sphere of radius ``focus_distance`` about the lens centre, along each
+        pinhole ray (the Codermind tutorial's camera).
     """
 
     position: Vec3 = (0.0, 0.0, -5.0)
@@ -88,6 +93,7 @@ class Camera(_Replace):
     aperture_ratio: float = 1.0
     projection: str = "perspective"
     width: Optional[float] = None
+    focus_surface: str = "plane"
 
     def __post_init__(self) -> None:
         _set(self, "position", v.vec3(self.position, "camera.position"))
@@ -122,6 +128,7 @@ class Camera(_Replace):
             _set(self, "width", v.real(self.width, "camera.width", lo=0, lo_open=True))
         elif self.width is not None:
             v.fail("camera.width", "applies only to projection='orthographic'")
+        v.choice(self.focus_surface, "camera.focus_surface", FOCUS_SURFACES)
 
     # -- derived quantities ------------------------------------------------
     def frame(self) -> tuple[Vec3, Vec3, Vec3]:
@@ -171,6 +178,8 @@ class Camera(_Replace):
 # --------------------------------------------------------------------------
 
 TEXTURES = ("turbulence", "marble")
+FOCUS_SURFACES = ("plane", "sphere")
+IDENTITY_FRAME = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -205,6 +214,11 @@ class Material(_Replace):
         Noise bump strength: n' = normalize((1 - bump) n + bump noise).
     bump_scale : float
         Bump noise frequency, per scene unit.
+    texture_frame : three orthonormal (3,) rows
+        The frame texture and bump noise are evaluated in: the texture point
+        of a world point p is (rows[0] . p, rows[1] . p, rows[2] . p). The
+        tutorial importer flips z here, so patterns land where the
+        tutorial's left-handed frame puts them.
     """
 
     diffuse: Vec3 = (0.8, 0.8, 0.8)
@@ -219,6 +233,7 @@ class Material(_Replace):
     texture_scale: float = 1.0
     bump: float = 0.0
     bump_scale: float = 1.0
+    texture_frame: tuple[Vec3, Vec3, Vec3] = IDENTITY_FRAME
 
     def __post_init__(self) -> None:
         _set(self, "diffuse", v.color(self.diffuse, "material.diffuse"))
@@ -239,6 +254,20 @@ class Material(_Replace):
         _set(self, "texture_scale", v.real(self.texture_scale, "material.texture_scale", lo=0, lo_open=True))
         _set(self, "bump", v.real(self.bump, "material.bump", lo=0, hi=1, hi_open=True))
         _set(self, "bump_scale", v.real(self.bump_scale, "material.bump_scale", lo=0, lo_open=True))
+        _set(self, "texture_frame", _orthonormal_rows(self.texture_frame, "material.texture_frame"))
+
+
+def _orthonormal_rows(value: Any, field: str) -> tuple[Vec3, Vec3, Vec3]:
+    """Three (3,) rows that are orthonormal to 1e-9."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
+        v.fail(field, "must be three (x, y, z) rows")
+    rows = tuple(v.vec3(r, field) for r in value)
+    for i in range(3):
+        for j in range(3):
+            d = sum(a * b for a, b in zip(rows[i], rows[j]))
+            if abs(d - (i == j)) > 1e-9:
+                v.fail(field, f"rows must be orthonormal (row {i} . row {j} = {d:.12g})")
+    return rows  # type: ignore[return-value]
 
 
 # --------------------------------------------------------------------------
@@ -530,8 +559,8 @@ class Scene(_Replace):
     max_depth : int
         Hard cap on path vertices. Russian roulette on the throughput ends
         most paths earlier, but lossless glass keeps a throughput of 1, so
-        the cap is what ends those; at 256 its bias on the tutorial's glass
-        blob is 2e-4 of the radiance (benchmarks/results/depth_bias.md).
+        the cap is what ends those; at 1024 its bias on the tutorial's glass
+        blob is 3e-4 of the radiance (benchmarks/results/depth_bias.md).
     rr_depth : int
         Depth from which Russian roulette on the throughput starts.
     shadows : {"opaque", "transmissive"}
@@ -546,7 +575,7 @@ class Scene(_Replace):
     objects: Sequence[Shape] = field(default_factory=tuple)
     lights: Sequence[PointLight] = field(default_factory=tuple)
     environment: Optional[Environment] = None
-    max_depth: int = 256
+    max_depth: int = 1024
     rr_depth: int = 8
     shadows: str = "opaque"
 

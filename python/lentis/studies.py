@@ -15,7 +15,7 @@ import numpy as np
 from . import _validate as v
 from .scene import Blob, Scene
 
-__all__ = ["BlobError", "blob_error", "blob_rays"]
+__all__ = ["BlobError", "blob_error", "blob_rays", "perlin_noise"]
 
 
 @dataclass(frozen=True)
@@ -125,3 +125,17 @@ def surface_distance(blob: Blob, points: np.ndarray, chunk: int = 4096) -> np.nd
         g = (-2 * (w / d2 ** 2)[:, :, None] * q).sum(axis=1)
         out[k:k + chunk] = np.abs(f - blob.threshold) / np.linalg.norm(g, axis=1)
     return out
+
+
+def perlin_noise(points) -> np.ndarray:
+    """Ken Perlin's improved noise (2002) at each row of an (N, 3) array of
+    points, exactly as the kernel's textures and bump evaluate it (his
+    permutation table and gradient set; values in about [-1, 1], zero on the
+    integer lattice)."""
+    from . import _core
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        v.fail("points", f"must have shape (N, 3), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        v.fail("points", "must be finite")
+    return _core.perlin_noise(p)

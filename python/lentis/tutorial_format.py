@@ -69,7 +69,8 @@ Conversion to lentis (the choices of ``scenes/codermind4.toml``)
   random point of the square [0, D]^2 (D = Dispersion) and aims at the
   point at distance ClearPoint along the pixel's ray; lentis uses a round
   thin lens of the same area, radius D / sqrt(pi), centred on the eye, and
-  the focus PLANE at ``focus_distance`` = ClearPoint.
+  the same focus sphere (``focus_surface="sphere"``, ``focus_distance`` =
+  ClearPoint).
 - Camera (orthogonal): an orthographic camera with a film W units wide at
   z = +10000 looking along -z (the tutorial's rays start at z = -10000).
 - Materials: Diffuse -> ``diffuse``, Diffuse2 -> ``diffuse2``, Specular ->
@@ -77,7 +78,9 @@ Conversion to lentis (the choices of ``scenes/codermind4.toml``)
   Refraction -> ``transmission``; turbulence / marble -> ``texture`` with
   ``texture_scale`` 0.05 (the tutorial's noise frequency); ``noise`` is
   drawn as plain diffuse, as the tutorial's renderer does; Bumplevel ->
-  ``bump`` with ``bump_scale`` 0.1.
+  ``bump`` with ``bump_scale`` 0.1. Textured and bumped materials get the
+  ``texture_frame`` that flips z back, so the noise is evaluated at the
+  tutorial's own coordinates and the patterns land where it draws them.
   Density -> ``ior`` only for a transparent material (Refraction > 0 and
   Density > 0; ``ior_rule="refraction"``, the default). The tutorial also
   applies Fresnel to reflective, non-refracting materials with Density != 0
@@ -144,6 +147,8 @@ VERSION = (1, 3)
 TEXTURE_SCALE = 0.05   # the tutorial's turbulence/marble noise frequency, level * 0.05 * p
 BUMP_SCALE = 0.1       # the tutorial's bump noise frequency, 0.1 * p
 ORTHO_DISTANCE = 10000.0
+#: the texture frame of imported materials: lentis (x, y, z) is the tutorial's (x, y, -z)
+TUTORIAL_TEXTURE_FRAME = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0))
 
 #: tutorial face key -> (lentis OpenGL face index, image flip) after the z flip
 CUBEMAP_FACES = {
@@ -553,6 +558,8 @@ def _material(sec: TutorialSection, notes: list[str], ior_rule: str) -> Material
     if bump != 0:
         kw["bump"] = bump
         kw["bump_scale"] = BUMP_SCALE
+    if "texture" in kw or "bump" in kw:
+        kw["texture_frame"] = TUTORIAL_TEXTURE_FRAME  # noise at the tutorial's own (x, y, z)
     try:
         return Material(**kw)
     except ValueError as e:
@@ -638,11 +645,11 @@ def tutorial_to_lentis(sections: dict[str, TutorialSection], *, base: Optional[P
             clear = None
         lens = math.sqrt(disp * disp / math.pi)  # pi r^2 = D^2
         camera = Camera(position=eye, look_at=_to_lentis((eye[0], eye[1], clear or 1.0)), fov=fov,
-                        aperture=lens, focus_distance=clear)
+                        aperture=lens, focus_distance=clear, focus_surface="sphere")
         if disp > 0:
             notes.append(f"Dispersion {disp:g} (square eye offsets in [0, {disp:g}]^2) -> round lens of "
                          f"equal area, radius {lens:.6g}, centred on the eye; "
-                         f"focus plane (not sphere) at {clear:g}")
+                         f"focus sphere of radius {clear:g}, as the tutorial's")
     else:
         if ptype is None:
             notes.append("no Perspective.Type: orthogonal, as in the tutorial")
