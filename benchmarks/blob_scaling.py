@@ -1,7 +1,7 @@
 """Blob cost versus number of sources, both methods.
 
 Rays are shot from above at random points of a sheet of n sources
-(lentis.scenes.random_blob, grid spacing 8 source radii so that the sources
+(lentis.generators.random_blob, grid spacing 8 source radii so that the sources
 stay separate shapes), one thread, through the kernel's batch intersection;
 the time per ray is the median of several repeats. Hits and misses cost
 very differently for the exact method (a hit needs the crossing located on
@@ -31,7 +31,7 @@ import numpy as np
 
 import lentis as lt
 from lentis.render import build_core_scene
-from lentis.scenes import random_blob
+from lentis.generators import random_blob
 
 OUT = Path(__file__).parent / "results"
 SPACING = 8.0

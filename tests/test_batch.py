@@ -19,7 +19,7 @@ import pytest
 import lentis as lt
 from lentis.batch import (BatchResult, Sweep, item_seed, read_manifest, render_many, scene_hash, set_path,
                           sweep)
-from lentis.scenes import glass_grid, random_blobs
+from lentis.generators import glass_grid, random_blobs
 
 from conftest import REPO
 
@@ -147,6 +147,28 @@ def test_process_pool_matches_serial_render(tmp_path):
     assert res.samples == 4 * 24 * 18 * SPP and res.samples_per_second > 0 and res.scenes_per_second > 0
 
 
+def test_default_is_a_thread_pool_in_this_process(tmp_path):
+    items = blobs(3)
+    res = render_many(items, tmp_path, spp=SPP, seed=5, workers=2, progress=False)
+    assert res.rendered == 3 and {e["pid"] for e in res} == {os.getpid()}
+    assert_matches_serial(res, items, tmp_path)
+
+
+def test_default_needs_no_main_guard(tmp_path):
+    # the README's "Scripts" block as a plain script: no `if __name__ == "__main__":`
+    script = tmp_path / "plain.py"
+    script.write_text(textwrap.dedent(f"""
+        import lentis as lt
+        from lentis.generators import random_blobs
+        res = lt.render_many([random_blobs(4, seed=i, width=16, height=12) for i in range(3)],
+                             {str(tmp_path / "out")!r}, spp=2, progress=False)
+        print(res.rendered)
+    """))
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "3" and run.stderr == ""
+
+
 def test_dask_cluster_matches_serial_render(tmp_path):
     distributed = pytest.importorskip("distributed")
     items = blobs(4)
@@ -262,7 +284,7 @@ ITEMS = "[(f'k{i}', random_blobs(12, seed=i, width=48, height=36)) for i in rang
 KILL_SCRIPT = f"""
 import sys
 from lentis.batch import render_many
-from lentis.scenes import random_blobs
+from lentis.generators import random_blobs
 
 if __name__ == "__main__":
     render_many({ITEMS}, sys.argv[1], spp=48, executor="process", workers=1, progress=False)

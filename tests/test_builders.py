@@ -1,4 +1,4 @@
-"""Scene builders (lentis.scenes) and the copy API used by sweeps (Scene.replace, pickling)."""
+"""Scene builders (lentis.generators) and the copy API used by sweeps (Scene.replace, pickling)."""
 
 import math
 import pickle
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import lentis as lt
-from lentis.scenes import focus_row, glass_grid, random_blob, random_blobs
+from lentis.generators import focus_row, glass_grid, random_blob, random_blobs
 
 from conftest import film_dirs, gradient_latlong
 

@@ -10,6 +10,8 @@ dataclasses or TOML files, renders are float32 numpy arrays of linear light.
 >>> lt.write_image("out.png", lt.tonemap(hdr, exposure="auto"))  # doctest: +SKIP
 """
 
+import sys as _sys
+
 from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
 from .render import Renderer, RenderCancelled, render, render_aovs, trace_path
 from .tonemap import auto_exposure, luminance, tonemap
@@ -17,14 +19,19 @@ from .io import read_image, write_image
 from .scenefile import load_scene, save_scene
 from .batch import BatchResult, Sweep, render_many, sweep
 from .tutorial_format import load_tutorial_scene
-from . import scenes, studies
+from . import generators, studies
 
 __version__ = "0.1.0"
+
+# The old name of `generators` (one letter from `scene`), kept only until the tests that
+# still import `lentis.scenes` are updated; not in __all__.
+scenes = generators
+_sys.modules[__name__ + ".scenes"] = generators
 
 __all__ = [
     "Blob", "Camera", "Environment", "Material", "Plane", "PointLight", "Scene", "Sphere",
     "Renderer", "RenderCancelled", "render", "render_aovs", "trace_path",
     "tonemap", "auto_exposure", "luminance", "read_image", "write_image",
     "load_scene", "save_scene", "load_tutorial_scene",
-    "render_many", "sweep", "Sweep", "BatchResult", "scenes", "studies",
+    "render_many", "sweep", "Sweep", "BatchResult", "generators", "studies",
 ]

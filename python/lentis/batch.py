@@ -2,10 +2,10 @@
 
 :func:`sweep` builds the cartesian product of parameter values over a base
 scene, every variant made with ``dataclasses.replace`` and therefore
-validated; :func:`render_many` renders a list of scenes in parallel worker
-processes (or threads, or on a Dask cluster), writes each image as it
-finishes and keeps a manifest so that an interrupted run resumes where it
-stopped::
+validated; :func:`render_many` renders a list of scenes in parallel on a
+thread pool (the kernel releases the GIL; or in worker processes, or on a Dask
+cluster), writes each image as it finishes and keeps a manifest so that an
+interrupted run resumes where it stopped::
 
     import lentis as lt
     base = lt.load_scene("scenes/dof.toml")
@@ -45,6 +45,7 @@ the scene, spp, seed and sampler, a batch gives the images of serial
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import dataclasses
 import datetime as _dt
 import glob as _glob
@@ -55,16 +56,17 @@ import multiprocessing
 import os
 import re
 import socket
-import sys
 import time
 import uuid
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Iterable, Optional, Union
+from typing import Any, Callable, Iterable, Iterator, Optional, Union
 
 import numpy as np
 
 from . import _validate as v
+from ._progress import Bar
+from .render import available_cores
 from .scene import Environment, Scene, SAMPLERS
 
 __all__ = ["render_many", "sweep", "Sweep", "BatchResult", "item_seed", "scene_hash", "set_path",
@@ -519,46 +521,207 @@ def _is_dask_client(obj: Any) -> bool:
     return type(obj).__module__.startswith("distributed") and hasattr(obj, "submit") and hasattr(obj, "gather")
 
 
-def _cpu_count() -> int:
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
+# --------------------------------------------------------------------------
+# render_many: settings, planning and the cache check, the recorder, the executors
+# --------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class _Settings:
+    """The validated settings shared by every item of a batch."""
+
+    spp: int
+    seed: int
+    threads: int
+    sampler: str
+    formats: tuple[str, ...]
+    aovs: tuple[str, ...]
+    tonemap: dict
+    same_seed: bool
+    write: str
+
+    @property
+    def wanted_outputs(self) -> list[str]:
+        return list(self.formats) + (["aovs"] if self.aovs else [])
+
+    @property
+    def uses_ldr(self) -> bool:
+        return any(f in _LDR_FORMATS for f in self.formats)
 
 
-class _Bar:
-    def __init__(self, enabled: Any, total: int, initial: int) -> None:
-        self.bar = None
-        self.plain = False
-        self.total, self.n = total, initial
+def _settings(spp: int, seed: int, threads: int, sampler: str, formats: Any, aovs: Any,
+              tonemap: Optional[Mapping[str, Any]], same_seed: bool, write: str) -> _Settings:
+    if isinstance(formats, str):
+        formats = (formats,)
+    formats = tuple(formats)
+    for f in formats:
+        v.choice(f, "formats", FORMATS)
+    if len(set(formats)) != len(formats):
+        v.fail("formats", f"lists a format twice: {formats}")
+    if aovs is True:
+        from .render import AOVS
+        aov_list: tuple[str, ...] = tuple(AOVS)
+    elif not aovs:
+        aov_list = ()
+    else:
+        aov_list = (aovs,) if isinstance(aovs, str) else tuple(aovs)
+    if not formats and not aov_list:
+        v.fail("formats", "nothing to write: give at least one format or aovs")
+    return _Settings(spp=v.integer(spp, "spp", lo=1, hi=1 << 24), seed=v.integer(seed, "seed", lo=0, hi=(1 << 64) - 1),
+                     threads=v.integer(threads, "threads", lo=1, hi=1024),
+                     sampler=v.choice(sampler, "sampler", SAMPLERS), formats=formats, aovs=aov_list,
+                     tonemap=dict(tonemap) if tonemap is not None else {"exposure": "auto"},
+                     same_seed=bool(same_seed), write=v.choice(write, "write", ("worker", "client")))
+
+
+def _is_cached(e: Optional[dict], task: dict, st: _Settings, out: Path) -> bool:
+    """Whether the last manifest entry ``e`` of an item already holds what ``task`` would make."""
+    return (e is not None and e.get("status") == "ok" and e.get("scene_hash") == task["hash"]
+            and e.get("spp") == st.spp and e.get("seed") == task["seed"] and e.get("sampler") == st.sampler
+            and (not st.uses_ldr or e.get("tonemap") == st.tonemap)
+            and all(k in e.get("outputs", {}) and (out / e["outputs"][k]).is_file() for k in st.wanted_outputs))
+
+
+def _plan(norm: list, out: Path, st: _Settings, previous: dict, result: "BatchResult") -> list[tuple[int, dict]]:
+    """The tasks still to render; items the manifest already holds go into ``result``."""
+    tasks: list[tuple[int, dict]] = []
+    for i, (name, scene, explicit) in enumerate(norm):
+        s = explicit if explicit is not None else (st.seed if st.same_seed else item_seed(st.seed, name))
+        task = {"name": name, "scene": scene, "seed": s, "spp": st.spp, "threads": st.threads,
+                "sampler": st.sampler, "aovs": st.aovs, "formats": st.formats, "tonemap": st.tonemap,
+                "out_dir": str(out.resolve()), "write": st.write, "hash": scene_hash(scene)}
+        if _is_cached(previous.get(name), task, st, out):
+            result[i] = {**previous[name], "cached": True}
+            result.cached += 1
+        else:
+            tasks.append((i, task))
+    for _, task in tasks:  # temporaries left by a killed run
+        for stale in out.glob(f".{_glob.escape(task['name'])}.tmp-*"):
+            try:
+                stale.unlink()
+            except OSError:
+                pass
+    return tasks
+
+
+class _Recorder:
+    """Writes the manifest entry of each finished item, advances the bar, tells the caller."""
+
+    def __init__(self, out: Path, st: _Settings, result: "BatchResult", progress: Any,
+                 on_item: Optional[Callable[[dict], Any]]) -> None:
+        from . import __version__
+        self.out, self.st, self.result, self.on_item, self.version = out, st, result, on_item, __version__
+        self.manifest = _Manifest(out / MANIFEST)
+        self.bar = Bar(len(result), unit="scene", initial=result.cached) if progress else None
         self.t0 = time.perf_counter()
-        if not enabled:
-            return
-        try:
-            from tqdm.auto import tqdm
-            self.bar = tqdm(total=total, initial=initial, unit="scene", desc="lentis", dynamic_ncols=True)
-        except ImportError:
-            self.plain = sys.stderr.isatty()
 
-    def update(self, samples: int) -> None:
-        self.n += 1
-        dt = time.perf_counter() - self.t0
-        rate = samples / dt / 1e6 if dt > 0 else 0.0
+    def entry(self, task: dict, res: Optional[dict], exc: Optional[BaseException]) -> dict:
+        scene, st = task["scene"], self.st
+        entry = {"name": task["name"], "scene": f"{task['name']}.toml", "scene_hash": task["hash"],
+                 "seed": task["seed"], "spp": st.spp, "sampler": st.sampler, "threads": st.threads,
+                 "width": scene.width, "height": scene.height,
+                 "samples": scene.width * scene.height * st.spp, "tonemap": st.tonemap, "lentis": self.version,
+                 "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")}
+        if exc is not None:
+            entry.update(status="error", error=f"{type(exc).__name__}: {exc}")
+            return entry
+        assert res is not None
+        outputs = res.get("outputs")
+        if outputs is None:  # write="client": the images came back here
+            from .scenefile import save_scene
+            save_scene(scene, self.out / f"{task['name']}.toml")
+            outputs = _write_outputs(str(self.out), task["name"], res["hdr"], res["aov"], st.formats, st.tonemap)
+        entry.update(status="ok", seconds=res["seconds"], wall_seconds=res["wall_seconds"],
+                     nonfinite=res["nonfinite"], host=res["host"], pid=res["pid"], outputs=outputs)
+        return entry
+
+    def __call__(self, i: int, task: dict, res: Optional[dict], exc: Optional[BaseException]) -> None:
+        entry = self.entry(task, res, exc)
+        if entry["status"] == "ok":
+            self.result.rendered += 1
+            self.result.samples += entry["samples"]
+        self.manifest.append(entry)
+        self.result[i] = entry
         if self.bar is not None:
-            self.bar.set_postfix_str(f"{rate:.2f} M samples/s", refresh=False)
-            self.bar.update(1)
-        elif self.plain:
-            sys.stderr.write(f"\rlentis: {self.n}/{self.total} scenes, {rate:.2f} M samples/s")
-            sys.stderr.flush()
+            dt = time.perf_counter() - self.t0
+            self.bar.update(1, f"{self.result.samples / dt / 1e6 if dt > 0 else 0.0:.2f} M samples/s")
+        if self.on_item is not None:
+            self.on_item(entry)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-        elif self.plain:
-            sys.stderr.write("\n")
+
+
+Outcome = tuple[int, dict, Optional[dict], Optional[BaseException]]
+
+
+def _serial(tasks: list) -> Iterator[Outcome]:
+    for i, task in tasks:
+        try:
+            res, exc = _run_task(task), None
+        except Exception as e:  # noqa: BLE001 - passed on to the loop, which raises or records it
+            res, exc = None, e
+        yield i, task, res, exc
+
+
+def _pooled(pool: cf.Executor, tasks: list, own: bool) -> Iterator[Outcome]:
+    futures: dict = {}
+    try:
+        for i, task in tasks:
+            futures[pool.submit(_run_task, task)] = (i, task)
+        for fut in cf.as_completed(futures):
+            i, task = futures[fut]
+            exc = fut.exception()
+            yield i, task, (fut.result() if exc is None else None), exc
+    finally:
+        for fut in futures:
+            fut.cancel()
+        if own:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(client: Any, tasks: list) -> Iterator[Outcome]:
+    from distributed import as_completed
+    futures = {}
+    try:
+        for i, task in tasks:
+            key = f"lentis-render-{_safe(task['name'])[:60]}-{uuid.uuid4().hex[:8]}"
+            futures[client.submit(_run_task, task, key=key, pure=False)] = (i, task)
+        for fut in as_completed(list(futures)):
+            i, task = futures[fut]
+            exc = fut.exception() if fut.status == "error" else None
+            yield i, task, (fut.result() if exc is None else None), exc
+    finally:
+        pending = [f for f in futures if not f.done()]
+        if pending:
+            client.cancel(pending)
+
+
+EXECUTORS = ("thread", "process", "serial")
+
+
+def _outcomes(executor: Any, tasks: list, workers: Optional[int], threads: int) -> Iterator[Outcome]:
+    """The finished items, in the order they finish, on the executor asked for."""
+    if isinstance(executor, str):
+        v.choice(executor, "executor", EXECUTORS)
+        if executor == "serial":
+            return _serial(tasks)
+        n = workers if workers is not None else max(1, available_cores() // threads)
+        n = max(1, min(v.integer(n, "workers", lo=1, hi=4096), len(tasks)))
+        if executor == "thread":
+            return _pooled(cf.ThreadPoolExecutor(max_workers=n), tasks, own=True)
+        spawn = multiprocessing.get_context("spawn")
+        return _pooled(cf.ProcessPoolExecutor(max_workers=n, mp_context=spawn), tasks, own=True)
+    if _is_dask_client(executor):
+        return _dask(executor, tasks)
+    if isinstance(executor, cf.Executor):
+        return _pooled(executor, tasks, own=False)
+    raise TypeError(f"executor must be 'thread', 'process', 'serial', a dask.distributed.Client "
+                    f"or a concurrent.futures.Executor, got {executor!r}")
 
 
 def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
-                executor: Any = "process", workers: Optional[int] = None, threads: int = 1,
+                executor: Any = "thread", workers: Optional[int] = None, threads: int = 1,
                 resume: bool = True, progress: Any = True, aovs: Union[bool, Sequence[str]] = False,
                 formats: Sequence[str] = ("exr", "png"), tonemap: Optional[Mapping[str, Any]] = None,
                 sampler: str = "sobol", same_seed: bool = False, write: str = "worker",
@@ -578,23 +741,25 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
     seed : int
         Base seed; item seeds are :func:`item_seed` ``(seed, name)`` unless
         ``same_seed`` or given per item.
-    executor : {"process", "thread", "serial"}, a ``dask.distributed.Client`` or a ``concurrent.futures.Executor``
-        "process": a local ``ProcessPoolExecutor`` of spawned processes (a
-        script calling this needs the ``if __name__ == "__main__":`` guard,
-        as for any spawned multiprocessing);
-        "thread": a thread pool in this process (the kernel releases the
-        GIL); "serial": one item after another here. With a Dask client the
+    executor : {"thread", "process", "serial"}, a ``dask.distributed.Client`` or a ``concurrent.futures.Executor``
+        "thread" (default): a thread pool in this process; the kernel
+        releases the GIL, so it renders on every core, and it needs no
+        ``if __name__ == "__main__":`` guard (it works the same from a
+        script, a notebook and the REPL). "process": a local
+        ``ProcessPoolExecutor`` of spawned processes (a script calling
+        this needs that guard, as for any spawned multiprocessing).
+        "serial": one item after another here. With a Dask client the
         items run on its cluster (lentis must be importable on the workers;
-        with ``write="worker"`` they need ``out_dir`` on a shared file system).
-        An executor you pass is not shut down.
+        with ``write="worker"`` they need ``out_dir`` on a shared file
+        system). An executor you pass is not shut down.
     workers : int or None
-        Pool size for "process"/"thread" (default: cores // threads).
+        Pool size for "thread"/"process" (default: cores // threads).
     threads : int
         Render threads per item (default 1: the parallelism is across items).
     resume : bool
         Skip items already finished with the same scene and settings.
     progress : bool
-        A tqdm progress bar (scenes, M samples/s) when tqdm is installed.
+        A tqdm progress bar (scenes, M samples/s).
     aovs : bool or sequence of str
         Also save :func:`lentis.render_aovs` (all, or these) as ``NAME.aovs.npz``.
     formats : sequence of {"exr", "hdr", "png", "jpg"}
@@ -622,163 +787,24 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
         The manifest entries in item order, with throughput attributes.
     """
     t_start = time.perf_counter()
-    spp = v.integer(spp, "spp", lo=1, hi=1 << 24)
-    seed = v.integer(seed, "seed", lo=0, hi=(1 << 64) - 1)
-    threads = v.integer(threads, "threads", lo=1, hi=1024)
-    v.choice(sampler, "sampler", SAMPLERS)
-    v.choice(write, "write", ("worker", "client"))
+    st = _settings(spp, seed, threads, sampler, formats, aovs, tonemap, same_seed, write)
     v.choice(errors, "errors", ("raise", "record"))
-    if isinstance(formats, str):
-        formats = (formats,)
-    formats = tuple(formats)
-    for f in formats:
-        v.choice(f, "formats", FORMATS)
-    if len(set(formats)) != len(formats):
-        v.fail("formats", f"lists a format twice: {formats}")
-    if aovs is True:
-        from .render import AOVS
-        aov_list: tuple[str, ...] = tuple(AOVS)
-    elif not aovs:
-        aov_list = ()
-    else:
-        aov_list = (aovs,) if isinstance(aovs, str) else tuple(aovs)
-    if not formats and not aov_list:
-        v.fail("formats", "nothing to write: give at least one format or aovs")
-    tm = dict(tonemap) if tonemap is not None else {"exposure": "auto"}
     norm = _normalise_items(items)
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    manifest = _Manifest(out / MANIFEST)
-    previous = read_manifest(manifest.path) if resume else {}
-    wanted_outputs = list(formats) + (["aovs"] if aov_list else [])
-    uses_ldr = any(f in _LDR_FORMATS for f in formats)
-
-    from . import __version__
-    from .scenefile import save_scene
-
     result = BatchResult([None] * len(norm))
-    result.out_dir, result.manifest = out, manifest.path
-    tasks: list[tuple[int, dict]] = []
-    for i, (name, scene, explicit) in enumerate(norm):
-        s = explicit if explicit is not None else (seed if same_seed else item_seed(seed, name))
-        h = scene_hash(scene)
-        e = previous.get(name)
-        if (resume and e is not None and e.get("status") == "ok" and e.get("scene_hash") == h
-                and e.get("spp") == spp and e.get("seed") == s and e.get("sampler") == sampler
-                and (not uses_ldr or e.get("tonemap") == tm)
-                and all(k in e.get("outputs", {}) and (out / e["outputs"][k]).is_file() for k in wanted_outputs)):
-            result[i] = {**e, "cached": True}
-            result.cached += 1
-            continue
-        tasks.append((i, {"name": name, "scene": scene, "seed": s, "spp": spp, "threads": threads,
-                          "sampler": sampler, "aovs": aov_list, "formats": formats, "tonemap": tm,
-                          "out_dir": str(out.resolve()), "write": write, "hash": h}))
-
-    for _, task in tasks:  # temporaries left by a killed run
-        for stale in out.glob(f".{_glob.escape(task['name'])}.tmp-*"):
-            try:
-                stale.unlink()
-            except OSError:
-                pass
-
-    def record(i: int, task: dict, res: Optional[dict], exc: Optional[BaseException]) -> dict:
-        scene = task["scene"]
-        entry = {"name": task["name"], "scene": f"{task['name']}.toml", "scene_hash": task["hash"],
-                 "seed": task["seed"], "spp": spp, "sampler": sampler, "threads": threads,
-                 "width": scene.width, "height": scene.height,
-                 "samples": scene.width * scene.height * spp, "tonemap": tm, "lentis": __version__,
-                 "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")}
-        if exc is not None:
-            entry.update(status="error", error=f"{type(exc).__name__}: {exc}")
-        else:
-            assert res is not None
-            outputs = res.get("outputs")
-            if outputs is None:
-                save_scene(scene, out / f"{task['name']}.toml")
-                outputs = _write_outputs(str(out), task["name"], res["hdr"], res["aov"], formats, tm)
-            entry.update(status="ok", seconds=res["seconds"], wall_seconds=res["wall_seconds"],
-                         nonfinite=res["nonfinite"], host=res["host"], pid=res["pid"], outputs=outputs)
-            result.rendered += 1
-            result.samples += entry["samples"]
-        manifest.append(entry)
-        result[i] = entry
-        return entry
-
-    bar = _Bar(progress, len(norm), result.cached)
-
-    def finish(i: int, task: dict, res: Optional[dict], exc: Optional[BaseException]) -> None:
-        """Record one finished item, advance the bar, tell the caller."""
-        entry = record(i, task, res, exc)
-        bar.update(result.samples)
-        if on_item is not None:
-            on_item(entry)
-
+    result.out_dir, result.manifest = out, out / MANIFEST
+    previous = read_manifest(result.manifest) if resume else {}
+    tasks = _plan(norm, out, st, previous, result)
+    recorder = _Recorder(out, st, result, progress, on_item)
     try:
-        if not tasks:
-            pass
-        elif executor == "serial":
-            for i, task in tasks:
-                try:
-                    res, exc = _run_task(task), None
-                except Exception as e:  # noqa: BLE001
-                    if errors == "raise":
-                        raise
-                    res, exc = None, e
-                finish(i, task, res, exc)
-        elif _is_dask_client(executor):
-            _run_dask(executor, tasks, finish, errors)
-        else:
-            own = isinstance(executor, str)
-            if own:
-                v.choice(executor, "executor", ("process", "thread", "serial"))
-                n = workers if workers is not None else max(1, _cpu_count() // threads)
-                n = max(1, min(v.integer(n, "workers", lo=1, hi=4096), len(tasks)))
-                if executor == "process":
-                    pool: cf.Executor = cf.ProcessPoolExecutor(max_workers=n,
-                                                               mp_context=multiprocessing.get_context("spawn"))
-                else:
-                    pool = cf.ThreadPoolExecutor(max_workers=n)
-            elif isinstance(executor, cf.Executor):
-                pool = executor
-            else:
-                raise TypeError(f"executor must be 'process', 'thread', 'serial', a dask.distributed.Client "
-                                f"or a concurrent.futures.Executor, got {executor!r}")
-            futures: dict = {}
-            try:
-                for i, task in tasks:
-                    futures[pool.submit(_run_task, task)] = (i, task)
-                for fut in cf.as_completed(futures):
-                    i, task = futures[fut]
-                    exc = fut.exception()
+        if tasks:
+            with contextlib.closing(_outcomes(executor, tasks, workers, st.threads)) as outcomes:
+                for i, task, res, exc in outcomes:
                     if exc is not None and errors == "raise":
                         raise exc
-                    finish(i, task, fut.result() if exc is None else None, exc)
-            finally:
-                for fut in futures:
-                    fut.cancel()
-                if own:
-                    pool.shutdown(wait=True, cancel_futures=True)
+                    recorder(i, task, res, exc)
     finally:
-        bar.close()
+        recorder.close()
     result.seconds = time.perf_counter() - t_start
     return result
-
-
-def _run_dask(client: Any, tasks: list, finish: Callable, errors: str) -> None:
-    from distributed import as_completed
-    futures = {}
-    try:
-        for i, task in tasks:
-            key = f"lentis-render-{_safe(task['name'])[:60]}-{uuid.uuid4().hex[:8]}"
-            futures[client.submit(_run_task, task, key=key, pure=False)] = (i, task)
-        for fut in as_completed(list(futures)):
-            i, task = futures[fut]
-            exc = fut.exception() if fut.status == "error" else None
-            if exc is not None and errors == "raise":
-                raise exc
-            finish(i, task, fut.result() if exc is None else None, exc)
-    finally:
-        pending = [f for f in futures if not f.done()]
-        if pending:
-            client.cancel(pending)

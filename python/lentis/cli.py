@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a sweep axis, e.g. camera.aperture=0,2.5,5 or width=160,320 or "
                         "camera.fov=30:90:5 (5 values from 30 to 90) or a JSON list; repeatable")
     w.add_argument("--random-blobs", type=int, default=None, metavar="N",
-                   help="render N random-blob scenes (lentis.scenes.random_blobs, seeds 0..N-1)")
+                   help="render N random-blob scenes (lentis.generators.random_blobs, seeds 0..N-1)")
     w.add_argument("--sources", type=int, default=16, help="metaball sources per random-blob scene (16)")
     w.add_argument("--size", type=_size, default=None, metavar="WxH", help="image size of every scene")
     w.add_argument("-o", "--output", default="sweep", help="output directory (default ./sweep)")
@@ -218,7 +218,7 @@ def _sweep(args) -> int:
                 raise ValueError("--random-blobs takes no base scene and no --axis")
             if args.random_blobs < 1:
                 raise ValueError("--random-blobs must be >= 1")
-            from .scenes import random_blobs
+            from .generators import random_blobs
             w, h = args.size or (160, 120)
             width = max(4, len(str(args.random_blobs - 1)))
             items = [(f"blobs{i:0{width}d}", random_blobs(args.sources, seed=i, width=w, height=h))

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import time
 import warnings
 from typing import Any, Callable, Optional, Sequence, Union
@@ -20,6 +19,7 @@ import numpy as np
 
 from . import _core
 from . import _validate as v
+from ._progress import TileProgress
 from .scene import Blob, Plane, Scene, Sphere, SAMPLERS
 
 __all__ = ["render", "render_aovs", "Renderer", "trace_path", "RenderCancelled", "build_core_scene"]
@@ -80,41 +80,17 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
     return cs
 
 
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity), at least 1."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
 def _threads(threads: Optional[int]) -> int:
     if threads is None:
-        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+        return available_cores()
     return v.integer(threads, "threads", lo=1, hi=1024)
-
-
-class _Progress:
-    """A tqdm bar when tqdm is installed (notebook-aware), else a plain stderr line."""
-
-    def __init__(self, desc: str = "lentis") -> None:
-        self.desc, self.n, self.bar = desc, 0, None
-        self.t0 = time.perf_counter()
-        try:
-            from tqdm.auto import tqdm
-            self._tqdm: Any = tqdm
-        except ImportError:
-            self._tqdm = None
-
-    def __call__(self, done: int, total: int) -> bool:
-        if self._tqdm is not None:
-            if self.bar is None:
-                self.bar = self._tqdm(total=total, desc=self.desc, unit="tile", leave=False)
-            self.bar.update(done - self.n)
-        elif sys.stderr.isatty():
-            pct = 100.0 * done / max(total, 1)
-            sys.stderr.write(f"\r{self.desc}: {pct:5.1f}% ({time.perf_counter() - self.t0:.1f} s)")
-            sys.stderr.flush()
-        self.n = done
-        return False
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-        elif self._tqdm is None and sys.stderr.isatty() and self.n:
-            sys.stderr.write("\n")
 
 
 class Renderer:
@@ -174,13 +150,12 @@ class Renderer:
         """Adds add[p] samples to every pixel p, grouped by current count."""
         bar = None
         cb: Any = None
-        if progress is True:
-            bar = _Progress()
-            cb = bar
+        if progress is True or progress == "auto":
+            bar = cb = TileProgress(progress)
         elif callable(progress):
             cb = progress
         elif progress is not False and progress is not None:
-            v.fail("progress", "must be a bool or a callable(done, total)")
+            v.fail("progress", "must be True, False, 'auto' or a callable(done, total)")
         buf = np.zeros_like(self._sum)
         even = np.zeros_like(self._even)
         t0 = time.perf_counter()
@@ -211,10 +186,12 @@ class Renderer:
         self._even += even
         self.pixel_spp += add
 
-    def step(self, spp: int = 1, *, progress: Union[bool, Callable[[int, int], Any]] = False) -> "Renderer":
+    def step(self, spp: int = 1, *, progress: Union[bool, str, Callable[[int, int], Any]] = False) -> "Renderer":
         """Render ``spp`` more samples in every pixel and add them to the mean.
 
-        ``progress`` is True for a progress bar, or a callable
+        ``progress`` is True for a progress bar (``tqdm.auto``: a widget in
+        Jupyter, text on a terminal), "auto" for a bar only when the step is
+        expected to take over 2 s (estimated from the first tiles), or a callable
         ``f(tiles_done, tiles_total)`` called about every 50 ms from the
         calling thread; a callable returning True cancels the render
         (:class:`RenderCancelled`), as does KeyboardInterrupt, and the
@@ -256,7 +233,7 @@ class Renderer:
         return out
 
     def adapt(self, tolerance: float, max_spp: int, *, min_spp: int = 16,
-              progress: Union[bool, Callable[[int, int], Any]] = False) -> "Renderer":
+              progress: Union[bool, str, Callable[[int, int], Any]] = False) -> "Renderer":
         """Adaptive sampling: sample until each pixel's :meth:`error` is below ``tolerance``.
 
         Every pixel first gets ``min_spp`` samples; then, in rounds, each pixel
@@ -290,7 +267,7 @@ class Renderer:
 
 
 def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = None,
-           progress: Union[bool, Callable[[int, int], Any]] = False, *, sampler: str = "sobol",
+           progress: Union[bool, str, Callable[[int, int], Any]] = "auto", *, sampler: str = "sobol",
            tolerance: Optional[float] = None, min_spp: int = 16,
            return_stats: bool = False) -> Any:
     """Render a scene to a float32 ``(H, W, 3)`` array of linear radiance.
@@ -305,8 +282,9 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
         Seed; same scene, spp and seed give the same image whatever ``threads``.
     threads : int or None
         Worker threads; None uses every available core.
-    progress : bool or callable
-        Progress bar (True) or callback, see :meth:`Renderer.step`.
+    progress : bool, "auto" or callable
+        "auto" (default): a progress bar for a render expected to take over
+        2 s; True: always; False: never; or a callback, see :meth:`Renderer.step`.
     sampler : {"sobol", "random"}
     tolerance : float or None
         Adaptive sampling to this relative error per pixel (see
