@@ -1,9 +1,21 @@
 """The ``lentis`` command.
 
-``lentis render [SCENE.toml] -o OUT.png --spp N --seed S [--exr OUT.exr]``
+``lentis render [SCENE] [-o OUT.png] [--spp N] [--seed S] [--exr OUT.exr] [--aovs]``
 renders a scene file (default: the bundled tutorial scene ``codermind4``),
 tonemaps it with the tutorial's exponential curve and automatic exposure, and
-writes the image through OpenImageIO. A progress bar shows on a terminal.
+writes the image through OpenImageIO (default ``SCENE-stem.png`` in the
+current folder). Lens options (``--aperture``, ``--focal-length``,
+``--f-number``, ``--focus``, ``--focus-on NAME``, ``--blades``) override the
+scene's camera; ``--tolerance`` samples adaptively. Every output path is
+checked before rendering. A progress bar shows on a terminal for renders
+expected to take over 2 s.
+
+``lentis info [SCENE]`` prints the image size, the camera in photographic
+terms (fov, focal length on 36 mm film, f-number, focus distance), the
+objects and lights, and the cost of a render estimated from a short probe.
+
+Errors (bad options, files, scene values) print one line ``lentis: error:
+...`` and exit with status 2, as argparse does for a malformed command line.
 
 ``lentis convert SCENE.txt [OUT.toml]`` converts a scene file of the
 Codermind tutorial's text format (see :mod:`lentis.tutorial_format`) to
@@ -20,11 +32,18 @@ sweep over a base scene, ``lentis sweep SCENE.toml --axis camera.aperture=0,2,4
 from __future__ import annotations
 
 import argparse
+import contextlib
+import inspect
+import math
+import os
 import sys
 import time
+import warnings
 from importlib import resources
 from pathlib import Path
 from typing import Optional, Sequence
+
+from . import _validate as v
 
 
 def default_scene_path() -> Path:
@@ -54,24 +73,66 @@ def _gamma(text: str):
         raise argparse.ArgumentTypeError(f"gamma must be 'srgb', 'none' or a number, got {text!r}") from None
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lentis", description="lentis ray tracer")
-    sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("render", help="render a TOML scene to an image")
+class CliError(ValueError):
+    """A bad command line: printed as one ``lentis: error: ...`` line, exit status 2."""
+
+
+def _version() -> str:
+    from . import __version__
+    return f"lentis {__version__}"
+
+
+def _render_parser(sub) -> None:
+    r = sub.add_parser("render", help="render a scene file to an image",
+                       description="Render a scene file (TOML, or the tutorial's .txt) and write it tonemapped. "
+                                   "Lens options set the scene's camera; photographic ones assume scene units "
+                                   "are metres and a 36 mm wide film.")
     r.add_argument("scene", nargs="?", default=None,
                    help="scene file (default: the tutorial scene codermind4)")
-    r.add_argument("-o", "--output", default="codermind4.png", help="tonemapped image (png, jpg, tif, exr)")
+    r.add_argument("-o", "--output", default=None,
+                   help="tonemapped image, .png .jpg .tif .exr .hdr (default: SCENE's name with .png, "
+                        "in the current folder)")
     r.add_argument("--exr", default=None, help="also write the linear HDR image as OpenEXR")
-    r.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64)")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    r.add_argument("--aovs", nargs="?", const="depth,normal,object", default=None, metavar="LIST",
+                   help="also write AOV passes (lentis.render_aovs) as OUTPUT-stem.NAME.exr: depth "
+                        "(inf on a miss), normal, object (index, -1 on a miss); default all three")
+    r.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64; the most with --tolerance)")
+    r.add_argument("--tolerance", type=float, default=None, metavar="REL",
+                   help="adaptive sampling to this relative error per pixel (lentis.render tolerance)")
+    r.add_argument("--seed", type=int, default=0, help="seed of the sample stream (default 0)")
+    r.add_argument("--threads", type=int, default=None, help="render threads (default: all cores)")
     r.add_argument("--sampler", choices=("sobol", "random"), default="sobol")
     r.add_argument("--width", type=int, default=None, help="override the scene's image width")
     r.add_argument("--height", type=int, default=None, help="override the scene's image height")
-    r.add_argument("--exposure", type=_exposure, default="auto", help="'auto' (tutorial) or a factor")
-    r.add_argument("--curve", choices=("exponential", "reinhard", "linear"), default="exponential")
-    r.add_argument("--gamma", type=_gamma, default="srgb", help="'srgb', 'none' or a power")
+    lens = r.add_argument_group("lens (override the scene's camera)")
+    lens.add_argument("--aperture", type=float, default=None, metavar="R",
+                      help="lens radius in scene units (0: pinhole)")
+    lens.add_argument("--focal-length", type=float, default=None, metavar="MM",
+                      help="focal length in mm on a 36 mm wide film: sets the horizontal fov")
+    lens.add_argument("--f-number", type=float, default=None, metavar="N",
+                      help="f-number: lens radius = focal length / (2 N), in metres, with --focal-length "
+                           "or the focal length of the scene's fov")
+    lens.add_argument("--focus", type=float, default=None, metavar="DIST",
+                      help="focus distance along the view direction, in scene units")
+    lens.add_argument("--focus-on", default=None, metavar="NAME", help="focus on the object of this name")
+    lens.add_argument("--blades", type=int, default=None, help="aperture blades (0: round, >= 3: polygon)")
+    tm = r.add_argument_group("tonemapping")
+    tm.add_argument("--exposure", type=_exposure, default="auto", help="'auto' (tutorial) or a factor")
+    tm.add_argument("--curve", choices=("exponential", "reinhard", "linear"), default="exponential")
+    tm.add_argument("--gamma", type=_gamma, default="srgb", help="'srgb', 'none' or a power")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lentis", description="lentis ray tracer")
+    p.add_argument("--version", action="version", version=_version())
+    sub = p.add_subparsers(dest="command", required=True)
+    _render_parser(sub)
+
+    i = sub.add_parser("info", help="what a scene holds (camera in photographic terms) and what it costs")
+    i.add_argument("scene", nargs="?", default=None, help="scene file (default: the tutorial scene codermind4)")
+    i.add_argument("--spp", type=int, default=64, help="samples per pixel of the cost estimate (default 64)")
+    i.add_argument("--threads", type=int, default=None, help="threads of the probe render (default: all cores)")
 
     c = sub.add_parser("convert", help="convert a tutorial scene text file (scene.txt) to TOML")
     c.add_argument("scene", help="the tutorial's scene file (format version 1.3)")
@@ -94,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--spp", type=int, default=16, help="samples per pixel (default 16)")
     w.add_argument("--seed", type=int, default=0, help="base seed (item seeds derive from it and the name)")
     w.add_argument("--same-seed", action="store_true", help="use the base seed for every item")
-    w.add_argument("--workers", type=int, default=None, help="worker processes (default: cores / threads)")
+    w.add_argument("--workers", type=int, default=None, help="parallel renders (default: cores / threads)")
     w.add_argument("--threads", type=int, default=1, help="render threads per worker (default 1)")
     w.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler to run on")
     w.add_argument("--dask-local", type=int, default=None, metavar="N",
@@ -177,18 +238,12 @@ def _convert(args) -> int:
     src = Path(args.scene)
     out = Path(args.output) if args.output else src.with_suffix(".toml")
     if out.resolve() == src.resolve():
-        print(f"lentis: error: output {out} would overwrite the input", file=sys.stderr)
-        return 2
-    try:
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the notes are printed below
-            scene, info = load_tutorial_scene(src, with_info=True, ior_rule=args.ior_rule,
-                                              missing_cubemap=args.missing_cubemap)
-        lt.save_scene(scene, out)
-    except (ValueError, OSError) as e:
-        print(f"lentis: error: {e}", file=sys.stderr)
-        return 2
+        raise CliError(f"output {out} would overwrite the input")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the notes are printed below
+        scene, info = load_tutorial_scene(src, with_info=True, ior_rule=args.ior_rule,
+                                          missing_cubemap=args.missing_cubemap)
+    lt.save_scene(scene, out)
     t = info.tonemap
     header = [
         f"# Converted by `lentis convert` from {src.name} (the Codermind tutorial's scene format"
@@ -209,60 +264,55 @@ def _convert(args) -> int:
     return 0
 
 
-def _sweep(args) -> int:
-    from .batch import render_many, sweep
+def _sweep_items(args):
+    from .batch import sweep
+    if args.random_blobs is not None:
+        if args.scene is not None or args.axis:
+            raise CliError("--random-blobs takes no base scene and no --axis")
+        if args.random_blobs < 1:
+            raise CliError("--random-blobs must be >= 1")
+        from .generators import random_blobs
+        w, h = args.size or (160, 120)
+        width = max(4, len(str(args.random_blobs - 1)))
+        return [(f"blobs{i:0{width}d}", random_blobs(args.sources, seed=i, width=w, height=h))
+                for i in range(args.random_blobs)]
+    if args.scene is None:
+        raise CliError("give a base scene with --axis, or --random-blobs N")
+    base = _load_any(Path(args.scene))
+    if args.size:
+        base = base.replace(width=args.size[0], height=args.size[1])
+    return sweep(base, dict(parse_axis(a) for a in args.axis))
 
+
+@contextlib.contextmanager
+def _executor(args):
+    """A thread pool (render_many's default), or a Dask client for --scheduler / --dask-local."""
+    if not (args.scheduler or args.dask_local):
+        yield "thread"
+        return
     try:
-        if args.random_blobs is not None:
-            if args.scene is not None or args.axis:
-                raise ValueError("--random-blobs takes no base scene and no --axis")
-            if args.random_blobs < 1:
-                raise ValueError("--random-blobs must be >= 1")
-            from .generators import random_blobs
-            w, h = args.size or (160, 120)
-            width = max(4, len(str(args.random_blobs - 1)))
-            items = [(f"blobs{i:0{width}d}", random_blobs(args.sources, seed=i, width=w, height=h))
-                     for i in range(args.random_blobs)]
-        else:
-            if args.scene is None:
-                raise ValueError("give a base scene with --axis, or --random-blobs N")
-            base = _load_any(Path(args.scene))
-            if args.size:
-                base = base.replace(width=args.size[0], height=args.size[1])
-            axes = dict(parse_axis(a) for a in args.axis)
-            items = sweep(base, axes)
-        formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
-        executor = "process"
-        cluster = client = None
-        if args.scheduler or args.dask_local:
-            try:
-                from distributed import Client, LocalCluster
-            except ImportError:
-                raise ValueError("--scheduler/--dask-local need dask.distributed: "
-                                 "pip install 'dask[distributed]'") from None
-            if args.scheduler:
-                client = Client(args.scheduler)
-            else:
-                cluster = LocalCluster(n_workers=args.dask_local, threads_per_worker=args.threads,
-                                       processes=True)
-                client = Client(cluster)
-            executor = client
-        try:
-            res = render_many(items, args.output, spp=args.spp, seed=args.seed, executor=executor,
-                              workers=args.workers, threads=args.threads, resume=not args.no_resume,
-                              progress=not args.no_progress and sys.stderr.isatty(), aovs=args.aovs,
-                              formats=formats, same_seed=args.same_seed)
-        finally:
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
-    except (ValueError, OSError) as e:
-        print(f"lentis: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("lentis: interrupted (re-run the same command to resume)", file=sys.stderr)
-        return 130
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise CliError("--scheduler/--dask-local need dask.distributed: pip install 'dask[distributed]'") from None
+    if args.scheduler:
+        with Client(args.scheduler) as client:
+            yield client
+        return
+    with LocalCluster(n_workers=args.dask_local, threads_per_worker=args.threads, processes=True) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def _sweep(args) -> int:
+    from .batch import render_many
+
+    items = _sweep_items(args)
+    formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
+    with _executor(args) as executor:
+        res = render_many(items, args.output, spp=args.spp, seed=args.seed, executor=executor,
+                          workers=args.workers, threads=args.threads, resume=not args.no_resume,
+                          progress=not args.no_progress and sys.stderr.isatty(), aovs=args.aovs,
+                          formats=formats, same_seed=args.same_seed)
     sizes = sorted({(e["width"], e["height"]) for e in res})
     size = ", ".join(f"{a}x{b}" for a, b in sizes)
     print(f"{len(res)} scenes ({res.rendered} rendered, {res.cached} already done), {size}, {args.spp} spp "
@@ -271,41 +321,207 @@ def _sweep(args) -> int:
     return 0
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+# --------------------------------------------------------------------------
+# lentis render
+# --------------------------------------------------------------------------
+
+def _film_width_mm() -> float:
+    """The film width of Camera.physical (36 mm): the photographic terms use the same one."""
+    from .scene import Camera
+    return float(inspect.signature(Camera.physical).parameters["sensor_width_mm"].default)
+
+
+def focal_length_mm(fov: float) -> float:
+    """The focal length (mm) that gives a horizontal ``fov`` (degrees) on the 36 mm film."""
+    return _film_width_mm() / 2 / math.tan(math.radians(fov) / 2)
+
+
+def check_output(path: Path, what: str, extensions: Sequence[str]) -> Path:
+    """Fail (:class:`CliError`) unless ``path`` has one of ``extensions`` and can be written."""
+    ext = path.suffix.lower()
+    if ext not in extensions:
+        raise CliError(f"{what} {path}: unknown image extension {path.suffix or '(none)'!r} "
+                       f"(use one of {', '.join(extensions)})")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise CliError(f"{what} {path}: folder {folder} does not exist")
+    if path.is_dir():
+        raise CliError(f"{what} {path} is a folder")
+    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise CliError(f"{what} {path}: not writable")
+    return path
+
+
+def _outputs(args, scene_path: Path) -> dict[str, Path]:
+    """The files to write, checked before rendering: "image", "exr" and one per AOV."""
+    from .io import EXTENSIONS
+    from .render import AOVS
+    image = Path(args.output) if args.output else Path(scene_path.stem + ".png")
+    out = {"image": check_output(image, "output", EXTENSIONS)}
+    if args.exr:
+        out["exr"] = check_output(Path(args.exr), "--exr", (".exr",))
+    if args.aovs is not None:
+        for name in (a.strip() for a in args.aovs.split(",") if a.strip()):
+            if name not in AOVS:
+                raise CliError(f"--aovs: unknown pass {name!r} (passes: {', '.join(AOVS)})")
+            out[name] = image.with_name(f"{image.stem}.{name}.exr")
+    if scene_path.resolve() in {p.resolve() for p in out.values()}:
+        raise CliError(f"output would overwrite the scene file {scene_path}")
+    return out
+
+
+def lens_changes(args, camera) -> dict:
+    """Camera fields set by --aperture, --focal-length, --f-number, --focus, --focus-on, --blades."""
+    changes: dict = {}
+    if args.focal_length is not None:
+        f = v.real(args.focal_length, "--focal-length", lo=0, lo_open=True)
+        changes["fov"] = math.degrees(2 * math.atan(_film_width_mm() / (2 * f)))
+    if args.f_number is not None:
+        if args.aperture is not None:
+            raise CliError("give --aperture or --f-number, not both")
+        n = v.real(args.f_number, "--f-number", lo=0, lo_open=True)
+        f = args.focal_length if args.focal_length is not None else focal_length_mm(camera.fov)
+        changes["aperture"] = f / 1000.0 / (2 * n)
+    elif args.aperture is not None:
+        changes["aperture"] = args.aperture
+    if args.focus is not None and args.focus_on is not None:
+        raise CliError("give --focus or --focus-on, not both")
+    if args.focus is not None:
+        changes.update(focus_distance=args.focus, focus_on=None)
+    if args.focus_on is not None:
+        changes["focus_on"] = args.focus_on
+    if args.blades is not None:
+        changes["blades"] = args.blades
+    return changes
+
+
+def _load_for_render(args):
+    """The scene with the command line's size and lens applied, and its path."""
+    path = Path(args.scene) if args.scene else default_scene_path()
+    scene = _load_any(path)
+    changes = {k: getattr(args, k) for k in ("width", "height") if getattr(args, k, None) is not None}
+    lens = lens_changes(args, scene.camera) if hasattr(args, "aperture") else {}
+    if lens:
+        changes["camera"] = scene.camera.replace(**lens)
+    return (scene.replace(**changes) if changes else scene), path
+
+
+def _render(args) -> int:
     import lentis as lt
 
-    args = build_parser().parse_args(argv)
-    if args.command == "convert":
-        return _convert(args)
-    if args.command == "sweep":
-        return _sweep(args)
-    if args.command == "render":
-        path = Path(args.scene) if args.scene else default_scene_path()
-        try:
-            scene = lt.load_scene(path)
-            changes = {k: getattr(args, k) for k in ("width", "height") if getattr(args, k) is not None}
-            if changes:
-                scene = scene.replace(**changes)
-            renderer = lt.Renderer(scene, seed=args.seed, threads=args.threads, sampler=args.sampler)
-            t0 = time.perf_counter()
-            renderer.step(args.spp, progress=not args.no_progress and sys.stderr.isatty())
-            seconds = time.perf_counter() - t0
-            hdr = renderer.image
-            if args.exr:
-                lt.write_image(args.exr, hdr)
-            img = lt.tonemap(hdr, exposure=args.exposure, curve=args.curve, gamma=args.gamma)
-            lt.write_image(args.output, img)
-        except (ValueError, OSError) as e:
-            print(f"lentis: error: {e}", file=sys.stderr)
-            return 2
-        except KeyboardInterrupt:
-            print("lentis: interrupted", file=sys.stderr)
-            return 130
-        n = scene.width * scene.height * args.spp
-        print(f"{path.name}: {scene.width}x{scene.height}, {args.spp} spp in {seconds:.2f} s "
-              f"({n / seconds / 1e6:.2f} M samples/s, {renderer.threads} threads) -> {args.output}"
-              + (f", {args.exr}" if args.exr else ""))
+    scene, path = _load_for_render(args)
+    outputs = _outputs(args, path)
+    renderer = lt.Renderer(scene, seed=args.seed, threads=args.threads, sampler=args.sampler)
+    progress = "auto" if not args.no_progress and sys.stderr.isatty() else False
+    t0 = time.perf_counter()
+    if args.tolerance is None:
+        renderer.step(args.spp, progress=progress)
+    else:
+        renderer.adapt(args.tolerance, args.spp, min_spp=min(16, args.spp), progress=progress)
+    seconds = time.perf_counter() - t0
+    hdr = renderer.image
+    if "exr" in outputs:
+        lt.write_image(outputs["exr"], hdr)
+    img = lt.tonemap(hdr, exposure=args.exposure, curve=args.curve, gamma=args.gamma)
+    lt.write_image(outputs["image"], img)
+    aovs = [k for k in outputs if k not in ("image", "exr")]
+    for name, arr in (lt.render_aovs(scene, aovs) if aovs else {}).items():
+        lt.write_image(outputs[name], arr.astype("float32"))
+    n = int(renderer.pixel_spp.sum())
+    spp = f"{n / (scene.width * scene.height):.1f} spp (adaptive)" if args.tolerance else f"{args.spp} spp"
+    print(f"{path.name}: {scene.width}x{scene.height}, {spp} in {seconds:.2f} s "
+          f"({n / seconds / 1e6:.2f} M samples/s, {renderer.threads} threads) -> "
+          + ", ".join(str(p) for p in outputs.values()))
     return 0
+
+
+# --------------------------------------------------------------------------
+# lentis info
+# --------------------------------------------------------------------------
+
+def describe_camera(scene) -> list[str]:
+    """The camera in photographic terms (36 mm film; f-number for scene units in metres)."""
+    cam = scene.camera
+    if cam.projection == "orthographic":
+        return [f"camera: orthographic, film {cam.width:g} scene units wide"]
+    f = focal_length_mm(cam.fov)
+    lines = [f"camera: fov {cam.fov:.2f} deg (horizontal) = {f:.1f} mm focal length on "
+             f"{_film_width_mm():g} mm film"]
+    if cam.aperture > 0:
+        n = f / 1000.0 / (2 * cam.aperture)
+        shape = "round" if cam.blades == 0 else f"{cam.blades} blades"
+        lines.append(f"lens: radius {cam.aperture:g} scene units ({shape}) = f/{n:.3g} if scene units are metres")
+    else:
+        lines.append("lens: pinhole (aperture 0), everything sharp")
+    source = (f"on object {cam.focus_on!r}" if isinstance(cam.focus_on, str) else
+              "on a point" if cam.focus_on is not None else
+              "set" if cam.focus_distance is not None else "at look_at")
+    lines.append(f"focus: {scene.focus_distance():g} scene units along the view direction ({source})")
+    return lines
+
+
+def _describe_object(i: int, o, scene) -> str:
+    kind = type(o).__name__.lower()
+    name = f" {o.name!r}" if o.name else ""
+    if kind == "sphere":
+        geo = f"center {tuple(round(c, 4) for c in o.center)} radius {o.radius:g}"
+    elif kind == "plane":
+        geo = f"point {tuple(round(c, 4) for c in o.point)} normal {tuple(round(c, 4) for c in o.normal)}"
+    else:
+        geo = f"{len(o.centers)} sources, threshold {o.threshold:g}, {o.method}" + (
+            f" ({o.zones} zones)" if o.method == "zones" else "")
+    m = scene.material_of(o)
+    look = f"dielectric ior {m.ior:g}" if m.ior is not None else "opaque"
+    return f"  [{i}] {kind}{name}: {geo}; material {o.material!r} ({look})"
+
+
+def probe_cost(scene, spp: int, threads: Optional[int], min_seconds: float = 0.2) -> tuple[float, str]:
+    """(estimated seconds for ``spp`` at full size, description of the probe): a quarter-size
+    render, its samples doubled until it has taken ``min_seconds``."""
+    import lentis as lt
+    w = max(8, scene.width // 4)
+    h = max(8, round(w * scene.height / scene.width))
+    r = lt.Renderer(scene.replace(width=w, height=h), seed=0, threads=threads)
+    k = 1
+    while r.seconds < min_seconds and r.spp < 1024:
+        r.step(k)
+        k = r.spp
+    rate = r.samples_per_second
+    return scene.width * scene.height * spp / rate, (
+        f"probe {w}x{h} at {r.spp} spp: {rate / 1e6:.2f} M samples/s on {r.threads} threads")
+
+
+def _info(args) -> int:
+    path = Path(args.scene) if args.scene else default_scene_path()
+    scene = _load_any(path)
+    env = scene.environment.kind if scene.environment is not None else "none (black)"
+    lines = [f"{path.name}: {scene.width}x{scene.height}, {len(scene.objects)} objects, "
+             f"{len(scene.lights)} lights, {len(scene.materials)} materials, environment {env}"]
+    lines += describe_camera(scene)
+    lines.append("objects:")
+    lines += [_describe_object(i, o, scene) for i, o in enumerate(scene.objects)]
+    lines.append("lights:")
+    lines += [f"  [{i}] point at {tuple(round(c, 4) for c in li.position)}, color {li.color}, "
+              f"intensity {li.intensity:g}, falloff {li.falloff}" for i, li in enumerate(scene.lights)]
+    seconds, probe = probe_cost(scene, v.integer(args.spp, "--spp", lo=1), args.threads)
+    lines.append(f"cost: about {seconds:.3g} s for {args.spp} spp at {scene.width}x{scene.height} ({probe})")
+    print("\n".join(lines))
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """The ``lentis`` command; returns the exit status (2 on any error, printed as one line)."""
+    args = build_parser().parse_args(argv)
+    command = {"render": _render, "info": _info, "convert": _convert, "sweep": _sweep}[args.command]
+    try:
+        return command(args)
+    except (ValueError, OSError) as e:
+        print(f"lentis: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lentis: interrupted" + (" (re-run the same command to resume)" if args.command == "sweep" else ""),
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover
