@@ -37,7 +37,7 @@ from typing import Any, Optional, Union
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
-from .tonemap import to_uint8, to_uint16
+from .tonemap import quantise
 
 __all__ = ["read_image", "write_image", "EXTENSIONS"]
 
@@ -88,13 +88,6 @@ def _as_float(arr: np.ndarray) -> np.ndarray:
     if arr.dtype == np.uint16:
         return arr / 65535.0
     return arr
-
-
-def _quantise(arr: np.ndarray, bits: int) -> np.ndarray:
-    target = np.uint8 if bits == 8 else np.uint16
-    if arr.dtype == target:
-        return arr
-    return to_uint8(_as_float(arr)) if bits == 8 else to_uint16(_as_float(arr))
 
 
 def write_image(
@@ -189,7 +182,7 @@ def write_image(
                 f"image contains {n_bad} non-finite pixel(s) (NaN or inf); "
                 f"cannot write them to {out_bits}-bit {ext}"
             )
-        pixels = _quantise(arr, out_bits)
+        pixels = quantise(arr, out_bits)
         typedesc = oiio.UINT8 if out_bits == 8 else oiio.UINT16
     else:
         pixels = _as_float(arr)

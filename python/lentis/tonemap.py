@@ -327,12 +327,26 @@ def tonemap(
     return out.astype(np.float32)
 
 
-def _quantise(img: ArrayLike, maxval: int, dtype: type, name: str = "img") -> np.ndarray:
-    arr = np.asarray(img, dtype=np.float64)
+_INTEGER_DEPTHS = {np.dtype(np.uint8): 8, np.dtype(np.uint16): 16}
+
+
+def quantise(img: ArrayLike, bits: int) -> np.ndarray:
+    """The one quantiser: a [0, 1] image to ``bits`` (8 or 16) with rounding.
+
+    Values outside [0, 1] are clipped; NaN or inf raise ValueError. An
+    integer image (uint8 or uint16) counts as its value over its maximum, so
+    it passes unchanged at its own depth and is rescaled to the other.
+    """
+    dtype = np.uint8 if bits == 8 else np.uint16
+    arr = np.asarray(img)
+    own = _INTEGER_DEPTHS.get(arr.dtype)
+    if own == bits:
+        return arr
+    arr = arr / float((1 << own) - 1) if own else np.asarray(arr, dtype=np.float64)
     n_bad = int(np.count_nonzero(~np.isfinite(arr)))
     if n_bad:
-        raise ValueError(f"{name} contains {n_bad} non-finite value(s) (NaN or inf)")
-    return np.round(np.clip(arr, 0.0, 1.0) * maxval).astype(dtype)
+        raise ValueError(f"img contains {n_bad} non-finite value(s) (NaN or inf)")
+    return np.round(np.clip(arr, 0.0, 1.0) * ((1 << bits) - 1)).astype(dtype)
 
 
 def to_uint8(img: ArrayLike) -> NDArray[np.uint8]:
@@ -353,7 +367,7 @@ def to_uint8(img: ArrayLike) -> NDArray[np.uint8]:
     ValueError
         If ``img`` contains NaN or inf.
     """
-    return _quantise(img, 255, np.uint8)
+    return quantise(img, 8)
 
 
 def to_uint16(img: ArrayLike) -> NDArray[np.uint16]:
@@ -374,4 +388,4 @@ def to_uint16(img: ArrayLike) -> NDArray[np.uint16]:
     ValueError
         If ``img`` contains NaN or inf.
     """
-    return _quantise(img, 65535, np.uint16)
+    return quantise(img, 16)
