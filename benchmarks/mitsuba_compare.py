@@ -13,7 +13,7 @@ Three scenes that both renderers express exactly:
   ``direct`` integrator with one emitter sample and no BSDF sample (lentis has
   direct lighting only on diffuse surfaces).
 
-**Agreement** (DESIGN.md states lentis's conventions are Mitsuba's): each
+**Agreement** (docs/conventions.md states lentis's conventions are Mitsuba's): each
 renderer renders each scene twice with independent seeds. Under the
 hypothesis "same expected image", the difference of the two renderers' means
 has per-pixel variance ((L1-L2)^2 + (M1-M2)^2) / 4, so the ratio of the
@@ -126,7 +126,7 @@ def nproc() -> int:
 def env_image(height: int = 128, width: int = 256) -> np.ndarray:
     """A smooth but non-trivial lat-long image, linear float32 (H, W, 3).
 
-    Built on the DESIGN.md lat-long parametrisation (texel x centre at
+    Built on the docs/conventions.md lat-long parametrisation (texel x centre at
     u = (x + 0.5) / W, row y at v = y / (H - 1)): colour gradients in v,
     periodic colour waves in u (no seam) and three Gaussian-lobe bright blobs
     in direction space, with no mirror or rotational symmetry so that a flip or

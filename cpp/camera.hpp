@@ -1,6 +1,6 @@
 // camera.hpp - perspective (pinhole or thin lens) and orthographic cameras.
 //
-// Conventions (DESIGN.md, the same as Mitsuba 3): fwd = normalize(look_at -
+// Conventions (docs/conventions.md, the same as Mitsuba 3): fwd = normalize(look_at -
 // position), right = normalize(cross(fwd, up)), up' = cross(right, fwd).
 // Film point (px, py), px in [0, W), py in [0, H), row 0 at the top, maps to
 //   d = (2 px/W - 1) tan(fov/2) right + (1 - 2 py/H) tan(fov/2) (H/W) up' + fwd.

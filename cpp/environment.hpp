@@ -1,7 +1,7 @@
 // environment.hpp - radiance arriving from infinity along a direction.
 //
 // Kinds: none (black), constant, lat-long image, cube map, procedural sky.
-// Lat-long (DESIGN.md): u = atan2(d.x, -d.z) / 2pi wrapped to [0, 1),
+// Lat-long (docs/conventions.md): u = atan2(d.x, -d.z) / 2pi wrapped to [0, 1),
 // v = acos(d.y) / pi; texel x = u W - 0.5 (periodic), y = v (H - 1) (row 0 at
 // +y, clamped), bilinear. Cube map: OpenGL face layout and (s, t) rules, faces
 // +x, -x, +y, -y, +z, -z, each S x S with row 0 at t = 0, bilinear, clamped.

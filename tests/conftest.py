@@ -1,5 +1,5 @@
 """Shared helpers: the repository root and an independent numpy model of the
-camera of DESIGN.md (frame, film mapping, ray-sphere solve), written from the
+camera of docs/conventions.md (frame, film mapping, ray-sphere solve), written from the
 document and not from the kernel, so that the tests compare two derivations."""
 
 from pathlib import Path
@@ -23,7 +23,7 @@ def codermind4():
 
 
 def frame(position, look_at, up):
-    """(fwd, right, up') of DESIGN.md, float64."""
+    """(fwd, right, up') of docs/conventions.md, float64."""
     fwd = np.subtract(look_at, position).astype(float)
     fwd /= np.linalg.norm(fwd)
     right = np.cross(fwd, up)
@@ -61,7 +61,7 @@ def ray_sphere(o, d, c, r):
 
 
 def latlong_lookup(img, d):
-    """The lat-long lookup of DESIGN.md for one unit direction d (float64)."""
+    """The lat-long lookup of docs/conventions.md for one unit direction d (float64)."""
     H, W = img.shape[:2]
     u = np.arctan2(d[0], -d[2]) / (2 * np.pi)
     u -= np.floor(u)

@@ -1,7 +1,7 @@
 """Blobs: the zone table, the exact isosurface, and the error between them.
 
 Expected values come from the field's definition F(p) = sum_i s_i R^2/|p-c_i|^2
-(DESIGN.md) and from the tutorial's published zone-table construction,
+(docs/conventions.md) and from the tutorial's published zone-table construction,
 re-implemented here independently of the kernel.
 """
 

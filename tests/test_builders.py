@@ -13,7 +13,7 @@ from conftest import film_dirs, gradient_latlong
 
 
 def project(scene, point):
-    """Pixel (column, row) of a world point through the pinhole of DESIGN.md."""
+    """Pixel (column, row) of a world point through the pinhole of docs/conventions.md."""
     cam = scene.camera
     fwd, right, up = (np.array(x) for x in cam.frame())
     d = np.subtract(point, cam.position)
@@ -195,7 +195,7 @@ def test_unpickled_environment_image_is_equal(codermind4):
 
 
 def test_conftest_film_model_agrees_with_project(codermind4):
-    # the projection helper above inverts the DESIGN.md film mapping of conftest
+    # the projection helper above inverts the docs/conventions.md film mapping of conftest
     d = film_dirs(codermind4.camera, codermind4.width, codermind4.height, np.array(100.5), np.array(40.5))
     col, row = project(codermind4, np.add(codermind4.camera.position, 300 * d))
     assert (col, row) == pytest.approx((100.5, 40.5))

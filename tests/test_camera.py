@@ -3,7 +3,7 @@ focus on the focus PLANE, polygonal and anamorphic bokeh, the photographic
 camera, the orthographic camera, the samplers and progressive / adaptive
 sampling.
 
-Expected values come from DESIGN.md and thin-lens geometry, derived here in
+Expected values come from docs/conventions.md and thin-lens geometry, derived here in
 numpy float64 and not read back from the kernel:
 
 * frame: fwd = normalize(look_at - position), right = normalize(fwd x up),
@@ -41,7 +41,7 @@ BLACK = {"black": lt.Material(diffuse=(0.0, 0.0, 0.0))}
 
 
 # --------------------------------------------------------------------------
-# independent camera model (DESIGN.md)
+# independent camera model (docs/conventions.md)
 # --------------------------------------------------------------------------
 
 def _frame(cam):

@@ -1,4 +1,4 @@
-"""Issue 5 acceptance: Fresnel dielectrics, nested media, Beer-Lambert
+"""Fresnel dielectrics, nested media, Beer-Lambert
 absorption, the bias of the max_depth cap and transmissive shadows.
 
 Expected values are derived here, independently of the kernel: the Fresnel

@@ -1,4 +1,4 @@
-"""Issue 7: extreme inputs. Every case asserts a property (finite and
+"""Extreme inputs. Every case asserts a property (finite and
 non-negative output, the expected hit or miss, an analytic value, the expected
 error and its message), not merely that nothing crashed.
 

@@ -1,4 +1,4 @@
-"""lentis and Mitsuba 3 render the same images (DESIGN.md: the conventions are Mitsuba's).
+"""lentis and Mitsuba 3 render the same images (docs/conventions.md: the conventions are Mitsuba's).
 
 Runs only where mitsuba is installed (it is not in the ``test`` extra). Small
 and fast: 48x36 pixels, 256 spp per render, two seeds per renderer, Mitsuba's

@@ -2,7 +2,7 @@
 Fresnel and Snell, total internal reflection, invisibility at ior 1, the white
 furnace, point lights, shadows, mirrors, determinism and the thin lens.
 
-Every expected value is derived here independently of the kernel (DESIGN.md's
+Every expected value is derived here independently of the kernel (docs/conventions.md's
 film mapping and textbook formulas in numpy float64)."""
 
 import math
@@ -776,7 +776,7 @@ def test_russian_roulette_is_unbiased():
 # --------------------------------------------------------------------------
 
 def _np_blob_field(points, centers, s, R, T, method, N):
-    """F(p) of DESIGN.md (exact) or the tutorial's zone table (knots (N/k, k/N),
+    """F(p) of docs/conventions.md (exact) or the tutorial's zone table (knots (N/k, k/N),
     k = 2..N, and (N, 0); linear in y between knots, extended below y = 1)."""
     d2 = np.sum((points[:, None, :] - centers[None]) ** 2, axis=-1)
     y = d2 * T / (np.abs(s) * R * R)

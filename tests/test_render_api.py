@@ -1,5 +1,5 @@
 """The render API: outputs, argument errors, progress, cancellation and
-interruption, and the environment conventions of DESIGN.md."""
+interruption, and the environment conventions of docs/conventions.md."""
 
 import _thread
 import math
@@ -197,7 +197,7 @@ def test_keyboard_interrupt_is_prompt_at_high_spp(codermind4):
 
 
 # --------------------------------------------------------------------------
-# environments (DESIGN.md conventions)
+# environments (docs/conventions.md conventions)
 # --------------------------------------------------------------------------
 
 def _looking(d, env, fov=1e-4):
@@ -238,7 +238,7 @@ def test_latlong_lookup_follows_design(coded_latlong, d):
 
 def test_latlong_kernel_matches_design_formula_everywhere(coded_latlong):
     # the kernel's lat-long lookup (fast polynomial atan2, truncating floor)
-    # against the DESIGN.md formula in numpy's float64 atan2/arccos, over
+    # against the docs/conventions.md formula in numpy's float64 atan2/arccos, over
     # random directions plus the poles, the seam (both signed zeros) and axes
     from lentis.render import build_core_scene
     rng = np.random.default_rng(7)

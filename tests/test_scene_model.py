@@ -184,7 +184,7 @@ def test_camera_frame_is_orthonormal_and_right_handed():
         assert np.linalg.norm(v) == pytest.approx(1, abs=1e-12)
     assert abs(fwd @ right) < 1e-12 and abs(fwd @ up) < 1e-12 and abs(right @ up) < 1e-12
     np.testing.assert_allclose(np.cross(right, fwd), up, atol=1e-12)
-    # the DESIGN.md example: looking along +z with +y up, right is -x (right-handed world)
+    # the docs/conventions.md example: looking along +z with +y up, right is -x (right-handed world)
     f, r, u = lt.Camera().frame()
     np.testing.assert_allclose(r, (-1, 0, 0), atol=1e-15)
 

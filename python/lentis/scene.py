@@ -6,7 +6,7 @@ naming the offending field; :func:`dataclasses.replace` (or the
 field has a default, and :func:`lentis.save_scene` writes only what differs
 from it.
 
-Conventions (see DESIGN.md): right-handed world, +y up, scene units are the
+Conventions (see docs/conventions.md): right-handed world, +y up, scene units are the
 user's. The camera looks from ``position`` to ``look_at``; ``fov`` is the
 horizontal field of view in degrees; ``aperture`` is the lens radius in scene
 units (0 = pinhole); the focus surface is the plane at ``focus_distance``
@@ -125,7 +125,7 @@ class Camera(_Replace):
 
     # -- derived quantities ------------------------------------------------
     def frame(self) -> tuple[Vec3, Vec3, Vec3]:
-        """The orthonormal (fwd, right, up') frame of DESIGN.md.
+        """The orthonormal (fwd, right, up') frame of docs/conventions.md.
 
         Plain float arithmetic (no numpy linear algebra, whose BLAS worker
         threads would otherwise spin beside the render threads).
