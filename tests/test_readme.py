@@ -67,7 +67,7 @@ def run(args, cwd, timeout=600):
 
 def test_the_readme_has_what_the_tests_run():
     assert len(fenced("python")) >= 4 and len(lentis_commands()) >= 8
-    assert "docs/conventions.md" not in README
+    assert "docs/conventions.md" in README and "DESIGN" + ".md" not in README
 
 
 @pytest.mark.parametrize("block", fenced("python"), ids=lambda b: b.strip().splitlines()[-1][:40])
