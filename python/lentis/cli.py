@@ -37,7 +37,6 @@ import inspect
 import math
 import os
 import sys
-import time
 import warnings
 from importlib import resources
 from pathlib import Path
@@ -82,6 +81,12 @@ def _version() -> str:
     return f"lentis {__version__}"
 
 
+def _default_spp() -> int:
+    """lentis.render's default spp, the default of ``render --spp`` and ``info --spp``."""
+    from .render import render
+    return int(inspect.signature(render).parameters["spp"].default)
+
+
 def _render_parser(sub) -> None:
     r = sub.add_parser("render", help="render a scene file to an image",
                        description="Render a scene file (TOML, or the tutorial's .txt) and write it tonemapped. "
@@ -96,7 +101,8 @@ def _render_parser(sub) -> None:
     r.add_argument("--aovs", nargs="?", const="depth,normal,object", default=None, metavar="LIST",
                    help="also write AOV passes (lentis.render_aovs) as OUTPUT-stem.NAME.exr: depth "
                         "(inf on a miss), normal, object (index, -1 on a miss); default all three")
-    r.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64; the most with --tolerance)")
+    r.add_argument("--spp", type=int, default=_default_spp(),
+                   help="samples per pixel (default %(default)s; the most with --tolerance)")
     r.add_argument("--tolerance", type=float, default=None, metavar="REL",
                    help="adaptive sampling to this relative error per pixel (lentis.render tolerance)")
     r.add_argument("--seed", type=int, default=0, help="seed of the sample stream (default 0)")
@@ -131,7 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("info", help="what a scene holds (camera in photographic terms) and what it costs")
     i.add_argument("scene", nargs="?", default=None, help="scene file (default: the tutorial scene codermind4)")
-    i.add_argument("--spp", type=int, default=64, help="samples per pixel of the cost estimate (default 64)")
+    i.add_argument("--spp", type=int, default=_default_spp(),
+                   help="samples per pixel of the cost estimate (default %(default)s)")
     i.add_argument("--threads", type=int, default=None, help="threads of the probe render (default: all cores)")
 
     c = sub.add_parser("convert", help="convert a tutorial scene text file (scene.txt) to TOML")
@@ -408,18 +415,13 @@ def _load_for_render(args):
 
 def _render(args) -> int:
     import lentis as lt
+    from .render import available_cores
 
     scene, path = _load_for_render(args)
     outputs = _outputs(args, path)
-    renderer = lt.Renderer(scene, seed=args.seed, threads=args.threads, sampler=args.sampler)
     progress = "auto" if not args.no_progress and sys.stderr.isatty() else False
-    t0 = time.perf_counter()
-    if args.tolerance is None:
-        renderer.step(args.spp, progress=progress)
-    else:
-        renderer.adapt(args.tolerance, args.spp, min_spp=min(16, args.spp), progress=progress)
-    seconds = time.perf_counter() - t0
-    hdr = renderer.image
+    hdr, stats = lt.render(scene, args.spp, args.seed, args.threads, progress, sampler=args.sampler,
+                           tolerance=args.tolerance, return_stats=True)
     if "exr" in outputs:
         lt.write_image(outputs["exr"], hdr)
     img = lt.tonemap(hdr, exposure=args.exposure, curve=args.curve, gamma=args.gamma)
@@ -427,10 +429,10 @@ def _render(args) -> int:
     aovs = [k for k in outputs if k not in ("image", "exr")]
     for name, arr in (lt.render_aovs(scene, aovs) if aovs else {}).items():
         lt.write_image(outputs[name], arr.astype("float32"))
-    n = int(renderer.pixel_spp.sum())
-    spp = f"{n / (scene.width * scene.height):.1f} spp (adaptive)" if args.tolerance else f"{args.spp} spp"
-    print(f"{path.name}: {scene.width}x{scene.height}, {spp} in {seconds:.2f} s "
-          f"({n / seconds / 1e6:.2f} M samples/s, {renderer.threads} threads) -> "
+    spp = f"{stats['spp'].mean():.1f} spp (adaptive)" if args.tolerance else f"{args.spp} spp"
+    threads = args.threads or available_cores()
+    print(f"{path.name}: {scene.width}x{scene.height}, {spp} in {stats['seconds']:.2f} s "
+          f"({stats['samples_per_second'] / 1e6:.2f} M samples/s, {threads} threads) -> "
           + ", ".join(str(p) for p in outputs.values()))
     return 0
 
