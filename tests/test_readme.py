@@ -108,3 +108,13 @@ def test_lentis_command_runs(args, folder):
         assert done.stdout.strip() == f"lentis {lt.__version__}"
     elif args[:1] == ["convert"]:
         assert lt.load_scene(folder / args[2]).width > 0
+
+
+def test_the_batch_block_runs_in_the_repl(folder):
+    # an interactive session has no __main__ file, the case a process pool cannot serve
+    block = next(b for b in fenced("python") if "render_many(sweep" in b)
+    done = subprocess.run([sys.executable, "-i", "-q"], input=block + "\n", cwd=folder, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr[-3000:]
+    assert done.stdout.startswith("6 scenes,")
+    assert len((folder / "out" / "focus" / "manifest.jsonl").read_text().splitlines()) == 6
