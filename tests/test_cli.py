@@ -61,7 +61,9 @@ def test_default_output_is_the_scene_name(tmp_path, monkeypatch, dof_file):
     (["--aovs", "depth,albedo"], "unknown pass 'albedo'"),
     (["--aperture", "0.1", "--f-number", "2"], "not both"),
     (["--focus", "3", "--focus-on", "sphere 1"], "not both"),
-    (["--focus-on", "no such sphere"], "camera.focus_on: no object is named 'no such sphere'"),
+    (["--focus-on", "no such sphere"], "--focus-on 'no such sphere': no object of that name in codermind4.toml "
+                                       "(named objects: 'turbulence sphere', 'mirror sphere', 'marble sphere', "
+                                       "'glass blob')"),
     (["--blades", "2"], "camera.blades"),
     (["--f-number", "0"], "--f-number: must be > 0"),
 ])

@@ -408,6 +408,10 @@ def _load_for_render(args):
     scene = _load_any(path)
     changes = {k: getattr(args, k) for k in ("width", "height") if getattr(args, k, None) is not None}
     lens = lens_changes(args, scene.camera) if hasattr(args, "aperture") else {}
+    names = [o.name for o in scene.objects if o.name]
+    if lens.get("focus_on") is not None and lens["focus_on"] not in names:
+        raise CliError(f"--focus-on {lens['focus_on']!r}: no object of that name in {path.name} "
+                       f"(named objects: {', '.join(map(repr, names)) or 'none'})")
     if lens:
         changes["camera"] = scene.camera.replace(**lens)
     return (scene.replace(**changes) if changes else scene), path
