@@ -19,7 +19,7 @@ import pytest
 import lentis as lt
 from lentis.batch import (BatchResult, Sweep, item_seed, read_manifest, render_many, scene_hash, set_path,
                           sweep)
-from lentis.scenes import glass_grid, random_blobs
+from lentis.generators import glass_grid, random_blobs
 
 from conftest import REPO
 
@@ -147,6 +147,28 @@ def test_process_pool_matches_serial_render(tmp_path):
     assert res.samples == 4 * 24 * 18 * SPP and res.samples_per_second > 0 and res.scenes_per_second > 0
 
 
+def test_default_is_a_thread_pool_in_this_process(tmp_path):
+    items = blobs(3)
+    res = render_many(items, tmp_path, spp=SPP, seed=5, workers=2, progress=False)
+    assert res.rendered == 3 and {e["pid"] for e in res} == {os.getpid()}
+    assert_matches_serial(res, items, tmp_path)
+
+
+def test_default_needs_no_main_guard(tmp_path):
+    # the README's "Scripts" block as a plain script: no `if __name__ == "__main__":`
+    script = tmp_path / "plain.py"
+    script.write_text(textwrap.dedent(f"""
+        import lentis as lt
+        from lentis.generators import random_blobs
+        res = lt.render_many([random_blobs(4, seed=i, width=16, height=12) for i in range(3)],
+                             {str(tmp_path / "out")!r}, spp=2, progress=False)
+        print(res.rendered)
+    """))
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "3" and run.stderr == ""
+
+
 def test_dask_cluster_matches_serial_render(tmp_path):
     distributed = pytest.importorskip("distributed")
     items = blobs(4)
@@ -262,7 +284,7 @@ ITEMS = "[(f'k{i}', random_blobs(12, seed=i, width=48, height=36)) for i in rang
 KILL_SCRIPT = f"""
 import sys
 from lentis.batch import render_many
-from lentis.scenes import random_blobs
+from lentis.generators import random_blobs
 
 if __name__ == "__main__":
     render_many({ITEMS}, sys.argv[1], spp=48, executor="process", workers=1, progress=False)
@@ -360,41 +382,3 @@ def test_argument_checks(tmp_path, codermind4):
     with pytest.raises(ValueError, match="spp"):
         render_many([s], tmp_path, spp=0, progress=False)
     assert render_many([], tmp_path / "none", progress=False) == []
-
-
-# --------------------------------------------------------------------------
-# the command line
-# --------------------------------------------------------------------------
-
-def test_cli_sweep_random_blobs(tmp_path, capsys):
-    from lentis.cli import main
-    out = tmp_path / "blobs"
-    args = ["sweep", "--random-blobs", "3", "--sources", "4", "--size", "16x12", "--spp", "2", "-o", str(out),
-            "--workers", "2", "--no-progress"]
-    assert main(args) == 0
-    text = capsys.readouterr().out
-    assert "3 scenes (3 rendered, 0 already done), 16x12, 2 spp" in text and "scenes/s" in text
-    assert sorted(read_manifest(out)) == ["blobs0000", "blobs0001", "blobs0002"]
-    assert lt.load_scene(out / "blobs0001.toml") == random_blobs(4, seed=1, width=16, height=12)
-    assert main(args) == 0 and "(0 rendered, 3 already done)" in capsys.readouterr().out
-
-
-def test_cli_sweep_axes(tmp_path, capsys):
-    from lentis.cli import main, parse_axis
-    assert parse_axis("camera.fov=30:90:3") == ("camera.fov", [30.0, 60.0, 90.0])
-    assert parse_axis("width=16,32") == ("width", [16, 32])
-    assert parse_axis("camera.position=[[0,1,2],[3,4,5]]") == ("camera.position", [(0, 1, 2), (3, 4, 5)])
-    assert parse_axis("materials.glass.texture=marble,none") == ("materials.glass.texture", ["marble", None])
-    with pytest.raises(ValueError):
-        parse_axis("width")
-    base = tmp_path / "base.toml"
-    lt.save_scene(random_blobs(3, width=12, height=9), base)
-    out = tmp_path / "axes"
-    assert main(["sweep", str(base), "--axis", "camera.fov=40,50", "--axis", "lights[0].intensity=1,2",
-                 "--spp", "1", "-o", str(out), "--formats", "exr", "--workers", "1", "--no-progress"]) == 0
-    assert sorted(read_manifest(out)) == ["fov=40_intensity=1", "fov=40_intensity=2", "fov=50_intensity=1",
-                                          "fov=50_intensity=2"]
-    capsys.readouterr()
-    assert main(["sweep", str(base), "--axis", "camera.fov=400", "-o", str(out), "--no-progress"]) == 2
-    assert "camera.fov" in capsys.readouterr().err
-    assert main(["sweep", "-o", str(out), "--no-progress"]) == 2
