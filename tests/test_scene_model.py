@@ -278,7 +278,7 @@ def test_saved_file_omits_defaults(tmp_path):
 
 
 def test_floats_round_trip_exactly(tmp_path):
-    vals = [0.1, 1 / 3, math.pi, 1e-300, 5e-324, 1.7976931348623157e308, 2.0 ** -40]
+    vals = [0.1, 1 / 3, math.pi, 1e-300, 5e-324, 1e150, 9.999999999999999e149, 2.0 ** -40]
     objs = [lt.Sphere(center=(v, -v, v * 0.5), radius=max(v, 1e-300)) for v in vals]
     scene = lt.Scene(objects=objs, camera=lt.Camera(fov=math.e * 10))
     lt.save_scene(scene, tmp_path / "f.toml")

@@ -30,8 +30,28 @@ __all__ = [
     "Camera", "Material", "Sphere", "Plane", "Blob", "PointLight", "Environment", "Scene",
 ]
 
+#: Smallest field of view, degrees: at 1e-9 the rays through neighbouring
+#: pixels of a 32768-pixel film differ by tan(fov/2) * 2 / 32768 = 5e-16,
+#: two units in the last place of a unit direction; below it they coincide.
+MIN_FOV = 1e-9
 
-class _Replace:
+
+class _Fields:
+    """Keywords that are not fields raise ValueError "sphere: unknown field 'radus'
+    (did you mean 'radius'?)" instead of the bare TypeError of ``__init__``."""
+
+    _kind = ""
+
+    def __new__(cls, *args: Any, **kwargs: Any):
+        names = v.field_names(cls)  # type: ignore[arg-type]
+        kind = cls._kind or cls.__name__.lower()
+        if len(args) > len(names):
+            v.fail(kind, f"takes at most {len(names)} positional values ({', '.join(names)}), got {len(args)}")
+        v.check_keywords(kind, names, kwargs)
+        return super().__new__(cls)
+
+
+class _Replace(_Fields):
     def replace(self, **changes: Any):
         """A copy with some fields changed, validated like a new instance."""
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
@@ -74,6 +94,15 @@ class Camera(_Replace):
     projection : {"perspective", "orthographic"}
     width : float or None
         Film width in scene units (orthographic only, required there).
+    focal_length_mm, f_number : float or None
+        The photographic description (see :meth:`physical`): when
+        ``focal_length_mm`` is set, ``fov`` is derived from it and
+        ``sensor_width_mm``; when ``f_number`` is set too, so is ``aperture``
+        (scene units = metres). ``replace(f_number=4)`` is then an f-stop
+        change and ``replace(fov=...)`` or ``replace(aperture=...)`` drops the
+        photographic value it overrides.
+    sensor_width_mm : float
+        Film width for ``focal_length_mm`` (36, full frame).
     """
 
     position: Vec3 = (0.0, 0.0, -5.0)
@@ -88,11 +117,15 @@ class Camera(_Replace):
     aperture_ratio: float = 1.0
     projection: str = "perspective"
     width: Optional[float] = None
+    focal_length_mm: Optional[float] = None
+    f_number: Optional[float] = None
+    sensor_width_mm: float = 36.0
 
     def __post_init__(self) -> None:
-        _set(self, "position", v.vec3(self.position, "camera.position"))
-        _set(self, "look_at", v.vec3(self.look_at, "camera.look_at"))
+        _set(self, "position", v.point(self.position, "camera.position"))
+        _set(self, "look_at", v.point(self.look_at, "camera.look_at"))
         _set(self, "up", v.vec3(self.up, "camera.up", nonzero=True))
+        self._photographic()
         d = tuple(a - b for a, b in zip(self.look_at, self.position))
         dist = math.sqrt(sum(c * c for c in d))
         if not dist > 0:
@@ -101,10 +134,14 @@ class Camera(_Replace):
         up = v.unit(self.up)
         if abs(sum(a * b for a, b in zip(fwd, up))) > 1 - 1e-12:
             v.fail("camera.up", "must not be parallel to the viewing direction")
-        _set(self, "fov", v.real(self.fov, "camera.fov", lo=0, hi=180, lo_open=True, hi_open=True))
-        _set(self, "aperture", v.real(self.aperture, "camera.aperture", lo=0))
+        fov = v.real(self.fov, "camera.fov", lo=0, hi=180, lo_open=True, hi_open=True)
+        if fov < MIN_FOV:
+            v.fail("camera.fov", f"must be >= {MIN_FOV:g} degrees (below it neighbouring pixels of a 32768-pixel "
+                                 f"film see the same double-precision ray), got {fov:g}")
+        _set(self, "fov", fov)
+        _set(self, "aperture", v.coord(self.aperture, "camera.aperture", lo=0))
         if self.focus_distance is not None:
-            _set(self, "focus_distance", v.real(self.focus_distance, "camera.focus_distance", lo=0, lo_open=True))
+            _set(self, "focus_distance", v.coord(self.focus_distance, "camera.focus_distance", lo=0, lo_open=True))
         if self.focus_on is not None and not isinstance(self.focus_on, str):
             _set(self, "focus_on", v.vec3(self.focus_on, "camera.focus_on"))
         elif isinstance(self.focus_on, str):
@@ -119,9 +156,55 @@ class Camera(_Replace):
         if self.projection == "orthographic":
             if self.width is None:
                 v.fail("camera.width", "is required for an orthographic camera (film width in scene units)")
-            _set(self, "width", v.real(self.width, "camera.width", lo=0, lo_open=True))
+            _set(self, "width", v.coord(self.width, "camera.width", lo=0, lo_open=True))
         elif self.width is not None:
             v.fail("camera.width", "applies only to projection='orthographic'")
+        self._check_frame()
+
+    def _photographic(self) -> None:
+        """fov and aperture from focal_length_mm, f_number and sensor_width_mm, when given."""
+        s = v.real(self.sensor_width_mm, "camera.sensor_width_mm", lo=0, lo_open=True)
+        _set(self, "sensor_width_mm", s)
+        if self.focal_length_mm is None:
+            if self.f_number is not None:
+                v.fail("camera.f_number", "needs focal_length_mm (the lens radius is focal_length / (2 N))")
+            return
+        f = v.real(self.focal_length_mm, "camera.focal_length_mm", lo=0, lo_open=True)
+        _set(self, "focal_length_mm", f)
+        _set(self, "fov", math.degrees(2 * math.atan(s / (2 * f))))
+        if self.f_number is not None:
+            n = v.real(self.f_number, "camera.f_number", lo=0, lo_open=True)
+            _set(self, "f_number", n)
+            _set(self, "aperture", (f / 1000.0) / (2 * n))
+
+    def _check_frame(self) -> None:
+        try:
+            frame = self.frame()
+        except ValueError:
+            frame = None
+        ok = frame is not None and all(abs(math.fsum(a * a for a in e) - 1) < 1e-12 for e in frame) and all(
+            abs(math.fsum(a * b for a, b in zip(frame[i], frame[j]))) < 1e-12 for i, j in ((0, 1), (0, 2), (1, 2)))
+        if not ok:
+            v.fail("camera.up", f"gives no orthonormal camera frame with the viewing direction "
+                                f"(up = {self.up}, frame = {frame})")
+
+    def replace(self, **changes: Any) -> "Camera":
+        """A copy with some fields changed; a new ``fov`` (``aperture``) drops the
+        ``focal_length_mm`` (``f_number``) it would contradict, unless given too."""
+        if "fov" in changes and "focal_length_mm" not in changes:
+            changes["focal_length_mm"] = None
+            if "f_number" not in changes and self.f_number is not None:
+                changes.setdefault("aperture", self.aperture)
+                changes["f_number"] = None
+        if "aperture" in changes and "f_number" not in changes:
+            changes["f_number"] = None
+        return dataclasses.replace(self, **changes)
+
+    def with_f_number(self, f_number: float) -> "Camera":
+        """The same lens at another f-number (needs ``focal_length_mm``)."""
+        if self.focal_length_mm is None:
+            v.fail("camera.f_number", "needs focal_length_mm: build the camera with Camera.physical")
+        return self.replace(f_number=f_number)
 
     # -- derived quantities ------------------------------------------------
     def frame(self) -> tuple[Vec3, Vec3, Vec3]:
@@ -156,14 +239,18 @@ class Camera(_Replace):
         """A thin-lens camera from photographic parameters (scene units = metres).
 
         ``fov = 2 atan(sensor_width / (2 focal_length))`` and the lens radius
-        is ``focal_length / (2 N)``; ``focus_distance`` is in metres.
+        is ``focal_length / (2 N)``; ``focus_distance`` is in metres. The
+        camera keeps ``focal_length_mm`` and ``f_number``, so an f-stop sweep
+        is one line::
+
+            cam = Camera.physical(50, 2.0, focus_distance=3.0)
+            cams = [cam.with_f_number(n) for n in (2, 2.8, 4, 5.6)]
         """
-        f = v.real(focal_length_mm, "focal_length_mm", lo=0, lo_open=True)
-        n = v.real(f_number, "f_number", lo=0, lo_open=True)
-        s = v.real(sensor_width_mm, "sensor_width_mm", lo=0, lo_open=True)
-        fov = math.degrees(2 * math.atan(s / (2 * f)))
-        aperture = (f / 1000.0) / (2 * n)
-        return cls(fov=fov, aperture=aperture, focus_distance=focus_distance, **kwargs)
+        for k in ("fov", "aperture"):
+            if k in kwargs:
+                v.fail(f"camera.{k}", "is derived from focal_length_mm and f_number in Camera.physical")
+        return cls(focal_length_mm=focal_length_mm, f_number=f_number, sensor_width_mm=sensor_width_mm,
+                   focus_distance=focus_distance, **kwargs)
 
 
 # --------------------------------------------------------------------------
@@ -221,8 +308,8 @@ class Material(_Replace):
     bump_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        _set(self, "diffuse", v.color(self.diffuse, "material.diffuse"))
-        _set(self, "specular", v.color(self.specular, "material.specular"))
+        _set(self, "diffuse", v.color(self.diffuse, "material.diffuse", hi=v.MAX_RADIANCE))
+        _set(self, "specular", v.color(self.specular, "material.specular", hi=v.MAX_RADIANCE))
         _set(self, "shininess", v.real(self.shininess, "material.shininess", lo=0))
         _set(self, "reflection", v.real(self.reflection, "material.reflection", lo=0, hi=1))
         _set(self, "transmission", v.real(self.transmission, "material.transmission", lo=0, hi=1))
@@ -235,7 +322,7 @@ class Material(_Replace):
             v.fail("material.absorption", "needs an ior (absorption happens inside a dielectric)")
         if self.texture is not None:
             v.choice(self.texture, "material.texture", TEXTURES)
-        _set(self, "diffuse2", v.color(self.diffuse2, "material.diffuse2"))
+        _set(self, "diffuse2", v.color(self.diffuse2, "material.diffuse2", hi=v.MAX_RADIANCE))
         _set(self, "texture_scale", v.real(self.texture_scale, "material.texture_scale", lo=0, lo_open=True))
         _set(self, "bump", v.real(self.bump, "material.bump", lo=0, hi=1, hi_open=True))
         _set(self, "bump_scale", v.real(self.bump_scale, "material.bump_scale", lo=0, lo_open=True))
@@ -255,8 +342,8 @@ class Sphere(_Replace):
     name: Optional[str] = None
 
     def __post_init__(self) -> None:
-        _set(self, "center", v.vec3(self.center, "sphere.center"))
-        _set(self, "radius", v.real(self.radius, "sphere.radius", lo=0, lo_open=True))
+        _set(self, "center", v.point(self.center, "sphere.center"))
+        _set(self, "radius", v.coord(self.radius, "sphere.radius", lo=0, lo_open=True))
         v.name(self.material, "sphere.material")
         v.name(self.name, "sphere.name")
 
@@ -274,7 +361,7 @@ class Plane(_Replace):
     name: Optional[str] = None
 
     def __post_init__(self) -> None:
-        _set(self, "point", v.vec3(self.point, "plane.point"))
+        _set(self, "point", v.point(self.point, "plane.point"))
         _set(self, "normal", v.unit(v.vec3(self.normal, "plane.normal", nonzero=True)))
         v.name(self.material, "plane.material")
         v.name(self.name, "plane.name")
@@ -325,10 +412,13 @@ class Blob(_Replace):
             if c.ndim != 2 or c.shape[1] != 3:
                 v.fail("blob.centers", f"must have shape (N, 3), got {c.shape}")
             c = c.tolist()
-        if isinstance(c, (str, bytes)) or not hasattr(c, "__len__") or len(c) == 0:
+        if isinstance(c, (str, bytes, Mapping)) or not hasattr(c, "__len__") or len(c) == 0:
             v.fail("blob.centers", "must be a non-empty list of (x, y, z) points")
-        _set(self, "centers", tuple(v.vec3(p, f"blob.centers[{i}]") for i, p in enumerate(c)))
-        _set(self, "radius", v.real(self.radius, "blob.radius", lo=0, lo_open=True))
+        if len(c) > v.limits.sources:
+            v.fail("blob.centers", f"{len(c)} sources, over the limit of {v.limits.sources} "
+                                   "(lentis.limits.sources, LENTIS_LIMIT_SOURCES)")
+        _set(self, "centers", tuple(v.point(p, f"blob.centers[{i}]") for i, p in enumerate(c)))
+        _set(self, "radius", v.coord(self.radius, "blob.radius", lo=0, lo_open=True))
         if self.strengths is not None:
             s = self.strengths
             if isinstance(s, np.ndarray):
@@ -340,12 +430,21 @@ class Blob(_Replace):
                 v.fail("blob.strengths", "at least one strength must be > 0")
             _set(self, "strengths", s)
         _set(self, "threshold", v.real(self.threshold, "blob.threshold", lo=0, lo_open=True))
+        self._check_extent()
         _set(self, "zones", v.integer(self.zones, "blob.zones", lo=2, hi=4096))
         v.choice(self.method, "blob.method", BLOB_METHODS)
         if self.tolerance is not None:
             _set(self, "tolerance", v.real(self.tolerance, "blob.tolerance", lo=0, lo_open=True))
         v.name(self.material, "blob.material")
         v.name(self.name, "blob.name")
+
+    def _check_extent(self) -> None:
+        """The largest source's sphere, R sqrt(max s / threshold), within MAX_COORDINATE."""
+        s_max = max(abs(x) for x in self.strengths) if self.strengths is not None else 1.0
+        extent = self.radius * math.sqrt(s_max) / math.sqrt(self.threshold)
+        if not extent <= v.MAX_COORDINATE:
+            v.fail("blob.threshold", f"gives a source of radius R sqrt(s / threshold) = {extent:g}, beyond "
+                                     f"{v.MAX_COORDINATE:g} (the range double precision can intersect)")
 
     def strength_array(self) -> np.ndarray:
         if self.strengths is None:
@@ -369,14 +468,16 @@ class PointLight(_Replace):
     and the matching Blinn-Phong term, with g = 1 (``falloff="none"``, as in the
     tutorial) or 1/r^2 (``"inverse_square"``)."""
 
+    _kind = "light"
+
     position: Vec3 = (0.0, 10.0, 0.0)
     color: Vec3 = (1.0, 1.0, 1.0)
     intensity: float = 1.0
     falloff: str = "none"
 
     def __post_init__(self) -> None:
-        _set(self, "position", v.vec3(self.position, "light.position"))
-        _set(self, "color", v.color(self.color, "light.color"))
+        _set(self, "position", v.point(self.position, "light.position"))
+        _set(self, "color", v.color(self.color, "light.color", hi=v.MAX_RADIANCE))
         _set(self, "intensity", v.real(self.intensity, "light.intensity", lo=0, hi=v.MAX_RADIANCE))
         if max(self.color) * self.intensity > v.MAX_RADIANCE:
             v.fail("light.intensity", f"color * intensity must be <= {v.MAX_RADIANCE:g}")
@@ -391,7 +492,7 @@ ENV_KINDS = ("constant", "latlong", "cubemap", "sky")
 
 
 @dataclass(frozen=True, eq=False)
-class Environment:
+class Environment(_Fields):
     """Radiance arriving from infinity; build with the class methods.
 
     ``constant(color)``; ``latlong(array_or_path, scale=1)`` an equirectangular
@@ -424,6 +525,7 @@ class Environment:
         if self.sun_direction is not None:
             _set(self, "sun_direction", v.vec3(self.sun_direction, "environment.sun_direction", nonzero=True))
         _set(self, "sun_size", v.real(self.sun_size, "environment.sun_size", lo=0, hi=90))
+        self._check_path()
         if self.kind in ("latlong", "cubemap"):
             img = self.image
             if img is None:
@@ -447,6 +549,18 @@ class Environment:
                 v.fail("environment.image", f"texel radiance (times scale) must be <= {v.MAX_RADIANCE:g}")
             img.setflags(write=False)
             _set(self, "image", img)
+
+    def _check_path(self) -> None:
+        p = self.path
+        if p is None:
+            return
+        if self.kind not in ("latlong", "cubemap"):
+            v.fail("environment.path", f"applies only to latlong and cubemap environments, not {self.kind!r}")
+        ok = isinstance(p, str) if self.kind == "latlong" else (
+            isinstance(p, tuple) and len(p) == 6 and all(isinstance(q, str) for q in p))
+        if not ok:
+            v.fail("environment.path", f"must be {'a file name' if self.kind == 'latlong' else 'six file names'}, "
+                                       f"got {p!r}")
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Environment):
@@ -553,6 +667,9 @@ class Scene(_Replace):
     def __post_init__(self) -> None:
         _set(self, "width", v.integer(self.width, "scene.width", lo=1, hi=1 << 15))
         _set(self, "height", v.integer(self.height, "scene.height", lo=1, hi=1 << 15))
+        if self.width * self.height > v.limits.pixels:
+            v.fail("scene.width", f"{self.width} x {self.height} = {self.width * self.height} pixels, over the "
+                                  f"limit of {v.limits.pixels} (lentis.limits.pixels, LENTIS_LIMIT_PIXELS)")
         if not isinstance(self.camera, Camera):
             v.fail("scene.camera", f"must be a lentis.Camera, got {type(self.camera).__name__}")
         if not isinstance(self.materials, Mapping):
@@ -581,6 +698,7 @@ class Scene(_Replace):
             if not isinstance(light, PointLight):
                 v.fail(f"lights[{i}]", f"must be a lentis.PointLight, got {type(light).__name__}")
         _set(self, "lights", lights)
+        self._check_totals()
         if self.environment is not None and not isinstance(self.environment, Environment):
             v.fail("scene.environment", "must be a lentis.Environment or None")
         _set(self, "max_depth", v.integer(self.max_depth, "scene.max_depth", lo=1, hi=1 << 16))
@@ -591,6 +709,23 @@ class Scene(_Replace):
             v.fail("camera.focus_on", f"no object is named {cam.focus_on!r}")
         # the focus plane must lie in front of the camera
         self.focus_distance()
+
+    def _check_totals(self) -> None:
+        """Limits over the whole scene: metaball sources, and radiance that stays
+        finite (every shading term is an albedo times a light's power, summed
+        over the lights, along at most max_depth mirror bounces of weight <= 1)."""
+        sources = sum(len(o.centers) for o in self.objects if isinstance(o, Blob))
+        if sources > v.limits.sources:
+            v.fail("scene.objects", f"{sources} metaball sources in all, over the limit of {v.limits.sources} "
+                                    "(lentis.limits.sources, LENTIS_LIMIT_SOURCES)")
+        power = math.fsum(max(light.color) * light.intensity for light in self.lights)
+        if not power:
+            return
+        albedo = max(max(*m.diffuse, *m.diffuse2, *m.specular)
+                     for m in (self.material_of(o) for o in self.objects)) if self.objects else 0.0
+        if albedo * power > v.MAX_RADIANCE:
+            v.fail("scene.lights", f"the largest material colour ({albedo:g}) times the lights' total power "
+                                   f"({power:g}) must be <= {v.MAX_RADIANCE:g}, so that radiance stays finite")
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Scene):

@@ -43,6 +43,8 @@ import sys
 from pathlib import Path
 from typing import Any, Optional, Union
 
+from . import _validate as v
+from ._validate import SceneFileError
 from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
 
 if sys.version_info >= (3, 11):
@@ -50,7 +52,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["load_scene", "save_scene", "scene_to_dict", "scene_from_dict"]
+__all__ = ["load_scene", "save_scene", "scene_to_dict", "scene_from_dict", "SceneFileError"]
 
 PathLike = Union[str, Path]
 
@@ -59,10 +61,6 @@ _SCENE_KEYS = {"width", "height", "camera", "materials", "objects", "lights", "e
                "max_depth", "rr_depth", "shadows"}
 _ENV_KEYS = {"kind", "color", "path", "paths", "scale", "zenith", "horizon", "ground",
              "sun_direction", "sun_color", "sun_size"}
-
-
-class SceneFileError(ValueError):
-    """A scene file that cannot be read: names the file, the field and the line."""
 
 
 def _fields(cls: type) -> set[str]:
@@ -132,7 +130,28 @@ def _check_keys(ctx: _Ctx, data: Any, allowed: set[str], where: str, section: Op
 
 def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optional[str] = None,
                     base: Optional[Path] = None) -> Scene:
-    """Build a :class:`Scene` from the parsed TOML structure."""
+    """Build a :class:`Scene` from a dict of the scene file's structure.
+
+    The dict holds what a TOML scene file holds (see the module docstring):
+    only what differs from the defaults, objects tagged with ``type``. It is
+    the inverse of :func:`scene_to_dict`, and errors are
+    :class:`SceneFileError` naming ``source`` and the field::
+
+        >>> import lentis as lt
+        >>> scene = lt.scene_from_dict({
+        ...     "width": 64, "height": 48,
+        ...     "camera": {"position": [0, 1, -5], "fov": 50},
+        ...     "materials": {"red": {"diffuse": [0.8, 0.1, 0.1]}},
+        ...     "objects": [{"type": "sphere", "center": [0, 1, 0], "material": "red"},
+        ...                 {"type": "plane"}],
+        ...     "lights": [{"position": [5, 5, -5]}],
+        ...     "environment": {"kind": "sky"},
+        ... })
+        >>> scene.objects[0].material, scene.camera.fov
+        ('red', 50.0)
+
+    Image environments (``path``, ``paths``) are read relative to ``base``.
+    """
     ctx = _Ctx(source, text, base or Path("."))
     _check_keys(ctx, data, _SCENE_KEYS, "scene", None)
     top = {k: data[k] for k in ("width", "height", "max_depth", "rr_depth", "shadows") if k in data}
@@ -165,7 +184,7 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
             raise ctx.error(f"objects[{i}]", "must be a table")
         od = dict(od)
         kind = od.pop("type", None)
-        if kind not in _SHAPES:
+        if not isinstance(kind, str) or kind not in _SHAPES:
             raise ctx.error(f"objects[{i}].type", f"must be one of {', '.join(_SHAPES)}, got {kind!r}",
                             key="type", section="objects", nth=i)
         cls = _SHAPES[kind]
@@ -188,47 +207,55 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
             raise ctx.wrap(ValueError(f"lights[{i}].{str(e).split('.', 1)[-1]}"), section="lights",
                            nth=i, inner=str(e)) from None
 
-    env = None
-    if "environment" in data:
-        _check_keys(ctx, data["environment"], _ENV_KEYS, "environment", "environment")
-        ed = dict(data["environment"])
-        kind = ed.pop("kind", "constant")
-        try:
-            if kind in ("latlong", "cubemap"):
-                scale = ed.pop("scale", 1.0)
-                if kind == "latlong":
-                    if "path" not in ed:
-                        raise ctx.error("environment.path", "a latlong environment needs path = \"image\"")
-                    p = ctx.base / ed.pop("path")
-                    if not p.exists():
-                        raise ctx.error("environment.path", f"file not found: {p}", key="path",
-                                        section="environment")
-                    env = Environment.latlong(p, scale=scale)
-                else:
-                    paths = ed.pop("paths", None)
-                    if not isinstance(paths, list) or len(paths) != 6:
-                        raise ctx.error("environment.paths", "a cubemap needs 6 face files (+x, -x, +y, -y, +z, -z)",
-                                        key="paths", section="environment")
-                    files = [ctx.base / q for q in paths]
-                    for f in files:
-                        if not f.exists():
-                            raise ctx.error("environment.paths", f"file not found: {f}", key="paths",
-                                            section="environment")
-                    env = Environment.cubemap(files, scale=scale)
-                if ed:
-                    raise ctx.error("environment", f"keys {sorted(ed)} do not apply to kind {kind!r}")
-            else:
-                env = Environment(kind=kind, **ed)
-        except SceneFileError:
-            raise
-        except ValueError as e:
-            raise ctx.wrap(e, section="environment") from None
+    env = _environment(ctx, data["environment"]) if "environment" in data else None
 
     try:
         return Scene(camera=camera, materials=materials, objects=objects, lights=lights,
                      environment=env, **top)
     except ValueError as e:
         raise ctx.wrap(e) from None
+
+
+def _image_files(ctx: _Ctx, ed: dict, key: str, count: int) -> list[Path]:
+    """The environment's image file(s) named by ``key``, resolved and checked to exist."""
+    names = ed.pop(key, None)
+    if count == 1:
+        names = [names] if isinstance(names, str) else None
+    if not isinstance(names, list) or len(names) != count or not all(isinstance(n, str) and n for n in names):
+        need = 'path = "image" (a file name)' if count == 1 else "6 face files (+x, -x, +y, -y, +z, -z)"
+        raise ctx.error(f"environment.{key}", f"a {'latlong' if count == 1 else 'cubemap'} needs {need}",
+                        key=key, section="environment")
+    files = [ctx.base / n for n in names]
+    for f in files:
+        if not f.exists():
+            raise ctx.error(f"environment.{key}", f"file not found: {f}", key=key, section="environment")
+    return files
+
+
+def _environment(ctx: _Ctx, data: Any) -> Environment:
+    _check_keys(ctx, data, _ENV_KEYS, "environment", "environment")
+    ed = dict(data)
+    kind = ed.pop("kind", "constant")
+    try:
+        if kind == "latlong" or kind == "cubemap":
+            scale = ed.pop("scale", 1.0)
+            if kind == "latlong":
+                env = Environment.latlong(_image_files(ctx, ed, "path", 1)[0], scale=scale)
+            else:
+                env = Environment.cubemap(_image_files(ctx, ed, "paths", 6), scale=scale)
+            if ed:
+                raise ctx.error("environment", f"keys {sorted(ed)} do not apply to kind {kind!r}",
+                                key=sorted(ed)[0], section="environment")
+            return env
+        for k in ("path", "paths"):
+            if k in ed:
+                raise ctx.error(f"environment.{k}", f"applies only to kind 'latlong' or 'cubemap', not {kind!r}",
+                                key=k, section="environment")
+        return Environment(kind=kind, **ed)
+    except SceneFileError:
+        raise
+    except ValueError as e:
+        raise ctx.wrap(e, section="environment") from None
 
 
 def load_scene(path: PathLike) -> Scene:
@@ -243,15 +270,18 @@ def load_scene(path: PathLike) -> Scene:
     if p.suffix.lower() == ".txt":
         from .tutorial_format import load_tutorial_scene
         return load_tutorial_scene(p)
+    raw = v.read_scene_bytes(p)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = raw.decode("utf-8-sig")  # a byte-order mark is allowed
     except UnicodeDecodeError as e:
-        line = p.read_bytes()[:e.start].count(b"\n") + 1
+        line = raw[:e.start].count(b"\n") + 1
         raise SceneFileError(f"{p}:{line}: not UTF-8 text (byte {e.start}): {e.reason}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise SceneFileError(f"{p}: malformed TOML: {e}") from None
+    except RecursionError:
+        raise SceneFileError(f"{p}: malformed TOML: arrays or tables nested too deeply") from None
     return scene_from_dict(data, source=str(p), text=text, base=p.parent)
 
 
