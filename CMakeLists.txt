@@ -30,4 +30,4 @@ endif()
 
 install(TARGETS _core LIBRARY DESTINATION lentis)
 # the bundled scenes, so that `lentis render` works from any directory
-install(DIRECTORY scenes/ DESTINATION lentis/data FILES_MATCHING PATTERN "*.toml")
+install(DIRECTORY scenes/ DESTINATION lentis/data FILES_MATCHING PATTERN "*.toml" PATTERN "*.txt")

@@ -1,8 +1,8 @@
 """Import of the Codermind tutorial's scene text format (lentis.tutorial_format).
 
-The page-4 scene is written here in the tutorial's own format (values from its
-scene file) and compared with scenes/codermind4.toml, which was converted by
-hand: the same camera, lights, materials and geometry, and the same depth,
+The page-4 scene, shipped in the tutorial's own format as scenes/codermind4.txt
+(values from its scene file), is compared with scenes/codermind4.toml, which
+was converted by hand: the same camera, lights, materials and geometry, and the same depth,
 normal and object AOVs. The cube-map face mapping is checked against an
 independent numpy model of the tutorial's cube-map look-up (readCubemap /
 readTexture), written from the tutorial's code, not from the importer.
@@ -21,100 +21,8 @@ from lentis.tutorial_format import load_tutorial_scene, parse_tutorial_text, tut
 
 from conftest import REPO
 
-PAGE4 = """\
-/////////////////////////////////////////
-// Page 4 of the tutorial: depth of field, blobs, Fresnel (format 1.3)
-/////////////////////////////////////////
-Scene
-{
-  // make sure the version and the executable match
-  Version.Major = 1;
-  Version.Minor = 3;
-  Image.Width = 640;
-  Image.Height = 480;
-  Perspective.Type = conic;
-  Perspective.FOV = 90.0f;           // horizontal, degrees
-  Perspective.ClearPoint = 450.0f;   // distance of the sharp plane
-  Perspective.Dispersion = 10.0f;    // blur
-  Tonemap.Midpoint = 0.7f;
-  Tonemap.Power = 3.0f;
-  Tonemap.Black = 0.1f;
-  NumberOfMaterials = 4;
-  NumberOfSpheres = 3;
-  NumberOfBlobs = 1;
-  NumberOfLights = 2;
-  Complexity = 1;
-}
-
-Material0
-{
-  Type = turbulence;
-  Diffuse = 0.35, 0.25, 0.01;
-  Diffuse2 = 0.5, 0.5, 0.01;
-  Density = 1.0;
-  Reflection = 0.0;
-  Refraction = 0.0;
-  Specular = 0.0, 0.0, 0.0;
-  Power = 60;
-}
-Material1
-{
-  Type = gouraud;
-  Diffuse = 0.0, 0.0, 0.0;
-  Bumplevel = 0.1;
-  Density = 0.0;
-  Reflection = 1.0;
-  Refraction = 0.0;
-  Specular = 1.2, 1.2, 1.2;
-  Power = 60;
-}
-Material2
-{
-  Type = marble;
-  Diffuse = 0.5, 0.5, 0.5;
-  Diffuse2 = 0.15, 0.01, 0.15;
-  Density = 1.0;
-  Reflection = 0.01;
-  Refraction = 0.0;
-  Specular = 1.2, 1.2, 1.2;
-  Power = 60;
-}
-Material3
-{
-  Type = gouraud;
-  Diffuse = 0.0, 0.0, 0.0;
-  Bumplevel = 0.1;
-  Density = 2.0;
-  Reflection = 0.9;
-  Refraction = 0.9;
-  Specular = 1.2, 1.2, 1.2;
-  Power = 60;
-}
-
-Sphere0 { Center = 400.0, 290.0, 320.0; Size = 50.0; Material.Id = 0; }
-Sphere1 { Center = 600.0, 290.0, 480.0; Size = 100.0; Material.Id = 1; }
-Sphere2 { Center = 450.0, 140.0, 400.0; Size = 50.0; Material.Id = 2; }
-
-Blob0
-{
-  Center0 = 160.0, 290.0, 320.0;
-  Center1 = 400.0, 290.0, 480.0;
-  Center2 = 250.0, 140.0, 400.0;
-  Size = 80.0;
-  Material.Id = 3;
-}
-
-Light0
-{
-  Position = 0.0, 240.0, 300.0;
-  Intensity = 5.0, 5.0, 5.0 ;
-}
-Light1
-{
-  Position = 640.0, 480.0, -100.0;
-  Intensity = 0.6, 0.7, 1.0;
-}
-"""
+# the page-4 scene as shipped, in the tutorial's own format (its published values)
+PAGE4 = (REPO / "scenes" / "codermind4.txt").read_text()
 
 # tutorial material and object order -> the names in codermind4.toml
 MATERIALS = {"Material0": "turbulence", "Material1": "mirror", "Material2": "marble", "Material3": "glass"}
@@ -175,6 +83,34 @@ def test_page4_matches_codermind4_toml(page4, codermind4):
     assert info.complexity == 1 and info.spp == 4 and info.version == (1, 3)
     assert info.tonemap == {"exposure": "auto", "curve": "exponential", "midpoint": 0.7, "power": 3.0,
                             "black": 0.1, "gamma": "srgb"}
+
+
+def test_shipped_txt_is_codermind4_toml_inverted(codermind4):
+    """Each tutorial value of scenes/codermind4.txt, from codermind4.toml by the
+    inverse of the importer's mapping: z negated, Dispersion = aperture sqrt(pi),
+    Intensity = colour x intensity, Size = radius."""
+    secs = parse_tutorial_text(PAGE4)
+    num = lambda sec, key: [float(x.rstrip("f")) for x in secs[sec].entries[key][0].split(",")]
+    cam = codermind4.camera
+    assert num("Scene", "Perspective.FOV") == [cam.fov]
+    assert num("Scene", "Perspective.ClearPoint") == [cam.focus_distance] == [-cam.look_at[2]]
+    assert num("Scene", "Perspective.Dispersion")[0] == pytest.approx(cam.aperture * math.sqrt(math.pi), rel=1e-15)
+    assert num("Scene", "Image.Width") + num("Scene", "Image.Height") == [codermind4.width, codermind4.height]
+    for obj in codermind4.objects:
+        tut = next(k for k, name in OBJECTS.items() if name == obj.name)
+        assert num(tut, "Size") == [obj.radius]
+        centers = [obj.center] if isinstance(obj, lt.Sphere) else obj.centers
+        keys = ["Center"] if isinstance(obj, lt.Sphere) else [f"Center{i}" for i in range(len(centers))]
+        for key, c in zip(keys, centers):
+            assert num(tut, key) == [c[0], c[1], -c[2]]
+    for i, light in enumerate(codermind4.lights):
+        assert num(f"Light{i}", "Position") == [light.position[0], light.position[1], -light.position[2]]
+        assert num(f"Light{i}", "Intensity") == pytest.approx([c * light.intensity for c in light.color])
+    for tut, name in MATERIALS.items():
+        m = codermind4.materials[name]
+        assert num(tut, "Diffuse") == list(m.diffuse) and num(tut, "Power") == [m.shininess]
+        assert num(tut, "Reflection") == [m.reflection] and num(tut, "Refraction") == [m.transmission]
+        assert num(tut, "Specular") == list(m.specular)
 
 
 def test_page4_aovs_match_codermind4_toml(page4, codermind4):

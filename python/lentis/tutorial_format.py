@@ -132,8 +132,8 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
+from ._validate import MAX_RADIANCE, SceneFileError, read_scene_bytes
 from .scene import Blob, Camera, Environment, Material, PointLight, Scene, Sphere
-from .scenefile import SceneFileError
 
 __all__ = ["load_tutorial_scene", "tutorial_scene_from_text", "parse_tutorial_text", "TutorialInfo",
            "TutorialSection", "tutorial_to_lentis", "CUBEMAP_FACES"]
@@ -179,7 +179,8 @@ _MATERIAL_TYPES = ("gouraud", "turbulence", "marble", "noise")
 
 _KEY_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_.]*\Z")
 _SECTION_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_.]*\Z")
-_NUM_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?[fF]?\Z")
+# (\d+(?:\.\d*)? rather than \d+\.?\d*, whose two digit runs backtrack quadratically)
+_NUM_RE = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?[fF]?\Z")
 
 
 # --------------------------------------------------------------------------
@@ -219,8 +220,11 @@ class TutorialSection:
 def _number(text: str) -> float:
     t = text.strip()
     if not _NUM_RE.match(t):
-        raise ValueError(f"expected a number, got {text.strip()!r}")
-    return float(t.rstrip("fF"))
+        raise ValueError(f"expected a number, got {_clip(t)!r}")
+    x = float(t.rstrip("fF"))
+    if not math.isfinite(x):
+        raise ValueError(f"must be a finite number, got {_clip(t)!r} (= {x})")
+    return x
 
 
 def _convert(text: str, kind: str) -> Any:
@@ -230,11 +234,11 @@ def _convert(text: str, kind: str) -> Any:
     if kind == _BOOL:
         if t.lower() in ("true", "false"):
             return t.lower() == "true"
-        raise ValueError(f"expected true or false, got {t!r}")
+        raise ValueError(f"expected true or false, got {_clip(t)!r}")
     if kind == _INT:
         v = _number(t)
         if not v.is_integer():
-            raise ValueError(f"expected an integer, got {t!r}")
+            raise ValueError(f"expected an integer, got {_clip(t)!r}")
         return int(v)
     if kind == _FLOAT:
         return _number(t)
@@ -244,8 +248,164 @@ def _convert(text: str, kind: str) -> Any:
         return (g, g, g)
     if len(parts) != 3:
         what = "three numbers r, g, b (or one grey number)" if kind == _COLOR else "three numbers x, y, z"
-        raise ValueError(f"expected {what}, got {t!r}")
+        raise ValueError(f"expected {what}, got {_clip(t)!r}")
     return tuple(_number(p) for p in parts)
+
+
+class _Reader:
+    """The sections read so far and the statement being read, for both forms.
+
+    Input goes through in one pass of regular-expression tokens (``{``, ``}``,
+    ``;`` and the runs of text between them), each piece appended to a list,
+    so a file of n characters costs O(n) however long its statements or runs
+    of blanks are.
+    """
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.sections: dict[str, TutorialSection] = {}
+        self.cur: Optional[TutorialSection] = None
+        self.pending: Optional[tuple[str, int]] = None   # a section name awaiting its '{'
+        self.parts: list[str] = []                        # the statement's text
+        self.line = 0                                     # where its first character is
+
+    def err(self, line: int, msg: str) -> SceneFileError:
+        return SceneFileError(f"{self.source}:{line}: {msg}")
+
+    def open_section(self, name: str, line: int) -> TutorialSection:
+        if not _SECTION_RE.match(name):
+            raise self.err(line, f"malformed section name {_clip(name)!r}")
+        if name in self.sections:
+            raise self.err(line, f"duplicate section {name!r} (first at line {self.sections[name].line})")
+        self.cur = self.sections[name] = TutorialSection(name, line, source=self.source)
+        return self.cur
+
+    def statement(self, stmt: str, line: int) -> None:
+        s = stmt.strip()
+        if not s:
+            return
+        sec = self.cur
+        if sec is None:
+            raise self.err(line, f"statement outside a section: {_clip(s)!r}")
+        key, eq, value = s.partition("=")
+        key, value = key.strip(), value.strip()
+        if not eq:
+            raise self.err(line, f"malformed line, expected 'key = value;', got {_clip(s)!r}")
+        if not _KEY_RE.match(key):
+            raise self.err(line, f"malformed key {_clip(key)!r}")
+        if not value:
+            raise self.err(line, f"{sec.name}.{key}: missing value")
+        if "=" in value:
+            raise self.err(line, f"malformed line, two '=' in one statement (missing ';'?): {_clip(s)!r}")
+        if key in sec.entries:
+            raise self.err(line, f"{sec.name}.{key}: duplicate key (first at line {sec.entries[key][1]})")
+        sec.entries[key] = (value, line)
+
+    # -- the brace form ----------------------------------------------------
+    def text(self, piece: str, n: int) -> None:
+        if not self.parts:
+            if piece.isspace():
+                return
+            self.line = n
+        self.parts.append(piece)
+
+    def take(self) -> str:
+        s = "".join(self.parts).strip()
+        self.parts = []
+        return s
+
+    def open_brace(self, n: int) -> None:
+        if self.cur is not None:
+            raise self.err(n, f"nested '{{' inside section {self.cur.name!r} (missing '}}'?)")
+        line, name = self.line, self.take()
+        if name and self.pending is not None:
+            raise self.err(line, f"expected '{{' after section name {self.pending[0]!r} (line {self.pending[1]}), "
+                                 f"got {_clip(name)!r}")
+        if not name:
+            if self.pending is None:
+                raise self.err(n, "'{' without a section name")
+            name, line = self.pending
+        self.pending = None
+        self.open_section(name, line)
+
+    def close_brace(self, n: int) -> None:
+        if self.cur is None:
+            raise self.err(n, "unmatched '}'")
+        if self.parts:
+            raise self.err(self.line, f"missing ';' after {_clip(self.take())!r}")
+        self.cur = None
+
+    def semicolon(self, n: int) -> None:
+        line = self.line or n
+        stmt = self.take()
+        if self.cur is None:
+            raise self.err(line, f"statement outside a section: {_clip(stmt)!r}")
+        self.statement(stmt, line)
+
+    def end_of_line(self) -> None:
+        if not self.parts:
+            return
+        if self.cur is not None:
+            self.parts.append(" ")  # a statement continues on the next line
+            return
+        line, name = self.line, self.take()
+        if self.pending is not None:
+            raise self.err(line, f"expected '{{' after section name {self.pending[0]!r} (line {self.pending[1]}), "
+                                 f"got {_clip(name)!r}")
+        if "=" in name:
+            raise self.err(line, f"statement outside a section: {_clip(name)!r}")
+        self.pending = (name, line)
+
+    def finish(self) -> None:
+        if self.cur is not None:
+            if self.parts:
+                raise self.err(self.line, f"missing ';' after {_clip(self.take())!r}")
+            raise self.err(self.cur.line, f"section {self.cur.name!r} is not closed (missing '}}')")
+        if self.pending is not None:
+            raise self.err(self.pending[1], f"expected '{{' after section name {self.pending[0]!r}")
+
+
+_TOKEN_RE = re.compile(r"[{};]|[^{};]+")
+
+
+def _clip(text: str, n: int = 60) -> str:
+    """Text quoted in an error, cut to n characters."""
+    return text if len(text) <= n else text[:n] + f"... ({len(text)} characters)"
+
+
+def _parse_braces(reader: _Reader, lines: list[str]) -> None:
+    actions = {"{": reader.open_brace, "}": reader.close_brace, ";": reader.semicolon}
+    for n, s in enumerate(lines, 1):
+        if not s or s.isspace():
+            continue
+        if s.lstrip().startswith("["):
+            raise reader.err(n, "a [Section] header in a file of Name { ... } blocks (use one form per file)")
+        for m in _TOKEN_RE.finditer(s):
+            tok = m.group()
+            act = actions.get(tok)
+            if act is not None:
+                act(n)
+            else:
+                reader.text(tok, n)
+        reader.end_of_line()
+    reader.finish()
+
+
+def _parse_brackets(reader: _Reader, lines: list[str]) -> None:
+    for n, raw in enumerate(lines, 1):
+        s = raw.strip()
+        if not s:
+            continue
+        if s.startswith("["):
+            inner = s[1:-1] if s.endswith("]") else None
+            if inner is None or "[" in inner or "]" in inner:
+                raise reader.err(n, f"malformed section header {_clip(s)!r}")
+            reader.open_section(inner.strip(), n)
+            continue
+        if "{" in s or "}" in s:
+            raise reader.err(n, "braces in a file of [Section] headers (use one form per file)")
+        for stmt in s.split(";"):
+            reader.statement(stmt, n)
 
 
 def parse_tutorial_text(text: str, source: str = "<string>") -> dict[str, TutorialSection]:
@@ -253,132 +413,17 @@ def parse_tutorial_text(text: str, source: str = "<string>") -> dict[str, Tutori
 
     Accepts the tutorial's ``Name { key = value; ... }`` blocks or
     ``[Name]`` headers followed by ``key = value;`` lines; ``//`` starts a
-    comment. Raises :class:`ValueError` with ``source:line`` on malformed input.
+    comment. Raises :class:`ValueError` with ``source:line`` on malformed
+    input. Linear in the length of the text.
     """
     if text.startswith("\ufeff"):
         text = text[1:]
-    sections: dict[str, TutorialSection] = {}
-
-    def err(line: int, msg: str) -> SceneFileError:
-        return SceneFileError(f"{source}:{line}: {msg}")
-
-    def open_section(name: str, line: int) -> TutorialSection:
-        if not _SECTION_RE.match(name):
-            raise err(line, f"malformed section name {name!r}")
-        if name in sections:
-            raise err(line, f"duplicate section {name!r} (first at line {sections[name].line})")
-        sec = TutorialSection(name, line, source=source)
-        sections[name] = sec
-        return sec
-
-    def statement(sec: Optional[TutorialSection], stmt: str, line: int) -> None:
-        s = stmt.strip()
-        if not s:
-            return
-        if sec is None:
-            raise err(line, f"statement outside a section: {s!r}")
-        if "=" not in s:
-            raise err(line, f"malformed line, expected 'key = value;', got {s!r}")
-        key, value = (x.strip() for x in s.split("=", 1))
-        if not _KEY_RE.match(key):
-            raise err(line, f"malformed key {key!r}")
-        if not value:
-            raise err(line, f"{sec.name}.{key}: missing value")
-        if "=" in value:
-            raise err(line, f"malformed line, two '=' in one statement (missing ';'?): {s!r}")
-        if key in sec.entries:
-            raise err(line, f"{sec.name}.{key}: duplicate key (first at line {sec.entries[key][1]})")
-        sec.entries[key] = (value, line)
-
-    lines = text.splitlines()
-    style: Optional[str] = None
-    for raw in lines:
-        s = raw.split("//", 1)[0].strip()
-        if s:
-            style = "bracket" if s.startswith("[") else "brace"
-            break
-    if style is None:
-        return sections
-
-    if style == "bracket":
-        cur: Optional[TutorialSection] = None
-        for n, raw in enumerate(lines, 1):
-            s = raw.split("//", 1)[0].strip()
-            if not s:
-                continue
-            if s.startswith("["):
-                m = re.fullmatch(r"\[\s*([^\[\]]*?)\s*\]", s)
-                if not m:
-                    raise err(n, f"malformed section header {s!r}")
-                cur = open_section(m.group(1), n)
-                continue
-            if "{" in s or "}" in s:
-                raise err(n, "braces in a file of [Section] headers (use one form per file)")
-            for stmt in s.split(";"):
-                statement(cur, stmt, n)
-        return sections
-
-    cur = None
-    pending: Optional[tuple[str, int]] = None   # a section name awaiting its '{'
-    buf, buf_line = "", 0
-    for n, raw in enumerate(lines, 1):
-        s = raw.split("//", 1)[0]
-        if not s.strip():
-            continue
-        if s.strip().startswith("["):
-            raise err(n, "a [Section] header in a file of Name { ... } blocks (use one form per file)")
-        for ch in s:
-            if ch == "{":
-                if cur is not None:
-                    raise err(n, f"nested '{{' inside section {cur.name!r} (missing '}}'?)")
-                name = buf.strip()
-                if name and pending is not None:
-                    raise err(buf_line, f"expected '{{' after section name {pending[0]!r} (line {pending[1]}), "
-                                        f"got {name!r}")
-                if not name:
-                    if pending is None:
-                        raise err(n, "'{' without a section name")
-                    name, line = pending
-                else:
-                    line = buf_line
-                pending = None
-                cur = open_section(name, line)
-                buf = ""
-            elif ch == "}":
-                if cur is None:
-                    raise err(n, "unmatched '}'")
-                if buf.strip():
-                    raise err(buf_line, f"missing ';' after {buf.strip()!r}")
-                cur, buf = None, ""
-            elif ch == ";":
-                if cur is None:
-                    raise err(buf_line or n, f"statement outside a section: {buf.strip()!r}")
-                statement(cur, buf, buf_line)
-                buf = ""
-            else:
-                if not buf.strip() and not ch.isspace():
-                    buf_line = n
-                buf += ch
-        if buf.strip():
-            if cur is None:
-                if pending is not None:
-                    raise err(buf_line, f"expected '{{' after section name {pending[0]!r} (line {pending[1]}), "
-                                        f"got {buf.strip()!r}")
-                if "=" in buf:
-                    raise err(buf_line, f"statement outside a section: {buf.strip()!r}")
-                pending = (buf.strip(), buf_line)
-                buf = ""
-            else:
-                buf += " "  # a statement continues on the next line
-        else:
-            buf = ""
-    if cur is not None:
-        if buf.strip():
-            raise err(buf_line, f"missing ';' after {buf.strip()!r}")
-        raise err(cur.line, f"section {cur.name!r} is not closed (missing '}}')")
-    if pending is not None:
-        raise err(pending[1], f"expected '{{' after section name {pending[0]!r}")
-    return sections
+    lines = [raw.split("//", 1)[0] for raw in text.splitlines()]
+    first = next((s.strip() for s in lines if s.strip()), None)
+    reader = _Reader(source)
+    if first is not None:
+        (_parse_brackets if first.startswith("[") else _parse_braces)(reader, lines)
+    return reader.sections
 
 
 # --------------------------------------------------------------------------
@@ -467,14 +512,15 @@ def _load_cubemap(scene_sec: TutorialSection, base: Path, notes: list[str],
     exposed = scene_sec.get("Cubemap.Exposed", _BOOL, False)
     srgb = scene_sec.get("Cubemap.sRGB", _BOOL, False)
     exposure = scene_sec.get("Cubemap.Exposure", _FLOAT, 1.0)
+    if not (exposure > 0 and 1 / exposure <= MAX_RADIANCE):
+        raise scene_sec.error(f"must be > 0 and at least {1 / MAX_RADIANCE:g} (the scale 1 / Exposure is at most "
+                              f"{MAX_RADIANCE:g}), got {exposure:g}", "Cubemap.Exposure")
     if not given:
         notes.append("no cube map in the file: a procedural sky stands in")
         return Environment.sky(), None
     missing = [k for k in keys if k not in given]
     if missing:
         raise scene_sec.error(f"a cube map needs all six faces, missing {', '.join(missing)}", given[0])
-    if not (exposure > 0 and math.isfinite(exposure)):
-        raise scene_sec.error(f"must be > 0, got {exposure:g}", "Cubemap.Exposure")
     files = {f: base / scene_sec.get(f"Cubemap.{f}", _STR) for f in CUBEMAP_FACES}
     info = {"faces": {f: str(p) for f, p in files.items()}, "exposed": exposed, "srgb": srgb,
             "exposure": exposure, "loaded": False}
@@ -509,7 +555,7 @@ def _load_cubemap(scene_sec: TutorialSection, base: Path, notes: list[str],
     try:
         env = Environment.cubemap(cube.astype(np.float32), scale=1.0 / exposure)
     except ValueError as e:
-        raise scene_sec.error(str(e), "Cubemap.Up") from None
+        raise scene_sec.error(str(e), "Cubemap.Exposure" if "scale" in str(e) else "Cubemap.Up") from None
     info["loaded"] = True
     return env, info
 
@@ -578,6 +624,149 @@ def _size(sec: TutorialSection) -> float:
     return size
 
 
+def _build(sec: TutorialSection, cls: type, keys: dict[str, str], **kw: Any) -> Any:
+    """cls(**kw), its ValueError re-raised at the line of the tutorial key that
+    ``keys`` maps the failing lentis field to (``"radius": "Size"``)."""
+    try:
+        return cls(**kw)
+    except ValueError as e:
+        msg = str(e)
+        m = re.match(r"\w+\.(\w+)", msg)
+        key = keys.get(m.group(1)) if m else None
+        raise sec.error(msg.split(": ", 1)[-1] if key else msg, key) from None
+
+
+def _scene_settings(sc: TutorialSection) -> dict[str, Any]:
+    """Image size, tonemap, complexity and version of the Scene section, checked as the tutorial does."""
+    version = None
+    if sc.has("Version.Major") or sc.has("Version.Minor"):
+        version = (sc.get("Version.Major", _INT, 0), sc.get("Version.Minor", _INT, 0))
+        if version != VERSION:
+            raise sc.error(f"scene file version {version[0]}.{version[1]} is not supported "
+                           f"(this importer reads version {VERSION[0]}.{VERSION[1]})",
+                           "Version.Major" if sc.has("Version.Major") else "Version.Minor")
+    out: dict[str, Any] = {"version": version}
+    for key, name in (("Image.Width", "width"), ("Image.Height", "height")):
+        out[name] = val = sc.get(key, _INT, 640 if name == "width" else 480)
+        if not 1 <= val <= 1 << 15:
+            raise sc.error(f"must be in [1, 32768], got {val}", key)
+    out["midpoint"] = midpoint = sc.get("Tonemap.Midpoint", _FLOAT, 0.6)
+    if not 0 < midpoint < 1:
+        raise sc.error(f"must be between 0 and 1, got {midpoint:g}", "Tonemap.Midpoint")
+    out["power"] = power = sc.get("Tonemap.Power", _FLOAT, 3.0)
+    if not power >= 2:
+        raise sc.error(f"must be >= 2 (the tutorial's check), got {power:g}", "Tonemap.Power")
+    out["black"] = black = sc.get("Tonemap.Black", _FLOAT, 0.1)
+    if not black >= 0:
+        raise sc.error(f"cannot be negative, got {black:g}", "Tonemap.Black")
+    out["complexity"] = complexity = sc.get("Complexity", _INT, 1)
+    if not 1 <= complexity <= 1 << 20:
+        raise sc.error(f"must be in [1, {1 << 20}], got {complexity}", "Complexity")
+    return out
+
+
+_CAMERA_KEYS = {"fov": "Perspective.FOV", "aperture": "Perspective.Dispersion",
+                "focus_distance": "Perspective.ClearPoint", "look_at": "Perspective.ClearPoint",
+                "width": "Image.Width"}
+
+
+def _camera(sc: TutorialSection, width: int, height: int, notes: list[str]) -> Camera:
+    ptype = sc.get("Perspective.Type", _STR, None)
+    if ptype not in (None, "conic", "orthogonal"):
+        raise sc.error(f"must be conic or orthogonal, got {_clip(ptype)!r}", "Perspective.Type")
+    eye = (width / 2, height / 2, 0.0)
+    if ptype != "conic":
+        if ptype is None:
+            notes.append("no Perspective.Type: orthogonal, as in the tutorial")
+        return _build(sc, Camera, _CAMERA_KEYS, projection="orthographic", width=float(width),
+                      position=(eye[0], eye[1], ORTHO_DISTANCE), look_at=(eye[0], eye[1], 0.0))
+    fov = sc.get("Perspective.FOV", _FLOAT, 45.0)
+    if not 0 < fov < 180:
+        raise sc.error(f"must be in (0, 180) degrees, got {fov:g}", "Perspective.FOV")
+    clear = sc.get("Perspective.ClearPoint", _FLOAT, 1.0)
+    disp = sc.get("Perspective.Dispersion", _FLOAT, 0.0)
+    if disp < 0:
+        raise sc.error(f"must be >= 0, got {disp:g}", "Perspective.Dispersion")
+    if not clear > 0:
+        if disp > 0:
+            raise sc.error(f"must be > 0 with a Dispersion, got {clear:g}", "Perspective.ClearPoint")
+        clear = None
+    lens = math.sqrt(disp * disp / math.pi) if disp < 1e150 else disp / math.sqrt(math.pi)  # pi r^2 = D^2
+    camera = _build(sc, Camera, _CAMERA_KEYS, position=eye, look_at=_to_lentis((eye[0], eye[1], clear or 1.0)),
+                    fov=fov, aperture=lens, focus_distance=clear)
+    if disp > 0:
+        notes.append(f"Dispersion {disp:g} (square eye offsets in [0, {disp:g}]^2) -> round lens of "
+                     f"equal area, radius {lens:.6g}, centred on the eye; "
+                     f"focus plane (not sphere) at {clear:g}")
+    return camera
+
+
+def _counts(sc: TutorialSection, sections: dict[str, TutorialSection]) -> dict[str, int]:
+    counts = {}
+    for kind in ("Materials", "Spheres", "Blobs", "Lights"):
+        key = f"NumberOf{kind}"
+        n = sc.get(key, _INT, 0)
+        if n < 0:
+            raise sc.error(f"must be >= 0, got {n}", key)
+        name = next((f"{kind[:-1]}{i}" for i in range(n) if f"{kind[:-1]}{i}" not in sections), None)
+        if name is not None:
+            raise sc.error(f"{key} = {n} but section {name} is missing", key)
+        counts[kind] = n
+    return counts
+
+
+def _sphere(sec: TutorialSection, n_materials: int) -> Sphere:
+    _check_keys(sec, _SPHERE_KEYS)
+    center = sec.get("Center", _VEC, (0.0, 0.0, 0.0))
+    return _build(sec, Sphere, {"center": "Center", "radius": "Size"}, center=_to_lentis(center),
+                  radius=_size(sec), material=_material_id(sec, n_materials), name=sec.name)
+
+
+_CENTER_RE = re.compile(r"Center(\d+)")
+
+
+def _blob(sec: TutorialSection, n_materials: int, notes: list[str]) -> Blob:
+    _check_keys(sec, _BLOB_KEYS, extra=_CENTER_RE)
+    idx = sorted(int(_CENTER_RE.fullmatch(k).group(1)) for k in sec.entries if _CENTER_RE.fullmatch(k))  # type: ignore[union-attr]
+    if not idx:
+        raise sec.error("a blob needs at least one source, Center0")
+    if idx != list(range(len(idx))):
+        gap = next(k for k in range(len(idx) + 1) if k not in idx)
+        raise sec.error(f"source centres must be numbered 0, 1, 2, ... without gaps (Center{gap} is missing)",
+                        f"Center{idx[-1]}")
+    centers = [_to_lentis(sec.get(f"Center{k}", _VEC)) for k in idx]
+    if len(centers) != 3:
+        notes.append(f"{sec.name}: {len(centers)} sources (the tutorial's renderer always used three, "
+                     "missing ones at the origin)")
+    try:
+        return Blob(centers=centers, radius=_size(sec), zones=10,
+                    material=_material_id(sec, n_materials), name=sec.name)
+    except ValueError as e:
+        m = re.match(r"blob\.centers\[(\d+)\]", str(e))
+        key = f"Center{m.group(1)}" if m else ("Size" if str(e).startswith(("blob.radius", "blob.threshold")) else None)
+        raise sec.error(str(e).split(": ", 1)[-1] if key else str(e), key) from None
+
+
+def _light(sec: TutorialSection) -> PointLight:
+    _check_keys(sec, _LIGHT_KEYS)
+    pos = _to_lentis(sec.get("Position", _VEC, (0.0, 0.0, 0.0)))
+    rgb = sec.get("Intensity", _COLOR, (0.0, 0.0, 0.0))
+    keys = {"position": "Position", "color": "Intensity", "intensity": "Intensity"}
+    if rgb[0] == rgb[1] == rgb[2]:
+        return _build(sec, PointLight, keys, position=pos, color=(1.0, 1.0, 1.0), intensity=rgb[0])
+    return _build(sec, PointLight, keys, position=pos, color=rgb, intensity=1.0)
+
+
+def _warn_unused(sections: dict[str, TutorialSection], counts: dict[str, int], source: str,
+                 notes: list[str]) -> None:
+    known = {"Scene"} | {f"{kind[:-1]}{i}" for kind, n in counts.items() for i in range(n)}
+    for name, sec in sections.items():
+        if name not in known:
+            msg = f"{source}:{sec.line}: section {name!r} is not used (check the NumberOf... counts)"
+            notes.append(msg)
+            warnings.warn(msg, stacklevel=4)
+
+
 def tutorial_to_lentis(sections: dict[str, TutorialSection], *, base: Optional[Path] = None,
                        source: str = "<string>", ior_rule: str = "refraction",
                        missing_cubemap: str = "sky") -> tuple[Scene, TutorialInfo]:
@@ -592,141 +781,27 @@ def tutorial_to_lentis(sections: dict[str, TutorialSection], *, base: Optional[P
         raise SceneFileError(f"{source}:1: no Scene section")
     sc = sections["Scene"]
     _check_keys(sc, _SCENE_KEYS)
-
-    version = None
-    if sc.has("Version.Major") or sc.has("Version.Minor"):
-        version = (sc.get("Version.Major", _INT, 0), sc.get("Version.Minor", _INT, 0))
-        if version != VERSION:
-            raise sc.error(f"scene file version {version[0]}.{version[1]} is not supported "
-                           f"(this importer reads version {VERSION[0]}.{VERSION[1]})",
-                           "Version.Major" if sc.has("Version.Major") else "Version.Minor")
-
-    width = sc.get("Image.Width", _INT, 640)
-    height = sc.get("Image.Height", _INT, 480)
-    for key, val in (("Image.Width", width), ("Image.Height", height)):
-        if not 1 <= val <= 1 << 15:
-            raise sc.error(f"must be in [1, 32768], got {val}", key)
-
-    midpoint = sc.get("Tonemap.Midpoint", _FLOAT, 0.6)
-    if not 0 < midpoint < 1:
-        raise sc.error(f"must be between 0 and 1, got {midpoint:g}", "Tonemap.Midpoint")
-    power = sc.get("Tonemap.Power", _FLOAT, 3.0)
-    if not power >= 2:
-        raise sc.error(f"must be >= 2 (the tutorial's check), got {power:g}", "Tonemap.Power")
-    black = sc.get("Tonemap.Black", _FLOAT, 0.1)
-    if not black >= 0:
-        raise sc.error(f"cannot be negative, got {black:g}", "Tonemap.Black")
-    complexity = sc.get("Complexity", _INT, 1)
-    if complexity < 1:
-        raise sc.error(f"must be >= 1, got {complexity}", "Complexity")
-
-    ptype = sc.get("Perspective.Type", _STR, None)
-    if ptype not in (None, "conic", "orthogonal"):
-        raise sc.error(f"must be conic or orthogonal, got {ptype!r}", "Perspective.Type")
-    eye = (width / 2, height / 2, 0.0)
-    if ptype == "conic":
-        fov = sc.get("Perspective.FOV", _FLOAT, 45.0)
-        if not 0 < fov < 180:
-            raise sc.error(f"must be in (0, 180) degrees, got {fov:g}", "Perspective.FOV")
-        clear = sc.get("Perspective.ClearPoint", _FLOAT, 1.0)
-        disp = sc.get("Perspective.Dispersion", _FLOAT, 0.0)
-        if disp < 0:
-            raise sc.error(f"must be >= 0, got {disp:g}", "Perspective.Dispersion")
-        if not clear > 0:
-            if disp > 0:
-                raise sc.error(f"must be > 0 with a Dispersion, got {clear:g}", "Perspective.ClearPoint")
-            clear = None
-        lens = math.sqrt(disp * disp / math.pi)  # pi r^2 = D^2
-        camera = Camera(position=eye, look_at=_to_lentis((eye[0], eye[1], clear or 1.0)), fov=fov,
-                        aperture=lens, focus_distance=clear)
-        if disp > 0:
-            notes.append(f"Dispersion {disp:g} (square eye offsets in [0, {disp:g}]^2) -> round lens of "
-                         f"equal area, radius {lens:.6g}, centred on the eye; "
-                         f"focus plane (not sphere) at {clear:g}")
-    else:
-        if ptype is None:
-            notes.append("no Perspective.Type: orthogonal, as in the tutorial")
-        camera = Camera(projection="orthographic", width=float(width),
-                        position=(eye[0], eye[1], ORTHO_DISTANCE), look_at=(eye[0], eye[1], 0.0))
-
-    counts = {}
-    for kind in ("Materials", "Spheres", "Blobs", "Lights"):
-        n = sc.get(f"NumberOf{kind}", _INT, 0)
-        if n < 0:
-            raise sc.error(f"must be >= 0, got {n}", f"NumberOf{kind}")
-        counts[kind] = n
-
-    def section(prefix: str, i: int, count_key: str) -> TutorialSection:
-        name = f"{prefix}{i}"
-        if name not in sections:
-            raise sc.error(f"{count_key} = {sc.get(count_key, _INT)} but section {name} is missing", count_key)
-        return sections[name]
-
-    materials = {}
-    for i in range(counts["Materials"]):
-        sec = section("Material", i, "NumberOfMaterials")
-        materials[sec.name] = _material(sec, notes, ior_rule)
-
-    objects: list[Any] = []
-    for i in range(counts["Spheres"]):
-        sec = section("Sphere", i, "NumberOfSpheres")
-        _check_keys(sec, _SPHERE_KEYS)
-        center = sec.get("Center", _VEC, (0.0, 0.0, 0.0))
-        objects.append(Sphere(center=_to_lentis(center), radius=_size(sec),
-                              material=_material_id(sec, counts["Materials"]), name=sec.name))
-    center_re = re.compile(r"Center(\d+)")
-    for i in range(counts["Blobs"]):
-        sec = section("Blob", i, "NumberOfBlobs")
-        _check_keys(sec, _BLOB_KEYS, extra=center_re)
-        idx = sorted(int(center_re.fullmatch(k).group(1)) for k in sec.entries if center_re.fullmatch(k))
-        if not idx:
-            raise sec.error("a blob needs at least one source, Center0")
-        if idx != list(range(len(idx))):
-            gap = next(k for k in range(len(idx) + 1) if k not in idx)
-            raise sec.error(f"source centres must be numbered 0, 1, 2, ... without gaps (Center{gap} is missing)",
-                            f"Center{idx[-1]}")
-        centers = [_to_lentis(sec.get(f"Center{k}", _VEC)) for k in idx]
-        if len(centers) != 3:
-            notes.append(f"{sec.name}: {len(centers)} sources (the tutorial's renderer always used three, "
-                         "missing ones at the origin)")
-        objects.append(Blob(centers=centers, radius=_size(sec), zones=10,
-                            material=_material_id(sec, counts["Materials"]), name=sec.name))
-
-    lights = []
-    for i in range(counts["Lights"]):
-        sec = section("Light", i, "NumberOfLights")
-        _check_keys(sec, _LIGHT_KEYS)
-        pos = sec.get("Position", _VEC, (0.0, 0.0, 0.0))
-        rgb = sec.get("Intensity", _COLOR, (0.0, 0.0, 0.0))
-        try:
-            if rgb[0] == rgb[1] == rgb[2]:
-                light = PointLight(position=_to_lentis(pos), color=(1.0, 1.0, 1.0), intensity=rgb[0])
-            else:
-                light = PointLight(position=_to_lentis(pos), color=rgb, intensity=1.0)
-        except ValueError as e:
-            raise sec.error(str(e).split(": ", 1)[-1], "Intensity") from None
-        lights.append(light)
-
-    known = {"Scene"} | {f"{p}{i}" for p, k in (("Material", "Materials"), ("Sphere", "Spheres"),
-                                                 ("Blob", "Blobs"), ("Light", "Lights"))
-                         for i in range(counts[k])}
-    for name, sec in sections.items():
-        if name not in known:
-            msg = f"{source}:{sec.line}: section {name!r} is not used (check the NumberOf... counts)"
-            notes.append(msg)
-            warnings.warn(msg, stacklevel=3)
-
+    settings = _scene_settings(sc)
+    width, height = settings["width"], settings["height"]
+    camera = _camera(sc, width, height, notes)
+    counts = _counts(sc, sections)
+    materials = {f"Material{i}": _material(sections[f"Material{i}"], notes, ior_rule)
+                 for i in range(counts["Materials"])}
+    objects: list[Any] = [_sphere(sections[f"Sphere{i}"], counts["Materials"]) for i in range(counts["Spheres"])]
+    objects += [_blob(sections[f"Blob{i}"], counts["Materials"], notes) for i in range(counts["Blobs"])]
+    lights = [_light(sections[f"Light{i}"]) for i in range(counts["Lights"])]
+    _warn_unused(sections, counts, source, notes)
     env, cube_info = _load_cubemap(sc, base, notes, missing_cubemap)
     try:
         scene = Scene(width=width, height=height, camera=camera, materials=materials, objects=objects,
                       lights=lights, environment=env)
     except ValueError as e:
-        raise SceneFileError(f"{source}: {e}") from None
+        raise SceneFileError(f"{source}:{sc.line}: {e}") from None
     info = TutorialInfo(
-        complexity=complexity, spp=4 * complexity,
-        tonemap={"exposure": "auto", "curve": "exponential", "midpoint": midpoint, "power": power,
-                 "black": black, "gamma": "srgb"},
-        version=version, cubemap=cube_info, notes=tuple(notes), source=source)
+        complexity=settings["complexity"], spp=4 * settings["complexity"],
+        tonemap={"exposure": "auto", "curve": "exponential", "midpoint": settings["midpoint"],
+                 "power": settings["power"], "black": settings["black"], "gamma": "srgb"},
+        version=settings["version"], cubemap=cube_info, notes=tuple(notes), source=source)
     return scene, info
 
 
@@ -770,9 +845,9 @@ def load_tutorial_scene(path: PathLike, *, with_info: bool = False, ior_rule: st
         message starts with ``path:line``.
     """
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise FileNotFoundError(f"scene file not found: {p}")
-    data = p.read_bytes()
+    data = read_scene_bytes(p)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
