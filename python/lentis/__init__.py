@@ -15,6 +15,8 @@ from .render import Renderer, RenderCancelled, render, render_aovs, trace_path
 from .tonemap import auto_exposure, luminance, tonemap
 from .io import read_image, write_image
 from .scenefile import load_scene, save_scene
+from .scenefile import scene_from_dict
+from ._validate import SceneFileError, limits
 from .batch import BatchResult, Sweep, render_many, sweep
 from .tutorial_format import load_tutorial_scene
 from . import scenes, studies
@@ -25,6 +27,6 @@ __all__ = [
     "Blob", "Camera", "Environment", "Material", "Plane", "PointLight", "Scene", "Sphere",
     "Renderer", "RenderCancelled", "render", "render_aovs", "trace_path",
     "tonemap", "auto_exposure", "luminance", "read_image", "write_image",
-    "load_scene", "save_scene", "load_tutorial_scene",
+    "load_scene", "save_scene", "load_tutorial_scene", "scene_from_dict", "SceneFileError", "limits",
     "render_many", "sweep", "Sweep", "BatchResult", "scenes", "studies",
 ]

@@ -223,10 +223,12 @@ class Limits:
 
 limits = Limits.from_environment()
 
-#: Bytes a render allocates per pixel: measured 104 for Renderer.step (float64
-#: sum and even-sample sums, their per-step buffers, int64 sample counts and
-#: the float32 image), rounded up.
-RENDER_BYTES_PER_PIXEL = 112
+#: Bytes a render allocates per pixel: peak RSS growth of Renderer.step(1) and
+#: .image on a 2048 x 2048 image, measured 114 (float64 sums of all and of the
+#: even samples, their per-step buffers, int64 sample counts, the float32
+#: image); render_aovs measured 20 (depth, normal, object).
+RENDER_BYTES_PER_PIXEL = 120
+AOV_BYTES_PER_PIXEL = 24
 
 
 def check_memory(nbytes: int, what: str) -> None:

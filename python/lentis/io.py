@@ -254,6 +254,17 @@ def write_image(
         raise OSError(f"failed to close {path!r}: {out.geterror() or oiio.geterror()}")
 
 
+def _check_header(path: str, spec: Any) -> None:
+    """Refuse, from the header alone, an image too large to decode (a PNG can
+    declare 30000 x 30000 in a few bytes)."""
+    from ._validate import SceneFileError, limits
+    n = int(spec.width) * int(spec.height)
+    if n > limits.image_pixels or spec.width < 1 or spec.height < 1:
+        raise SceneFileError(f"{path}: the header declares {spec.width} x {spec.height} pixels; at most "
+                             f"{limits.image_pixels} are read (lentis.limits.image_pixels, "
+                             "LENTIS_LIMIT_IMAGE_PIXELS)")
+
+
 def read_image(path: PathLike, *, dtype: DTypeLike = np.float32) -> NDArray[np.floating]:
     """Read an image file into a float array of stored values.
 
@@ -287,7 +298,9 @@ def read_image(path: PathLike, *, dtype: DTypeLike = np.float32) -> NDArray[np.f
         OpenImageIO cannot open or decode the file (message includes its
         error text), or the image is a volume (depth > 1).
     ValueError
-        ``dtype`` is not a floating dtype.
+        ``dtype`` is not a floating dtype, or (:class:`lentis.SceneFileError`)
+        the header declares more than ``lentis.limits.image_pixels`` pixels;
+        this is checked before any pixel is decoded.
     """
     path = os.fspath(path)
     out_dtype = np.dtype(dtype)
@@ -310,6 +323,7 @@ def read_image(path: PathLike, *, dtype: DTypeLike = np.float32) -> NDArray[np.f
         spec = inp.spec()
         if spec.depth > 1:
             raise OSError(f"cannot read {path!r}: volume images (depth {spec.depth}) are not supported")
+        _check_header(path, spec)
         pixels = inp.read_image(format=oiio.FLOAT)
         if pixels is None:
             raise OSError(f"cannot read pixels of {path!r}: {inp.geterror() or oiio.geterror()}")

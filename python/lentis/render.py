@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 import time
 import warnings
 from typing import Any, Callable, Optional, Sequence, Union
@@ -155,6 +156,11 @@ class Renderer:
         self.seed = v.integer(seed, "seed", lo=0, hi=(1 << 64) - 1)
         self.threads = _threads(threads)
         self.sampler = v.choice(sampler, "sampler", SAMPLERS)
+        v.check_memory(scene.width * scene.height * v.RENDER_BYTES_PER_PIXEL,
+                       f"a {scene.width} x {scene.height} render")
+        # one step at a time: steps from two threads would both read the
+        # sample counts before either adds its samples
+        self._lock = threading.Lock()
         self._core = build_core_scene(scene, sampler)
         shape = (scene.height, scene.width, 3)
         self._sum = np.zeros(shape, dtype=np.float64)
@@ -221,9 +227,10 @@ class Renderer:
         accumulated image is then left as it was before the step.
         """
         spp = v.integer(spp, "spp", lo=1, hi=1 << 24)
-        if self.spp + spp >= 1 << 32:
-            v.fail("spp", "total samples per pixel must stay below 2^32")
-        self._pass(self.pixel_spp, np.full_like(self.pixel_spp, spp), progress)
+        with self._lock:
+            if self.spp + spp >= 1 << 32:
+                v.fail("spp", "total samples per pixel must stay below 2^32")
+            self._pass(self.pixel_spp, np.full_like(self.pixel_spp, spp), progress)
         return self
 
     def error(self, floor: float = 0.1) -> np.ndarray:
@@ -268,14 +275,15 @@ class Renderer:
         tol = v.real(tolerance, "tolerance", lo=0, lo_open=True)
         max_spp = v.integer(max_spp, "max_spp", lo=2, hi=1 << 24)
         min_spp = v.integer(min_spp, "min_spp", lo=2, hi=max_spp)
-        if self.spp < min_spp:
-            self._pass(self.pixel_spp, np.maximum(min_spp - self.pixel_spp, 0), progress)
-        while True:
-            active = (self.error() > tol) & (self.pixel_spp < max_spp)
-            if not active.any():
-                return self
-            add = np.where(active, np.minimum(self.pixel_spp, max_spp - self.pixel_spp), 0)
-            self._pass(self.pixel_spp, add, progress)
+        with self._lock:
+            if self.spp < min_spp:
+                self._pass(self.pixel_spp, np.maximum(min_spp - self.pixel_spp, 0), progress)
+            while True:
+                active = (self.error() > tol) & (self.pixel_spp < max_spp)
+                if not active.any():
+                    return self
+                add = np.where(active, np.minimum(self.pixel_spp, max_spp - self.pixel_spp), 0)
+                self._pass(self.pixel_spp, add, progress)
 
     @property
     def image(self) -> np.ndarray:
@@ -349,6 +357,7 @@ def render_aovs(scene: Scene, aovs: Sequence[str] = AOVS) -> dict[str, np.ndarra
         aovs = (aovs,)
     for a in aovs:
         v.choice(a, "aovs", AOVS)
+    v.check_memory(scene.width * scene.height * v.AOV_BYTES_PER_PIXEL, f"{scene.width} x {scene.height} AOVs")
     depth, normal, obj = build_core_scene(scene).render_aovs()
     out = {"depth": depth, "normal": normal, "object": obj}
     return {a: out[a] for a in aovs}

@@ -239,10 +239,15 @@ def _environment(ctx: _Ctx, data: Any) -> Environment:
     try:
         if kind == "latlong" or kind == "cubemap":
             scale = ed.pop("scale", 1.0)
-            if kind == "latlong":
-                env = Environment.latlong(_image_files(ctx, ed, "path", 1)[0], scale=scale)
-            else:
-                env = Environment.cubemap(_image_files(ctx, ed, "paths", 6), scale=scale)
+            key = "path" if kind == "latlong" else "paths"
+            files = _image_files(ctx, ed, key, 1 if kind == "latlong" else 6)
+            try:
+                env = (Environment.latlong(files[0], scale=scale) if kind == "latlong"
+                       else Environment.cubemap(files, scale=scale))
+            except ValueError as e:  # the image's own (its header) or the scale's
+                field = "environment.scale" if str(e).startswith("environment.scale") else f"environment.{key}"
+                raise ctx.error(field, str(e).split(": ", 1)[-1] if field.endswith("scale") else str(e),
+                                key=field.split(".")[1], section="environment") from None
             if ed:
                 raise ctx.error("environment", f"keys {sorted(ed)} do not apply to kind {kind!r}",
                                 key=sorted(ed)[0], section="environment")
