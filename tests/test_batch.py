@@ -249,10 +249,11 @@ def test_resume_after_an_abort(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         render_many(items, tmp_path, spp=SPP, executor="process", workers=2, progress=False,
                     on_item=stop_after_two)
-    assert [e["name"] for e in manifest_lines(tmp_path)] == seen
+    # the interrupt cancels what has not started; what was running is recorded too
+    assert [e["name"] for e in manifest_lines(tmp_path)] == seen and len(seen) >= 2
     done = mtimes(tmp_path, manifest_lines(tmp_path))
     res = render_many(items, tmp_path, spp=SPP, executor="process", workers=2, progress=False)
-    assert res.cached == 2 and res.rendered == 4
+    assert res.cached == len(seen) and res.rendered == 6 - len(seen)
     assert {e["name"] for e in res if e.get("cached")} == set(seen)
     assert mtimes(tmp_path, [e for e in res if e.get("cached")]) == done
     assert_matches_serial(res, items, tmp_path)

@@ -23,15 +23,21 @@ fsync'ed) as each item finishes, with ``name``, ``status``, ``scene`` (the
 TOML file), ``scene_hash`` (:func:`scene_hash`), ``seed``, ``spp``,
 ``sampler``, ``width``, ``height``, ``samples``, ``seconds`` (render time in
 the worker), ``threads``, ``outputs`` (format -> file, relative to the
-directory), ``tonemap``, ``finished`` (UTC, ISO 8601), ``host``, ``pid`` and
+directory), ``files`` (format -> ``bytes`` and ``sha256`` of the file
+written), ``tonemap``, ``finished`` (UTC, ISO 8601), ``host``, ``pid`` and
 ``lentis`` (version). The last entry of a name wins.
 
 Resume: with ``resume=True`` an item is skipped when its last manifest entry
 is ``"ok"``, has the same scene hash, spp, seed, sampler (and tonemap, when
-an 8-bit format is asked for) and all the requested output files exist.
+an 8-bit format is asked for) and all the requested output files exist with
+the size and SHA-256 recorded (a truncated or replaced file is rendered again).
 Images are written under a temporary name and renamed, and an entry is
 appended only after its files are complete, so a killed run leaves no entry
-for a half-written image.
+for a half-written image. On KeyboardInterrupt the items not started are
+cancelled and those already running are waited for and recorded before the
+interrupt propagates. Worker processes end with their parent: they ask
+Linux for SIGKILL at its death (``prctl(PR_SET_PDEATHSIG)``) and, on every
+platform, a thread in each watches the parent's pid.
 
 Seeds: an item's seed is :func:`item_seed` ``(seed, name)``, a 63-bit hash of
 the base seed and the item's name, so it does not depend on the item's
@@ -56,6 +62,7 @@ import os
 import re
 import socket
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Mapping, Sequence
@@ -368,6 +375,37 @@ def read_manifest(path: PathLike) -> dict[str, dict]:
     return out
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _file_records(out: Path, outputs: Mapping[str, str]) -> dict[str, dict]:
+    """Size and SHA-256 of each output file, for the manifest (resume checks them)."""
+    return {k: {"bytes": (out / f).stat().st_size, "sha256": _sha256(out / f)} for k, f in outputs.items()}
+
+
+def _outputs_intact(out: Path, entry: Mapping[str, Any], wanted: Sequence[str]) -> bool:
+    """Every wanted output of a manifest entry exists with the size and checksum it records."""
+    outputs, files = entry.get("outputs"), entry.get("files")
+    if not isinstance(outputs, dict) or not isinstance(files, dict):
+        return False
+    for k in wanted:
+        rec, name = files.get(k), outputs.get(k)
+        if not isinstance(rec, dict) or not isinstance(name, str):
+            return False
+        p = out / name
+        try:
+            if not p.is_file() or p.stat().st_size != rec.get("bytes") or _sha256(p) != rec.get("sha256"):
+                return False
+        except OSError:
+            return False
+    return True
+
+
 class _Manifest:
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -384,6 +422,59 @@ class _Manifest:
             f.write(line)
             f.flush()
             os.fsync(f.fileno())
+
+
+# --------------------------------------------------------------------------
+# worker processes that cannot outlive their parent
+# --------------------------------------------------------------------------
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Initializer of the process pool's workers: end when the parent process ends.
+
+    On Linux the kernel sends SIGKILL at the parent's death (PR_SET_PDEATHSIG;
+    the spawning thread is the one calling render_many, alive as long as the
+    pool). Everywhere, a daemon thread polls the parent pid twice a second
+    (the kernel releases the GIL, so it runs during a render) and exits the
+    process once the worker has been re-parented.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the prctl
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="lentis-parent-watch", daemon=True).start()
+
+
+def _watch_parent(parent_pid: int, interval: float = 0.5) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(interval)
+    os._exit(1)
+
+
+def _record_finished(futures: Mapping[Any, tuple[int, dict]], recorded: set, finish: Callable) -> None:
+    """After an interrupt: cancel the items not started, wait for the running
+    ones and record each that finished, so that no written image is left out
+    of the manifest."""
+    for fut in futures:
+        fut.cancel()
+    for fut, (i, task) in futures.items():
+        if fut in recorded or fut.cancelled():
+            continue
+        try:
+            res = fut.result()
+        except BaseException:  # noqa: BLE001 - interrupted or failed too: nothing to record
+            continue
+        try:
+            finish(i, task, res, None)
+        except Exception:  # noqa: BLE001 - an on_item callback failing again: the entry is written
+            pass
 
 
 # --------------------------------------------------------------------------
@@ -667,7 +758,7 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
         if (resume and e is not None and e.get("status") == "ok" and e.get("scene_hash") == h
                 and e.get("spp") == spp and e.get("seed") == s and e.get("sampler") == sampler
                 and (not uses_ldr or e.get("tonemap") == tm)
-                and all(k in e.get("outputs", {}) and (out / e["outputs"][k]).is_file() for k in wanted_outputs)):
+                and _outputs_intact(out, e, wanted_outputs)):
             result[i] = {**e, "cached": True}
             result.cached += 1
             continue
@@ -698,7 +789,8 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
                 save_scene(scene, out / f"{task['name']}.toml")
                 outputs = _write_outputs(str(out), task["name"], res["hdr"], res["aov"], formats, tm)
             entry.update(status="ok", seconds=res["seconds"], wall_seconds=res["wall_seconds"],
-                         nonfinite=res["nonfinite"], host=res["host"], pid=res["pid"], outputs=outputs)
+                         nonfinite=res["nonfinite"], host=res["host"], pid=res["pid"], outputs=outputs,
+                         files=_file_records(out, outputs))
             result.rendered += 1
             result.samples += entry["samples"]
         manifest.append(entry)
@@ -736,7 +828,8 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
                 n = max(1, min(v.integer(n, "workers", lo=1, hi=4096), len(tasks)))
                 if executor == "process":
                     pool: cf.Executor = cf.ProcessPoolExecutor(max_workers=n,
-                                                               mp_context=multiprocessing.get_context("spawn"))
+                                                               mp_context=multiprocessing.get_context("spawn"),
+                                                               initializer=_worker_init, initargs=(os.getpid(),))
                 else:
                     pool = cf.ThreadPoolExecutor(max_workers=n)
             elif isinstance(executor, cf.Executor):
@@ -745,6 +838,7 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
                 raise TypeError(f"executor must be 'process', 'thread', 'serial', a dask.distributed.Client "
                                 f"or a concurrent.futures.Executor, got {executor!r}")
             futures: dict = {}
+            recorded: set = set()
             try:
                 for i, task in tasks:
                     futures[pool.submit(_run_task, task)] = (i, task)
@@ -753,7 +847,11 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
                     exc = fut.exception()
                     if exc is not None and errors == "raise":
                         raise exc
+                    recorded.add(fut)
                     finish(i, task, fut.result() if exc is None else None, exc)
+            except KeyboardInterrupt:
+                _record_finished(futures, recorded, finish)
+                raise
             finally:
                 for fut in futures:
                     fut.cancel()
