@@ -408,15 +408,15 @@ class Blob(_Replace):
 
     def __post_init__(self) -> None:
         c = self.centers
-        if isinstance(c, np.ndarray):
-            if c.ndim != 2 or c.shape[1] != 3:
-                v.fail("blob.centers", f"must have shape (N, 3), got {c.shape}")
-            c = c.tolist()
         if isinstance(c, (str, bytes, Mapping)) or not hasattr(c, "__len__") or len(c) == 0:
             v.fail("blob.centers", "must be a non-empty list of (x, y, z) points")
         if len(c) > v.limits.sources:
             v.fail("blob.centers", f"{len(c)} sources, over the limit of {v.limits.sources} "
                                    "(lentis.limits.sources, LENTIS_LIMIT_SOURCES)")
+        if isinstance(c, np.ndarray):
+            if c.ndim != 2 or c.shape[1] != 3:
+                v.fail("blob.centers", f"must have shape (N, 3), got {c.shape}")
+            c = c.tolist()
         _set(self, "centers", tuple(v.point(p, f"blob.centers[{i}]") for i, p in enumerate(c)))
         _set(self, "radius", v.coord(self.radius, "blob.radius", lo=0, lo_open=True))
         if self.strengths is not None:
