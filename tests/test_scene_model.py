@@ -409,3 +409,73 @@ def test_codermind4(codermind4):
     assert s.object_named("glass blob").material == "glass"
     assert s.materials["glass"].ior == 2.0
     assert s.environment.kind == "sky"
+
+
+# --------------------------------------------------------------------------
+# the Python API's rough edges (issue 16)
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("make,message", [
+    (lambda: lt.Sphere(radus=1), "sphere: unknown field 'radus' (did you mean 'radius'?)"),
+    (lambda: lt.Camera(fov_deg=40), "camera: unknown field 'fov_deg' (did you mean 'fov'?)"),
+    (lambda: lt.Material(difuse=0.5), "material: unknown field 'difuse' (did you mean 'diffuse'?)"),
+    (lambda: lt.PointLight(intensty=2), "light: unknown field 'intensty' (did you mean 'intensity'?)"),
+    (lambda: lt.Blob(centres=[(0, 0, 0)]), "blob: unknown field 'centres' (did you mean 'centers'?)"),
+    (lambda: lt.Plane(norm=(0, 1, 0)), "plane: unknown field 'norm' (did you mean 'normal'?)"),
+    (lambda: lt.Environment(paths=("a",) * 6), "environment: unknown field 'paths' (did you mean 'path'?)"),
+    (lambda: lt.Scene(widht=4), "scene: unknown field 'widht' (did you mean 'width'?)"),
+    (lambda: lt.Sphere().replace(radus=2), "sphere: unknown field 'radus' (did you mean 'radius'?)"),
+    (lambda: lt.Sphere(zzz=1), "sphere: unknown field 'zzz'; fields: center, radius, material, name"),
+])
+def test_unknown_keywords_are_value_errors_with_a_suggestion(make, message):
+    with pytest.raises(ValueError) as e:
+        make()
+    assert str(e.value).startswith(message)
+
+
+def test_objects_still_pickle_and_copy():
+    import copy
+    import pickle
+    for obj in (lt.Sphere(radius=2), lt.Camera.physical(50, 2), lt.Environment.sky(), lt.Scene(width=4)):
+        assert pickle.loads(pickle.dumps(obj)) == obj and copy.deepcopy(obj) == obj
+
+
+def test_scene_from_dict_is_exported_and_its_example_runs():
+    import doctest
+    assert lt.scene_from_dict is lt.scenefile.scene_from_dict and "scene_from_dict" in lt.__all__
+    runner = doctest.DocTestRunner()
+    for test in doctest.DocTestFinder().find(lt.scene_from_dict, "scene_from_dict"):
+        runner.run(test)
+    assert runner.tries >= 2 and runner.failures == 0
+
+
+def test_physical_camera_keeps_its_photographic_values(tmp_path):
+    cam = lt.Camera.physical(50, 2.0, focus_distance=3.0)
+    assert (cam.focal_length_mm, cam.f_number, cam.sensor_width_mm) == (50.0, 2.0, 36.0)
+    # an f-stop sweep in one line: the lens radius follows, the field of view stays
+    sweep = [cam.with_f_number(n) for n in (2, 4, 8)]
+    assert [c.aperture for c in sweep] == [0.05 / 4, 0.05 / 8, 0.05 / 16]
+    assert {c.fov for c in sweep} == {cam.fov} and [c.f_number for c in sweep] == [2, 4, 8]
+    # a new focal length changes both
+    tele = cam.replace(focal_length_mm=100)
+    assert tele.fov == pytest.approx(math.degrees(2 * math.atan(0.18)), rel=1e-15) and tele.aperture == 0.025
+    # giving fov or aperture directly drops the value it contradicts, never silently overridden
+    wide = cam.replace(fov=90)
+    assert wide.fov == 90 and wide.focal_length_mm is None and wide.f_number is None
+    assert wide.aperture == cam.aperture
+    open_ = cam.replace(aperture=0.1)
+    assert open_.aperture == 0.1 and open_.f_number is None and open_.focal_length_mm == 50
+    # scene files and sweeps keep them
+    scene = lt.Scene(width=8, height=6, camera=cam)
+    lt.save_scene(scene, tmp_path / "p.toml")
+    back = lt.load_scene(tmp_path / "p.toml")
+    assert back == scene and back.camera.f_number == 2.0 and back.camera.focal_length_mm == 50.0
+    assert lt.scene_from_dict({"camera": {"focal_length_mm": 35, "f_number": 1.4}}).camera.aperture == 0.035 / 2.8
+    items = lt.sweep(scene, **{"camera.f_number": [2.8, 5.6]})
+    assert [s.camera.aperture for _, s in items] == [0.05 / 5.6, 0.05 / 11.2]
+    with pytest.raises(ValueError, match="camera.f_number: needs focal_length_mm"):
+        lt.Camera(f_number=2)
+    with pytest.raises(ValueError, match="camera.f_number: needs focal_length_mm"):
+        lt.Camera().with_f_number(2)
+    with pytest.raises(ValueError, match="camera.fov: is derived"):
+        lt.Camera.physical(50, 2, fov=30)

@@ -128,6 +128,56 @@ def _check_keys(ctx: _Ctx, data: Any, allowed: set[str], where: str, section: Op
                             key=k, section=section, nth=nth)
 
 
+def _materials(ctx: _Ctx, mats_data: Any) -> dict[str, Material]:
+    if not isinstance(mats_data, dict):
+        raise ctx.error("materials", "must be a table of named materials")
+    materials = {}
+    for name, md in mats_data.items():
+        _check_keys(ctx, md, _fields(Material), f"materials.{name}", f"materials.{name}")
+        try:
+            materials[name] = Material(**md)
+        except ValueError as e:
+            raise ctx.wrap(ValueError(f"materials.{name}: {e}"), section=f"materials.{name}",
+                           inner=str(e)) from None
+    return materials
+
+
+def _objects(ctx: _Ctx, obj_list: Any) -> list[Any]:
+    objects = []
+    if not isinstance(obj_list, list):
+        raise ctx.error("objects", "must be an array of tables ([[objects]])")
+    for i, od in enumerate(obj_list):
+        if not isinstance(od, dict):
+            raise ctx.error(f"objects[{i}]", "must be a table")
+        od = dict(od)
+        kind = od.pop("type", None)
+        if not isinstance(kind, str) or kind not in _SHAPES:
+            raise ctx.error(f"objects[{i}].type", f"must be one of {', '.join(_SHAPES)}, got {kind!r}",
+                            key="type", section="objects", nth=i)
+        cls = _SHAPES[kind]
+        _check_keys(ctx, od, _fields(cls), f"objects[{i}]", "objects", nth=i)
+        try:
+            objects.append(cls(**od))
+        except ValueError as e:
+            raise ctx.wrap(ValueError(f"objects[{i}].{str(e).split('.', 1)[-1]}"), section="objects",
+                           nth=i, inner=str(e)) from None
+    return objects
+
+
+def _lights(ctx: _Ctx, light_list: Any) -> list[PointLight]:
+    lights = []
+    if not isinstance(light_list, list):
+        raise ctx.error("lights", "must be an array of tables ([[lights]])")
+    for i, ld in enumerate(light_list):
+        _check_keys(ctx, ld, _fields(PointLight), f"lights[{i}]", "lights", nth=i)
+        try:
+            lights.append(PointLight(**ld))
+        except ValueError as e:
+            raise ctx.wrap(ValueError(f"lights[{i}].{str(e).split('.', 1)[-1]}"), section="lights",
+                           nth=i, inner=str(e)) from None
+    return lights
+
+
 def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optional[str] = None,
                     base: Optional[Path] = None) -> Scene:
     """Build a :class:`Scene` from a dict of the scene file's structure.
@@ -163,50 +213,9 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
     except (ValueError, TypeError) as e:
         raise ctx.wrap(ValueError(str(e)), section="camera") from None
 
-    mats_data = data.get("materials", {})
-    if not isinstance(mats_data, dict):
-        raise ctx.error("materials", "must be a table of named materials")
-    materials = {}
-    for name, md in mats_data.items():
-        _check_keys(ctx, md, _fields(Material), f"materials.{name}", f"materials.{name}")
-        try:
-            materials[name] = Material(**md)
-        except ValueError as e:
-            raise ctx.wrap(ValueError(f"materials.{name}: {e}"), section=f"materials.{name}",
-                           inner=str(e)) from None
-
-    objects = []
-    obj_list = data.get("objects", [])
-    if not isinstance(obj_list, list):
-        raise ctx.error("objects", "must be an array of tables ([[objects]])")
-    for i, od in enumerate(obj_list):
-        if not isinstance(od, dict):
-            raise ctx.error(f"objects[{i}]", "must be a table")
-        od = dict(od)
-        kind = od.pop("type", None)
-        if not isinstance(kind, str) or kind not in _SHAPES:
-            raise ctx.error(f"objects[{i}].type", f"must be one of {', '.join(_SHAPES)}, got {kind!r}",
-                            key="type", section="objects", nth=i)
-        cls = _SHAPES[kind]
-        _check_keys(ctx, od, _fields(cls), f"objects[{i}]", "objects", nth=i)
-        try:
-            objects.append(cls(**od))
-        except ValueError as e:
-            raise ctx.wrap(ValueError(f"objects[{i}].{str(e).split('.', 1)[-1]}"), section="objects",
-                           nth=i, inner=str(e)) from None
-
-    lights = []
-    light_list = data.get("lights", [])
-    if not isinstance(light_list, list):
-        raise ctx.error("lights", "must be an array of tables ([[lights]])")
-    for i, ld in enumerate(light_list):
-        _check_keys(ctx, ld, _fields(PointLight), f"lights[{i}]", "lights", nth=i)
-        try:
-            lights.append(PointLight(**ld))
-        except ValueError as e:
-            raise ctx.wrap(ValueError(f"lights[{i}].{str(e).split('.', 1)[-1]}"), section="lights",
-                           nth=i, inner=str(e)) from None
-
+    materials = _materials(ctx, data.get("materials", {}))
+    objects = _objects(ctx, data.get("objects", []))
+    lights = _lights(ctx, data.get("lights", []))
     env = _environment(ctx, data["environment"]) if "environment" in data else None
 
     try:
