@@ -473,6 +473,8 @@ def test_physical_camera_keeps_its_photographic_values(tmp_path):
     assert lt.scene_from_dict({"camera": {"focal_length_mm": 35, "f_number": 1.4}}).camera.aperture == 0.035 / 2.8
     items = lt.sweep(scene, **{"camera.f_number": [2.8, 5.6]})
     assert [s.camera.aperture for _, s in items] == [0.05 / 5.6, 0.05 / 11.2]
+    items = lt.sweep(scene, **{"camera.aperture": [0.01, 0.02]})   # through Camera.replace
+    assert [(s.camera.aperture, s.camera.f_number) for _, s in items] == [(0.01, None), (0.02, None)]
     with pytest.raises(ValueError, match="camera.f_number: needs focal_length_mm"):
         lt.Camera(f_number=2)
     with pytest.raises(ValueError, match="camera.f_number: needs focal_length_mm"):

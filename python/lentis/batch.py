@@ -162,7 +162,7 @@ def _apply(obj: Any, tree: dict, where: str) -> Any:
                 raise ValueError(f"sweep axis {where}{what}: {type(obj).__name__} has no field "
                                  f"{key!r} (fields: {', '.join(names)})")
             changes[key] = sub[_LEAF] if _LEAF in sub else _apply(getattr(obj, key), sub, f"{where}.{key}".lstrip("."))
-        return dataclasses.replace(obj, **changes)
+        return obj.replace(**changes) if hasattr(obj, "replace") else dataclasses.replace(obj, **changes)
     if isinstance(obj, Mapping):
         new = dict(obj)
         for (kind, key), sub in tree.items():
