@@ -269,6 +269,20 @@ def test_renderer_steps_from_two_threads_add_up():
         np.testing.assert_array_equal(r.image, ref)
 
 
+def test_renderer_step_from_its_own_progress_callback_is_an_error():
+    r = lt.Renderer(lt.Scene(width=64, height=48, objects=[lt.Sphere()]), threads=1)
+    errors = []
+
+    def again(done, total):
+        try:
+            r.step(1)
+        except ValueError as e:
+            errors.append(str(e))
+        return False
+    r.step(1, progress=again)
+    assert errors and errors[0].startswith("Renderer.step: called from inside a step") and r.spp == 1
+
+
 @pytest.mark.parametrize("stmt,key", [
     ("Tonemap.Power = 1e999;", r":\d+: Scene\.Tonemap\.Power: must be a finite number"),
     ("Cubemap.Exposure = 0;", r":\d+: Scene\.Cubemap\.Exposure: must be > 0"),

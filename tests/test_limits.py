@@ -18,7 +18,7 @@ from conftest import REPO
 
 
 def test_defaults_are_generous_and_stated():
-    lim = lt.Limits() if hasattr(lt, "Limits") else _validate.Limits()
+    lim = _validate.Limits()
     assert lim.file_bytes == 32 << 20 and lim.sources == 100_000
     assert lim.pixels == 1 << 28 and lim.image_pixels == 1 << 27 and lim.memory_bytes is None
     # every shipped scene is far inside them
@@ -131,6 +131,9 @@ def test_limits_from_the_environment():
     env = {**os.environ, "LENTIS_LIMIT_SOURCES": "5", "LENTIS_LIMIT_FILE_BYTES": "1e6"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.split() == ["5", "1000000"]
+    env["LENTIS_LIMIT_SOURCES"] = "many"
+    bad = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert bad.returncode != 0 and "LENTIS_LIMIT_SOURCES: must be a number, got 'many'" in bad.stderr
 
 
 def _exr(path, w, h):

@@ -201,9 +201,14 @@ class Limits:
     def from_environment(cls) -> "Limits":
         changes = {}
         for f in dataclasses.fields(cls):
-            text = os.environ.get(f"LENTIS_LIMIT_{f.name.upper()}")
+            var = f"LENTIS_LIMIT_{f.name.upper()}"
+            text = os.environ.get(var)
             if text:
-                changes[f.name] = integer(int(float(text)), f"LENTIS_LIMIT_{f.name.upper()}", lo=1)
+                try:
+                    number = float(text)
+                except ValueError:
+                    fail(var, f"must be a number, got {text!r}")
+                changes[f.name] = integer(number, var, lo=1)
         return cls(**changes)
 
     def memory(self) -> int:

@@ -9,6 +9,7 @@ passes progressively; ``render`` is one ``Renderer.step``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -161,6 +162,7 @@ class Renderer:
         # one step at a time: steps from two threads would both read the
         # sample counts before either adds its samples
         self._lock = threading.Lock()
+        self._owner: Optional[int] = None
         self._core = build_core_scene(scene, sampler)
         shape = (scene.height, scene.width, 3)
         self._sum = np.zeros(shape, dtype=np.float64)
@@ -170,6 +172,19 @@ class Renderer:
         self.seconds = 0.0
         self.nonfinite = 0
         self.unresolved = 0
+
+    @contextlib.contextmanager
+    def _exclusive(self) -> Any:
+        """Holds the step lock; steps from other threads wait, a step from the
+        same thread (its own progress callback) is a clear error, not a deadlock."""
+        if self._owner == threading.get_ident():
+            v.fail("Renderer.step", "called from inside a step of the same Renderer (its progress callback)")
+        with self._lock:
+            self._owner = threading.get_ident()
+            try:
+                yield
+            finally:
+                self._owner = None
 
     @property
     def spp(self) -> int:
@@ -227,7 +242,7 @@ class Renderer:
         accumulated image is then left as it was before the step.
         """
         spp = v.integer(spp, "spp", lo=1, hi=1 << 24)
-        with self._lock:
+        with self._exclusive():
             if self.spp + spp >= 1 << 32:
                 v.fail("spp", "total samples per pixel must stay below 2^32")
             self._pass(self.pixel_spp, np.full_like(self.pixel_spp, spp), progress)
@@ -275,7 +290,7 @@ class Renderer:
         tol = v.real(tolerance, "tolerance", lo=0, lo_open=True)
         max_spp = v.integer(max_spp, "max_spp", lo=2, hi=1 << 24)
         min_spp = v.integer(min_spp, "min_spp", lo=2, hi=max_spp)
-        with self._lock:
+        with self._exclusive():
             if self.spp < min_spp:
                 self._pass(self.pixel_spp, np.maximum(min_spp - self.pixel_spp, 0), progress)
             while True:
