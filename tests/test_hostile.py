@@ -317,6 +317,24 @@ def test_tutorial_object_values_are_reported_at_their_key(old, new, key):
     assert new.split(";")[0].split("=")[1].strip().split(",")[0] in text.splitlines()[line - 1]
 
 
+@pytest.mark.parametrize("text,match", [
+    ("Scene { Image.Width = " + "1" * 5_000_000 + "; }", "Image.Width: must be a finite number"),
+    ("Scene { Image.Width = " + "1" * 5_000_000 + "x; }", "Image.Width: expected a number"),
+    ("Scene\n{\n  Image.Width = 64" + " " * 200_000 + "\n" * 200_000 + "; Nope = 1; }", "Scene.Nope: unknown key"),
+    ("Scene { A" + "." * 2_000_000 + " = 1; }", r"Scene\.A\.{59}\.\.\. \(2000001 characters\): unknown key"),
+    ("[Scene" + " " * 1_000_000 + "\n", "malformed section header"),
+])
+def test_tutorial_parser_is_linear(text, match):
+    """Finding 2: one statement of n digits took 0.16 s at 100k and 1.99 s at
+    400k; 5 MB ran 813 s. Linear now (0.3 s measured for these 5 MB); the
+    2-s bound is generous for a loaded CI machine."""
+    t0 = time.perf_counter()
+    with pytest.raises(lt.SceneFileError, match=match) as e:
+        tutorial_scene_from_text(text)
+    assert time.perf_counter() - t0 < 2.0
+    assert len(str(e.value)) < 600     # the error quotes the value cut short
+
+
 def test_exact_blob_with_a_denormal_threshold_is_refused_quickly():
     """Finding 7: threshold 5e-324 took 2.3 s for 8x6 pixels; now its extent is refused."""
     t0 = time.perf_counter()

@@ -198,7 +198,7 @@ class TutorialSection:
 
     def error(self, msg: str, key: Optional[str] = None) -> SceneFileError:
         line = self.entries[key][1] if key is not None and key in self.entries else self.line
-        where = f"{self.name}.{key}" if key is not None else self.name
+        where = f"{self.name}.{_clip(key)}" if key is not None else self.name
         return SceneFileError(f"{self.source}:{line}: {where}: {msg}")
 
     def has(self, key: str) -> bool:
@@ -477,7 +477,7 @@ def _check_keys(sec: TutorialSection, allowed: dict[str, str], extra: Optional[r
     for key in sec.entries:
         if key in allowed or (extra is not None and extra.fullmatch(key)):
             continue
-        close = difflib.get_close_matches(key, list(allowed), n=1)
+        close = difflib.get_close_matches(key, list(allowed), n=1) if len(key) < 100 else []
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise sec.error(f"unknown key (known: {', '.join(allowed)}){hint}", key)
 
