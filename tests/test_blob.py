@@ -409,7 +409,7 @@ def test_exact_finds_a_thin_neck_and_a_negative_dimple():
 def test_exact_agrees_with_64_zones_on_a_sheet_of_10000_sources():
     # the benchmark's sheet (benchmarks/blob_scaling.py): the old exact march
     # hit its iteration cap here and reported every ray as a miss
-    from lentis.scenes import random_blob
+    from lentis.generators import random_blob
     blob = random_blob(10_000, seed=1, method="exact", spacing=8)
     R = blob.radius
     rng = np.random.default_rng(7)
@@ -447,7 +447,7 @@ def test_exact_blob_render_is_the_same_for_any_thread_count():
     # the exact method's per-ray lists live in per-thread scratch buffers that
     # are reused from ray to ray: nothing of one ray may leak into the next,
     # or the image would depend on which thread traced which tile
-    scene = lt.scenes.random_blobs(300, seed=3, width=40, height=30, method="exact")
+    scene = lt.generators.random_blobs(300, seed=3, width=40, height=30, method="exact")
     a, stats = lt.render(scene, spp=2, seed=1, threads=1, return_stats=True)
     assert stats["unresolved"] == 0 and stats["nonfinite"] == 0  # no ray gave up at the iteration cap
     b = lt.render(scene, spp=2, seed=1, threads=2)

@@ -23,15 +23,21 @@ fsync'ed) as each item finishes, with ``name``, ``status``, ``scene`` (the
 TOML file), ``scene_hash`` (:func:`scene_hash`), ``seed``, ``spp``,
 ``sampler``, ``width``, ``height``, ``samples``, ``seconds`` (render time in
 the worker), ``threads``, ``outputs`` (format -> file, relative to the
-directory), ``tonemap``, ``finished`` (UTC, ISO 8601), ``host``, ``pid`` and
+directory), ``files`` (format -> ``bytes`` and ``sha256`` of the file
+written), ``tonemap``, ``finished`` (UTC, ISO 8601), ``host``, ``pid`` and
 ``lentis`` (version). The last entry of a name wins.
 
 Resume: with ``resume=True`` an item is skipped when its last manifest entry
 is ``"ok"``, has the same scene hash, spp, seed, sampler (and tonemap, when
-an 8-bit format is asked for) and all the requested output files exist.
+an 8-bit format is asked for) and all the requested output files exist with
+the size and SHA-256 recorded (a truncated or replaced file is rendered again).
 Images are written under a temporary name and renamed, and an entry is
 appended only after its files are complete, so a killed run leaves no entry
-for a half-written image.
+for a half-written image. On KeyboardInterrupt the items not started are
+cancelled and those already running are waited for and recorded before the
+interrupt propagates. Worker processes end with their parent: they ask
+Linux for SIGKILL at its death (``prctl(PR_SET_PDEATHSIG)``) and, on every
+platform, a thread in each watches the parent's pid.
 
 Seeds: an item's seed is :func:`item_seed` ``(seed, name)``, a 63-bit hash of
 the base seed and the item's name, so it does not depend on the item's
@@ -56,6 +62,8 @@ import multiprocessing
 import os
 import re
 import socket
+import sys
+import threading
 import time
 import uuid
 from collections.abc import Mapping, Sequence
@@ -157,7 +165,7 @@ def _apply(obj: Any, tree: dict, where: str) -> Any:
                 raise ValueError(f"sweep axis {where}{what}: {type(obj).__name__} has no field "
                                  f"{key!r} (fields: {', '.join(names)})")
             changes[key] = sub[_LEAF] if _LEAF in sub else _apply(getattr(obj, key), sub, f"{where}.{key}".lstrip("."))
-        return dataclasses.replace(obj, **changes)
+        return obj.replace(**changes) if hasattr(obj, "replace") else dataclasses.replace(obj, **changes)
     if isinstance(obj, Mapping):
         new = dict(obj)
         for (kind, key), sub in tree.items():
@@ -370,6 +378,37 @@ def read_manifest(path: PathLike) -> dict[str, dict]:
     return out
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _file_records(out: Path, outputs: Mapping[str, str]) -> dict[str, dict]:
+    """Size and SHA-256 of each output file, for the manifest (resume checks them)."""
+    return {k: {"bytes": (out / f).stat().st_size, "sha256": _sha256(out / f)} for k, f in outputs.items()}
+
+
+def _outputs_intact(out: Path, entry: Mapping[str, Any], wanted: Sequence[str]) -> bool:
+    """Every wanted output of a manifest entry exists with the size and checksum it records."""
+    outputs, files = entry.get("outputs"), entry.get("files")
+    if not isinstance(outputs, dict) or not isinstance(files, dict):
+        return False
+    for k in wanted:
+        rec, name = files.get(k), outputs.get(k)
+        if not isinstance(rec, dict) or not isinstance(name, str):
+            return False
+        p = out / name
+        try:
+            if not p.is_file() or p.stat().st_size != rec.get("bytes") or _sha256(p) != rec.get("sha256"):
+                return False
+        except OSError:
+            return False
+    return True
+
+
 class _Manifest:
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -386,6 +425,40 @@ class _Manifest:
             f.write(line)
             f.flush()
             os.fsync(f.fileno())
+
+
+# --------------------------------------------------------------------------
+# worker processes that cannot outlive their parent
+# --------------------------------------------------------------------------
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Initializer of the process pool's workers: end when the parent process ends.
+
+    On Linux the kernel sends SIGKILL at the parent's death (PR_SET_PDEATHSIG;
+    the spawning thread is the one calling render_many, alive as long as the
+    pool). Everywhere, a daemon thread polls the parent pid twice a second
+    (the kernel releases the GIL, so it runs during a render) and exits the
+    process once the worker has been re-parented.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the prctl
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="lentis-parent-watch", daemon=True).start()
+
+
+def _watch_parent(parent_pid: int, interval: float = 0.5) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(interval)
+    os._exit(1)
 
 
 # --------------------------------------------------------------------------
@@ -578,7 +651,7 @@ def _is_cached(e: Optional[dict], task: dict, st: _Settings, out: Path) -> bool:
     return (e is not None and e.get("status") == "ok" and e.get("scene_hash") == task["hash"]
             and e.get("spp") == st.spp and e.get("seed") == task["seed"] and e.get("sampler") == st.sampler
             and (not st.uses_ldr or e.get("tonemap") == st.tonemap)
-            and all(k in e.get("outputs", {}) and (out / e["outputs"][k]).is_file() for k in st.wanted_outputs))
+            and _outputs_intact(out, e, st.wanted_outputs))
 
 
 def _plan(norm: list, out: Path, st: _Settings, previous: dict, result: "BatchResult") -> list[tuple[int, dict]]:
@@ -631,7 +704,8 @@ class _Recorder:
             save_scene(scene, self.out / f"{task['name']}.toml")
             outputs = _write_outputs(str(self.out), task["name"], res["hdr"], res["aov"], st.formats, st.tonemap)
         entry.update(status="ok", seconds=res["seconds"], wall_seconds=res["wall_seconds"],
-                     nonfinite=res["nonfinite"], host=res["host"], pid=res["pid"], outputs=outputs)
+                     nonfinite=res["nonfinite"], host=res["host"], pid=res["pid"], outputs=outputs,
+                     files=_file_records(self.out, outputs))
         return entry
 
     def __call__(self, i: int, task: dict, res: Optional[dict], exc: Optional[BaseException]) -> None:
@@ -665,19 +739,43 @@ def _serial(tasks: list) -> Iterator[Outcome]:
 
 
 def _pooled(pool: cf.Executor, tasks: list, own: bool) -> Iterator[Outcome]:
+    """Items as they finish. On an interrupt (raised here while waiting, or
+    thrown in by the consumer) the items not started are cancelled, the
+    running ones waited for, and every finished one not yet handed over is
+    yielded before the interrupt goes on, so no written image is left out of
+    the manifest."""
     futures: dict = {}
+    handed: set = set()
     try:
         for i, task in tasks:
             futures[pool.submit(_run_task, task)] = (i, task)
-        for fut in cf.as_completed(futures):
-            i, task = futures[fut]
-            exc = fut.exception()
-            yield i, task, (fut.result() if exc is None else None), exc
+        try:
+            for fut in cf.as_completed(futures):
+                i, task = futures[fut]
+                handed.add(fut)
+                exc = fut.exception()
+                yield i, task, (fut.result() if exc is None else None), exc
+        except KeyboardInterrupt:
+            yield from _finished_after_interrupt(futures, handed)
+            raise
     finally:
         for fut in futures:
             fut.cancel()
         if own:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _finished_after_interrupt(futures: Mapping[Any, tuple[int, dict]], handed: set) -> Iterator[Outcome]:
+    for fut in futures:
+        fut.cancel()
+    for fut, (i, task) in futures.items():
+        if fut in handed or fut.cancelled():
+            continue
+        try:
+            res = fut.result()
+        except BaseException:  # noqa: BLE001 - interrupted or failed too: nothing to record
+            continue
+        yield i, task, res, None
 
 
 def _dask(client: Any, tasks: list) -> Iterator[Outcome]:
@@ -711,13 +809,39 @@ def _outcomes(executor: Any, tasks: list, workers: Optional[int], threads: int) 
         if executor == "thread":
             return _pooled(cf.ThreadPoolExecutor(max_workers=n), tasks, own=True)
         spawn = multiprocessing.get_context("spawn")
-        return _pooled(cf.ProcessPoolExecutor(max_workers=n, mp_context=spawn), tasks, own=True)
+        return _pooled(cf.ProcessPoolExecutor(max_workers=n, mp_context=spawn, initializer=_worker_init,
+                                              initargs=(os.getpid(),)), tasks, own=True)
     if _is_dask_client(executor):
         return _dask(executor, tasks)
     if isinstance(executor, cf.Executor):
         return _pooled(executor, tasks, own=False)
     raise TypeError(f"executor must be 'thread', 'process', 'serial', a dask.distributed.Client "
                     f"or a concurrent.futures.Executor, got {executor!r}")
+
+
+def _consume(outcomes: Iterator[Outcome], recorder: "_Recorder", errors: str) -> None:
+    """Record each outcome in the order the executor hands them over."""
+    for i, task, res, exc in outcomes:
+        if exc is not None and errors == "raise":
+            raise exc
+        try:
+            recorder(i, task, res, exc)
+        except KeyboardInterrupt:
+            for rest in _handed_over(outcomes):
+                recorder(*rest)
+            raise
+
+
+def _handed_over(outcomes: Iterator[Outcome]) -> Iterator[Outcome]:
+    """After an interrupt while recording: what else the executor finished
+    (thrown into _pooled, which cancels, waits and hands those over)."""
+    if not hasattr(outcomes, "throw"):
+        return
+    try:
+        yield outcomes.throw(KeyboardInterrupt)
+        yield from outcomes
+    except (KeyboardInterrupt, StopIteration):
+        return
 
 
 def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
@@ -800,10 +924,7 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
     try:
         if tasks:
             with contextlib.closing(_outcomes(executor, tasks, workers, st.threads)) as outcomes:
-                for i, task, res, exc in outcomes:
-                    if exc is not None and errors == "raise":
-                        raise exc
-                    recorder(i, task, res, exc)
+                _consume(outcomes, recorder, errors)
     finally:
         recorder.close()
     result.seconds = time.perf_counter() - t_start

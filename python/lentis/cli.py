@@ -163,6 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--seed", type=int, default=0, help="base seed (item seeds derive from it and the name)")
     w.add_argument("--same-seed", action="store_true", help="use the base seed for every item")
     w.add_argument("--workers", type=int, default=None, help="parallel renders (default: cores / threads)")
+    w.add_argument("--executor", choices=("thread", "process"), default="thread",
+                   help="run the renders in threads of this process (default) or in worker processes")
     w.add_argument("--threads", type=int, default=1, help="render threads per worker (default 1)")
     w.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler to run on")
     w.add_argument("--dask-local", type=int, default=None, metavar="N",
@@ -293,9 +295,9 @@ def _sweep_items(args):
 
 @contextlib.contextmanager
 def _executor(args):
-    """A thread pool (render_many's default), or a Dask client for --scheduler / --dask-local."""
+    """--executor's pool (threads by default), or a Dask client for --scheduler / --dask-local."""
     if not (args.scheduler or args.dask_local):
-        yield "thread"
+        yield args.executor
         return
     try:
         from distributed import Client, LocalCluster
