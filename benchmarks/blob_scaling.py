@@ -8,6 +8,11 @@ very differently for the exact method (a hit needs the crossing located on
 the true field, a miss usually one bound over the whole ray), so the rays
 that hit and those that miss are also timed separately.
 
+A second family keeps the shape: the same-shape cloud (random_cloud: n
+unit sources uniform in the unit ball, radius 0.25 / sqrt(n), so the
+summed cross-section and the hit fraction stay alike) at 100, 1,000 and
+10,000 sources, rays from a distance at random points of its disc.
+
 Also reported: how many rays the exact method and zones at 64 zones agree
 on (hit or miss), and, where both hit, the largest distance between their
 hits in source radii. Zones truncate each source's field at sqrt(zones)
@@ -31,11 +36,12 @@ import numpy as np
 
 import lentis as lt
 from lentis.render import build_core_scene
-from lentis.generators import random_blob
+from lentis.generators import random_blob, random_cloud
 
 OUT = Path(__file__).parent / "results"
 SPACING = 8.0
 SIZES = (1, 10, 100, 1000, 10000)
+CLOUD_SIZES = (100, 1000, 10000)
 
 
 def rays_at(blob: lt.Blob, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -45,6 +51,15 @@ def rays_at(blob: lt.Blob, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     target = rng.uniform(lo, hi, size=(n, 3))
     target[:, 1] = 0.0
     origin = target + np.array([0.3, 1.0, -0.4]) * (blob.radius * 20)
+    return origin, target - origin
+
+
+def cloud_rays(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rays from 10 units away at random points of the cloud's disc (radius 1.1)."""
+    rng = np.random.default_rng(seed)
+    a, r = rng.uniform(0, 2 * np.pi, n), np.sqrt(rng.uniform(0, 1, n)) * 1.1
+    target = np.stack([r * np.cos(a), r * np.sin(a), np.zeros(n)], axis=1)
+    origin = target + np.array([0.3, 0.2, -1.0]) * 10
     return origin, target - origin
 
 
@@ -60,9 +75,9 @@ def median_time(cs, o: np.ndarray, d: np.ndarray, repeats: int) -> tuple[float, 
     return float(np.median(times)) / len(o), t
 
 
-def measure(blob: lt.Blob, n_rays: int, repeats: int = 5) -> dict:
+def measure(blob: lt.Blob, n_rays: int, repeats: int = 5, rays=None) -> dict:
     cs = build_core_scene(lt.Scene(objects=[blob.replace(material="default")]))
-    o, d = rays_at(blob, n_rays, 7)
+    o, d = rays(n_rays, 7) if rays is not None else rays_at(blob, n_rays, 7)
     cs.intersect_many(o[:64], d[:64])  # warm up
     tpr, t = median_time(cs, o, d, repeats)
     hit = np.isfinite(t)
@@ -105,8 +120,9 @@ def main() -> dict:
             for m in ("zones", "exact")}
     for r in rows:
         r["relative_to_1"] = r["us_per_ray"] / base[r["method"]]
+    cloud = measure_cloud()
     record = {"date": date.today().isoformat(), "machine": platform.machine(),
-              "processor": platform.processor(), "threads": 1, "rows": rows}
+              "processor": platform.processor(), "threads": 1, "rows": rows, "cloud": cloud}
     OUT.mkdir(exist_ok=True)
     (OUT / "blob_scaling.json").write_text(json.dumps(record, indent=2))
     lines = [f"# Blob cost versus sources ({record['date']}, {record['machine']}, 1 thread)", "",
@@ -120,9 +136,32 @@ def main() -> dict:
                  if "agree_with_zones64" in r else " | ")
         lines.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['us_per_hit']:.2f} "
                      f"| {r['us_per_miss']:.2f} | {r['relative_to_1']:.1f} | {r['hit_fraction']:.3f} | {extra} |")
+    lines += ["", "Same-shape cloud (radius 0.25 / sqrt(n), 4000 rays per row):", "",
+              "| sources | method | us / ray | us / hit ray | us / missed ray | x (100 sources) | hit fraction |",
+              "|---:|---|---:|---:|---:|---:|---:|"]
+    for r in cloud:
+        lines.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['us_per_hit']:.2f} "
+                     f"| {r['us_per_miss']:.2f} | {r['relative_to_100']:.1f} | {r['hit_fraction']:.3f} |")
     (OUT / "blob_scaling.md").write_text("\n".join(lines) + "\n")
     plot(rows)
     return record
+
+
+def measure_cloud() -> list:
+    """The same-shape cloud at CLOUD_SIZES, both methods; times relative to 100 sources."""
+    rows = []
+    for n in CLOUD_SIZES:
+        for method in ("zones", "exact"):
+            m = measure(random_cloud(n, seed=1, method=method), 4000, rays=cloud_rays)
+            rows.append({"sources": n, "method": method, "us_per_ray": m["us_per_ray"],
+                         "us_per_hit": m["us_per_hit"], "us_per_miss": m["us_per_miss"],
+                         "hit_fraction": m["hit_fraction"]})
+            print(f"cloud {n:6d} {method:6s} {m['us_per_ray']:9.2f} us/ray  (hit {m['us_per_hit']:8.2f}, "
+                  f"miss {m['us_per_miss']:7.2f})  hits {m['hit_fraction']:.3f}")
+    for r in rows:
+        first = next(x for x in rows if x["method"] == r["method"])
+        r["relative_to_100"] = r["us_per_ray"] / first["us_per_ray"]
+    return rows
 
 
 def plot(rows: list) -> None:

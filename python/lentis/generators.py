@@ -42,6 +42,21 @@ def random_blob(n: int, seed: int = 0, *, radius: float = 0.25, spacing: float =
     return Blob(centers=centers, radius=r, strengths=strengths, zones=zones, method=method, material=material)
 
 
+def random_cloud(n: int, seed: int = 0, *, radius: float = 0.25, method: str = "zones", zones: int = 10,
+                 material: str = "default") -> Blob:
+    """A blob of ``n`` unit-strength sources uniform in the unit ball, each of
+    radius ``radius / sqrt(n)``: the summed cross-section n pi r^2 stays the
+    same, so the shape and the fraction of rays that hit stay alike as ``n``
+    grows (the cloud of the blob-scaling benchmark).
+    """
+    n = v.integer(n, "n", lo=1, hi=10_000_000)
+    r = v.real(radius, "radius", lo=0, lo_open=True)
+    rng = np.random.default_rng(v.integer(seed, "seed", lo=0))
+    p = rng.normal(size=(n, 3))
+    p *= (rng.uniform(0, 1, size=(n, 1)) ** (1 / 3)) / np.linalg.norm(p, axis=1, keepdims=True)
+    return Blob(centers=p, radius=r / math.sqrt(n), zones=zones, method=method, material=material)
+
+
 def _framing_camera(points: np.ndarray, margin: float, d: float, width: int, height: int,
                     fov: float = 50.0) -> Camera:
     """The camera at (0, 0.8 d, -1.1 d) looking at the origin, moved back until
