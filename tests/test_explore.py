@@ -170,7 +170,8 @@ def test_moving_a_slider_cancels_the_running_render(explorer):
     ex.spp.value = 4
     assert ex.wait(WAIT)
     assert ex.cancelled >= 2 and ex.finished == 1 and ex.started == ex.cancelled + ex.finished
-    final = {"aperture": ex.aperture.value, "focus_distance": 3.0, "blades": 6, "blade_rotation": 0.0, "spp": 4}
+    final = {"aperture": ex.aperture.value, "focus_distance": 3.0, "fov": _dof().camera.fov, "blades": 6,
+             "blade_rotation": 0.0, "spp": 4}
     assert ex.shown["stage"] == "final" and ex.shown["settings"] == final
     assert np.array_equal(ex.hdr, lt.render(ex.scene_for(final), spp=4, seed=0))
     # no image of a superseded request was published after its successor began
@@ -191,13 +192,23 @@ def test_exposure_retonemaps_without_rendering(explorer):
 
 def test_f_number_sets_the_aperture(explorer):
     ex = explorer(physical=True, autostart=False)
-    assert ex.f_number.value == pytest.approx(2.0)             # the scene's 50 mm f/2
+    assert ex.f_number.value == 2.0 and ex.focal_length.value == 50.0   # the scene's 50 mm f/2
+    assert ex.state["aperture"] == 0.0125                               # exactly the scene's lens
+    assert ex.f_number.options[0] == ("f/1", 1.0) and ex.f_number.options[-2] == ("f/22", 22.0)
+    assert ex.f_number.options[-1][0] == "pinhole" and len(ex.f_number.options) == 29
     ex.f_number.value = 8.0
-    assert ex.aperture.value == pytest.approx(0.050 / (2 * 8.0))
-    ex.aperture.value = 0.025
-    assert ex.f_number.value == pytest.approx(1.0)
-    assert ex.wait(WAIT)
-    assert ex.shown["settings"]["aperture"] == pytest.approx(0.025)
+    assert ex.state["aperture"] == pytest.approx(0.050 / (2 * 8.0), rel=1e-12)
+    assert ex.f_number_value() == pytest.approx(8.0, rel=1e-12)
+    # a longer lens keeps the f-number: the diameter grows, the field of view narrows
+    ex.focal_length.value = 85.0
+    assert ex.f_number.value == 8.0 and ex.state["aperture"] == pytest.approx(0.085 / 16, rel=1e-12)
+    assert ex.state["fov"] == pytest.approx(lt.Camera.physical(85, 8).fov)
+    assert 'data-f-number="8.0"' in ex.readout.value and "f/8</b> · Ø 10.6 mm · 85 mm" in ex.readout.value
+    assert ex.wait(WAIT) and ex.started == 1                            # one render, of the last state
+    assert ex.shown["settings"]["aperture"] == pytest.approx(0.085 / 16, rel=1e-12)
+    assert np.array_equal(ex.hdr, lt.render(_dof().replace(camera=_dof().camera.replace(
+        fov=ex.state["fov"], aperture=ex.state["aperture"], focus_on=None,
+        focus_distance=_dof().focus_distance())), spp=8))
 
 
 def test_focus_object_and_focus_at(explorer):
@@ -208,7 +219,7 @@ def test_focus_object_and_focus_at(explorer):
     # the floor at the bottom centre of the image
     z = ex.focus_at(48, 50)
     aov = lt.render_aovs(ex.scene, ("depth",))["depth"][50, 48]
-    assert 0 < z < aov and ex.focus_object.value is None
+    assert 0 < z < aov and ex.focus_object.value == "" and ex.state["focus_on"] is None
     with pytest.raises(ValueError, match="outside"):
         ex.focus_at(500, 0)
     with pytest.raises(ValueError, match="nothing"):
@@ -217,12 +228,31 @@ def test_focus_object_and_focus_at(explorer):
     assert ex.shown["settings"]["focus_distance"] == pytest.approx(z)
 
 
+def test_click_focuses_at_the_depth_along_the_view_axis(explorer):
+    ex = explorer(autostart=False)
+    cam = ex.scene.camera
+    fwd, right, up = cam.frame()
+    depth = lt.render_aovs(ex.scene, ("depth",))["depth"]
+    t = np.tan(np.radians(cam.fov) / 2)
+    for x, y in ((20.3, 30.7), (48.0, 50.0), (70.5, 25.5)):
+        # ipyevents reports the click in image pixels as dataX, dataY
+        ex._on_click({"type": "click", "dataX": x, "dataY": y})
+        i, j = int(x), int(y)
+        sx, sy = (2 * (i + 0.5) / 96 - 1) * t, (1 - 2 * (j + 0.5) / 54) * t * 54 / 96
+        d = np.add(np.add(fwd, np.multiply(sx, right)), np.multiply(sy, up))
+        hit = np.add(cam.position, depth[j, i] * d / np.linalg.norm(d))
+        assert ex.state["focus_distance"] == pytest.approx(cam.depth_of(hit), rel=1e-6)
+        assert ex.focus.value == ex.state["focus_distance"]
+    ex._on_click({"type": "click", "dataX": 48, "dataY": 0})          # the sky: a message, no change
+    assert "nothing" in ex.status.value and ex.state["focus_distance"] == pytest.approx(cam.depth_of(hit))
+
+
 def test_close_stops_the_worker(explorer):
     ex = explorer(_dof(160, 90), spp=4096)
     time.sleep(0.3)
     t0 = time.monotonic()
     ex.close()
-    assert not ex._thread.is_alive() and time.monotonic() - t0 < 5
+    assert not ex.worker.alive and time.monotonic() - t0 < 5
     with pytest.raises(RuntimeError, match="closed"):
         ex.refresh()
 
@@ -237,3 +267,198 @@ def test_explore_rejects_bad_arguments():
     ortho = _dof().replace(camera=lt.Camera(projection="orthographic", width=2.0))
     with pytest.raises(ValueError, match="perspective"):
         explore(ortho)
+
+
+# --------------------------------------------------------------------------
+# one camera state: exact at open, no write-back loop
+# --------------------------------------------------------------------------
+
+def _browser_value(widget):
+    """What a browser sends back for a widget's value: rounded to its step, 4 digits in a text box."""
+    import ipywidgets as w
+
+    if isinstance(widget, w.SelectionSlider) or isinstance(widget, w.Dropdown):
+        return {"index": widget.index}
+    if isinstance(widget, w.FloatText):
+        return {"value": float(f"{widget.value:.4g}")}
+    if isinstance(widget, w.FloatSlider):
+        return {"value": widget.min + round((widget.value - widget.min) / widget.step) * widget.step}
+    return {"value": int(round(widget.value))}
+
+
+def _echo_all(ex):
+    for ctl in ex._controls.values():
+        ctl.widget.set_state(_browser_value(ctl.widget))
+
+
+def test_panel_opens_on_the_scene_camera_exactly(explorer):
+    scene = _dof()
+    ex = explorer(physical=True)
+    cam = scene.camera
+    assert ex.state == {"aperture": cam.aperture, "focus_distance": scene.focus_distance(), "fov": cam.fov,
+                        "blades": 0, "blade_rotation": 0.0, "spp": 8, "focus_on": "sphere 3"}
+    assert ex.focus_object.value == "sphere 3" and ex.focus_object.label == "sphere 3"
+    assert ex.focus.value == scene.focus_distance()
+    assert f'data-aperture="{cam.aperture!r}"' in ex.readout.value
+    assert f'data-focus="{scene.focus_distance()!r}"' in ex.readout.value
+    assert ex.wait(WAIT)
+    assert np.array_equal(ex.hdr, lt.render(scene, spp=8))          # the scene's own image
+    for ctl in ex._controls.values():            # every control resends what it shows: no change
+        ctl.widget.set_state({"index": ctl.widget.index} if hasattr(ctl.widget, "index")
+                             else {"value": ctl.widget.value})
+    assert ex.wait(WAIT) and ex.started == 1 and ex.state["focus_on"] == "sphere 3"
+
+
+def test_codermind_physical_keeps_its_exact_camera(explorer):
+    scene = lt.load_scene(REPO / "scenes" / "codermind4.toml").replace(width=64, height=48)
+    ex = explorer(scene, physical=True, autostart=False)
+    assert ex.state["aperture"] == scene.camera.aperture
+    assert ex.state["focus_distance"] == scene.focus_distance()
+    n = ex.f_number_value()
+    assert ex.f_number.value == n and ex.f_number.label == f"f/{n:.2g}"   # its own (odd) f-number, offered
+    assert ex.focus.value == scene.focus_distance()
+
+
+def test_rounded_echoes_never_loop(explorer):
+    """A browser that rounds each value to its widget's step and sends it back: renders stay bounded."""
+    ex = explorer(physical=True, spp=4)
+    assert ex.wait(WAIT)
+    for _ in range(20):
+        _echo_all(ex)
+    assert ex.wait(WAIT)
+    # the 4-digit text box is the only lossy echo: it changes the focus once, then it is a fixed point
+    assert ex.started <= 2
+    assert ex.state["aperture"] == 0.0125
+
+
+def test_a_drag_settles_on_its_last_value(explorer):
+    ex = explorer(physical=True, spp=4)
+    stops = [v for _label, v in ex.f_number.options]
+    path = list(range(6, 20)) + list(range(20, 3, -1))
+    for k in path:                                # a drag: one index after another, each echoed back
+        ex.f_number.set_state({"index": k})
+        _echo_all(ex)
+    assert ex.wait(WAIT)
+    assert ex.f_number.value == stops[path[-1]]
+    assert ex.f_number_value() == pytest.approx(stops[path[-1]], rel=1e-12)
+    assert ex.started <= len(path) + 3 and ex.finished >= 1 and not ex.busy
+    assert ex.shown["stage"] == "final" and ex.shown["settings"] == ex.settings
+
+
+def test_a_value_set_from_code_renders_once(explorer):
+    ex = explorer(spp=4)
+    assert ex.wait(WAIT)
+    ex.focus.value = 3.0
+    assert ex.wait(WAIT) and ex.started == 2
+    assert ex.focus_fine.value == 0 and ex.focus_slider.value == ex._focus_position()
+    assert abs(ex._focus_at_position(ex.focus_slider.value) / 3.0 - 1) < 0.02
+    ex.focus.value = 3.0                          # the same value: nothing
+    ex.focus.value = -1.0                         # invalid: shown back as the state
+    assert ex.focus.value == 3.0 and ex.wait(WAIT) and ex.started == 2
+
+
+def test_fine_focus_moves_around_the_value_set_last(explorer):
+    ex = explorer(autostart=False)
+    ex.focus.value = 4.0
+    ex.focus_fine.value = 10
+    assert ex.state["focus_distance"] == pytest.approx(4.0 * 1.02)
+    ex.focus_fine.value = -25
+    assert ex.state["focus_distance"] == pytest.approx(4.0 * 0.95)
+    coarse = ex.focus_slider.value
+    assert abs(ex._focus_at_position(coarse) / 3.8 - 1) < 0.02
+    ex.focus_slider.value = coarse + 40           # the coarse slider re-centres the fine one
+    assert ex.focus_fine.value == 0 and ex.state["focus_distance"] == ex._focus_at_position(coarse + 40)
+
+
+# --------------------------------------------------------------------------
+# depth of field, peaking, preview display
+# --------------------------------------------------------------------------
+
+def test_dof_limits_follow_the_thin_lens_formulas():
+    from lentis.explore import coc_pixels, dof_limits, hyperfocal_distance
+
+    fov = lt.Camera.physical(50, 2.0).fov
+    h = hyperfocal_distance(0.0125, fov, 0.03 / 36)
+    assert h == pytest.approx(0.050 ** 2 / (2.0 * 0.03e-3), rel=1e-9)     # f^2 / (N c) = 41.67 m
+    near, far = dof_limits(4.0, 0.0125, fov, 0.03 / 36)
+    assert near == pytest.approx(h * 4 / (h + 4)) and far == pytest.approx(h * 4 / (h - 4))
+    assert (near, far) == pytest.approx((3.6496, 4.4248), abs=1e-4)
+    assert dof_limits(50.0, 0.0125, fov, 0.03 / 36)[1] == float("inf")   # beyond the hyperfocal distance
+    # at the limits the blur circle is the stated one: 0.03 mm of 36 mm is 0.4 px of 480
+    c = coc_pixels([near, far, 4.0, np.inf], 4.0, 0.0125, fov, 480)
+    assert c[:2] == pytest.approx([0.4, 0.4], rel=1e-9) and c[2] == 0 and c[3] == np.inf
+
+
+def test_explorer_readout_states_the_dof(explorer):
+    ex = explorer(physical=True, autostart=False)
+    near, far = ex.dof_limits()
+    assert f'data-near="{near!r}"' in ex.readout.value and f"sharp {near:.3g} m to {far:.3g} m" in ex.readout.value
+    assert "circle of confusion 0.03 mm" in ex.readout.value
+
+
+def test_focus_peaking_marks_the_sharp_pixels(explorer):
+    ex = explorer(_dof(240, 135), peaking=True, spp=1, preview_scale=1, autostart=False)
+    ex.aperture.value = 0.025                     # f/1: sphere 7 (8 m) blurs over 2 px, sphere 1 (2 m) over 4
+    assert ex.wait(WAIT)
+    plain = lt.tonemap(ex.hdr, exposure="auto")
+    marked = np.any(np.abs(ex.display - plain) > 1e-3, axis=2)
+    obj = lt.render_aovs(ex.scene, ("object",))["object"]
+    names = [o.name for o in ex.scene.objects]
+    on = {n: marked[obj == names.index(n)].mean() for n in ("sphere 3", "sphere 1", "sphere 7")}
+    assert on["sphere 3"] > 0.3 and on["sphere 1"] == 0 and on["sphere 7"] == 0, on
+    assert not marked[obj == -1].any()            # the sky is never "sharp"
+    ex.peaking.value = False
+    assert np.allclose(ex.display, plain)
+
+
+def test_preview_is_upscaled_smoothly_and_badged(explorer):
+    ex = explorer(spp=4, autostart=False)
+    small = lt.render(ex.scene_for(scale=0.25), spp=2)
+    ex.hdr, ex.shown = small, {"stage": "preview", "width": 24, "height": 14, "spp": 2, "spp_total": 4,
+                                "seconds": 0.0, "settings": ex.settings}
+    ex._show()
+    assert ex.display.shape == (54, 96, 3)
+    assert "PREVIEW" in ex.badge.value and "24×14" in ex.badge.value
+    # smooth: neighbouring pixels differ far less than in a nearest-neighbour (block) upscale
+    blocks = np.repeat(np.repeat(lt.tonemap(small, exposure="auto"), 4, 0), 4, 1)[:54, :96]
+    assert np.abs(np.diff(ex.display, axis=1)).max() < 0.6 * np.abs(np.diff(blocks, axis=1)).max()
+
+
+def test_progress_counts_samples_of_the_whole_render(explorer):
+    ex = explorer(spp=8)
+    seen = []
+    ex.progress.observe(lambda c: seen.append(c["new"]), names="value")
+    assert ex.wait(WAIT)
+    assert ex.progress.value == 1.0 and ex.progress.description == "8 / 8 spp"
+    assert seen == sorted(seen)                    # it only grows during one render
+    assert "final" in ex.badge.value and 'data-state="idle"' in ex.status.value
+
+
+# --------------------------------------------------------------------------
+# the widget-free worker
+# --------------------------------------------------------------------------
+
+def test_progressive_worker_without_widgets():
+    from lentis.progressive import ProgressiveWorker, progressive_stages, progressive_steps
+
+    assert progressive_steps(64, 2) == (2, 2, 4, 8, 16, 32)
+    assert progressive_steps(5, 8) == (5,)
+    scene = _dof(48, 27)
+    images, progress, states = [], [], []
+    w = ProgressiveWorker(threads=2, on_image=lambda g, hdr, info: images.append((info["stage"], hdr)),
+                          on_progress=lambda d, t, s: progress.append((d, t)), on_state=states.append)
+    try:
+        w.request(progressive_stages(scene, 8, 0.5, 2), {"settings": {"tag": 1}})
+        assert w.wait(WAIT)
+        assert [s for s, _ in images] == ["preview", "full", "full", "final"]
+        assert images[0][1].shape == (14, 24, 3)
+        assert np.array_equal(images[-1][1], lt.render(scene, spp=8))
+        assert progress[-1] == (8, 8) and all(t == 8 for _d, t in progress)
+        assert states[0] == "rendering" and states[-1] == "idle"
+        assert w.counters == {"started": 1, "cancelled": 0, "finished": 1, "published": 4}
+        assert w.history[-1]["settings"] == {"tag": 1}
+        with pytest.raises(ValueError, match="stages"):
+            w.request([])
+    finally:
+        w.close()
+    assert not w.alive
