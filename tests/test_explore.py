@@ -392,7 +392,7 @@ def test_dof_limits_follow_the_thin_lens_formulas():
 def test_explorer_readout_states_the_dof(explorer):
     ex = explorer(physical=True, autostart=False)
     near, far = ex.dof_limits()
-    assert f'data-near="{near!r}"' in ex.readout.value and f"sharp {near:.3g} m to {far:.3g} m" in ex.readout.value
+    assert f'data-near="{near!r}"' in ex.readout.value and f"sharp from {near:.3g} m to {far:.3g} m" in ex.readout.value
     assert "circle of confusion 0.03 mm" in ex.readout.value
 
 

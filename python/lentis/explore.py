@@ -219,6 +219,7 @@ class Explorer:
         self.shown: Optional[dict[str, Any]] = None
         self.display: Optional[np.ndarray] = None     # the display image (full size, [0, 1])
         self._progress_sent = -1.0
+        self._state_text, self._note = "idle", ""
         self._build_widgets(max_aperture, peaking, spp)
         self._controls = self._make_controls()
         self._wire()
@@ -284,8 +285,8 @@ class Explorer:
     def _build_widgets(self, max_aperture: Optional[float], peaking: bool, spp: int) -> None:
         import ipywidgets as w
 
-        style = {"description_width": "120px"}
-        lay = w.Layout(width="440px")
+        style = {"description_width": "110px"}
+        lay = w.Layout(width="400px")
 
         def sel(name: str, options: list, tip: str) -> Any:
             s = w.SelectionSlider(options=options, description=name, style=style, layout=lay,
@@ -300,7 +301,7 @@ class Explorer:
             self.f_number = sel("f-number", _options((*F_STOPS, math.inf), n0 if math.isfinite(n0) else None,
                                                      _f_label),
                                 "f-number N = focal length / aperture diameter; third stops")
-            self.focal_length = sel("focal length (mm)",
+            self.focal_length = sel("focal length",
                                     _options(FOCAL_LENGTHS_MM, self.focal_length_mm(), lambda f: f"{f:.3g} mm"),
                                     f"focal length on a {self.sensor_width_mm:g} mm wide sensor "
                                     "(sets the field of view; keeps the f-number)")
@@ -322,16 +323,18 @@ class Explorer:
         self.exposure = w.FloatSlider(value=0.0, min=-8, max=8, step=0.25, description="exposure (EV)",
                                       style=style, layout=lay, tooltip="stops over the base exposure; "
                                       "re-tonemaps without rendering")
+        self.exposure.add_class("lentis-exposure")
         self.spp = sel("samples / pixel", [(str(n), n) for n in sorted({1 << k for k in range(13)} | {spp})],
                        "samples per pixel of the final image")
         self.peaking = w.Checkbox(value=peaking, description="focus peaking", indent=False,
                                   tooltip="mark (green) the pixels whose blur circle is under one pixel")
         self._build_display_widgets(w)
 
-    def _build_focus_widgets(self, w: Any, style: dict, lay: Any) -> None:
+    def _build_focus_widgets(self, w: Any, style: dict, _lay: Any) -> None:
         u = self.unit
+        lay = w.Layout(width="800px")        # a long focus track, like a focus ring
         self.focus = w.FloatText(value=self.state["focus_distance"], description=f"focus ({u})", style=style,
-                                 layout=w.Layout(width="260px"),
+                                 layout=w.Layout(width="300px"),
                                  tooltip=f"focus distance along the view axis, {u}; type a value")
         self.focus.add_class("lentis-focus")
         self.focus_slider = w.IntSlider(value=0, min=0, max=FOCUS_POSITIONS, readout=False,
@@ -367,12 +370,13 @@ class Explorer:
         self.status = w.HTML(value="")
         self.status.add_class("lentis-status")
         self.progress = w.FloatProgress(value=0.0, min=0.0, max=1.0, description="0 / 0 spp",
-                                        style={"description_width": "120px"}, layout=w.Layout(width="440px"))
+                                        style={"description_width": "110px"}, layout=w.Layout(width="400px"))
         self.progress.add_class("lentis-progress")
         lens = [c for c in (self.f_number, self.focal_length, self.aperture) if c is not None]
-        left = w.VBox(lens + [self.focus_slider, self.focus_fine, w.HBox([self.focus, self.focus_object])])
+        left = w.VBox(lens + [self.focus, self.focus_object])
         right = w.VBox([self.blades, self.blade_rotation, self.exposure, self.spp, self.peaking])
-        self.widget = w.VBox([self.badge, self.frame, self.readout, w.HBox([left, right]),
+        self.widget = w.VBox([self.badge, self.frame, self.readout, self.focus_slider, self.focus_fine,
+                              w.HBox([left, right]),
                               w.HBox([self.progress, self.status])])
         self.widget.add_class("lentis-explorer")
 
@@ -504,8 +508,8 @@ class Explorer:
             lens = f"<b>Ø {d:.4g} {u}</b> (lens radius {s['aperture']:.4g})"
         attrs = " ".join(f'data-{k}="{html.escape(v)}"' for k, v in data.items())
         return (f'<span class="lentis-values" {attrs}>{lens} · focus <b>{s["focus_distance"]:.4g} {u}</b>'
-                f' · sharp {_fmt(near, u)} to {_fmt(far, u)} (circle of confusion {self.coc_mm:g} mm on '
-                f'{self.sensor_width_mm:g} mm) · click the image to focus</span>')
+                f'<br>sharp from {_fmt(near, u)} to {_fmt(far, u)} (circle of confusion {self.coc_mm:g} mm '
+                f'on a {self.sensor_width_mm:g} mm wide film) · click the image to focus there</span>')
 
     # -- click to focus ------------------------------------------------------------
     def focus_at(self, x: float, y: float) -> float:
@@ -527,7 +531,8 @@ class Explorer:
         try:
             self.focus_at(event.get("dataX", -1), event.get("dataY", -1))
         except ValueError as e:
-            self.status.value = html.escape(str(e))
+            self._note = str(e)
+            self._show_status()
 
     # -- rendering -------------------------------------------------------------------
     def refresh(self) -> None:
@@ -546,9 +551,16 @@ class Explorer:
         self.progress.description = f"{int(done)} / {total} spp"
 
     def _on_state(self, text: str) -> None:
-        busy = text == "rendering"
-        self.status.value = (f'<span class="lentis-state" data-state="{html.escape(text.split(":")[0])}">'
-                             f'{"⏳ rendering" if busy else html.escape(text)}</span> {self._shown_text()}')
+        self._state_text, self._note = text, ""
+        self._show_status()
+
+    def _show_status(self) -> None:
+        w, text = self.worker, self._state_text
+        shown = "⏳ rendering" if text == "rendering" else html.escape(text)
+        note = f" · <i>{html.escape(self._note)}</i>" if self._note else ""
+        self.status.value = (f'<span class="lentis-state" data-state="{html.escape(text.split(":")[0])}" '
+                             f'data-started="{w.started}" data-cancelled="{w.cancelled}">'
+                             f'{shown}</span> {self._shown_text()}{note}')
 
     def _shown_text(self) -> str:
         i = self.shown
@@ -563,7 +575,7 @@ class Explorer:
             self.progress.description = f"{info['spp']} / {info['spp_total']} spp"
         self._show()
         if self.worker.busy:
-            self._on_state("rendering")
+            self._show_status()
 
     def exposure_value(self, hdr: Optional[np.ndarray] = None) -> float:
         """The numeric exposure of the display: base (auto or given) times 2**EV."""
