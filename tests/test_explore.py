@@ -407,6 +407,10 @@ def test_focus_peaking_marks_the_sharp_pixels(explorer):
     on = {n: marked[obj == names.index(n)].mean() for n in ("sphere 3", "sphere 1", "sphere 7")}
     assert on["sphere 3"] > 0.3 and on["sphere 1"] == 0 and on["sphere 7"] == 0, on
     assert not marked[obj == -1].any()            # the sky is never "sharp"
+    from lentis.explore import dof_limits
+
+    near, far = dof_limits(ex.state["focus_distance"], 0.025, ex.state["fov"], 1 / 240)  # the 1-pixel limits
+    assert f"from {near:.3g} units to {far:.3g} units" in ex.readout.value
     ex.peaking.value = False
     assert np.allclose(ex.display, plain)
 

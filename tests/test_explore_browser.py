@@ -253,7 +253,11 @@ def test_readouts_at_start_are_the_scene_camera(browser, panel):
 
 
 def test_screenshot_of_the_panel(browser, panel, tmp_path):
-    """The panel as it opens, focus peaking on (the README's picture)."""
+    """The panel as it opens (the README's picture), then with focus peaking on."""
+    plain = tmp_path / "explore_panel.png"
+    assert browser.find_element(By.CSS_SELECTOR, ".lentis-explorer").screenshot(str(plain))
+    if os.environ.get("LENTIS_SCREENSHOT"):
+        shutil.copyfile(plain, REPO / "docs" / "explore_panel.png")
     box = browser.find_element(By.CSS_SELECTOR, ".lentis-explorer .widget-checkbox input")
     src = _state(browser)["src"]
     box.click()
@@ -261,16 +265,14 @@ def test_screenshot_of_the_panel(browser, panel, tmp_path):
     while _state(browser)["src"] == src and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(0.3)
-    shot = tmp_path / "explore_panel.png"
+    shot = tmp_path / "explore_panel_peaking.png"
     assert browser.find_element(By.CSS_SELECTOR, ".lentis-explorer").screenshot(str(shot))
     box.click()
     png = lt.read_image(shot)
     assert png.shape[1] >= W and png.shape[0] >= H and png.std() > 0.05
     # the peaking overlay's green is in the picture
     green = (png[..., 1] > 0.8) & (png[..., 0] < 0.6) & (png[..., 2] < 0.6)
-    assert green.sum() > 100
-    if os.environ.get("LENTIS_SCREENSHOT"):
-        shutil.copyfile(shot, REPO / "docs" / "explore_panel.png")
+    assert green.sum() > 100 and "peaking: blur under 1 pixel" in _values(browser)["text"]
     assert _state(browser)["started"] == 1            # peaking re-tonemaps, it does not render
 
 

@@ -369,7 +369,7 @@ class Explorer:
         self.readout.add_class("lentis-readout")
         self.status = w.HTML(value="")
         self.status.add_class("lentis-status")
-        self.progress = w.FloatProgress(value=0.0, min=0.0, max=1.0, description="0 / 0 spp",
+        self.progress = w.FloatProgress(value=0.0, min=0.0, max=1.0, description=f"0 / {self.state['spp']} spp",
                                         style={"description_width": "110px"}, layout=w.Layout(width="400px"))
         self.progress.add_class("lentis-progress")
         lens = [c for c in (self.f_number, self.focal_length, self.aperture) if c is not None]
@@ -444,7 +444,7 @@ class Explorer:
         for name, ctl in self._controls.items():
             ctl.widget.observe(lambda ch, name=name: self._from_widget(name, ch["new"]), names="value")
         self.exposure.observe(lambda _c: self._show(), names="value")
-        self.peaking.observe(lambda _c: self._show(), names="value")
+        self.peaking.observe(lambda _c: (self._show(), self._sync()), names="value")
 
     def _from_widget(self, name: str, value: Any) -> None:
         """A control moved (user, browser echo or code): change the state only if it means a change."""
@@ -507,9 +507,15 @@ class Explorer:
         else:
             lens = f"<b>Ø {d:.4g} {u}</b> (lens radius {s['aperture']:.4g})"
         attrs = " ".join(f'data-{k}="{html.escape(v)}"' for k, v in data.items())
+        peak = ""
+        if self.peaking.value:                   # the overlay's criterion: blur under one pixel
+            px = self.sensor_width_mm / self.scene.width
+            pn, pf = dof_limits(s["focus_distance"], s["aperture"], s["fov"], 1 / self.scene.width)
+            peak = (f'<br><span style="color:#2a2">■</span> peaking: blur under 1 pixel ({px:.3g} mm on the '
+                    f'film at this size), from {_fmt(pn, u)} to {_fmt(pf, u)}')
         return (f'<span class="lentis-values" {attrs}>{lens} · focus <b>{s["focus_distance"]:.4g} {u}</b>'
                 f'<br>sharp from {_fmt(near, u)} to {_fmt(far, u)} (circle of confusion {self.coc_mm:g} mm '
-                f'on a {self.sensor_width_mm:g} mm wide film) · click the image to focus there</span>')
+                f'on a {self.sensor_width_mm:g} mm wide film) · click the image to focus there{peak}</span>')
 
     # -- click to focus ------------------------------------------------------------
     def focus_at(self, x: float, y: float) -> float:
