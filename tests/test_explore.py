@@ -466,3 +466,17 @@ def test_progressive_worker_without_widgets():
     finally:
         w.close()
     assert not w.alive
+
+
+def test_set_from_code_offers_an_exact_value(explorer):
+    ex = explorer(physical=True, spp=2)
+    assert ex.wait(WAIT)
+    assert ex.set(aperture=0.013) and not ex.set(aperture=0.013)     # the second is no change
+    assert ex.f_number.value == pytest.approx(0.05 / 0.026) and ex.f_number.label == "f/1.9"
+    assert len(ex.f_number.options) == 30 and ex.state["aperture"] == 0.013
+    ex.set(focus_on="sphere 2")
+    assert ex.focus_object.value == "sphere 2"
+    assert ex.state["focus_distance"] == ex.scene.camera.depth_of(ex.scene.object_named("sphere 2").center)
+    assert ex.wait(WAIT) and ex.started <= 3 and ex.shown["settings"] == ex.settings   # requests coalesce
+    with pytest.raises(ValueError, match="unknown state key"):
+        ex.set(focal=3)

@@ -125,6 +125,18 @@ def _f_label(n: float) -> str:
     return "pinhole" if math.isinf(n) else f"f/{n:.2g}" if n < 10 else f"f/{n:.0f}"
 
 
+def _mm(f: float) -> str:
+    return f"{f:.3g} mm"
+
+
+def _diameter(a: float) -> str:
+    return f"Ø {2 * a:.3g}" if a else "pinhole"
+
+
+def _degrees(r: float) -> str:
+    return f"{r:g}°"
+
+
 def _fmt(x: float, unit: str) -> str:
     return "∞" if math.isinf(x) else f"{x:.3g} {unit}"
 
@@ -139,6 +151,7 @@ class _Control(NamedTuple):
     widget: Any
     to_state: Callable[[Any], Optional[dict[str, Any]]]
     shown: Callable[[], Any]
+    label: Callable[[float], str] = lambda v: f"{v:.6g}"     # for an exact value offered later
 
 
 def _options(values: Sequence[float], exact: Optional[float], label: Callable[[float], str]) -> list:
@@ -302,23 +315,22 @@ class Explorer:
                                                      _f_label),
                                 "f-number N = focal length / aperture diameter; third stops")
             self.focal_length = sel("focal length",
-                                    _options(FOCAL_LENGTHS_MM, self.focal_length_mm(), lambda f: f"{f:.3g} mm"),
+                                    _options(FOCAL_LENGTHS_MM, self.focal_length_mm(), _mm),
                                     f"focal length on a {self.sensor_width_mm:g} mm wide sensor "
                                     "(sets the field of view; keeps the f-number)")
         else:
             a0 = st["aperture"] if st["aperture"] > 0 else st["focus_distance"] / 40
             top = max_aperture if max_aperture is not None else max(4 * a0, st["focus_distance"] / 20)
             ladder = [0.0] + [a0 * 2 ** (k / 6) for k in range(-30, 31) if a0 * 2 ** (k / 6) <= top * (1 + 1e-9)]
-            self.aperture = sel(f"aperture Ø ({u})", _options(ladder, st["aperture"],
-                                                              lambda a: f"Ø {2 * a:.3g}" if a else "pinhole"),
+            self.aperture = sel(f"aperture Ø ({u})", _options(ladder, st["aperture"], _diameter),
                                 f"lens diameter in scene units ({u}); 2 x camera.aperture (the radius); "
                                 "steps of a third stop")
         self._build_focus_widgets(w, style, lay)
         cam = self.scene.camera
         self.blades = sel("blades", [(("round" if b == 0 else str(b)), b) for b in
                                      sorted({0, *range(3, 13), cam.blades})], "aperture blades: 0 is round")
-        self.blade_rotation = sel("blade rotation", _options(range(0, 360, 5), st["blade_rotation"],
-                                                             lambda r: f"{r:g}°"),
+        self.blade_rotation = sel("blade rotation", _options([float(r) for r in range(0, 360, 5)],
+                                                             st["blade_rotation"], _degrees),
                                   "rotation of the aperture polygon, degrees counter-clockwise")
         self.exposure = w.FloatSlider(value=0.0, min=-8, max=8, step=0.25, description="exposure (EV)",
                                       style=style, layout=lay, tooltip="stops over the base exposure; "
@@ -403,15 +415,16 @@ class Explorer:
             "focus_object": _Control(self.focus_object, self._focus_object_change, lambda: s["focus_on"] or ""),
             "blades": _Control(self.blades, lambda b: {"blades": b}, lambda: s["blades"]),
             "blade_rotation": _Control(self.blade_rotation, lambda r: {"blade_rotation": r},
-                                       lambda: s["blade_rotation"]),
+                                       lambda: s["blade_rotation"], _degrees),
             "spp": _Control(self.spp, lambda n: {"spp": n}, lambda: s["spp"]),
         }
         if self.physical:
             c["f_number"] = _Control(self.f_number, lambda n: {"aperture": self._focal_scene() / (2 * n)},
-                                     lambda: self.f_number_value())
-            c["focal_length"] = _Control(self.focal_length, self._focal_length_change, self.focal_length_mm)
+                                     lambda: self.f_number_value(), _f_label)
+            c["focal_length"] = _Control(self.focal_length, self._focal_length_change, self.focal_length_mm,
+                                         _mm)
         else:
-            c["aperture"] = _Control(self.aperture, lambda a: {"aperture": a}, lambda: s["aperture"])
+            c["aperture"] = _Control(self.aperture, lambda a: {"aperture": a}, lambda: s["aperture"], _diameter)
         return c
 
     def _focus_object_change(self, name: str) -> Optional[dict[str, Any]]:
@@ -434,8 +447,11 @@ class Explorer:
         if hasattr(ctl.widget, "options") and not isinstance(v, str):
             near = _nearest_option(ctl.widget, v)
             if near is None:                     # an exact value set from code: offer it
-                label = f"{v:.6g}"
-                ctl.widget.options = sorted([*ctl.widget.options, (label, v)], key=lambda o: o[1])
+                was, self._syncing = self._syncing, True
+                try:
+                    ctl.widget.options = _options([o[1] for o in ctl.widget.options], v, ctl.label)
+                finally:
+                    self._syncing = was
                 near = v
             return near
         return v
@@ -466,6 +482,8 @@ class Explorer:
         unknown = set(change) - set(self.state)
         if unknown:
             raise ValueError(f"unknown state key(s) {sorted(unknown)}; allowed: {sorted(self.state)}")
+        if "focus_on" in change and "focus_distance" not in change:     # focus on a named object
+            change.update(self._focus_object_change(change["focus_on"] or ""))
         new = {**self.state, **change}
         if "focus_distance" in change and new["focus_distance"] != self.state["focus_distance"] \
                 and "focus_on" not in change:
