@@ -267,12 +267,13 @@ def test_screenshot_of_the_panel(browser, panel, tmp_path):
     time.sleep(0.3)
     shot = tmp_path / "explore_panel_peaking.png"
     assert browser.find_element(By.CSS_SELECTOR, ".lentis-explorer").screenshot(str(shot))
+    assert "peaking: blur under 1 pixel" in _values(browser)["text"]
     box.click()
     png = lt.read_image(shot)
     assert png.shape[1] >= W and png.shape[0] >= H and png.std() > 0.05
     # the peaking overlay's green is in the picture
     green = (png[..., 1] > 0.8) & (png[..., 0] < 0.6) & (png[..., 2] < 0.6)
-    assert green.sum() > 100 and "peaking: blur under 1 pixel" in _values(browser)["text"]
+    assert green.sum() > 100
     assert _state(browser)["started"] == 1            # peaking re-tonemaps, it does not render
 
 
@@ -290,6 +291,7 @@ def test_click_focuses_on_the_object_under_the_cursor(browser, panel):
     while _values(browser)["focus"] == scene.focus_distance() and time.monotonic() < deadline:
         time.sleep(0.05)
     got = _values(browser)["focus"]
+    print(f"click at pixel ({i}, {j}) on sphere 1: focus {got:.6g} m, analytic hit depth {expected:.6g} m")
     assert got == pytest.approx(expected, rel=0.01), (got, expected)
     assert _settle(browser, t0) < SETTLE + 1
     assert _selected(browser) == "(focus distance)"
