@@ -37,7 +37,7 @@ import lentis as lt
 
 OUT = Path(__file__).parent / "results"
 REPO = Path(__file__).resolve().parent.parent
-DEPTHS = (4, 8, 16, 32, 64, 128, 256)
+DEPTHS = (4, 8, 16, 32, 64, 128, 256, 512, 1024)
 ENV1 = lt.Environment.constant(1.0)
 
 
@@ -115,10 +115,13 @@ def main(spp: int = 64) -> dict:
               "The deficit halves per doubling of the cap at first (paths that undergo TIR for a while, then "
               "leave), then falls faster.",
               f"- Cost: where paths do leave, a higher cap is nearly free (codermind4 blob: "
-              f"{tm['codermind4 blob'][256] / tm['codermind4 blob'][32]:.1f}x the time of cap 32 at cap 256); "
-              f"where they are trapped forever the time grows with the cap (sphere: "
-              f"{tm['sphere, inside'][256] / tm['sphere, inside'][32]:.1f}x) and no cap removes the deficit "
+              f"{tm['codermind4 blob'][default] / tm['codermind4 blob'][32]:.1f}x the time of cap 32 at cap "
+              f"{default}); where they are trapped forever the time grows with the cap (sphere: "
+              f"{tm['sphere, inside'][default] / tm['sphere, inside'][32]:.1f}x) and no cap removes the deficit "
               "(the physics of a perfect sphere: those pixels are black).",
+              "- Blob shading normals are the gradient of the true field (in both methods); with them more "
+              f"paths stay in the codermind4 blob by total internal reflection than with the zone field's "
+              f"normals, which had a deficit of 2.0e-04 at 256: now {cm[256]:.1e} at 256.",
               f"- So the default is now {default}"
               + (f" (codermind4 blob deficit {cm[default]:.1e})" if default in cm else "")
               + ": it meets the bar on these scenes at a small cost, while a camera inside a sphere pays the "

@@ -10,8 +10,8 @@
 // Options::rr_depth on (unbiased), and a hard cap of Options::max_depth path
 // vertices (default 1024) as a guard: a path that reaches the cap adds nothing
 // more. Lossless dielectrics keep a throughput of 1, so only the cap ends
-// their paths; its bias is measured in benchmarks/depth_bias.py (3e-4 of the
-// radiance of the tutorial's glass blob at 1024, 1.3e-3 at 256, where shading
+// their paths; its bias is measured in benchmarks/depth_bias.py (2e-4 of the
+// radiance of the tutorial's glass blob at 1024, 1.1e-3 at 256, where shading
 // with the true field's normals traps more paths by total internal
 // reflection than the zone normals did).
 //

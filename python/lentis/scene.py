@@ -674,7 +674,7 @@ class Scene(_Replace):
         Hard cap on path vertices. Russian roulette on the throughput ends
         most paths earlier, but lossless glass keeps a throughput of 1, so
         the cap is what ends those; at 1024 its bias on the tutorial's glass
-        blob is 3e-4 of the radiance (benchmarks/results/depth_bias.md).
+        blob is 2e-4 of the radiance (benchmarks/results/depth_bias.md).
     rr_depth : int
         Depth from which Russian roulette on the throughput starts.
     shadows : {"opaque", "transmissive"}
