@@ -181,14 +181,15 @@ PYBIND11_MODULE(_core, m) {
             check_material(s, mat, "sphere.material");
             check_finite(r, "sphere.radius");
             if (!(r > 0)) throw py::value_error("sphere.radius must be > 0");
-            s.spheres.push_back({vec(c, "sphere.center"), r, mat, id, 1.0 / r});
+            s.shapes.spheres.push_back({vec(c, "sphere.center"), r, mat, id, 1.0 / r});
             s.dirty = true;
         })
         .def("add_plane", [](Scene& s, A3 p, A3 n, int mat, int id) {
             check_material(s, mat, "plane.material");
             Vec3 nn = normalize(vec(n, "plane.normal"));
             if (length_sq(nn) == 0) throw py::value_error("plane.normal must be non-zero");
-            s.planes.push_back({vec(p, "plane.point"), nn, mat, id});
+            s.shapes.planes.push_back({vec(p, "plane.point"), nn, mat, id});
+            s.dirty = true;
         })
         .def("add_blob", [](Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> centers,
                             py::array_t<double, py::array::c_style | py::array::forcecast> strengths,
@@ -214,7 +215,7 @@ PYBIND11_MODULE(_core, m) {
             b.method = BlobMethod(method); b.tolerance = tolerance;
             b.material = mat; b.object_id = id;
             b.prepare();
-            s.blobs.push_back(std::move(b));
+            s.shapes.blobs.push_back(std::move(b));
             s.dirty = true;
         })
         .def("add_light", [](Scene& s, A3 p, A3 power, bool inverse_square) {
@@ -400,7 +401,8 @@ PYBIND11_MODULE(_core, m) {
             return py::make_tuple(to_tuple(L), out);
         })
         .def("field", [](const Scene& s, int blob, A3 p) {
-            if (blob < 0 || blob >= int(s.blobs.size())) throw py::value_error("blob index out of range");
-            return s.blobs[blob].field(vec(p, "point")) * s.blobs[blob].threshold;
+            const auto& blobs = s.shapes.blobs;
+            if (blob < 0 || blob >= int(blobs.size())) throw py::value_error("blob index out of range");
+            return blobs[blob].field(vec(p, "point")) * blobs[blob].threshold;
         }, "The field (zone approximation or exact, per the blob's method) at a point.");
 }

@@ -57,9 +57,9 @@ MediumStack media_at(const Scene& scene, Vec3 p) {
         if (m.dielectric() && shape.contains(p))
             inside.push_back({shape.size(), {shape.object_id, m.ior, m.absorption}});
     };
-    for (const auto& s : scene.spheres) consider(s);
-    for (const auto& s : scene.planes) consider(s);
-    for (const auto& s : scene.blobs) consider(s);
+    scene.shapes.each([&](ShapeKind, const auto& list) {
+        for (const auto& shape : list) consider(shape);
+    });
     std::stable_sort(inside.begin(), inside.end(),
                      [](const Closed& a, const Closed& b) { return a.size > b.size; });
     MediumStack st;

@@ -29,22 +29,43 @@ struct Options {
     ShadowMode shadows = ShadowMode::Opaque;
 };
 
-// Per-thread mutable state of the queries (no allocation per ray).
-struct ThreadScratch {
-    BlobScratch blob;
+// The table of shape kinds: one list per kind, and the two places that
+// name every kind (each, visit). A new shape adds its file (the interface
+// in shapes/sphere.hpp), a line in each and in visit, and its Python dataclass.
+struct Shapes {
+    std::vector<Sphere> spheres;
+    std::vector<Plane> planes;
+    std::vector<Blob> blobs;
+
+    // f(kind, list) for every kind, in ShapeKind order
+    template <class F>
+    void each(F&& f) const {
+        f(ShapeKind::Sphere, spheres);
+        f(ShapeKind::Plane, planes);
+        f(ShapeKind::Blob, blobs);
+    }
+    // f(shape) for one primitive
+    template <class F>
+    decltype(auto) visit(PrimRef p, F&& f) const {
+        switch (p.kind) {
+            case ShapeKind::Sphere: return f(spheres[p.index]);
+            case ShapeKind::Plane: return f(planes[p.index]);
+            case ShapeKind::Blob: break;
+        }
+        return f(blobs[p.index]);
+    }
 };
 
 struct Scene {
     Camera camera;
     std::vector<Material> materials;
-    std::vector<Sphere> spheres;
-    std::vector<Plane> planes;
-    std::vector<Blob> blobs;
+    Shapes shapes;
     std::vector<PointLight> lights;
     Environment env;
     Options options;
-    // bounding-sphere hierarchy over spheres (items 0..S-1) and blobs (S..);
-    // planes are unbounded and tested one by one
+    // the primitives with a bounding sphere, in the order of the object
+    // tree's items, and the unbounded ones (planes), tested one by one
+    std::vector<PrimRef> bounded, unbounded;
     SphereTree bvh;
     bool dirty = true;  // objects changed since the hierarchy was built
     static constexpr int kDirect = 4;  // up to this many bounded objects, no tree walk
@@ -52,39 +73,45 @@ struct Scene {
     // Builds the object hierarchy; done by the bindings before any query.
     void prepare() {
         dirty = false;
+        bounded.clear();
+        unbounded.clear();
         std::vector<Vec3> c;
-        std::vector<double> r, w;
-        for (const auto& s : spheres) { c.push_back(s.center); r.push_back(s.radius); w.push_back(0); }
-        for (const auto& b : blobs) { c.push_back(b.bound_center); r.push_back(std::max(b.bound_radius, 0.0)); w.push_back(0); }
-        bvh.build(c, r, w);
+        std::vector<double> r;
+        shapes.each([&](ShapeKind kind, const auto& list) {
+            for (int i = 0; i < int(list.size()); ++i) {
+                Vec3 bc;
+                double br;
+                if (list[i].bounding_sphere(bc, br)) {
+                    bounded.push_back({kind, i});
+                    c.push_back(bc);
+                    r.push_back(br);
+                } else {
+                    unbounded.push_back({kind, i});
+                }
+            }
+        });
+        bvh.build(c, r, std::vector<double>(c.size(), 0.0));
+    }
+
+    double distance(PrimRef p, const Ray& r, double tmax, ThreadScratch& s) const {
+        return shapes.visit(p, [&](const auto& shape) { return shape.intersect(r, 0.0, tmax, s); });
     }
 
     // Closest hit with t in (0, tmax); false when nothing is hit.
     bool intersect(const Ray& r, double tmax, Hit& h, ThreadScratch& s) const {
         double best = tmax;
-        int kind = -1, prim = -1;
-        const int ns = int(spheres.size());
-        auto test = [&](int i) {
-            if (i < ns) {
-                double t = spheres[i].intersect(r, 0.0, best);
-                if (t < best) { best = t; kind = 0; prim = i; }
-            } else {
-                double t = blobs[i - ns].intersect(r, 0.0, best, s.blob);
-                if (t < best) { best = t; kind = 2; prim = i - ns; }
-            }
+        PrimRef found{ShapeKind::Sphere, -1};
+        auto test = [&](PrimRef p) {
+            double t = distance(p, r, best, s);
+            if (t < best) { best = t; found = p; }
         };
-        for_bounded(r, &best, test);
-        for (size_t i = 0; i < planes.size(); ++i) {
-            double t = planes[i].intersect(r, 0.0, best);
-            if (t < best) { best = t; kind = 1; prim = int(i); }
-        }
-        if (kind < 0) return false;
+        for_bounded(r, &best, [&](int i) { test(bounded[i]); });
+        for (PrimRef p : unbounded) test(p);
+        if (found.index < 0) return false;
         h.t = best;
-        h.kind = ShapeKind(kind);
-        h.prim = prim;
-        if (kind == 0) spheres[prim].fill(r, best, h);
-        else if (kind == 1) planes[prim].fill(r, best, h);
-        else blobs[prim].fill(r, best, h);
+        h.kind = found.kind;
+        h.prim = found.index;
+        shapes.visit(found, [&](const auto& shape) { shape.fill(r, best, h); });
         return true;
     }
 
@@ -92,14 +119,12 @@ struct Scene {
     // query of opaque shadows, which needs neither the closest hit nor its
     // surface data, so it stops at the first hit found.
     bool occluded(const Ray& r, double tmax, ThreadScratch& s) const {
-        for (const Plane& p : planes)
-            if (p.intersect(r, 0.0, tmax) < tmax) return true;
-        const int ns = int(spheres.size());
+        for (PrimRef p : unbounded)
+            if (distance(p, r, tmax, s) < tmax) return true;
         bool found = false;
         double limit = tmax;  // -inf once something is found: then no object or node passes
         for_bounded(r, &limit, [&](int i) {
-            if (!found && (i < ns ? spheres[i].intersect(r, 0.0, tmax)
-                                  : blobs[i - ns].intersect(r, 0.0, tmax, s.blob)) < tmax) {
+            if (!found && distance(bounded[i], r, tmax, s) < tmax) {
                 found = true;
                 limit = -kInf;
             }
@@ -107,12 +132,12 @@ struct Scene {
         return found;
     }
 
-    // Calls f(i) for every bounded object (spheres 0..S-1, then blobs) that
-    // the ray may meet in (0, *tmax), reading *tmax afresh as f lowers it. A
-    // handful of objects costs less tested in turn than through the tree.
+    // Calls f(i) for every bounded primitive that the ray may meet in
+    // (0, *tmax), reading *tmax afresh as f lowers it. A handful of objects
+    // costs less tested in turn than through the tree.
     template <class F>
     void for_bounded(const Ray& r, const double* tmax, F&& f) const {
-        const int n = int(spheres.size() + blobs.size());
+        const int n = int(bounded.size());
         if (n <= kDirect) {
             for (int i = 0; i < n && *tmax > 0; ++i) f(i);
         } else {
@@ -121,20 +146,10 @@ struct Scene {
     }
 
     int material_of(const Hit& h) const {
-        switch (h.kind) {
-            case ShapeKind::Sphere: return spheres[h.prim].material;
-            case ShapeKind::Plane: return planes[h.prim].material;
-            case ShapeKind::Blob: return blobs[h.prim].material;
-        }
-        return 0;
+        return shapes.visit({h.kind, h.prim}, [](const auto& shape) { return shape.material; });
     }
     int object_of(const Hit& h) const {
-        switch (h.kind) {
-            case ShapeKind::Sphere: return spheres[h.prim].object_id;
-            case ShapeKind::Plane: return planes[h.prim].object_id;
-            case ShapeKind::Blob: return blobs[h.prim].object_id;
-        }
-        return -1;
+        return shapes.visit({h.kind, h.prim}, [](const auto& shape) { return shape.object_id; });
     }
 };
 

@@ -113,39 +113,11 @@
 
 #include "../bvh.hpp"
 #include "hit.hpp"
+#include "scratch.hpp"
 
 namespace lentis {
 
 enum class BlobMethod : int { Zones = 0, Exact = 1 };
-
-struct BlobEvent {
-    double t;
-    double a, b, c;  // increments of the quadratic's coefficients at t
-};
-
-// exact: an entry of a segment bound (a tree node bounded as a whole)
-struct BlobBoundItem {
-    double err;  // the bound minus the node's monopole value: what opening may gain
-    double hi;   // the node's share of the bound
-    int node;
-};
-
-// exact: a source summed exactly in a window, as seen along the ray
-struct BlobNear {
-    double w;   // normalised weight
-    double tc;  // ray parameter of the closest approach
-    double b2;  // squared distance of the closest approach
-    int index;  // in tree order
-};
-
-struct BlobScratch {
-    std::vector<BlobEvent> events;     // zones: shell crossings
-    std::vector<BlobEvent> exits, merged;  // zones: one source's exit crossings; merge buffer
-    std::vector<size_t> blocks;        // zones: where each source's sorted crossings start
-    std::vector<BlobBoundItem> heap;   // exact: nodes of the segment bound
-    std::vector<BlobNear> near;        // exact: the near list of a window
-    long long unresolved = 0;          // exact: rays given up at the iteration cap (returned as misses)
-};
 
 // exact: one sign's weights (0 positive, 1 negative, as magnitudes) of a
 // tree node, with what a traversal needs on one cache line
@@ -306,8 +278,15 @@ struct Blob {
     // the true gradient to rounding; see the header for why not a tree sum.
     Vec3 shading_normal(Vec3 p) const { return normalize(-exact_gradient(p)); }
 
-    double intersect(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const {
+    bool bounding_sphere(Vec3& c, double& r) const {
+        c = bound_center;
+        r = std::max(bound_radius, 0.0);
+        return true;
+    }
+
+    double intersect(const Ray& r, double tmin, double tmax, ThreadScratch& thread) const {
         if (bound_radius < 0) return kInf;
+        BlobScratch& scratch = thread.blob;
         // reject rays that miss the bounding sphere
         Vec3 oc = r.o - bound_center;
         double b = dot(oc, r.d);

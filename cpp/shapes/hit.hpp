@@ -8,6 +8,12 @@ namespace lentis {
 // kind of primitive, for dispatch after the closest hit is known
 enum class ShapeKind : int { Sphere = 0, Plane = 1, Blob = 2 };
 
+// one primitive: its kind and its index within the kind's list (scene.hpp)
+struct PrimRef {
+    ShapeKind kind;
+    int index;
+};
+
 struct Hit {
     double t = kInf;
     Vec3 p;            // hit point

@@ -1,7 +1,14 @@
-// sphere.hpp - ray-sphere intersection.
+// sphere.hpp - spheres and planes.
+//
+// Every shape offers the same interface to the scene's table (scene.hpp):
+// intersect(ray, tmin, tmax, scratch) -> t or kInf, fill(ray, t, hit),
+// contains(p), size() (for the nesting order of media), bounding_sphere(c, r)
+// (false for unbounded shapes, which the object tree leaves out), and the
+// material and object_id fields.
 #pragma once
 
 #include "hit.hpp"
+#include "scratch.hpp"
 
 namespace lentis {
 
@@ -32,6 +39,10 @@ struct Sphere {
         return kInf;
     }
 
+    double intersect(const Ray& r, double tmin, double tmax, ThreadScratch&) const {
+        return intersect(r, tmin, tmax);
+    }
+
     // Completes a hit at distance t: the point is re-projected onto the
     // sphere, which removes the error that t * d accumulated.
     void fill(const Ray& r, double t, Hit& h) const {
@@ -47,6 +58,7 @@ struct Sphere {
 
     bool contains(Vec3 p) const { return length_sq(p - center) < radius * radius; }
     double size() const { return radius; }
+    bool bounding_sphere(Vec3& c, double& r) const { c = center; r = radius; return true; }
 };
 
 struct Plane {
@@ -61,6 +73,9 @@ struct Plane {
         double t = dot(point - r.o, normal) / denom;
         return (t > tmin && t < tmax) ? t : kInf;
     }
+    double intersect(const Ray& r, double tmin, double tmax, ThreadScratch&) const {
+        return intersect(r, tmin, tmax);
+    }
 
     void fill(const Ray& r, double t, Hit& h) const {
         Vec3 p = r.at(t);
@@ -72,6 +87,7 @@ struct Plane {
 
     bool contains(Vec3 p) const { return dot(p - point, normal) < 0; }
     double size() const { return kInf; }
+    bool bounding_sphere(Vec3&, double&) const { return false; }
 };
 
 }  // namespace lentis

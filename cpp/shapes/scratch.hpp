@@ -1,0 +1,45 @@
+// scratch.hpp - per-thread mutable state of the ray queries: lists whose
+// capacity is reused from ray to ray, so that no query allocates after
+// warm-up. Every shape's intersect() takes the ThreadScratch; only blobs use it.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+namespace lentis {
+
+// zones: a shell crossing, and the increments of the quadratic's coefficients at it
+struct BlobEvent {
+    double t;
+    double a, b, c;
+};
+
+// exact: an entry of a segment bound (a tree node bounded as a whole)
+struct BlobBoundItem {
+    double err;  // the bound minus the node's monopole value: what opening may gain
+    double hi;   // the node's share of the bound
+    int node;
+};
+
+// exact: a source summed exactly in a window, as seen along the ray
+struct BlobNear {
+    double w;   // normalised weight
+    double tc;  // ray parameter of the closest approach
+    double b2;  // squared distance of the closest approach
+    int index;  // in tree order
+};
+
+struct BlobScratch {
+    std::vector<BlobEvent> events;     // zones: shell crossings
+    std::vector<BlobEvent> exits, merged;  // zones: one source's exit crossings; merge buffer
+    std::vector<size_t> blocks;        // zones: where each source's sorted crossings start
+    std::vector<BlobBoundItem> heap;   // exact: nodes of the segment bound
+    std::vector<BlobNear> near;        // exact: the near list of a window
+    long long unresolved = 0;          // exact: rays given up at the iteration cap (returned as misses)
+};
+
+struct ThreadScratch {
+    BlobScratch blob;
+};
+
+}  // namespace lentis
