@@ -157,7 +157,8 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
     const Options& opt = scene.options;
     Color L{0, 0, 0}, beta{1, 1, 1};
     MediumStack media = start;
-    auto log = [&](PathVertex v) { if (record) record->push_back(v); };
+    // the path record, built only when asked for (a vertex is 200 bytes)
+    auto log = [&](auto&& make) { if (record) record->push_back(make()); };
     for (int depth = 0; depth < opt.max_depth; ++depth) {
         // two sample dimensions per vertex, consumed whatever the branch
         double u_branch = sampler.get(), u_rr = sampler.get();
@@ -166,7 +167,7 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         if (media.absorbing()) beta *= hit ? vexp(-h.t * media.sigma()) : Color{0, 0, 0};
         if (!hit) {
             L += beta * scene.env.eval(r.d);
-            log({r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta});
+            log([&] { return PathVertex{r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta}; });
             break;
         }
         const Material& mat = scene.materials[scene.material_of(h)];
@@ -175,8 +176,8 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         if (cos_g == 0) {
             // exactly tangent: the ray touches the surface without crossing
             // it; continue past the touching point unchanged
-            log({r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
-                 mat.dielectric() ? mat.ior : media.ior(), 0, beta});
+            log([&] { return PathVertex{r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
+                                        mat.dielectric() ? mat.ior : media.ior(), 0, beta}; });
             r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
             continue;
         }
@@ -187,7 +188,8 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         const Ray incoming = r;
         Scatter sc = scatter(mat, h, r, ng_f, ns_f, entering, obj, u_branch, media);
         auto vertex = [&](PathEvent e, Color tp) {
-            return PathVertex{incoming.o, incoming.d, h.t, h.p, ns_f, obj, e, sc.n1, sc.n2, sc.fresnel, tp};
+            return [&, e, tp] { return PathVertex{incoming.o, incoming.d, h.t, h.p, ns_f, obj, e, sc.n1, sc.n2,
+                                                  sc.fresnel, tp}; };
         };
         if (sc.event == PathEvent::Shade) {
             L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);

@@ -13,6 +13,18 @@
 #include <cstdint>
 #include <limits>
 
+// Keeps a large function out of its callers: the shape table's visit
+// (scene.hpp) instantiates every kind's intersect in one switch, and an
+// inlined blob march there made GCC stop inlining the cheap sphere and plane
+// tests (8% of a sample's time on the dof and glass scenes).
+#if defined(__GNUC__) || defined(__clang__)
+#define LENTIS_NOINLINE __attribute__((noinline))
+#elif defined(_MSC_VER)
+#define LENTIS_NOINLINE __declspec(noinline)
+#else
+#define LENTIS_NOINLINE
+#endif
+
 namespace lentis {
 
 constexpr double kPi = 3.14159265358979323846;

@@ -1,0 +1,473 @@
+// blob_exact.hpp - the exact march of Blob (method "exact"): node and segment bounds, the
+// window with its Taylor far field, and the crossing (the declarations and their
+// derivations are in blob.hpp).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "blob.hpp"
+
+namespace lentis {
+
+inline double Blob::near_dist2(const Ray& r, double ta, double tb, Vec3 c) {
+    Vec3 rel = c - r.o;
+    double u = std::min(tb, std::max(ta, dot(rel, r.d)));
+    return length_sq(rel - u * r.d);
+}
+
+inline double Blob::far_dist2(const Ray& r, double ta, double tb, Vec3 c) {
+    return std::max(length_sq(r.at(ta) - c), length_sq(r.at(tb) - c));
+}
+
+inline void Blob::prepare_moments() {
+    const size_t n = centers.size();
+    ex.resize(n); ey.resize(n); ez.resize(n); ew.resize(n); eaw.resize(n);
+    for (size_t q = 0; q < n; ++q) {
+        int i = tree.order[q];
+        ex[q] = centers[i].x; ey[q] = centers[i].y; ez[q] = centers[i].z;
+        ew[q] = w[i]; eaw[q] = std::fabs(w[i]);
+    }
+    const int nn = int(tree.nodes.size());
+    for (auto& s : side) s.assign(nn, BlobNodeSide{});
+    for (int k = nn - 1; k >= 0; --k) {
+        const TreeNode& nd = tree.nodes[k];
+        for (int s = 0; s < 2; ++s) {
+            BlobNodeSide& M = side[s][k];
+            double W = 0, S2 = 0, rho = 0;
+            Vec3 m;
+            if (nd.count > 0) {
+                auto part = [&](int q) { return s == 0 ? std::max(ew[q], 0.0) : std::max(-ew[q], 0.0); };
+                for (int q = nd.first; q < nd.first + nd.count; ++q) {
+                    W += part(q); m += part(q) * Vec3{ex[q], ey[q], ez[q]};
+                }
+                if (W > 0) m = m / W;
+                for (int q = nd.first; q < nd.first + nd.count; ++q) {
+                    if (part(q) == 0) continue;
+                    double d2 = length_sq(Vec3{ex[q], ey[q], ez[q]} - m);
+                    S2 += part(q) * d2; rho = std::max(rho, std::sqrt(d2));
+                }
+                M.link = nd.first; M.count = nd.count;
+            } else {
+                const BlobNodeSide& L = side[s][k + 1];
+                const BlobNodeSide& R = side[s][nd.right];
+                W = L.W + R.W;
+                if (W > 0) m = (L.W * L.m + R.W * R.m) / W;
+                for (const BlobNodeSide* c : {&L, &R}) {
+                    if (!(c->W > 0)) continue;
+                    double d2 = length_sq(c->m - m);  // parallel axes
+                    S2 += c->S2 + c->W * d2;
+                    rho = std::max(rho, std::sqrt(d2) + c->rho);
+                }
+                M.link = nd.right; M.count = 0;
+            }
+            // margins for rounding: the second moment and the radius
+            // inflated, and the dipole moment about the rounded centroid
+            // (zero in exact arithmetic) bounded by W |m_exact - m|, with
+            // |m_exact - m| a few eps per tree level times the coordinates
+            M.W = W; M.m = m;
+            M.S2 = S2 * (1 + 1e-12);
+            M.rho = rho * (1 + 1e-12);
+            M.dip = 2 * W * 300 * 2.3e-16 * (max_abs(m) + M.rho);
+        }
+        side[0][k].other = side[1][k].W > 0;
+        side[1][k].other = side[0][k].W > 0;
+    }
+}
+
+inline bool Blob::node_bound(const Ray& r, double ta, double tb, int k, int P, BlobBoundItem& it) const {
+    const BlobNodeSide& M = side[P][k];
+    double hi = 0, err = 0;
+    if (M.W > 0) {  // the terms of the sign sought, from above
+        double D2 = near_dist2(r, ta, tb, M.m), rho = M.rho;
+        if (!(rho * rho < kOpen * kOpen * D2)) return false;
+        // W/D^2 + g(rho/D) S2/D^4 + dip/D^3, g(q)/D^4 = (3 - 2q)/(D^2 (D - rho)^2)
+        double D = std::sqrt(D2), e2 = sq(D - rho);
+        double den = 1 / (D2 * D * e2);
+        err = ((3 * D - 2 * rho) * M.S2 + M.dip * e2) * den;
+        hi = M.W * D * e2 * den + err;
+    }
+    if (M.other) {  // the terms of the other sign, from below
+        const BlobNodeSide& O = side[1 - P][k];
+        double Df2 = far_dist2(r, ta, tb, O.m), rho = O.rho;
+        double Df = std::sqrt(Df2);
+        double lo = O.W / sq(Df + rho);
+        double mono_far = O.W / Df2;
+        if (rho * rho < kOpen * kOpen * Df2) {
+            double Dn2 = near_dist2(r, ta, tb, O.m);
+            if (rho * rho < kOpen * kOpen * Dn2) {
+                double Dn = std::sqrt(Dn2);
+                double g = (3 * Dn - 2 * rho) / (Dn2 * Dn * sq(Dn - rho));  // g(rho/Dn) / Dn^4
+                lo = std::max(lo, mono_far - g * O.S2 - O.dip / (Dn2 * Dn));
+            }
+        }
+        hi -= lo; err += mono_far - lo;
+    }
+    it = {err, hi, k};
+    return true;
+}
+
+inline bool Blob::tree_proves(const Ray& r, double ta, double tb, int sg, BlobScratch& sc) const {
+    const int P = sg > 0 ? 0 : 1;
+    const std::vector<BlobNodeSide>& S = side[P];
+    auto& heap = sc.heap;
+    heap.clear();
+    auto by_err = [](const BlobBoundItem& x, const BlobBoundItem& y) { return x.err < y.err; };
+    double H = 0, E = 0, exact = 0, exact_abs = 0;
+    double settled = 0, settled_abs = 0;  // nodes whose remainder is too small to be worth opening
+    bool blocked = false;
+    auto add_leaf = [&](int first, int count) {
+        for (int q = first; q < first + count; ++q) {
+            double ws = sg * ew[q];
+            if (ws == 0) continue;
+            Vec3 c{ex[q], ey[q], ez[q]};
+            double d2 = ws > 0 ? near_dist2(r, ta, tb, c) : far_dist2(r, ta, tb, c);
+            if (!(d2 > 0)) { blocked = true; return; }  // a source on the segment
+            exact += ws / d2; exact_abs += std::fabs(ws) / d2;
+        }
+    };
+    auto expand = [&](int root) {
+        int stack[SphereTree::kMaxDepth + 4];
+        int sp = 0;
+        stack[sp++] = root;
+        while (sp > 0 && !blocked) {
+            const int k = stack[--sp];
+            BlobBoundItem it;
+            if (node_bound(r, ta, tb, k, P, it)) {
+                E += it.err;
+                if (it.err < kSettle) { settled += it.hi; settled_abs += std::fabs(it.hi); continue; }
+                heap.push_back(it);
+                std::push_heap(heap.begin(), heap.end(), by_err);
+                H += it.hi;
+                continue;
+            }
+            const BlobNodeSide& nd = S[k];
+            if (nd.count > 0) add_leaf(nd.link, nd.count);
+            else { stack[sp++] = nd.link; stack[sp++] = k + 1; }
+        }
+    };
+    expand(0);
+    for (int opened = 0; !blocked && !(exact + settled + H < sg) && !heap.empty() && opened < kBudget; ++opened) {
+        if (exact + settled + H - E >= sg) break;  // remainders are not what is in the way
+        std::pop_heap(heap.begin(), heap.end(), by_err);
+        const BlobBoundItem it = heap.back();
+        heap.pop_back();
+        H -= it.hi; E -= it.err;
+        const BlobNodeSide& nd = S[it.node];
+        if (nd.count > 0) add_leaf(nd.link, nd.count);
+        else { expand(it.node + 1); expand(nd.link); }
+    }
+    if (blocked) return false;
+    // re-sum (the running sum has seen subtractions), with a rounding margin
+    double h = exact + settled, mag = exact_abs + settled_abs;
+    for (const auto& it : heap) { h += it.hi; mag += std::fabs(it.hi); }
+    return h + 1e-13 * mag < sg;
+}
+
+inline void Blob::taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out) const {
+    size_t i = lo;
+#if defined(__GNUC__) || defined(__clang__)
+    const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z};
+    const v2d dx = {d.x, d.x}, dy = {d.y, d.y}, dz = {d.z, d.z};
+    const v2d two = {2, 2}, eight = {8, 8}, one = {1, 1};
+    v2d f[2] = {}, f1[2] = {}, f2[2] = {}, ab[2] = {};
+    for (; i + 4 <= hi; i += 4) {
+        for (int k = 0; k < 2; ++k) {
+            const size_t j = i + 2 * k;
+            v2d qx = px - load2(&ex[j]), qy = py - load2(&ey[j]), qz = pz - load2(&ez[j]);
+            v2d inv = one / (qx * qx + qy * qy + qz * qz);
+            v2d tau = qx * dx + qy * dy + qz * dz;
+            v2d wi = load2(&ew[j]) * inv;
+            f[k] += wi;
+            f1[k] -= two * wi * tau * inv;
+            f2[k] += wi * inv * (eight * tau * tau * inv - two);
+            ab[k] += load2(&eaw[j]) * inv;
+        }
+    }
+    out.f += (f[0][0] + f[0][1]) + (f[1][0] + f[1][1]);
+    out.f1 += (f1[0][0] + f1[0][1]) + (f1[1][0] + f1[1][1]);
+    out.f2 += (f2[0][0] + f2[0][1]) + (f2[1][0] + f2[1][1]);
+    out.abs += (ab[0][0] + ab[0][1]) + (ab[1][0] + ab[1][1]);
+#endif
+    for (; i < hi; ++i) {
+        double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+        double inv = 1 / (qx * qx + qy * qy + qz * qz);
+        double tau = qx * d.x + qy * d.y + qz * d.z;
+        double wi = ew[i] * inv;
+        out.f += wi;
+        out.f1 -= 2 * wi * tau * inv;
+        out.f2 += wi * inv * (8 * tau * tau * inv - 2);
+        out.abs += eaw[i] * inv;
+    }
+}
+
+inline double Blob::exact_field(Vec3 p) const {
+    const size_t n = ex.size();
+    size_t i = 0;
+    double f = 0;
+#if defined(__GNUC__) || defined(__clang__)
+    const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z};
+    v2d acc[2] = {};
+    for (; i + 4 <= n; i += 4)
+        for (int k = 0; k < 2; ++k) {
+            const size_t j = i + 2 * k;
+            v2d qx = px - load2(&ex[j]), qy = py - load2(&ey[j]), qz = pz - load2(&ez[j]);
+            acc[k] += load2(&ew[j]) / (qx * qx + qy * qy + qz * qz);
+        }
+    f = (acc[0][0] + acc[0][1]) + (acc[1][0] + acc[1][1]);
+#endif
+    for (; i < n; ++i) {
+        double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+        f += ew[i] / (qx * qx + qy * qy + qz * qz);
+    }
+    return f;
+}
+
+inline Vec3 Blob::exact_gradient(Vec3 p) const {
+    const size_t n = ex.size();
+    size_t i = 0;
+    Vec3 g;
+#if defined(__GNUC__) || defined(__clang__)
+    const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z}, m2 = {-2, -2};
+    v2d gx = {}, gy = {}, gz = {};
+    for (; i + 2 <= n; i += 2) {
+        v2d qx = px - load2(&ex[i]), qy = py - load2(&ey[i]), qz = pz - load2(&ez[i]);
+        v2d d2 = qx * qx + qy * qy + qz * qz;
+        v2d c = m2 * load2(&ew[i]) / (d2 * d2);
+        gx += c * qx; gy += c * qy; gz += c * qz;
+    }
+    g = Vec3{gx[0] + gx[1], gy[0] + gy[1], gz[0] + gz[1]};
+#endif
+    for (; i < n; ++i) {
+        double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+        double d2 = qx * qx + qy * qy + qz * qz;
+        double c = -2 * ew[i] / (d2 * d2);
+        g += Vec3{c * qx, c * qy, c * qz};
+    }
+    return g;
+}
+
+inline bool Blob::collect_near(const Ray& r, Window& L, BlobScratch& sc, size_t max_near) const {
+    const double Rn = kNear * (L.wb - L.wa);
+    auto& near = sc.near;
+    near.clear();
+    double K3 = 0, est = 0;
+    const Vec3 pa = r.at(L.wa);
+    if (tree.empty()) return true;
+    int stack[SphereTree::kMaxDepth * 2];
+    int sp = 0;
+    stack[sp++] = 0;
+    while (sp > 0) {
+        const int k = stack[--sp];
+        const TreeNode& nd = tree.nodes[k];
+        double dn = std::sqrt(near_dist2(r, L.wa, L.wb, nd.pc));
+        double dmin = dn - nd.pr;
+        if (dmin >= Rn && nd.pr <= 0.25 * dn) {  // every source is far: bound the node
+            K3 += 24 * (nd.wpos + nd.wneg) / (sq(sq(dmin)) * dmin);
+            est += (nd.wpos - nd.wneg) / length_sq(nd.pc - pa);
+            continue;
+        }
+        if (nd.count == 0) { stack[sp++] = nd.right; stack[sp++] = k + 1; continue; }
+        for (int q = nd.first; q < nd.first + nd.count; ++q) {
+            if (ew[q] == 0) continue;
+            Vec3 c{ex[q], ey[q], ez[q]};
+            double d2 = near_dist2(r, L.wa, L.wb, c);
+            if (d2 >= Rn * Rn) {
+                K3 += 24 * eaw[q] / (sq(d2) * std::sqrt(d2));
+                est += ew[q] / length_sq(c - pa);
+                continue;
+            }
+            if (near.size() >= max_near) return false;
+            Vec3 rel = c - r.o;
+            double tc = dot(rel, r.d);
+            near.push_back({ew[q], tc, length_sq(rel - tc * r.d), q});
+        }
+    }
+    std::sort(near.begin(), near.end(), [](const BlobNear& a, const BlobNear& b) { return a.index < b.index; });
+    L.K3 = K3 * (1 + 1e-12);
+    L.far_estimate = est;
+    return true;
+}
+
+inline void Blob::anchor(const Ray& r, Window& L, double t0, const BlobScratch& sc) const {
+    Vec3 p = r.at(t0);
+    Taylor tf;
+    size_t lo = 0;
+    for (const auto& nr : sc.near) {
+        taylor_range(p, r.d, lo, size_t(nr.index), tf);
+        lo = size_t(nr.index) + 1;
+    }
+    taylor_range(p, r.d, lo, ex.size(), tf);
+    L.t0 = t0; L.A = tf.f; L.B = tf.f1; L.C = tf.f2;
+    L.E0 = (double(ex.size()) + 16) * 2.3e-16 * tf.abs;
+}
+
+inline double Blob::expected_crossing(const Window& L, const BlobScratch& sc) const {
+    double t = L.wa;
+    for (int i = 0; i < 12; ++i) {
+        double f, df, mag;
+        near_value(sc, t, f, df, mag);
+        f += L.far_estimate - 1;
+        if (!(df != 0) || !std::isfinite(f)) break;
+        double tn = t - f / df;
+        if (!(tn >= L.wa && tn <= L.wb)) break;
+        if (std::fabs(tn - t) < 1e-6 * (L.wb - L.wa)) return tn;
+        t = tn;
+    }
+    return t;
+}
+
+inline void Blob::near_value(const BlobScratch& sc, double t, double& f, double& df, double& mag) {
+    f = 0; df = 0; mag = 0;
+    for (const auto& nr : sc.near) {
+        double u = t - nr.tc, d2 = nr.b2 + u * u;
+        double v = nr.w / d2;
+        f += v; mag += std::fabs(v);
+        df -= 2 * v * u / d2;
+    }
+}
+
+inline void Blob::model_at(const Window& L, const BlobScratch& sc, double t, double& m, double& dm, double& err) const {
+    double fn, dfn, mag;
+    near_value(sc, t, fn, dfn, mag);
+    double s = t - L.t0;
+    m = fn + L.A + s * (L.B + 0.5 * s * L.C);
+    dm = dfn + L.B + s * L.C;
+    err = L.K3 * sq(s) * std::fabs(s) / 6 + L.E0 +
+          1e-14 * (mag + std::fabs(L.A) + std::fabs(s * L.B) + std::fabs(0.5 * s * s * L.C));
+}
+
+inline int Blob::classify(const Window& L, const BlobScratch& sc, double t, int sg) const {
+    double m, dm, e;
+    model_at(L, sc, t, m, dm, e);
+    double v = sg * (m - 1);
+    if (v - e >= 0) return 1;
+    if (v + e < 0) return -1;
+    return 0;
+}
+
+inline double Blob::window_bound(const Window& L, const BlobScratch& sc, double a, double b, int sg) const {
+    double u = 0, mag = 0;
+    for (const auto& nr : sc.near) {
+        double ws = sg * nr.w;
+        double gap = nr.tc < a ? a - nr.tc : (nr.tc > b ? nr.tc - b : 0.0);
+        double d2 = ws > 0 ? nr.b2 + gap * gap : nr.b2 + std::max(sq(a - nr.tc), sq(b - nr.tc));
+        double v = ws / d2;  // +inf for a source of the sign sought on the segment
+        u += v; mag += std::fabs(v);
+    }
+    // the far polynomial's maximum over s in [sa, sb]
+    double sa = a - L.t0, sb = b - L.t0;
+    double A = sg * L.A, B = sg * L.B, C = sg * L.C;
+    auto q = [&](double s) { return A + s * (B + 0.5 * s * C); };
+    double qm = std::max(q(sa), q(sb));
+    if (C < 0) {
+        double sv = -B / C;
+        if (sv > sa && sv < sb) qm = std::max(qm, q(sv));
+    }
+    double smax = std::max(std::fabs(sa), std::fabs(sb));
+    double err = L.K3 * sq(smax) * smax / 6 + L.E0 +
+                 1e-14 * (mag + std::fabs(A) + smax * std::fabs(B) + 0.5 * smax * smax * std::fabs(C));
+    return u + qm + err;
+}
+
+inline Blob::LocalResult Blob::local_march(const Ray& r, double t, double l_fail, double t_end, int sg, BlobScratch& sc,
+                        long& iters) const {
+    const double feature = feature_size();
+    Window L;
+    L.wa = t; L.wb = std::min(t_end, t + kWindow * l_loc());
+    // shorter windows where the sources crowd (a window of one feature
+    // takes whatever the near list is)
+    while (!collect_near(r, L, sc, L.wb - L.wa > feature ? size_t(kMaxNear) : ex.size()))
+        L.wb = L.wa + std::max(feature, 0.25 * (L.wb - L.wa));
+    anchor(r, L, expected_crossing(L, sc), sc);
+    int anchors = 1;
+    double a = t, l = std::max(feature, 0.5 * std::min(l_fail, L.wb - L.wa));
+    while (++iters < kMaxIter) {
+        if (a >= L.wb) return {0, L.wb, l};
+        double b = std::min(a + l, L.wb);
+        double ub = window_bound(L, sc, a, b, sg);
+        if (ub < sg) { a = b; l *= 2; continue; }
+        if (b - a > 1.01 * feature) {  // (a margin: a + feature - a may round up)
+            double ua = window_bound(L, sc, a, a, sg);
+            double frac = ub > ua ? (sg - ua) / (ub - ua) : 0.5;
+            // the Taylor remainder is in the way: re-anchor where the
+            // surface is expected
+            double s = std::max(std::fabs(b - L.t0), std::fabs(a - L.t0));
+            double rem = L.K3 * s * s * s / 6;
+            if (anchors < kMaxAnchors && !(rem < 0.25 * (sg - ua))) {
+                anchor(r, L, a + std::min(1.0, std::max(0.0, frac)) * (b - a), sc);
+                ++anchors;
+                continue;
+            }
+            l = std::max(feature, (b - a) * std::min(0.5, std::max(0.05, 0.9 * frac)));
+            continue;
+        }
+        // a feature-sized step that no bound proves free: the value at b decides
+        int c = classify(L, sc, b, sg);
+        if (c == 0) { anchor(r, L, b, sc); ++anchors; c = classify(L, sc, b, sg); }
+        // (still undecided with the anchor at b: on the surface to rounding)
+        if (c >= 0) return {1, refine(r, L, sc, a, b, sg), 0};
+        a = b;
+        l *= 2;
+    }
+    return {-1, a, l};
+}
+
+inline double Blob::refine(const Ray& r, Window& L, const BlobScratch& sc, double a, double b, int sg) const {
+    const double tol = tolerance;
+    int anchors = 0;
+    auto decide = [&](double t) {
+        int c = classify(L, sc, t, sg);
+        if (c == 0 && anchors < 8) { anchor(r, L, t, sc); ++anchors; c = classify(L, sc, t, sg); }
+        return c;  // 0: within rounding of the surface
+    };
+    double t = b;
+    for (int i = 0; i < 100 && b - a > tol; ++i) {
+        double m, dm, e;
+        model_at(L, sc, t, m, dm, e);
+        double tn = (dm != 0 && std::isfinite(m)) ? t - (m - 1) / dm : 0.5 * (a + b);
+        if (!(tn > a && tn < b)) tn = 0.5 * (a + b);
+        if (std::fabs(tn - t) < 0.25 * tol) {
+            double lo = std::max(a, tn - 0.45 * tol), hi = std::min(b, tn + 0.45 * tol);
+            int cl = lo > a ? decide(lo) : -1, ch = hi < b ? decide(hi) : 1;
+            if (cl == 0) return lo;
+            if (ch == 0) return hi;
+            if (cl > 0) b = lo; else a = lo;
+            if (ch > 0) b = std::min(b, hi); else a = std::max(a, hi);
+            t = 0.5 * (a + b);
+            continue;
+        }
+        int c = decide(tn);
+        if (c == 0) return tn;
+        if (c > 0) b = tn; else a = tn;
+        t = tn;
+    }
+    return b;
+}
+
+inline double Blob::intersect_exact(const Ray& r, double t, double t_end, bool outside_known, BlobScratch& sc) const {
+    int sg;
+    // most misses: F < 1 is proved on the whole span at once
+    if (!outside_known && tree_proves(r, t, t_end, +1, sc)) return kInf;
+    if (outside_known || tree_proves(r, t, t, +1, sc)) sg = +1;
+    else if (tree_proves(r, t, t, -1, sc)) sg = -1;
+    else sg = exact_field(r.at(t)) > 1.0 ? -1 : +1;
+    double step = t_end - t;  // misses are often proved free in one segment
+    long iters = 0;
+    while (t < t_end) {
+        if (++iters >= kMaxIter) break;
+        double tb = std::min(t + step, t_end);
+        if (tree_proves(r, t, tb, sg, sc)) { t = tb; step *= 2; continue; }
+        if (tb - t > l_loc()) { step = 0.25 * (tb - t); continue; }
+        LocalResult res = local_march(r, t, tb - t, t_end, sg, sc, iters);
+        if (res.state == 1) return res.t;
+        if (res.state < 0) break;
+        t = res.t;
+        step = std::max(res.step, l_loc());
+    }
+    if (t < t_end) ++sc.unresolved;  // the iteration cap: a miss, but counted
+    return kInf;
+}
+
+}  // namespace lentis

@@ -1,0 +1,122 @@
+// blob_zones.hpp - the zone-table march of Blob (method "zones") (the declarations and their
+// derivations are in blob.hpp).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "blob.hpp"
+
+namespace lentis {
+
+inline int Blob::zone_of(double y) const {
+    if (!(y < knot_y[0])) return -1;
+    // knot_y is decreasing: find the last j with y < knot_y[j]
+    int lo = 0, hi = int(knot_y.size()) - 1;
+    while (lo < hi) {
+        int mid = (lo + hi + 1) / 2;
+        if (y < knot_y[mid]) lo = mid; else hi = mid - 1;
+    }
+    return lo;
+}
+
+inline double Blob::zone_value(int i, Vec3 p) const {
+    if (strengths[i] == 0) return 0;
+    double y = inv_k[i] * length_sq(p - centers[i]);
+    int j = zone_of(y);
+    if (j < 0) return 0;
+    return (strengths[i] > 0 ? 1.0 : -1.0) * (slope[j] * y + icept[j]);
+}
+
+inline double Blob::intersect_zones(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const {
+    auto& ev = scratch.events;
+    auto& ex = scratch.exits;
+    ev.clear();
+    scratch.blocks.clear();
+    tree.traverse(r, tmin, tmax, [&](int i) {
+        double s = strengths[i];
+        if (s == 0) return;
+        double sg = s > 0 ? 1.0 : -1.0, k = inv_k[i];
+        Vec3 oc = r.o - centers[i];
+        double bb = dot(oc, r.d);               // t of closest approach is -bb
+        double perp2 = length_sq(oc - bb * r.d); // squared miss distance
+        double cc = length_sq(oc);
+        // y(t) = k (t^2 + 2 bb t + cc)
+        double prev_slope = 0, prev_icept = 0;
+        const size_t start = ev.size();
+        ex.clear();
+        for (size_t j = 0; j < knot_y.size(); ++j) {
+            double r2 = knot_y[j] / k;
+            double disc = r2 - perp2;
+            if (disc < 0) break;  // inner spheres are missed too
+            double sq = std::sqrt(disc);
+            double t0 = -bb - sq, t1 = -bb + sq;
+            double ds = sg * (slope[j] - prev_slope), di = sg * (icept[j] - prev_icept);
+            prev_slope = slope[j]; prev_icept = icept[j];
+            if (t1 <= tmin || t0 >= tmax) continue;
+            // contribution increment ds * y(t) + di as a quadratic in t
+            BlobEvent e{t0, ds * k, ds * k * 2 * bb, ds * k * cc + di};
+            ev.push_back(e);
+            ex.push_back({t1, -e.a, -e.b, -e.c});
+        }
+        ev.insert(ev.end(), ex.rbegin(), ex.rend());
+        if (ev.size() > start) scratch.blocks.push_back(start);
+    });
+    if (ev.size() < 2) return kInf;
+    sort_blocks(scratch);
+    double A = 0, B = 0, C = -1.0;  // field - 1
+    for (size_t e = 0; e + 1 < ev.size(); ++e) {
+        A += ev[e].a; B += ev[e].b; C += ev[e].c;
+        if (ev[e].t >= tmax) break;
+        double lo = std::max(ev[e].t, tmin), hi = std::min(ev[e + 1].t, tmax);
+        if (!(lo < hi)) continue;
+        double t = smallest_root_in(A, B, C, lo, hi, tmin);
+        if (t < kInf) return t;
+    }
+    return kInf;
+}
+
+inline void Blob::sort_blocks(BlobScratch& sc) {
+    auto& ev = sc.events;
+    auto by_t = [](const BlobEvent& x, const BlobEvent& y) { return x.t < y.t; };
+    const size_t nb = sc.blocks.size();
+    if (nb <= 1) return;
+    if (nb > 8) { std::sort(ev.begin(), ev.end(), by_t); return; }
+    for (size_t k = 1; k < nb; ++k) {
+        const size_t mid = sc.blocks[k], end = k + 1 < nb ? sc.blocks[k + 1] : ev.size();
+        sc.merged.resize(end);
+        std::merge(ev.begin(), ev.begin() + mid, ev.begin() + mid, ev.begin() + end, sc.merged.begin(), by_t);
+        std::copy(sc.merged.begin(), sc.merged.begin() + end, ev.begin());
+    }
+}
+
+inline double Blob::smallest_root_in(double A, double B, double C, double lo, double hi, double tmin) {
+    // p(lo + u) = A u^2 + (2 A lo + B) u + (A lo^2 + B lo + C)
+    double b = 2 * A * lo + B, c = (A * lo + B) * lo + C;
+    double wd = hi - lo;
+    double roots[2];
+    int n = 0;
+    if (A == 0 || std::fabs(A) * wd < 1e-12 * std::fabs(b)) {
+        if (b != 0) roots[n++] = -c / b;
+    } else {
+        double disc = b * b - 4 * A * c;
+        if (disc < 0) return kInf;
+        double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+        double u0 = q / A, u1 = (q != 0) ? c / q : 0.0;
+        if (u0 > u1) std::swap(u0, u1);
+        roots[n++] = u0; roots[n++] = u1;
+    }
+    // a root on a shell boundary (the surface passing through a knot) may
+    // round to just outside both neighbouring intervals: accept roots a
+    // hair outside and clamp them in
+    const double eps = 1e-12 * (std::fabs(lo) + wd);
+    for (int i = 0; i < n; ++i)
+        if (roots[i] >= -eps && roots[i] <= wd + eps) {
+            double t = lo + std::min(std::max(roots[i], 0.0), wd);
+            if (t > tmin) return t;
+        }
+    return kInf;
+}
+
+}  // namespace lentis
