@@ -121,6 +121,10 @@ PYBIND11_MODULE(_core, m) {
         .value("perspective", Projection::Perspective).value("orthographic", Projection::Orthographic);
     py::enum_<FocusSurface>(m, "FocusSurface")
         .value("plane", FocusSurface::Plane).value("sphere", FocusSurface::Sphere);
+    py::enum_<BlobMethod>(m, "BlobMethod").value("zones", BlobMethod::Zones).value("exact", BlobMethod::Exact);
+    py::enum_<SamplerKind>(m, "SamplerKind").value("sobol", SamplerKind::Sobol).value("random", SamplerKind::Random);
+    py::enum_<ShadowMode>(m, "ShadowMode")
+        .value("opaque", ShadowMode::Opaque).value("transmissive", ShadowMode::Transmissive);
     py::enum_<TextureKind>(m, "TextureKind")
         .value("none", TextureKind::None).value("turbulence", TextureKind::Turbulence)
         .value("marble", TextureKind::Marble);
@@ -183,17 +187,17 @@ PYBIND11_MODULE(_core, m) {
             if (!(r > 0)) throw py::value_error("sphere.radius must be > 0");
             s.shapes.spheres.push_back({vec(c, "sphere.center"), r, mat, id, 1.0 / r});
             s.dirty = true;
-        })
+        }, py::kw_only(), py::arg("center"), py::arg("radius"), py::arg("material"), py::arg("object_id"))
         .def("add_plane", [](Scene& s, A3 p, A3 n, int mat, int id) {
             check_material(s, mat, "plane.material");
             Vec3 nn = normalize(vec(n, "plane.normal"));
             if (length_sq(nn) == 0) throw py::value_error("plane.normal must be non-zero");
             s.shapes.planes.push_back({vec(p, "plane.point"), nn, mat, id});
             s.dirty = true;
-        })
+        }, py::kw_only(), py::arg("point"), py::arg("normal"), py::arg("material"), py::arg("object_id"))
         .def("add_blob", [](Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> centers,
                             py::array_t<double, py::array::c_style | py::array::forcecast> strengths,
-                            double radius, double threshold, int zones, int method, double tolerance,
+                            double radius, double threshold, int zones, BlobMethod method, double tolerance,
                             int mat, int id) {
             check_material(s, mat, "blob.material");
             if (centers.ndim() != 2 || centers.shape(1) != 3 || centers.shape(0) < 1)
@@ -212,18 +216,19 @@ PYBIND11_MODULE(_core, m) {
                 b.strengths.push_back(st(i));
             }
             b.radius = radius; b.threshold = threshold; b.zones = zones;
-            b.method = BlobMethod(method); b.tolerance = tolerance;
+            b.method = method; b.tolerance = tolerance;
             b.material = mat; b.object_id = id;
             b.prepare();
             s.shapes.blobs.push_back(std::move(b));
             s.dirty = true;
-        })
+        }, py::kw_only(), py::arg("centers"), py::arg("strengths"), py::arg("radius"), py::arg("threshold"),
+           py::arg("zones"), py::arg("method"), py::arg("tolerance"), py::arg("material"), py::arg("object_id"))
         .def("add_light", [](Scene& s, A3 p, A3 power, bool inverse_square) {
             s.lights.push_back({vec(p, "light.position"), vec(power, "light.color"), inverse_square});
-        })
+        }, py::kw_only(), py::arg("position"), py::arg("power"), py::arg("inverse_square"))
         .def("set_environment_constant", [](Scene& s, A3 c) {
             s.env = Environment{}; s.env.kind = EnvKind::Constant; s.env.color = vec(c, "environment.color");
-        })
+        }, py::kw_only(), py::arg("color"))
         .def("set_environment_image", [](Scene& s, py::array_t<float, py::array::c_style | py::array::forcecast> img,
                                          bool cubemap, double scale) {
             Environment e;
@@ -241,19 +246,20 @@ PYBIND11_MODULE(_core, m) {
                 if (!std::isfinite(v) || v < 0) throw py::value_error("environment image texels must be finite and >= 0");
             e.scale = scale;
             s.env = std::move(e);
-        })
+        }, py::kw_only(), py::arg("image"), py::arg("cubemap"), py::arg("scale"))
         .def("set_environment_sky", [](Scene& s, A3 zenith, A3 horizon, A3 ground, A3 sun_dir, A3 sun_color, double sun_cos) {
             Environment e; e.kind = EnvKind::Sky;
             e.zenith = vec(zenith, "sky.zenith"); e.horizon = vec(horizon, "sky.horizon"); e.ground = vec(ground, "sky.ground");
             e.sun_dir = normalize(vec(sun_dir, "sky.sun_direction")); e.sun_color = vec(sun_color, "sky.sun_color");
             e.sun_cos = sun_cos;
             s.env = std::move(e);
-        })
-        .def("set_options", [](Scene& s, int max_depth, int rr_depth, int sampler, int shadows) {
+        }, py::kw_only(), py::arg("zenith"), py::arg("horizon"), py::arg("ground"), py::arg("sun_direction"),
+           py::arg("sun_color"), py::arg("sun_cos"))
+        .def("set_options", [](Scene& s, int max_depth, int rr_depth, SamplerKind sampler, ShadowMode shadows) {
             if (max_depth < 1) throw py::value_error("max_depth must be >= 1");
             s.options.max_depth = max_depth; s.options.rr_depth = std::max(1, rr_depth);
-            s.options.sampler = SamplerKind(sampler); s.options.shadows = ShadowMode(shadows);
-        })
+            s.options.sampler = sampler; s.options.shadows = shadows;
+        }, py::kw_only(), py::arg("max_depth"), py::arg("rr_depth"), py::arg("sampler"), py::arg("shadows"))
         .def("render_pass", [](Scene& s, py::array_t<double, py::array::c_style> accum,
                                uint32_t sample_begin, uint32_t sample_end, uint64_t seed, int threads,
                                py::object progress, py::object active, py::object accum_even) {

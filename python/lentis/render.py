@@ -23,7 +23,7 @@ import numpy as np
 from . import _core
 from . import _validate as v
 from ._progress import TileProgress
-from .scene import Blob, Plane, Scene, Sphere, SAMPLERS
+from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
 
 __all__ = ["render", "render_aovs", "Renderer", "trace_path", "RenderCancelled", "build_core_scene"]
 
@@ -35,6 +35,24 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
     """Translate a validated :class:`Scene` into the kernel's ``_core.Scene``."""
     v.choice(sampler, "sampler", SAMPLERS)
     cs = _core.Scene()
+    _set_camera(cs, scene)
+    index: dict[str, int] = {}
+    for i, o in enumerate(scene.objects):
+        if o.material not in index:
+            index[o.material] = _add_material(cs, scene.materials.get(o.material) or Material())
+        _ADD_SHAPE[type(o)](cs, o, material=index[o.material], object_id=i)
+    for light in scene.lights:
+        cs.add_light(position=light.position, power=tuple(c * light.intensity for c in light.color),
+                     inverse_square=light.falloff == "inverse_square")
+    if scene.environment is not None:
+        _set_environment(cs, scene.environment)
+    cs.set_options(max_depth=scene.max_depth, rr_depth=scene.rr_depth,
+                   sampler=_core.SamplerKind.__members__[sampler],
+                   shadows=_core.ShadowMode.__members__[scene.shadows])
+    return cs
+
+
+def _set_camera(cs: Any, scene: Scene) -> None:
     cam = scene.camera
     fwd, right, up = cam.frame()
     cs.set_camera(position=cam.position, fwd=fwd, right=right, up=up, width=scene.width, height=scene.height,
@@ -44,47 +62,37 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
                   focus_distance=scene.focus_distance(),
                   focus_surface=_core.FocusSurface.__members__[cam.focus_surface],
                   blades=cam.blades, blade_rotation=math.radians(cam.blade_rotation))
-    index: dict[str, int] = {}
 
-    def material_index(name: str) -> int:
-        if name not in index:
-            m = scene.materials.get(name)
-            if m is None:
-                from .scene import Material
-                m = Material()
-            index[name] = cs.add_material(
-                diffuse=m.diffuse, diffuse2=m.diffuse2, texture=_core.TextureKind.__members__[m.texture or "none"],
-                texture_scale=m.texture_scale, texture_frame=m.texture_frame, bump=m.bump,
-                bump_scale=m.bump_scale, specular=m.specular, shininess=m.shininess, reflection=m.reflection,
-                transmission=m.transmission, ior=m.ior or 0.0, absorption=m.absorption)
-        return index[name]
 
-    for i, o in enumerate(scene.objects):
-        mi = material_index(o.material)
-        if isinstance(o, Sphere):
-            cs.add_sphere(o.center, o.radius, mi, i)
-        elif isinstance(o, Plane):
-            cs.add_plane(o.point, o.normal, mi, i)
-        elif isinstance(o, Blob):
-            cs.add_blob(np.asarray(o.centers, dtype=np.float64), o.strength_array(), o.radius, o.threshold,
-                        o.zones, 0 if o.method == "zones" else 1, o.tolerance or 0.0, mi, i)
-    for light in scene.lights:
-        cs.add_light(light.position, tuple(c * light.intensity for c in light.color),
-                     light.falloff == "inverse_square")
-    env = scene.environment
-    if env is not None:
-        if env.kind == "constant":
-            cs.set_environment_constant(env.color)
-        elif env.kind in ("latlong", "cubemap"):
-            cs.set_environment_image(env.image, env.kind == "cubemap", env.scale)
-        elif env.kind == "sky":
-            sun = env.sun_direction or (0.0, 1.0, 0.0)
-            sun_color = env.sun_color if env.sun_direction is not None else (0.0, 0.0, 0.0)
-            cs.set_environment_sky(env.zenith, env.horizon, env.ground, sun, sun_color,
-                                   math.cos(math.radians(env.sun_size)))
-    cs.set_options(scene.max_depth, scene.rr_depth, SAMPLERS.index(sampler),
-                   0 if scene.shadows == "opaque" else 1)
-    return cs
+def _add_material(cs: Any, m: Material) -> int:
+    return cs.add_material(
+        diffuse=m.diffuse, diffuse2=m.diffuse2, texture=_core.TextureKind.__members__[m.texture or "none"],
+        texture_scale=m.texture_scale, texture_frame=m.texture_frame, bump=m.bump,
+        bump_scale=m.bump_scale, specular=m.specular, shininess=m.shininess, reflection=m.reflection,
+        transmission=m.transmission, ior=m.ior or 0.0, absorption=m.absorption)
+
+
+# one kernel call per shape dataclass (the kernel's shape table: cpp/scene.hpp)
+_ADD_SHAPE: dict[type, Callable[..., None]] = {
+    Sphere: lambda cs, o, **ids: cs.add_sphere(center=o.center, radius=o.radius, **ids),
+    Plane: lambda cs, o, **ids: cs.add_plane(point=o.point, normal=o.normal, **ids),
+    Blob: lambda cs, o, **ids: cs.add_blob(
+        centers=np.asarray(o.centers, dtype=np.float64), strengths=o.strength_array(), radius=o.radius,
+        threshold=o.threshold, zones=o.zones, method=_core.BlobMethod.__members__[o.method],
+        tolerance=o.tolerance or 0.0, **ids),
+}
+
+
+def _set_environment(cs: Any, env: Any) -> None:
+    if env.kind == "constant":
+        cs.set_environment_constant(color=env.color)
+    elif env.kind in ("latlong", "cubemap"):
+        cs.set_environment_image(image=env.image, cubemap=env.kind == "cubemap", scale=env.scale)
+    elif env.kind == "sky":
+        sun = env.sun_direction or (0.0, 1.0, 0.0)
+        sun_color = env.sun_color if env.sun_direction is not None else (0.0, 0.0, 0.0)
+        cs.set_environment_sky(zenith=env.zenith, horizon=env.horizon, ground=env.ground, sun_direction=sun,
+                               sun_color=sun_color, sun_cos=math.cos(math.radians(env.sun_size)))
 
 
 def available_cores() -> int:
