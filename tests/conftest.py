@@ -2,6 +2,7 @@
 camera of docs/conventions.md (frame, film mapping, ray-sphere solve), written from the
 document and not from the kernel, so that the tests compare two derivations."""
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,12 @@ import pytest
 import lentis as lt
 
 REPO = Path(__file__).resolve().parent.parent
+
+# tools/sanitize.sh runs the suite with AddressSanitizer preloaded: about 3x
+# slower, and its redzones and shadow memory inflate what a process holds. The
+# few tests that bound a time or a memory use scale or skip by this.
+SANITIZED = "libasan" in os.environ.get("LD_PRELOAD", "")
+TIME_SCALE = 5.0 if SANITIZED else 1.0
 
 
 @pytest.fixture

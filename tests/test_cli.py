@@ -16,7 +16,7 @@ from lentis.batch import read_manifest
 from lentis.cli import main
 from lentis.generators import random_blobs
 
-from conftest import REPO
+from conftest import REPO, TIME_SCALE
 
 LENTIS = [sys.executable, "-m", "lentis.cli"]
 
@@ -76,7 +76,7 @@ def test_bad_arguments_fail_fast_without_rendering(tmp_path, monkeypatch, capsys
     # the bound is generous (a check takes milliseconds) and only says "before rendering"
     t0 = time.perf_counter()
     assert main(["render", "--spp", "256", *args]) == 2
-    assert time.perf_counter() - t0 < 1.0 and not started
+    assert time.perf_counter() - t0 < 1.0 * TIME_SCALE and not started
     err = capsys.readouterr().err
     assert err.startswith("lentis: error: ") and err.count("\n") == 1 and message in err
 

@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 import lentis as lt
 from lentis.tutorial_format import tutorial_scene_from_text
 
-from conftest import REPO
+from conftest import REPO, TIME_SCALE
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -35,7 +35,7 @@ else:  # pragma: no cover
 
 TOML_SCENES = sorted((REPO / "scenes").glob("*.toml"))
 TUTORIAL_TEXT = (REPO / "scenes" / "codermind4.txt").read_text()
-CASE_SECONDS = 2.0
+CASE_SECONDS = 2.0 * TIME_SCALE  # the bound per hostile case (uninstrumented)
 
 HOSTILE_VALUES = [math.nan, math.inf, -math.inf, 1e308, -1e308, 1.7976931348623157e308, 5e-324, -5e-324,
                   1e-300, 1e200, 1e151, 10**400, -10**400, 2**63, -(2**63), 0, -1, 0.0, -0.0, 1e30,
@@ -331,7 +331,7 @@ def test_tutorial_parser_is_linear(text, match):
     t0 = time.perf_counter()
     with pytest.raises(lt.SceneFileError, match=match) as e:
         tutorial_scene_from_text(text)
-    assert time.perf_counter() - t0 < 2.0
+    assert time.perf_counter() - t0 < 2.0 * TIME_SCALE
     assert len(str(e.value)) < 600     # the error quotes the value cut short
 
 
@@ -340,7 +340,7 @@ def test_exact_blob_with_a_denormal_threshold_is_refused_quickly():
     t0 = time.perf_counter()
     with pytest.raises(ValueError, match="blob.threshold"):
         lt.Blob(method="exact", threshold=5e-324)
-    assert time.perf_counter() - t0 < 0.1
+    assert time.perf_counter() - t0 < 0.1 * TIME_SCALE
 
 
 def _components(scene):

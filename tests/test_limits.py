@@ -14,7 +14,7 @@ import pytest
 import lentis as lt
 from lentis import _validate
 
-from conftest import REPO
+from conftest import REPO, SANITIZED, TIME_SCALE
 
 
 def test_defaults_are_generous_and_stated():
@@ -49,7 +49,7 @@ def test_symlink_to_dev_zero_is_not_read(tmp_path, suffix):
     t0 = time.perf_counter()
     with pytest.raises(lt.SceneFileError, match="not a regular file"):
         lt.load_scene(link)
-    assert time.perf_counter() - t0 < 1.0
+    assert time.perf_counter() - t0 < 1.0 * TIME_SCALE
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
@@ -77,7 +77,7 @@ def test_source_limit_is_checked_before_each_source(monkeypatch):
     t0 = time.perf_counter()
     with pytest.raises(ValueError, match="1310720 sources"):
         lt.Blob(centers=centers)
-    assert time.perf_counter() - t0 < 0.5
+    assert time.perf_counter() - t0 < 0.5 * TIME_SCALE
 
 
 def test_pixel_limit():
@@ -118,6 +118,7 @@ MEASURE = """
 
 
 @pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs /proc")
+@pytest.mark.skipif(SANITIZED, reason="AddressSanitizer's redzones inflate the peak memory")
 def test_the_memory_estimate_covers_what_a_render_uses():
     """RENDER_BYTES_PER_PIXEL is not an underestimate (measured 114 at 2048 x 2048)."""
     out = subprocess.run([sys.executable, "-c", textwrap.dedent(MEASURE)], capture_output=True, text=True,

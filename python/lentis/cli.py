@@ -496,7 +496,7 @@ def probe_cost(scene, spp: int, threads: Optional[int], min_seconds: float = 0.2
         k = r.spp
     rate = r.samples_per_second
     return scene.width * scene.height * spp / rate, (
-        f"probe {w}x{h} at {r.spp} spp: {rate / 1e6:.2f} M samples/s on {r.threads} threads")
+        f"probe {w}x{h} at {r.spp} spp: {rate / 1e6:.4g} M samples/s on {r.threads} threads")
 
 
 def _info(args) -> int:
