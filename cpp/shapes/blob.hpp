@@ -175,6 +175,7 @@ struct Blob {
     static constexpr double kResolve = 1e-6; // floor of r_min, relative to the largest source radius
 
     void prepare() {
+        drop_null_sources();
         const int N = zones;
         knot_y.assign(N - 1, 0);
         slope.assign(N - 1, 0);
@@ -252,6 +253,17 @@ struct Blob {
         double f = 0;
         tree.query_point(p, [&](int i) { f += zone_value(i, p); });
         return f;
+    }
+
+    // A source of strength 0 adds nothing to the field anywhere; kept, its
+    // 0 * 1/0 at its own centre would be NaN in the O(N) sums (a ray through
+    // it then ran the exact march into its iteration cap).
+    void drop_null_sources() {
+        size_t k = 0;
+        for (size_t i = 0; i < centers.size(); ++i)
+            if (strengths[i] != 0) { centers[k] = centers[i]; strengths[k] = strengths[i]; ++k; }
+        centers.resize(k);
+        strengths.resize(k);
     }
 
     bool contains(Vec3 p) const { return field(p) > 1.0; }
