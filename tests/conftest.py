@@ -19,6 +19,16 @@ SANITIZED = "libasan" in os.environ.get("LD_PRELOAD", "")
 TIME_SCALE = 5.0 if SANITIZED else 1.0
 
 
+def write_scene_file(tmp_path, text, name="s.toml"):
+    """A scene file in tmp_path with this text (str) or these bytes."""
+    p = tmp_path / name
+    if isinstance(text, bytes):
+        p.write_bytes(text)
+    else:
+        p.write_text(text)
+    return p
+
+
 @pytest.fixture
 def repo_root():
     return REPO

@@ -17,7 +17,7 @@ import pytest
 import lentis as lt
 from lentis.render import build_core_scene
 
-from conftest import film_dirs, gradient_latlong, ray_sphere
+from conftest import film_dirs, gradient_latlong, ray_sphere, write_scene_file
 
 NAN, INF = float("nan"), float("inf")
 GLASS = lt.Material(ior=1.5, reflection=1.0, transmission=1.0)
@@ -785,15 +785,6 @@ def test_plane_normal_of_any_magnitude(n):
 # scene files: malformed TOML, unknown keys, wrong types, missing files
 # --------------------------------------------------------------------------
 
-def _write(tmp_path, text, name="s.toml"):
-    p = tmp_path / name
-    if isinstance(text, bytes):
-        p.write_bytes(text)
-    else:
-        p.write_text(text)
-    return p
-
-
 @pytest.mark.parametrize("text,pattern", [
     ("width = 3\nwidth = 4\n", r"s\.toml: malformed TOML.*line 2"),
     ("[camera]\nfov = 40.0\n[camera]\nfov = 50.0\n", r"s\.toml: malformed TOML.*line 3"),
@@ -822,7 +813,7 @@ def _write(tmp_path, text, name="s.toml"):
 ])
 def test_scene_file_errors_name_file_field_and_line(tmp_path, text, pattern):
     with pytest.raises(ValueError, match=pattern):
-        lt.load_scene(_write(tmp_path, text))
+        lt.load_scene(write_scene_file(tmp_path, text))
 
 
 def test_scene_file_missing_or_not_a_file(tmp_path):
@@ -835,7 +826,7 @@ def test_scene_file_missing_or_not_a_file(tmp_path):
 def test_scene_file_with_a_corrupt_environment_image(tmp_path):
     (tmp_path / "bad.exr").write_bytes(b"not an exr file")
     with pytest.raises(OSError, match=r"bad\.exr"):
-        lt.load_scene(_write(tmp_path, "[environment]\nkind = 'latlong'\npath = 'bad.exr'\n"))
+        lt.load_scene(write_scene_file(tmp_path, "[environment]\nkind = 'latlong'\npath = 'bad.exr'\n"))
 
 
 # Regression test (fixed): python/lentis/scenefile.py load_scene(): p.read_text(encoding="utf-8")
@@ -845,7 +836,7 @@ def test_scene_file_with_a_corrupt_environment_image(tmp_path):
 # with line = data[:e.start].count(b"\n") + 1.
 def test_scene_file_not_utf8_names_the_file(tmp_path):
     with pytest.raises(ValueError, match=r"s\.toml:2"):
-        lt.load_scene(_write(tmp_path, b"width = 3\n# caf\xe9\n"))
+        lt.load_scene(write_scene_file(tmp_path, b"width = 3\n# caf\xe9\n"))
 
 
 # Regression test (fixed): python/lentis/scenefile.py scene_from_dict(): `ed = dict(data["environment"])`
@@ -857,4 +848,4 @@ def test_scene_file_not_utf8_names_the_file(tmp_path):
 @pytest.mark.parametrize("value", ["3", "'sky'"])
 def test_scene_file_environment_not_a_table(tmp_path, value):
     with pytest.raises(ValueError, match=r"s\.toml.*environment: must be a table"):
-        lt.load_scene(_write(tmp_path, f"environment = {value}\n"))
+        lt.load_scene(write_scene_file(tmp_path, f"environment = {value}\n"))

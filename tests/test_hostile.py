@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 import lentis as lt
 from lentis.tutorial_format import tutorial_scene_from_text
 
-from conftest import REPO, TIME_SCALE
+from conftest import REPO, TIME_SCALE, write_scene_file
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -67,7 +67,7 @@ def _parent(tree, path):
 
 
 @st.composite
-def mutated_toml(draw):
+def mutatedwrite_scene_file(draw):
     path = draw(st.sampled_from(TOML_SCENES))
     tree = tomllib.loads(path.read_text())
     for _ in range(draw(st.integers(1, 2))):
@@ -138,8 +138,8 @@ def _check_case(build):
 
 
 @settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-@given(case=mutated_toml())
-def test_corpus_mutated_toml(tmp_path_factory, case):
+@given(case=mutatedwrite_scene_file())
+def test_corpus_mutatedwrite_scene_file(tmp_path_factory, case):
     name, tree = case
     try:
         text = tomli_w.dumps(tree)
@@ -161,12 +161,6 @@ def test_corpus_mutated_tutorial(text):
 # the issue's cases, finding by finding
 # --------------------------------------------------------------------------
 
-def _toml(tmp_path, text, name="s.toml"):
-    p = tmp_path / name
-    p.write_text(text) if isinstance(text, str) else p.write_bytes(text)
-    return p
-
-
 @pytest.mark.parametrize("text,field", [
     ("[[objects]]\ntype = ['sphere']\n", r"s\.toml:2: objects\[0\]\.type"),
     ("[[objects]]\ntype = []\n", r"s\.toml:2: objects\[0\]\.type"),
@@ -185,7 +179,7 @@ def _toml(tmp_path, text, name="s.toml"):
 def test_malformed_files_raise_scene_file_errors(tmp_path, text, field):
     """Finding 4 (and 5's radiance): SceneFileError with file:line and the field, never TypeError."""
     with pytest.raises(lt.SceneFileError, match=field):
-        lt.load_scene(_toml(tmp_path, text))
+        lt.load_scene(write_scene_file(tmp_path, text))
 
 
 def test_every_numeric_field_names_itself_for_a_huge_integer():
@@ -204,7 +198,7 @@ def test_every_numeric_field_names_itself_for_a_huge_integer():
 def test_bom_is_accepted(tmp_path):
     """Finding 7: a UTF-8 byte-order mark is not "malformed"."""
     text = (REPO / "scenes" / "dof.toml").read_text()
-    assert lt.load_scene(_toml(tmp_path, b"\xef\xbb\xbf" + text.encode())) == lt.load_scene(REPO / "scenes" / "dof.toml")
+    assert lt.load_scene(write_scene_file(tmp_path, b"\xef\xbb\xbf" + text.encode())) == lt.load_scene(REPO / "scenes" / "dof.toml")
 
 
 @pytest.mark.parametrize("make,field", [
@@ -516,7 +510,7 @@ def test_resume_rerenders_a_truncated_or_altered_output(tmp_path):
 def test_cli_prints_one_line(tmp_path, capsys, text):
     """Finding 4: the CLI printed tracebacks; now one `lentis: error: file:line: field: ...` line."""
     from lentis.cli import main
-    p = _toml(tmp_path, text)
+    p = write_scene_file(tmp_path, text)
     assert main(["render", str(p), "-o", str(tmp_path / "x.png"), "--spp", "1", "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"lentis: error: {p}"), err
