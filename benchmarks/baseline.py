@@ -1,0 +1,129 @@
+"""Samples per second of this kernel against the kernel of an earlier commit,
+both built and run in this one run (the speed targets of the wavefront work
+are stated against commit 00db765, the last scalar-only kernel).
+
+The earlier commit is checked out into a temporary git worktree and built
+with pip into a temporary folder (no effect on the working tree or its
+environment). Each kernel renders each scene from its own commit's scene file
+(the scene format gained keys since), in its own Python process, alternating
+old and new for `--rounds` rounds; the best time of each is kept. The CPU and
+its vector extensions are recorded, and only ratios within the run are
+reported.
+
+    python -m benchmarks.baseline [--commit 00db765] [--rounds 3]
+
+Writes ``benchmarks/results/baseline.md`` and ``baseline.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from datetime import date
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = Path(__file__).parent / "results"
+SCENES = ("codermind4", "dof", "glass")
+SIZE, SPP = (320, 240), 16
+
+# run in a fresh interpreter per kernel: prints samples/s at 1 and 2 threads
+PROBE = r"""
+import json, sys, time
+import lentis as lt
+scene = lt.load_scene(sys.argv[1]).replace(width=int(sys.argv[2]), height=int(sys.argv[3]))
+spp = int(sys.argv[4])
+out = {}
+for threads in (1, 2):
+    lt.Renderer(scene, threads=threads).step(1)  # warm up
+    r = lt.Renderer(scene, threads=threads)
+    t0 = time.perf_counter(); r.step(spp); dt = time.perf_counter() - t0
+    out[threads] = scene.width * scene.height * spp / dt
+print(json.dumps(out))
+"""
+
+
+def cpu_description() -> dict:
+    """Model name and the vector extensions the kernel could use."""
+    info = {"model": "unknown", "vector_extensions": []}
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return info
+    for line in text.splitlines():
+        if line.startswith("model name") and info["model"] == "unknown":
+            info["model"] = line.split(":", 1)[1].strip()
+        if line.startswith("flags"):
+            flags = set(line.split(":", 1)[1].split())
+            info["vector_extensions"] = [f for f in ("sse2", "sse4_1", "avx", "avx2", "fma", "avx512f")
+                                         if f in flags]
+            break
+    return info
+
+
+def build_commit(commit: str, work: Path) -> tuple[Path, Path]:
+    """The commit's source tree and a folder its lentis package is installed into."""
+    src, site = work / "src", work / "site"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(src), commit],
+                   check=True, capture_output=True)
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--target", str(site), str(src)], check=True)
+    return src, site
+
+
+def probe(python_path: str | None, scene_file: Path) -> dict:
+    env = dict(os.environ)
+    if python_path:
+        env["PYTHONPATH"] = python_path
+    res = subprocess.run([sys.executable, "-c", PROBE, str(scene_file), str(SIZE[0]), str(SIZE[1]), str(SPP)],
+                         env=env, check=True, capture_output=True, text=True, cwd=tempfile.gettempdir())
+    return {int(k): v for k, v in json.loads(res.stdout.strip().splitlines()[-1]).items()}
+
+
+def main(commit: str, rounds: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        src, site = build_commit(commit, work)
+        try:
+            best: dict = {}
+            for _ in range(rounds):
+                for name in SCENES:
+                    for which, path, scene_dir in (("old", str(site), src), ("new", None, ROOT)):
+                        rate = probe(path, scene_dir / "scenes" / f"{name}.toml")
+                        for threads, r in rate.items():
+                            key = (name, which, threads)
+                            best[key] = max(best.get(key, 0.0), r)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(src)], capture_output=True)
+    rows = [{"scene": n, "threads": t, "old": best[(n, "old", t)], "new": best[(n, "new", t)],
+             "ratio": best[(n, "new", t)] / best[(n, "old", t)]} for n in SCENES for t in (1, 2)]
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    record = {"date": date.today().isoformat(), "commit": commit, "cpu": cpu_description(),
+              "size": SIZE, "spp": SPP, "rounds": rounds, "load_after": load, "rows": rows}
+    OUT.mkdir(exist_ok=True)
+    (OUT / "baseline.json").write_text(json.dumps(record, indent=2))
+    cpu = record["cpu"]
+    lines = [f"# This kernel against commit {commit} ({record['date']})", "",
+             f"CPU: {cpu['model']}; vector extensions: {', '.join(cpu['vector_extensions']) or 'none found'}. "
+             f"{SIZE[0]}x{SIZE[1]}, {SPP} spp, best of {rounds} alternating rounds, each kernel on its own "
+             f"commit's scene file; load average after the run {load:.2f}. "
+             "`python -m benchmarks.baseline`.", "",
+             "| scene | threads | M samples/s, old | M samples/s, new | new / old |", "|---|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['scene']} | {r['threads']} | {r['old'] / 1e6:.3f} | {r['new'] / 1e6:.3f} | "
+                     f"{r['ratio']:.2f} |")
+    (OUT / "baseline.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return record
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--commit", default="00db765", help="the earlier kernel (default 00db765)")
+    ap.add_argument("--rounds", type=int, default=3)
+    a = ap.parse_args()
+    main(a.commit, a.rounds)
