@@ -183,7 +183,9 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         }
         const bool entering = cos_g < 0;
         const Vec3 ng_f = entering ? h.ng : -h.ng;
-        Vec3 ns_f = entering ? h.ns : -h.ns;
+        // the shading normal on the geometric normal's side (pbrt's face-forward):
+        // a zone blob's true-field normal can point across its zone surface
+        Vec3 ns_f = dot(h.ns, ng_f) >= 0 ? h.ns : -h.ns;
         if (mat.bump > 0) ns_f = bump_normal(ns_f, h.p, mat.bump, mat.bump_scale, mat.texture_frame);
         const Ray incoming = r;
         Scatter sc = scatter(mat, h, r, ng_f, ns_f, entering, obj, u_branch, media);
