@@ -174,13 +174,37 @@ struct Blob {
     static constexpr long kMaxIter = 1000000;
     static constexpr double kResolve = 1e-6; // floor of r_min, relative to the largest source radius
 
+    // Derives everything the queries read from the sources and the knobs.
     void prepare() {
         drop_null_sources();
+        prepare_zone_table();
+        prepare_weights();
+        // Where the surface can be. Zones: inside the outer knot spheres of
+        // the positive sources (outside them the approximate field of
+        // positive sources is zero). Exact: F >= T needs some positive
+        // source with s_i R^2/d^2 >= T / n_pos.
+        const size_t n = centers.size();
+        std::vector<double> reach(n, 0.0), tree_r(n, 0.0);
+        for (size_t i = 0; i < n; ++i) {
+            if (method == BlobMethod::Zones) tree_r[i] = std::sqrt(zones / inv_k[i]);
+            if (strengths[i] > 0)
+                reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(double(n_pos) / inv_k[i]);
+        }
+        tree.build(centers, tree_r, w);
+        prepare_moments();  // both methods: shading normals use the true field
+        prepare_step_scale();
+        if (n_pos == 0) { bound_radius = -1; return; }
+        prepare_bound(reach);
+        if (tolerance <= 0) tolerance = 1e-8 * (std::isfinite(r_min) ? r_min : radius);
+    }
+
+    // The zone table: knots y_0 = N, y_j = N/(j+1), values v(y_0) = 0 and
+    // v(y_j) = (j+1)/N for j >= 1, linear in between.
+    void prepare_zone_table() {
         const int N = zones;
         knot_y.assign(N - 1, 0);
         slope.assign(N - 1, 0);
         icept.assign(N - 1, 0);
-        // knot values: v(y_0 = N) = 0, v(y_j = N/(j+1)) = (j+1)/N for j >= 1
         auto ky = [N](int j) { return double(N) / (j + 1); };
         auto kv = [N](int j) { return j == 0 ? 0.0 : double(j + 1) / N; };
         for (int j = 0; j < N - 1; ++j) {
@@ -189,37 +213,29 @@ struct Blob {
             slope[j] = (v1 - v0) / (y1 - y0);
             icept[j] = v0 - slope[j] * y0;
         }
+    }
+
+    // Per source: y = inv_k |p - c|^2 and the normalised weight w.
+    void prepare_weights() {
         const size_t n = centers.size();
         inv_k.resize(n);
         w.resize(n);
         n_pos = 0;
-        double rr = radius * radius;
+        const double rr = radius * radius;
         for (size_t i = 0; i < n; ++i) {
-            double s = std::fabs(strengths[i]);
-            inv_k[i] = s > 0 ? threshold / (s * rr) : kInf;
+            inv_k[i] = threshold / (std::fabs(strengths[i]) * rr);
             w[i] = strengths[i] * rr / threshold;
             if (strengths[i] > 0) ++n_pos;
         }
-        // Bounding sphere of the region where the surface can be. Zones: the
-        // outer knot spheres of the positive sources (outside them the
-        // approximate field of positive sources is zero). Exact: F >= T needs
-        // some positive source with s_i R^2/d^2 >= T / n_pos.
-        std::vector<double> reach(n, 0.0), tree_r(n, 0.0);
-        for (size_t i = 0; i < n; ++i) {
-            if (strengths[i] == 0) continue;
-            if (method == BlobMethod::Zones) tree_r[i] = std::sqrt(N / inv_k[i]);
-            if (strengths[i] > 0)
-                reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(double(n_pos) / inv_k[i]);
-        }
-        tree.build(centers, tree_r, w);
-        prepare_moments();  // both methods: shading normals use the true field
-        // r_min sets the exact march's step scale and the default tolerance.
-        // It is floored at kResolve of the largest source radius: a source of
-        // strength 1e-300 next to ones of strength 1 (a sphere 1e-150 as
-        // large) would otherwise shrink every step to nothing and run the
-        // march into its iteration cap. Its field still enters every bound;
-        // only surface pieces thinner than the feature size below are not
-        // resolved (as stated there).
+    }
+
+    // r_min sets the exact march's step scale and the default tolerance.
+    // It is floored at kResolve of the largest source radius: a source of
+    // strength 1e-300 next to ones of strength 1 (a sphere 1e-150 as large)
+    // would otherwise shrink every step to nothing and run the march into
+    // its iteration cap. Its field still enters every bound; only surface
+    // pieces thinner than the feature size are not resolved (as stated there).
+    void prepare_step_scale() {
         r_min = kInf;
         double r_max = 0;
         for (double k : inv_k)
@@ -228,9 +244,13 @@ struct Blob {
                 r_max = std::max(r_max, 1.0 / std::sqrt(k));
             }
         if (r_max > 0) r_min = std::max(r_min, kResolve * r_max);
-        if (n_pos == 0) { bound_radius = -1; return; }
+    }
+
+    // A sphere around every positive source's reach, and the scale of the
+    // hit points' rounding.
+    void prepare_bound(const std::vector<double>& reach) {
         Vec3 lo{kInf, kInf, kInf}, hi{-kInf, -kInf, -kInf};
-        for (size_t i = 0; i < n; ++i) {
+        for (size_t i = 0; i < centers.size(); ++i) {
             if (strengths[i] <= 0) continue;
             for (int a = 0; a < 3; ++a) {
                 lo[a] = std::min(lo[a], centers[i][a] - reach[i]);
@@ -239,12 +259,11 @@ struct Blob {
         }
         bound_center = 0.5 * (lo + hi);
         bound_radius = 0;
-        for (size_t i = 0; i < n; ++i)
+        for (size_t i = 0; i < centers.size(); ++i)
             if (strengths[i] > 0)
                 bound_radius = std::max(bound_radius, length(centers[i] - bound_center) + reach[i]);
         bound_radius *= 1 + 1e-9;  // margin over the rounding of the entry point
         scale = max_abs(bound_center) + bound_radius;
-        if (tolerance <= 0) tolerance = 1e-8 * (std::isfinite(r_min) ? r_min : radius);
     }
 
     // Approximate (zones) or exact field divided by the threshold, at p.
