@@ -13,6 +13,7 @@ find_package(Threads REQUIRED)
 
 pybind11_add_module(_core
   cpp/bindings.cpp
+  cpp/aovs.cpp
   cpp/integrator.cpp
   cpp/render.cpp)
 target_include_directories(_core PRIVATE cpp)

@@ -14,6 +14,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "aovs.hpp"
 #include "render.hpp"
 
 namespace py = pybind11;
@@ -41,7 +42,34 @@ void check_material(const Scene& s, int m, const char* field) {
 
 py::tuple to_tuple(Vec3 v) { return py::make_tuple(v.x, v.y, v.z); }
 
-void run_job(RenderJob& job, const py::object& progress) {
+// The optional adaptive mask and even-sample buffer of a render pass, checked
+// against the film; the arrays keep the data alive for the pass.
+struct PassBuffers {
+    py::array_t<uint8_t, py::array::c_style | py::array::forcecast> mask;
+    py::array_t<double, py::array::c_style> even;
+    const uint8_t* active = nullptr;
+    double* even_data = nullptr;
+};
+
+PassBuffers pass_buffers(const Camera& c, const py::object& active, const py::object& accum_even) {
+    PassBuffers b;
+    if (!active.is_none()) {
+        b.mask = py::array_t<uint8_t, py::array::c_style | py::array::forcecast>(active);
+        if (b.mask.size() != py::ssize_t(c.width) * c.height)
+            throw py::value_error("active mask must have shape (height, width)");
+        b.active = b.mask.data();
+    }
+    if (!accum_even.is_none()) {
+        b.even = accum_even.cast<py::array_t<double, py::array::c_style>>();
+        if (b.even.ndim() != 3 || b.even.shape(0) != c.height || b.even.shape(1) != c.width || b.even.shape(2) != 3)
+            throw py::value_error("even accumulation buffer must have shape (height, width, 3)");
+        b.even_data = b.even.mutable_data();
+    }
+    return b;
+}
+
+template <class Job>
+void run_job(Job& job, const py::object& progress) {
     {
         py::gil_scoped_release release;
         job.start();
@@ -264,20 +292,8 @@ PYBIND11_MODULE(_core, m) {
             PassSettings st;
             st.sample_begin = sample_begin; st.sample_end = sample_end; st.seed = seed;
             st.threads = std::max(1, threads);
-            py::array_t<uint8_t, py::array::c_style | py::array::forcecast> mask;
-            if (!active.is_none()) {
-                mask = py::array_t<uint8_t, py::array::c_style | py::array::forcecast>(active);
-                if (mask.size() != py::ssize_t(c.width) * c.height)
-                    throw py::value_error("active mask must have shape (height, width)");
-                st.active = mask.data();
-            }
-            py::array_t<double, py::array::c_style> even;
-            if (!accum_even.is_none()) {
-                even = accum_even.cast<py::array_t<double, py::array::c_style>>();
-                if (even.ndim() != 3 || even.shape(0) != c.height || even.shape(1) != c.width || even.shape(2) != 3)
-                    throw py::value_error("even accumulation buffer must have shape (height, width, 3)");
-                st.accum_even = even.mutable_data();
-            }
+            PassBuffers bufs = pass_buffers(c, active, accum_even);
+            st.active = bufs.active; st.accum_even = bufs.even_data;
             RenderJob job(s, accum.mutable_data(), st);
             run_job(job, progress);
             py::dict out;
@@ -344,36 +360,52 @@ PYBIND11_MODULE(_core, m) {
             }
             return out;
         }, "Environment radiance along many directions (unit-normalised), (N, 3) float64.")
-        .def("render_aovs", [](Scene& s) {
+        .def("render_aovs", [](Scene& s, uint64_t seed, bool features) {
             if (s.dirty) s.prepare();
             const Camera& c = s.camera;
             py::array_t<float> depth({c.height, c.width});
             py::array_t<float> normal({c.height, c.width, 3});
             py::array_t<int32_t> object({c.height, c.width});
-            float* dp = depth.mutable_data(); float* np_ = normal.mutable_data(); int32_t* op = object.mutable_data();
+            py::array_t<float> albedo(features ? std::vector<py::ssize_t>{c.height, c.width, 3}
+                                               : std::vector<py::ssize_t>{0});
+            py::array_t<float> fnormal(features ? std::vector<py::ssize_t>{c.height, c.width, 3}
+                                                : std::vector<py::ssize_t>{0});
+            float* ap = features ? albedo.mutable_data() : nullptr;
+            float* fp = features ? fnormal.mutable_data() : nullptr;
             {
                 py::gil_scoped_release release;
-                ThreadScratch scratch;
-                for (int y = 0; y < c.height; ++y)
-                    for (int x = 0; x < c.width; ++x) {
-                        Camera pin = c; pin.aperture = 0;
-                        Ray r = pin.generate(x + 0.5, y + 0.5, 0.5, 0.5);
-                        Hit h;
-                        size_t i = size_t(y) * c.width + x;
-                        if (s.intersect(r, kInf, h, scratch)) {
-                            // distance from the camera position along the unit centre ray
-                            dp[i] = float(c.projection == Projection::Orthographic ? h.t : length(h.p - c.position));
-                            np_[3 * i] = float(h.ns.x); np_[3 * i + 1] = float(h.ns.y); np_[3 * i + 2] = float(h.ns.z);
-                            op[i] = s.object_of(h);
-                        } else {
-                            dp[i] = std::numeric_limits<float>::infinity();
-                            np_[3 * i] = np_[3 * i + 1] = np_[3 * i + 2] = 0.0f;
-                            op[i] = -1;
-                        }
-                    }
+                centre_aovs(s, seed, depth.mutable_data(), normal.mutable_data(), object.mutable_data(), ap, fp);
             }
-            return py::make_tuple(depth, normal, object);
-        })
+            return py::make_tuple(depth, normal, object, albedo, fnormal);
+        }, py::arg("seed") = 0, py::arg("features") = false,
+           "Centre-ray AOVs (depth, normal, object, albedo, feature normal; the last two empty unless "
+           "features=True).")
+        .def("render_aov_pass", [](Scene& s, py::array_t<double, py::array::c_style> accum,
+                                   py::array_t<double, py::array::c_style> aov, uint32_t sample_begin,
+                                   uint32_t sample_end, uint64_t seed, int threads, bool jitter,
+                                   py::object progress, py::object active, py::object accum_even) {
+            if (s.dirty) s.prepare();
+            const Camera& c = s.camera;
+            if (accum.ndim() != 3 || accum.shape(0) != c.height || accum.shape(1) != c.width || accum.shape(2) != 3)
+                throw py::value_error("accumulation buffer must have shape (height, width, 3)");
+            if (aov.ndim() != 3 || aov.shape(0) != c.height || aov.shape(1) != c.width || aov.shape(2) != kAovChannels)
+                throw py::value_error("AOV buffer must have shape (height, width, " + std::to_string(kAovChannels) + ")");
+            if (sample_end < sample_begin) throw py::value_error("sample range is reversed");
+            AovSettings st;
+            st.sample_begin = sample_begin; st.sample_end = sample_end; st.seed = seed;
+            st.threads = std::max(1, threads); st.jitter = jitter;
+            PassBuffers bufs = pass_buffers(c, active, accum_even);
+            st.active = bufs.active; st.accum_even = bufs.even_data;
+            AovJob job(s, accum.mutable_data(), aov.mutable_data(), st);
+            run_job(job, progress);
+            py::dict out;
+            out["nonfinite"] = job.nonfinite();
+            out["unresolved"] = job.unresolved();
+            return out;
+        }, py::arg("accum"), py::arg("aov"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
+           py::arg("threads"), py::arg("jitter") = true,
+           py::arg("progress") = py::none(), py::arg("active") = py::none(), py::arg("accum_even") = py::none(),
+           "render_pass that also adds each sample's AOV features (aovs.hpp) into `aov`.")
         .def("trace_path", [](Scene& s, double px, double py_, uint64_t seed, uint32_t sample) {
             if (s.dirty) s.prepare();
             const Camera& c = s.camera;

@@ -58,7 +58,7 @@ def test_default_output_is_the_scene_name(tmp_path, monkeypatch, dof_file):
     (["-o", "."], "unknown image extension"),
     (["-o", "sub.png"], "is a folder"),
     (["--exr", "hdr.png"], "--exr hdr.png: unknown image extension '.png'"),
-    (["--aovs", "depth,albedo"], "unknown pass 'albedo'"),
+    (["--aovs", "depth,emission"], "unknown pass 'emission'"),
     (["--aperture", "0.1", "--f-number", "2"], "not both"),
     (["--focus", "3", "--focus-on", "sphere 1"], "not both"),
     (["--focus-on", "no such sphere"], "--focus-on 'no such sphere': no object of that name in codermind4.toml "
@@ -123,17 +123,22 @@ def test_sampling_options(tmp_path, dof_file, capsys):
     assert f"{stats['spp'].mean():.1f} spp (adaptive)" in capsys.readouterr().out
 
 
-def test_aovs_are_written_as_exr(tmp_path, dof_file):
+def test_aovs_are_written_as_layers_of_one_exr(tmp_path, dof_file):
     out = tmp_path / "shot.png"
-    assert main(["render", str(dof_file), "--spp", "1", "-o", str(out), "--aovs", "--no-progress"]) == 0
-    ref = lt.render_aovs(lt.load_scene(dof_file))
-    depth = lt.read_image(tmp_path / "shot.depth.exr")[..., 0]
-    assert np.array_equal(depth, ref["depth"]) and np.isinf(depth).any()      # the sky: inf
-    assert np.array_equal(lt.read_image(tmp_path / "shot.normal.exr"), ref["normal"])
-    assert np.array_equal(lt.read_image(tmp_path / "shot.object.exr")[..., 0], ref["object"].astype(np.float32))
+    assert main(["render", str(dof_file), "--spp", "2", "-o", str(out), "--aovs", "--no-progress"]) == 0
+    scene = lt.load_scene(dof_file)
+    ref = lt.render_with_aovs(scene, 2, ("depth", "normal", "object", "albedo", "feature_normal"), progress=False)
+    hdr, layers, meta = lt.read_image(tmp_path / "shot.aovs.exr", layers=True)
+    assert np.array_equal(hdr, ref.image) and set(layers) == set(ref.aovs)
+    for name, arr in ref.aovs.items():
+        assert np.array_equal(layers[name], arr), name
+    assert np.isinf(layers["depth"]).any() and layers["object"].dtype == np.int32     # the sky: inf, -1
+    assert meta["spp"] == 2 and meta["scene_hash"] == ref.metadata["scene_hash"]
     assert main(["render", str(dof_file), "--spp", "1", "-o", str(tmp_path / "d.png"), "--aovs", "depth",
-                 "--no-progress"]) == 0
-    assert (tmp_path / "d.depth.exr").is_file() and not (tmp_path / "d.normal.exr").exists()
+                 "--exr", str(tmp_path / "d.exr"), "--no-progress"]) == 0
+    _, layers, _ = lt.read_image(tmp_path / "d.exr", layers=True)
+    assert list(layers) == ["depth"] and not (tmp_path / "d.aovs.exr").exists()
+    assert main(["render", str(dof_file), "--aovs", "emission", "-o", str(tmp_path / "e.png")]) == 2
 
 
 def test_info_speaks_optics(dof_file, capsys):

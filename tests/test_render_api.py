@@ -53,7 +53,7 @@ def test_render_aovs_contract(small):
     assert list(lt.render_aovs(small, ("object",))) == ["object"]
     assert list(lt.render_aovs(small, "depth")) == ["depth"]
     with pytest.raises(ValueError, match="aovs"):
-        lt.render_aovs(small, ("depth", "albedo"))
+        lt.render_aovs(small, ("depth", "emission"))
 
 
 @pytest.mark.parametrize("kwargs,field", [

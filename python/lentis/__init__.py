@@ -12,7 +12,8 @@ dataclasses or TOML files, renders are float32 numpy arrays of linear light.
 
 
 from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
-from .render import Renderer, RenderCancelled, render, render_aovs, trace_path
+from .render import Renderer, RenderCancelled, RenderResult, render, render_aovs, render_with_aovs, trace_path
+from .denoise import denoise
 from .tonemap import auto_exposure, luminance, tonemap
 from .io import read_image, write_image
 from .scenefile import load_scene, save_scene
@@ -27,7 +28,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Blob", "Camera", "Environment", "Material", "Plane", "PointLight", "Scene", "Sphere",
-    "Renderer", "RenderCancelled", "render", "render_aovs", "trace_path",
+    "Renderer", "RenderCancelled", "render", "render_aovs", "render_with_aovs", "RenderResult",
+    "denoise", "trace_path",
     "tonemap", "auto_exposure", "luminance", "read_image", "write_image",
     "load_scene", "save_scene", "load_tutorial_scene", "scene_from_dict", "SceneFileError", "limits",
     "render_many", "sweep", "Sweep", "BatchResult", "generators", "studies",

@@ -1,12 +1,13 @@
 """The ``lentis`` command.
 
-``lentis render [SCENE] [-o OUT.png] [--spp N] [--seed S] [--exr OUT.exr] [--aovs]``
+``lentis render [SCENE] [-o OUT.png] [--spp N] [--seed S] [--exr OUT.exr] [--aovs] [--denoise]``
 renders a scene file (default: the bundled tutorial scene ``codermind4``),
 tonemaps it with the tutorial's exponential curve and automatic exposure, and
 writes the image through OpenImageIO (default ``SCENE-stem.png`` in the
 current folder). Lens options (``--aperture``, ``--focal-length``,
 ``--f-number``, ``--focus``, ``--focus-on NAME``, ``--blades``) override the
-scene's camera; ``--tolerance`` samples adaptively. Every output path is
+scene's camera; ``--tolerance`` samples adaptively; ``--denoise`` runs Open
+Image Denoise; ``--aovs`` writes the AOV passes as layers of one EXR. Every output path is
 checked before rendering. A progress bar shows on a terminal for renders
 expected to take over 2 s.
 
@@ -98,9 +99,15 @@ def _render_parser(sub) -> None:
                    help="tonemapped image, .png .jpg .tif .exr .hdr (default: SCENE's name with .png, "
                         "in the current folder)")
     r.add_argument("--exr", default=None, help="also write the linear HDR image as OpenEXR")
-    r.add_argument("--aovs", nargs="?", const="depth,normal,object", default=None, metavar="LIST",
-                   help="also write AOV passes (lentis.render_aovs) as OUTPUT-stem.NAME.exr: depth "
-                        "(inf on a miss), normal, object (index, -1 on a miss); default all three")
+    r.add_argument("--aovs", nargs="?", const="depth,normal,object,albedo,feature_normal", default=None,
+                   metavar="LIST",
+                   help="also write the linear image with AOV layers (lentis.render_with_aovs, through the "
+                        "lens) and render metadata as one EXR: the --exr file, else OUTPUT-stem.aovs.exr; "
+                        "passes depth (Z, inf on a miss), normal (N), object (index, -1 on a miss), albedo, "
+                        "feature_normal; default all")
+    r.add_argument("--denoise", action="store_true",
+                   help="denoise with Open Image Denoise guided by albedo and normal passes "
+                        "(pip install 'lentis[denoise]')")
     r.add_argument("--spp", type=int, default=_default_spp(),
                    help="samples per pixel (default %(default)s; the most with --tolerance)")
     r.add_argument("--tolerance", type=float, default=None, metavar="REL",
@@ -373,7 +380,8 @@ def _outputs(args, scene_path: Path) -> dict[str, Path]:
         for name in (a.strip() for a in args.aovs.split(",") if a.strip()):
             if name not in AOVS:
                 raise CliError(f"--aovs: unknown pass {name!r} (passes: {', '.join(AOVS)})")
-            out[name] = image.with_name(f"{image.stem}.{name}.exr")
+        if "exr" not in out:
+            out["aovs"] = check_output(image.with_name(f"{image.stem}.aovs.exr"), "--aovs", (".exr",))
     if scene_path.resolve() in {p.resolve() for p in out.values()}:
         raise CliError(f"output would overwrite the scene file {scene_path}")
     return out
@@ -426,15 +434,21 @@ def _render(args) -> int:
     scene, path = _load_for_render(args)
     outputs = _outputs(args, path)
     progress = "auto" if not args.no_progress and sys.stderr.isatty() else False
-    hdr, stats = lt.render(scene, args.spp, args.seed, args.threads, progress, sampler=args.sampler,
-                           tolerance=args.tolerance, return_stats=True)
-    if "exr" in outputs:
-        lt.write_image(outputs["exr"], hdr)
+    if args.denoise:
+        from .denoise import require
+        try:
+            require()
+        except ImportError as e:
+            raise CliError(str(e)) from None
+    aovs = [a.strip() for a in args.aovs.split(",") if a.strip()] if args.aovs is not None else []
+    res = lt.render_with_aovs(scene, args.spp, aovs, args.seed, args.threads, progress, sampler=args.sampler,
+                              tolerance=args.tolerance, denoise=args.denoise)
+    hdr, stats = res.image, res.stats
+    layered = outputs.get("aovs", outputs.get("exr"))
+    if "exr" in outputs or aovs:
+        lt.write_image(layered, hdr, layers=res.aovs or None, metadata=res.metadata)
     img = lt.tonemap(hdr, exposure=args.exposure, curve=args.curve, gamma=args.gamma)
     lt.write_image(outputs["image"], img)
-    aovs = [k for k in outputs if k not in ("image", "exr")]
-    for name, arr in (lt.render_aovs(scene, aovs) if aovs else {}).items():
-        lt.write_image(outputs[name], arr.astype("float32"))
     spp = f"{stats['spp'].mean():.1f} spp (adaptive)" if args.tolerance else f"{args.spp} spp"
     threads = args.threads or available_cores()
     print(f"{path.name}: {scene.width}x{scene.height}, {spp} in {stats['seconds']:.2f} s "

@@ -90,12 +90,62 @@ def _as_float(arr: np.ndarray) -> np.ndarray:
     return arr
 
 
+#: How the passes of :func:`lentis.render_with_aovs` are named as EXR channels.
+LAYER_CHANNELS = {"albedo": ("albedo.R", "albedo.G", "albedo.B"), "normal": ("N.X", "N.Y", "N.Z"),
+                  "feature_normal": ("feature_normal.X", "feature_normal.Y", "feature_normal.Z"),
+                  "depth": ("Z",), "object": ("object",)}
+_INT_LAYERS = ("object",)
+
+
+def _layer_channels(name: str, n: int) -> tuple[str, ...]:
+    if name in LAYER_CHANNELS and len(LAYER_CHANNELS[name]) == n:
+        return LAYER_CHANNELS[name]
+    if n == 1:
+        return (name,)
+    if n == 3:
+        return tuple(f"{name}.{c}" for c in "RGB")
+    raise ValueError(f"layers[{name!r}] must have shape (H, W) or (H, W, 3), got {n} channels")
+
+
+def _with_layers(arr: np.ndarray, layers: dict) -> tuple[np.ndarray, list[str]]:
+    """The image and its layers as one float32 (H, W, C) array, and the C channel names."""
+    names = list(("R", "G", "B", "A")[:arr.shape[2]] if arr.shape[2] > 1 else ("Y",))
+    planes = [_as_float(arr).astype(np.float32)]
+    for name, layer in layers.items():
+        a = np.asarray(layer)
+        if a.ndim == 2:
+            a = a[:, :, None]
+        if a.ndim != 3 or a.shape[:2] != arr.shape[:2]:
+            raise ValueError(f"layers[{name!r}] must have the image's size {arr.shape[:2]}, got {np.shape(layer)}")
+        names += _layer_channels(str(name), a.shape[2])
+        planes.append(a.astype(np.float32))
+    if len(set(names)) != len(names):
+        raise ValueError(f"layers give duplicate channel names: {names}")
+    return np.concatenate(planes, axis=2), names
+
+
+def _attribute(key: str, value: Any) -> Any:
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, (int, np.integer)):
+        if not -(1 << 31) <= int(value) < (1 << 31):
+            return str(int(value))  # EXR int attributes are 32-bit
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    if isinstance(value, str):
+        return value
+    raise ValueError(f"metadata[{key!r}] must be a str, int or float, got {type(value).__name__}")
+
+
 def write_image(
     path: PathLike,
     image: ArrayLike,
     *,
     bits: Optional[int] = None,
     half: bool = False,
+    layers: Optional[dict] = None,
+    metadata: Optional[dict] = None,
 ) -> None:
     """Write an image; the file format is chosen by the extension of ``path``.
 
@@ -121,6 +171,17 @@ def write_image(
         Store 16-bit half floats instead of float32 (``.exr`` only; OIIO's
         TIFF writer would silently store float32 anyway). Values are rounded with numpy's float16 conversion;
         magnitudes above 65504 become inf.
+    layers : dict, optional
+        ``.exr`` only: extra named layers after the image's R, G, B (, A)
+        channels, such as the passes of :func:`lentis.render_with_aovs`:
+        ``albedo`` as ``albedo.R/G/B``, ``normal`` as ``N.X/Y/Z``,
+        ``feature_normal`` as ``feature_normal.X/Y/Z``, ``depth`` as ``Z``,
+        ``object`` as ``object`` (ids stored as floats, exact below 2^24);
+        any other (H, W) array as one channel of its name and (H, W, 3) as
+        ``NAME.R/G/B``. Stored as float32 (half with ``half=True``).
+    metadata : dict, optional
+        ``.exr`` only: str, int or float values stored as ``lentis:KEY``
+        header attributes (:attr:`lentis.RenderResult.metadata`).
 
     Raises
     ------
@@ -174,7 +235,12 @@ def write_image(
     if half and ext != ".exr":
         raise ValueError(f"half=True is only valid for .exr files, not {ext}")
 
+    if (layers or metadata) and ext != ".exr":
+        raise ValueError(f"layers and metadata are only written to .exr files, not {ext}")
     oiio = _oiio()
+    names: list[str] = []
+    if layers:
+        arr, names = _with_layers(arr, layers)
     if out_bits is not None:
         n_bad = _count_nonfinite(arr)
         if n_bad:
@@ -229,6 +295,10 @@ def write_image(
     if out is None:
         raise OSError(f"cannot create an image writer for {path!r}: {oiio.geterror()}")
     spec = oiio.ImageSpec(width, height, nchannels, typedesc)
+    if names:
+        spec.channelnames = tuple(names)
+    for key, value in (metadata or {}).items():
+        spec.attribute(f"lentis:{key}", _attribute(key, value))
     if ext == ".png":
         # PNG alpha is straight (unassociated) by definition. Without this
         # hint OIIO assumes premultiplied input and divides colour by alpha
@@ -258,7 +328,7 @@ def _check_header(path: str, spec: Any) -> None:
                              "LENTIS_LIMIT_IMAGE_PIXELS)")
 
 
-def read_image(path: PathLike, *, dtype: DTypeLike = np.float32) -> NDArray[np.floating]:
+def read_image(path: PathLike, *, dtype: DTypeLike = np.float32, layers: bool = False) -> Any:
     """Read an image file into a float array of stored values.
 
     Parameters
@@ -294,6 +364,12 @@ def read_image(path: PathLike, *, dtype: DTypeLike = np.float32) -> NDArray[np.f
         ``dtype`` is not a floating dtype, or (:class:`lentis.SceneFileError`)
         the header declares more than ``lentis.limits.image_pixels`` pixels;
         this is checked before any pixel is decoded.
+
+    With ``layers=True`` returns ``(image, layers, metadata)``: the image's
+    own channels (R, G, B, A, or Y) as above; the other channels grouped
+    into layers by the names :func:`write_image` gives them (``N.X`` ->
+    ``normal``, ``Z`` -> ``depth``, ``albedo.R`` -> ``albedo``, ``object``
+    as int32, ...); and the ``lentis:*`` header attributes without the prefix.
     """
     path = os.fspath(path)
     out_dtype = np.dtype(dtype)
@@ -323,4 +399,30 @@ def read_image(path: PathLike, *, dtype: DTypeLike = np.float32) -> NDArray[np.f
     finally:
         inp.close()
     pixels = np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)
-    return pixels.astype(out_dtype, copy=False)
+    if not layers:
+        return pixels.astype(out_dtype, copy=False)
+    meta = {a.name[len("lentis:"):]: a.value for a in spec.extra_attribs if a.name.startswith("lentis:")}
+    image, found = _split_layers(pixels, list(spec.channelnames))
+    return image.astype(out_dtype, copy=False), {
+        k: (a.astype(np.int32) if k in _INT_LAYERS else a.astype(out_dtype, copy=False)) for k, a in found.items()}, meta
+
+
+def _split_layers(pixels: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The inverse of :func:`_with_layers`, from the channel names."""
+    own = [i for i, n in enumerate(names) if n in ("R", "G", "B", "A", "Y")]
+    known = {chans: layer for layer, chans in LAYER_CHANNELS.items()}
+    groups: dict[str, list[int]] = {}
+    for i, n in enumerate(names):
+        if i in own:
+            continue
+        layer = next((lay for chans, lay in known.items() if n in chans), n.rsplit(".", 1)[0])
+        groups.setdefault(layer, []).append(i)
+    out = {}
+    for layer, idx in groups.items():
+        if layer in LAYER_CHANNELS:
+            idx = sorted(idx, key=lambda i: LAYER_CHANNELS[layer].index(names[i]))
+        else:
+            idx = sorted(idx, key=lambda i: "RGBXYZ".find(names[i].rsplit(".", 1)[-1]))
+        a = pixels[:, :, idx]
+        out[layer] = a[:, :, 0] if len(idx) == 1 else a
+    return pixels[:, :, own], out

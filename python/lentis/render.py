@@ -10,6 +10,7 @@ passes progressively; ``render`` is one ``Renderer.step``.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import sys
@@ -25,7 +26,8 @@ from . import _validate as v
 from ._progress import TileProgress
 from .scene import Blob, Plane, Scene, Sphere, SAMPLERS
 
-__all__ = ["render", "render_aovs", "Renderer", "trace_path", "RenderCancelled", "build_core_scene"]
+__all__ = ["render", "render_aovs", "render_with_aovs", "RenderResult", "Renderer", "trace_path", "RenderCancelled",
+           "build_core_scene", "image_metadata", "scene_hash"]
 
 RenderCancelled = _core.RenderCancelled
 
@@ -113,6 +115,15 @@ class Renderer:
         Worker threads (None: all available cores). The image does not depend on it.
     sampler : {"sobol", "random"}
         Owen-scrambled Sobol (default) or independent uniform samples.
+    aovs : sequence of str
+        Passes to accumulate with the image, from the same samples (see
+        :func:`render_aovs`; read them with :attr:`aovs`). The image does
+        not change.
+    denoise : bool
+        Also accumulate the denoiser's passes, for :meth:`denoised` previews.
+    jitter : bool
+        False puts every film point at the pixel centre (no anti-aliasing;
+        for comparisons with the centre-ray AOVs).
 
     Attributes
     ----------
@@ -128,10 +139,13 @@ class Renderer:
     >>> r = Renderer(scene)             # doctest: +SKIP
     >>> r.step(4); preview = r.image    # doctest: +SKIP
     >>> r.step(60); final = r.image     # 64 spp, identical to render(scene, 64)
+    >>> r = Renderer(scene, denoise=True); r.step(4)  # doctest: +SKIP
+    >>> preview = r.denoised()          # 4 spp, denoised (lentis[denoise])  # doctest: +SKIP
     """
 
     def __init__(self, scene: Scene, *, seed: int = 0, threads: Optional[int] = None,
-                 sampler: str = "sobol") -> None:
+                 sampler: str = "sobol", aovs: Sequence[str] = (), denoise: bool = False,
+                 jitter: bool = True) -> None:
         if not isinstance(scene, Scene):
             raise TypeError(f"scene must be a lentis.Scene, got {type(scene).__name__}")
         self.scene = scene
@@ -153,6 +167,13 @@ class Renderer:
         self.seconds = 0.0
         self.nonfinite = 0
         self.unresolved = 0
+        names = _aov_names(aovs) + (DENOISE_AOVS if denoise else ())
+        #: the passes accumulated with the image
+        self.aov_names = tuple(dict.fromkeys(names))
+        self.jitter = bool(jitter)
+        # the kernel's AOV sums (cpp/aovs.hpp), when any pass or jitter=False asks for them
+        self._aov = (np.zeros(shape[:2] + (_CHANNELS,), dtype=np.float64)
+                     if self.aov_names or not self.jitter else None)
 
     @contextlib.contextmanager
     def _exclusive(self) -> Any:
@@ -184,6 +205,7 @@ class Renderer:
             v.fail("progress", "must be True, False, 'auto' or a callable(done, total)")
         buf = np.zeros_like(self._sum)
         even = np.zeros_like(self._even)
+        aov = None if self._aov is None else np.zeros_like(self._aov)
         t0 = time.perf_counter()
         try:
             c0, k0 = int(counts.flat[0]), int(add.flat[0])
@@ -195,8 +217,12 @@ class Renderer:
             for c, k in groups:
                 mask = (counts == c) & (add == k)
                 active = None if mask.all() else np.ascontiguousarray(mask, dtype=np.uint8)
-                stats = self._core.render_pass(buf, int(c), int(c + k), self.seed, self.threads, cb,
-                                               active, even)
+                if aov is None:
+                    stats = self._core.render_pass(buf, int(c), int(c + k), self.seed, self.threads, cb,
+                                                   active, even)
+                else:
+                    stats = self._core.render_aov_pass(buf, aov, int(c), int(c + k), self.seed, self.threads,
+                                                       self.jitter, cb, active, even)
                 self.nonfinite += int(stats["nonfinite"])
                 if stats["unresolved"]:
                     self.unresolved += int(stats["unresolved"])
@@ -210,6 +236,8 @@ class Renderer:
         self.seconds += time.perf_counter() - t0
         self._sum += buf
         self._even += even
+        if aov is not None:
+            self._aov += aov
         self.pixel_spp += add
 
     def step(self, spp: int = 1, *, progress: Union[bool, str, Callable[[int, int], Any]] = False) -> "Renderer":
@@ -289,15 +317,114 @@ class Renderer:
         return (self._sum / n).astype(np.float32)
 
     @property
+    def aovs(self) -> dict[str, np.ndarray]:
+        """The current means of the passes in :attr:`aov_names` (see :func:`render_aovs`)."""
+        out: dict[str, np.ndarray] = {}
+        if self._aov is None:
+            return out
+        n = np.maximum(self.pixel_spp, 1)[..., None]
+        a = self._aov
+        for name, sl in (("albedo", _ALBEDO), ("feature_normal", _FNORMAL), ("normal", _NORMAL)):
+            if name in self.aov_names:
+                out[name] = (a[..., sl] / n).astype(np.float32)
+        if "depth" in self.aov_names:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out["depth"] = np.where(a[..., _HITS] > 0, a[..., _DEPTH] / a[..., _HITS], np.inf).astype(np.float32)
+        if "object" in self.aov_names:
+            out["object"] = self._core.render_aovs(self.seed, False)[2]
+        return {k: out[k] for k in self.aov_names}
+
+    def denoised(self, quality: str = "high") -> np.ndarray:
+        """The current image denoised (:func:`lentis.denoise`), guided by the
+        albedo and feature normal passes when this Renderer accumulates them
+        (``denoise=True``), else by the colour alone."""
+        from .denoise import denoise
+        a = self.aovs
+        return denoise(self.image, a.get("albedo"), a.get("feature_normal") if "albedo" in a else None,
+                       quality=quality)
+
+    @property
     def samples_per_second(self) -> float:
         total = float(self.pixel_spp.sum())
         return total / self.seconds if self.seconds > 0 else 0.0
 
 
+#: The passes of :func:`render_aovs` and :func:`render_with_aovs`.
+AOVS = ("depth", "normal", "object", "albedo", "feature_normal")
+#: The passes :func:`render_aovs` returns by default (the cheap first-hit ones).
+GEOMETRY_AOVS = ("depth", "normal", "object")
+#: The passes the denoiser uses (:func:`lentis.denoise`).
+DENOISE_AOVS = ("albedo", "feature_normal")
+# channels of the kernel's AOV sums (cpp/aovs.hpp)
+_ALBEDO, _FNORMAL, _NORMAL, _DEPTH, _HITS, _CHANNELS = slice(0, 3), slice(3, 6), slice(6, 9), 9, 10, 11
+
+
+def _aov_names(aovs: Union[str, Sequence[str]]) -> tuple[str, ...]:
+    names = (aovs,) if isinstance(aovs, str) else tuple(aovs)
+    for a in names:
+        v.choice(a, "aovs", AOVS)
+    return names
+
+
+@dataclasses.dataclass
+class RenderResult:
+    """What :func:`render_with_aovs` returns.
+
+    Attributes
+    ----------
+    image : numpy.ndarray
+        float32 (H, W, 3) linear radiance: the denoised image when the
+        render was denoised, else the mean of the samples.
+    aovs : dict
+        The requested passes (see :func:`render_aovs`), through the lens.
+    stats : dict
+        As ``render(..., return_stats=True)``, plus ``denoise_seconds``
+        when denoised.
+    noisy : numpy.ndarray or None
+        The mean of the samples when ``image`` is denoised, else None.
+    metadata : dict
+        lentis version, spp, seed, sampler, precision, camera and scene hash,
+        for :func:`lentis.write_image` (``metadata=``).
+    """
+
+    image: np.ndarray
+    aovs: dict
+    stats: dict
+    noisy: Optional[np.ndarray]
+    metadata: dict
+
+
+def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: Any, sampler: str,
+         tolerance: Optional[float], min_spp: int, aovs: Sequence[str], denoise: bool,
+         denoise_quality: str) -> RenderResult:
+    """The one render behind :func:`render` and :func:`render_with_aovs`."""
+    names = _aov_names(aovs)
+    if denoise:
+        from .denoise import require
+        require()
+    r = Renderer(scene, seed=seed, threads=threads, sampler=sampler,
+                 aovs=tuple(dict.fromkeys(names + (DENOISE_AOVS if denoise else ()))))
+    if tolerance is None:
+        r.step(spp, progress=progress)
+    else:
+        r.adapt(tolerance, spp, min_spp=min(min_spp, spp), progress=progress)
+    stats = {"spp": r.pixel_spp.copy(), "error": r.error(), "seconds": r.seconds,
+             "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite,
+             "unresolved": r.unresolved}
+    image, noisy = r.image, None
+    if denoise:
+        t0 = time.perf_counter()
+        image, noisy = r.denoised(denoise_quality), image
+        stats["denoise_seconds"] = time.perf_counter() - t0
+    all_aovs = r.aovs
+    meta = image_metadata(scene, spp=r.spp, seed=r.seed, sampler=r.sampler, denoised=denoise)
+    return RenderResult(image, {a: all_aovs[a] for a in names}, stats, noisy, meta)
+
+
 def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = None,
            progress: Union[bool, str, Callable[[int, int], Any]] = "auto", *, sampler: str = "sobol",
            tolerance: Optional[float] = None, min_spp: int = 16,
-           return_stats: bool = False) -> Any:
+           return_stats: bool = False, denoise: bool = False, denoise_quality: str = "high") -> Any:
     """Render a scene to a float32 ``(H, W, 3)`` array of linear radiance.
 
     Parameters
@@ -321,44 +448,112 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
         Also return a dict with ``spp`` (per-pixel sample counts, (H, W)),
         ``error`` (the per-pixel error estimate), ``seconds``, ``nonfinite``,
         ``unresolved`` (see :class:`Renderer`) and
-        ``samples_per_second``.
+        ``samples_per_second`` (and ``denoise_seconds`` when denoised).
+    denoise : bool
+        Denoise the result with Open Image Denoise (:func:`lentis.denoise`,
+        the extra ``lentis[denoise]``), guided by the albedo and feature
+        normal passes, which the same pass traces from the image's own
+        paths (no second trace). The denoiser is not unbiased: see
+        ``benchmarks/results/denoise.md`` for its error floor.
+    denoise_quality : {"high", "balanced", "fast"}
+        Open Image Denoise's quality mode.
 
     Returns
     -------
     numpy.ndarray, or (numpy.ndarray, dict) with ``return_stats``
         float32, shape (height, width, 3), row 0 at the top.
+        :func:`render_with_aovs` returns the passes as well.
     """
-    r = Renderer(scene, seed=seed, threads=threads, sampler=sampler)
-    if tolerance is None:
-        r.step(spp, progress=progress)
-    else:
-        r.adapt(tolerance, spp, min_spp=min(min_spp, spp), progress=progress)
-    if not return_stats:
-        return r.image
-    return r.image, {"spp": r.pixel_spp.copy(), "error": r.error(), "seconds": r.seconds,
-                     "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite,
-                     "unresolved": r.unresolved}
+    res = _run(scene, spp, seed, threads, progress, sampler, tolerance, min_spp, (), denoise, denoise_quality)
+    return (res.image, res.stats) if return_stats else res.image
 
 
-AOVS = ("depth", "normal", "object")
+def render_with_aovs(scene: Scene, spp: int = 64, aovs: Union[str, Sequence[str]] = DENOISE_AOVS,
+                     seed: int = 0, threads: Optional[int] = None,
+                     progress: Union[bool, str, Callable[[int, int], Any]] = "auto", *,
+                     sampler: str = "sobol", tolerance: Optional[float] = None, min_spp: int = 16,
+                     denoise: bool = False, denoise_quality: str = "high") -> RenderResult:
+    """Render the image and its AOVs in one pass; returns a :class:`RenderResult`.
 
+    The image is the one :func:`render` gives for the same arguments (bit
+    for bit when not denoised); each AOV is averaged over the same samples,
+    so it is blurred by the lens and anti-aliased like the image (see
+    :func:`render_aovs` for the passes and what their averages mean).
 
-def render_aovs(scene: Scene, aovs: Sequence[str] = AOVS) -> dict[str, np.ndarray]:
-    """Arbitrary output variables from one pinhole ray through each pixel centre.
-
-    ``depth``: float32 (H, W), distance from the camera position along the unit
-    centre ray (``inf`` where nothing is hit); ``normal``: float32 (H, W, 3),
-    outward unit geometric normal (0 on a miss); ``object``: int32 (H, W),
-    index into ``scene.objects`` (-1 on a miss).
+    >>> res = lt.render_with_aovs(scene, 16, denoise=True)         # doctest: +SKIP
+    >>> lt.write_image("shot.exr", res.image, layers=res.aovs, metadata=res.metadata)  # doctest: +SKIP
     """
-    if isinstance(aovs, str):
-        aovs = (aovs,)
-    for a in aovs:
-        v.choice(a, "aovs", AOVS)
+    return _run(scene, spp, seed, threads, progress, sampler, tolerance, min_spp, aovs, denoise, denoise_quality)
+
+
+def render_aovs(scene: Scene, aovs: Union[str, Sequence[str]] = GEOMETRY_AOVS, spp: Optional[int] = None,
+                seed: int = 0, *, jitter: bool = True, threads: Optional[int] = None,
+                sampler: str = "sobol") -> dict[str, np.ndarray]:
+    """Arbitrary output variables (AOVs), from the pixel centre or through the lens.
+
+    With ``spp`` None, one pinhole ray through each pixel centre: ``depth``,
+    float32 (H, W), distance from the camera position along the unit centre
+    ray (``inf`` where nothing is hit); ``normal``, float32 (H, W, 3),
+    outward unit shading normal at the hit (0 on a miss); ``object``, int32
+    (H, W), index into ``scene.objects`` (-1 on a miss); ``albedo``, float32
+    (H, W, 3) in [0, 1], and ``feature_normal``, float32 (H, W, 3) in [-1, 1]:
+    the denoiser's features of that ray's path, traced with the roulette of
+    sample 0 of ``seed``. The path follows mirrors and dielectrics (the
+    specular chain) to the first surface it shades, which gives the albedo
+    (the material's diffuse colour or texture, clamped to [0, 1]) and the
+    face-forwarded shading normal (bump included); a path that escapes gives
+    the environment's radiance clamped to [0, 1] and a zero normal, and one
+    ended by roulette or ``max_depth`` gives zeros. Averaged over samples,
+    the roulette makes that the Fresnel blend of the reflected and
+    transmitted surfaces that Open Image Denoise recommends.
+
+    With ``spp=N``, each pass is the mean over the ``N`` samples that
+    :func:`render` takes (the same film, lens and path samples, so the
+    passes are blurred by depth of field and anti-aliased like the image;
+    this costs about as much as the render: use :func:`render_with_aovs` to
+    get both from one pass). ``albedo``, ``feature_normal`` and ``normal``
+    are plain means (misses count as 0, so normals are not renormalised);
+    ``depth`` is the mean distance over the samples that hit something
+    (``inf`` when none did); ``object`` stays the centre ray's, since ids
+    cannot be averaged. ``jitter=False`` puts every film point at the pixel
+    centre (the lens is still sampled): at ``aperture=0`` and ``spp=1`` the
+    passes then equal the centre-ray ones.
+    """
+    names = _aov_names(aovs)
     v.check_memory(scene.width * scene.height * v.AOV_BYTES_PER_PIXEL, f"{scene.width} x {scene.height} AOVs")
-    depth, normal, obj = build_core_scene(scene).render_aovs()
-    out = {"depth": depth, "normal": normal, "object": obj}
-    return {a: out[a] for a in aovs}
+    if spp is None:
+        features = any(a in DENOISE_AOVS for a in names)
+        depth, normal, obj, albedo, fnormal = build_core_scene(scene, sampler).render_aovs(
+            v.integer(seed, "seed", lo=0, hi=(1 << 64) - 1), features)
+        out = {"depth": depth, "normal": normal, "object": obj, "albedo": albedo, "feature_normal": fnormal}
+        return {a: out[a] for a in names}
+    r = Renderer(scene, seed=seed, threads=threads, sampler=sampler, aovs=names, jitter=jitter)
+    r.step(spp)
+    return r.aovs
+
+
+def image_metadata(scene: Scene, *, spp: int, seed: int, sampler: str, denoised: bool = False) -> dict[str, Any]:
+    """What a render file records about how it was made (``lentis:*`` EXR attributes)."""
+    import json
+    from . import __version__
+    cam = scene.camera
+    return {"version": __version__, "spp": int(spp), "seed": int(seed), "sampler": sampler,
+            "precision": "float32", "denoised": int(denoised),
+            "camera": json.dumps(dataclasses.asdict(cam), sort_keys=True, default=str),
+            "focus_distance": float(scene.focus_distance()), "scene_hash": scene_hash(scene)}
+
+
+def scene_hash(scene: Scene) -> str:
+    """SHA-256 (hex, 16 digits) of the scene's content, images included."""
+    import hashlib
+    import json
+    from .scenefile import scene_to_dict
+
+    def env_writer(env: Any) -> dict[str, Any]:
+        return {"image_sha256": hashlib.sha256(np.ascontiguousarray(env.image).tobytes()).hexdigest()}
+
+    text = json.dumps(scene_to_dict(scene, env_writer=env_writer), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def trace_path(scene: Scene, pixel: tuple[float, float], *, seed: int = 0, sample: int = 0,

@@ -1,0 +1,253 @@
+#include "aovs.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <limits>
+
+#include "render.hpp"  // kTile
+
+namespace lentis {
+
+namespace {
+
+Color clamp01(Color c) {
+    return {std::min(1.0, std::max(0.0, c.x)), std::min(1.0, std::max(0.0, c.y)),
+            std::min(1.0, std::max(0.0, c.z))};
+}
+
+std::vector<int> materials_by_object(const Scene& s) {
+    std::vector<int> m;
+    auto put = [&](int id, int mat) {
+        if (id < 0) return;
+        if (size_t(id) >= m.size()) m.resize(size_t(id) + 1, 0);
+        m[size_t(id)] = mat;
+    };
+    for (const auto& o : s.spheres) put(o.object_id, o.material);
+    for (const auto& o : s.planes) put(o.object_id, o.material);
+    for (const auto& o : s.blobs) put(o.object_id, o.material);
+    return m;
+}
+
+struct Features {
+    Color albedo{0, 0, 0};
+    Vec3 normal{0, 0, 0};
+    bool hit = false;        // the first segment hit a surface
+    Vec3 first_normal{0, 0, 0};  // outward shading normal there
+    Hit first;
+};
+
+// The specular-chain walk of the feature passes (aovs.hpp). At each vertex
+// the local share 1 - P_r - P_t of the material's albedo and normal is added
+// with the chain's weight w, then the walk follows the mirror or the
+// refraction, in proportion P_r : P_t: both, each with its weight, at the
+// first dielectric vertex (Open Image Denoise's advice), one chosen by `u`
+// further on. An opaque partial mirror thus gives its exact blend with no
+// sampling noise; the radiance path's own choices (its sampler) are not used.
+class ChainWalk {
+public:
+    ChainWalk(const Scene& s, const std::vector<int>& mat_of, ThreadScratch& scratch, uint64_t key)
+        : s_(s), mat_of_(mat_of), scratch_(scratch), key_(key) {}
+
+    Features run(const Ray& r, const MediumStack& media) {
+        f_ = Features{};
+        walk(r, media, 1.0, 0, true);
+        return f_;
+    }
+
+private:
+    void walk(Ray r, MediumStack media, double w, int depth, bool may_split) {
+        const int cap = std::min(s_.options.max_depth, 64);
+        for (; depth < cap && w > 1e-4; ++depth) {
+            Hit h;
+            if (!s_.intersect(r, kInf, h, scratch_)) { f_.albedo += w * clamp01(s_.env.eval(r.d)); return; }
+            if (depth == 0) { f_.hit = true; f_.first = h; f_.first_normal = h.ns; }
+            const double cos_g = dot(r.d, h.ng);
+            if (cos_g == 0) { r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d; continue; }
+            const int obj = s_.object_of(h);
+            const Material& m = s_.materials[size_t(mat_of_[size_t(obj)])];
+            const bool entering = cos_g < 0;
+            const Vec3 ng_f = entering ? h.ng : -h.ng;
+            Vec3 ns_f = entering ? h.ns : -h.ns;
+            if (m.bump > 0) ns_f = bump_normal(ns_f, h.p, m.bump, m.bump_scale, m.texture_frame);
+            double n1 = media.ior(), n2 = media.ior(), F = 0, cos_t = 0;
+            if (m.dielectric()) {
+                const bool listed = media.find(obj) >= 0;
+                n1 = (entering || listed) ? media.ior() : m.ior;
+                n2 = entering ? m.ior : (listed ? media.ior_without(obj) : media.ior());
+                F = fresnel_dielectric(std::min(1.0, std::max(0.0, -dot(r.d, ns_f))), n1, n2, &cos_t);
+            }
+            const double pr = m.p_reflect(F), pt = m.p_transmit(F), local = std::max(0.0, 1 - pr - pt);
+            f_.albedo += (w * local) * clamp01(m.albedo(h.p));
+            f_.normal += (w * local) * ns_f;
+            if (pr + pt <= 0) return;
+            Ray refl{offset_ray_origin(h.p, h.ng, reflect(r.d, ns_f), h.scale, h.err), reflect(r.d, ns_f)};
+            if (dot(refl.d, ng_f) <= 0) refl.d = reflect(r.d, ng_f);
+            if (pt <= 0) { r = refl; w *= pr; continue; }
+            Vec3 td = refract(r.d, ns_f, n1 / n2, cos_t);
+            if (dot(td, ng_f) >= 0) {
+                double ct;
+                fresnel_dielectric(std::max(0.0, -dot(r.d, ng_f)), n1, n2, &ct);
+                td = refract(r.d, ng_f, n1 / n2, ct);
+            }
+            Ray tr{offset_ray_origin(h.p, h.ng, td, h.scale, h.err), td};
+            MediumStack inside = media;
+            if (entering) inside.push({obj, m.ior, m.absorption});
+            else inside.remove(obj);
+            if (may_split) {
+                if (pr > 0) walk(refl, media, w * pr, depth + 1, false);
+                r = tr; media = inside; w *= pt; may_split = false;
+                continue;
+            }
+            // past the first dielectric vertex: albedo 1 (Open Image Denoise's
+            // fallback), which keeps the chains inside glass from adding noise
+            f_.albedo += (w * (pr + pt)) * Color{1, 1, 1};
+            f_.normal += (w * (pr + pt)) * ns_f;
+            return;
+        }
+    }
+
+    const Scene& s_;
+    const std::vector<int>& mat_of_;
+    ThreadScratch& scratch_;
+    uint64_t key_;
+    Features f_;
+};
+
+// The key of the chain's random choices for one sample.
+uint64_t chain_key(uint64_t seed, uint64_t pixel, uint32_t sample) { return hash4(seed, pixel, sample, 0xa0c5ULL); }
+
+void add3(double* a, Vec3 v) { a[0] += v.x; a[1] += v.y; a[2] += v.z; }
+void put3(float* a, Vec3 v) { a[0] = float(v.x); a[1] = float(v.y); a[2] = float(v.z); }
+
+// Distance from the camera position to a first hit (the depth AOV).
+double hit_depth(const Camera& c, const Hit& h) {
+    return c.projection == Projection::Orthographic ? h.t : length(h.p - c.position);
+}
+
+}  // namespace
+
+AovJob::AovJob(const Scene& scene, double* accum, double* aov, AovSettings settings)
+    : scene_(scene), accum_(accum), aov_(aov), st_(settings) {
+    const Camera& cam = scene_.camera;
+    tiles_x_ = (cam.width + kTile - 1) / kTile;
+    n_tiles_ = tiles_x_ * ((cam.height + kTile - 1) / kTile);
+    camera_media_ = media_at(scene_, cam.position);
+    material_of_object_ = materials_by_object(scene_);
+}
+
+AovJob::~AovJob() {
+    cancel_.store(true);
+    for (auto& t : threads_) if (t.joinable()) t.join();
+}
+
+void AovJob::start() {
+    int n = std::max(1, std::min(st_.threads, std::max(1, n_tiles_)));
+    running_.store(n);
+    threads_.reserve(n);
+    for (int i = 0; i < n; ++i) threads_.emplace_back([this] { worker(); });
+}
+
+bool AovJob::wait_for(int ms) {
+    auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(ms);
+    while (running_.load() > 0) {
+        if (std::chrono::steady_clock::now() >= until) return false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    return true;
+}
+
+void AovJob::join() {
+    for (auto& t : threads_) if (t.joinable()) t.join();
+    threads_.clear();
+    if (error_) std::rethrow_exception(error_);
+}
+
+// All samples of one pixel: the sampler dimensions, camera ray and path of
+// RenderJob::worker, so the radiance sums are bit-identical to it.
+void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys) {
+    const Camera& cam = scene_.camera;
+    const bool lens = cam.uses_lens();
+    const uint64_t pixel = uint64_t(y) * cam.width + x;
+    Color sum{0, 0, 0}, even{0, 0, 0};
+    double* a = aov_ + pixel * kAovChannels;
+    keys.reset(st_.seed, pixel);
+    for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
+        if (((s - st_.sample_begin) & 63) == 63 && cancel_.load(std::memory_order_relaxed)) break;
+        Sampler sampler(scene_.options.sampler, st_.seed, pixel, s, &keys);
+        double fx = sampler.get(), fy = sampler.get(), lu = 0, lv = 0;
+        if (lens) { lu = sampler.get(); lv = sampler.get(); }
+        else sampler.skip(2);
+        if (!st_.jitter) fx = fy = 0.5;
+        Ray ray = cam.generate(x + fx, y + fy, lu, lv);
+        ChainWalk chain(scene_, material_of_object_, scratch, chain_key(st_.seed, pixel, s));
+        Features f = chain.run(ray, camera_media_);
+        add3(a + kAovAlbedo, f.albedo);
+        add3(a + kAovFeatureNormal, f.normal);
+        if (f.hit) {
+            add3(a + kAovNormal, f.first_normal);
+            a[kAovDepth] += hit_depth(cam, f.first);
+            a[kAovHits] += 1;
+        }
+        Color c = trace(scene_, ray, sampler, scratch, camera_media_);
+        if (!is_finite(c) || c.x < 0 || c.y < 0 || c.z < 0) { nonfinite_.fetch_add(1); continue; }
+        sum += c;
+        if ((s & 1) == 0) even += c;
+    }
+    add3(accum_ + pixel * 3, sum);
+    if (st_.accum_even) add3(st_.accum_even + pixel * 3, even);
+}
+
+void AovJob::worker() {
+    try {
+        ThreadScratch scratch;
+        PixelKeys keys;
+        const int W = scene_.camera.width, H = scene_.camera.height;
+        for (;;) {
+            int tile = next_.fetch_add(1);
+            if (tile >= n_tiles_ || cancel_.load(std::memory_order_relaxed)) break;
+            int x0 = (tile % tiles_x_) * kTile, y0 = (tile / tiles_x_) * kTile;
+            int x1 = std::min(x0 + kTile, W), y1 = std::min(y0 + kTile, H);
+            for (int y = y0; y < y1 && !cancel_.load(std::memory_order_relaxed); ++y)
+                for (int x = x0; x < x1; ++x)
+                    if (!st_.active || st_.active[uint64_t(y) * W + x]) sample_pixel(x, y, scratch, keys);
+            done_.fetch_add(1);
+        }
+        unresolved_.fetch_add(scratch.blob.unresolved);
+    } catch (...) {
+        bool expected = false;
+        if (has_error_.compare_exchange_strong(expected, true)) error_ = std::current_exception();
+        cancel_.store(true);
+    }
+    running_.fetch_sub(1);
+}
+
+void centre_aovs(const Scene& s, uint64_t seed, float* dp, float* np_, int32_t* op, float* albedo,
+                 float* feature_normal) {
+    const Camera& c = s.camera;
+    Camera pin = c;
+    pin.aperture = 0;
+    const MediumStack media = media_at(s, c.position);
+    const std::vector<int> mat_of = materials_by_object(s);
+    ThreadScratch scratch;
+    for (int y = 0; y < c.height; ++y)
+        for (int x = 0; x < c.width; ++x) {
+            Ray r = pin.generate(x + 0.5, y + 0.5, 0.5, 0.5);
+            Hit h;
+            size_t i = size_t(y) * c.width + x;
+            if (s.intersect(r, kInf, h, scratch)) {
+                dp[i] = float(hit_depth(c, h));
+                put3(np_ + 3 * i, h.ns);
+                op[i] = s.object_of(h);
+            } else {
+                dp[i] = std::numeric_limits<float>::infinity();
+                put3(np_ + 3 * i, {0, 0, 0});
+                op[i] = -1;
+            }
+            if (!albedo) continue;
+            Features f = ChainWalk(s, mat_of, scratch, chain_key(seed, i, 0)).run(r, media);
+            put3(albedo + 3 * i, f.albedo);
+            put3(feature_normal + 3 * i, f.normal);
+        }
+}
+
+}  // namespace lentis

@@ -1,0 +1,100 @@
+"""Denoising with Intel Open Image Denoise, through the ``pyoidn`` package.
+
+An optional dependency: ``pip install 'lentis[denoise]'``. :func:`denoise`
+takes a linear HDR render and, optionally, its albedo and normal passes
+(:func:`lentis.render_with_aovs` traces them from the image's own paths,
+so they are blurred by the lens like the image); :func:`lentis.render` and
+:class:`lentis.Renderer` call it with ``denoise=True``.
+
+A denoiser trades noise for bias: its output is not the mean of more
+samples, and at high sample counts its error against a converged render
+levels off (``benchmarks/results/denoise.md`` measures it).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+from . import _validate as v
+
+__all__ = ["denoise", "available", "QUALITIES"]
+
+#: Open Image Denoise's quality modes.
+QUALITIES = ("high", "balanced", "fast")
+
+
+def available() -> bool:
+    """Whether Open Image Denoise (pyoidn) can be imported."""
+    try:
+        require()
+    except ImportError:
+        return False
+    return True
+
+
+def require() -> Any:
+    """The pyoidn module, or an ImportError that names the extra to install."""
+    try:
+        import pyoidn
+    except ImportError as e:
+        raise ImportError("denoising needs Open Image Denoise: pip install 'lentis[denoise]' "
+                          f"(the pyoidn package; {e})") from e
+    return pyoidn
+
+
+def _plane(a: Any, name: str, shape: Optional[tuple[int, ...]], lo: float, hi: float) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float32)
+    if arr.ndim != 3 or arr.shape[2] != 3 or min(arr.shape[:2]) < 1:
+        v.fail(name, f"must have shape (H, W, 3), got {arr.shape}")
+    if shape is not None and arr.shape != shape:
+        v.fail(name, f"must have the image's shape {shape}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        v.fail(name, "must be finite (no NaN or inf)")
+    # (a mean of unit normals may pass 1 by a rounding error: tolerated and clipped)
+    if arr.min() < lo - 1e-4 or arr.max() > hi + 1e-4:
+        v.fail(name, f"must lie in [{lo}, {hi}], got [{arr.min():g}, {arr.max():g}]")
+    return np.ascontiguousarray(np.clip(arr, lo, hi))
+
+
+def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "high") -> np.ndarray:
+    """Denoise a linear HDR image with Open Image Denoise's ``RT`` filter.
+
+    Parameters
+    ----------
+    hdr : array_like, (H, W, 3)
+        Linear radiance, finite and >= 0 (a :func:`lentis.render` result).
+    albedo : array_like (H, W, 3) in [0, 1], optional
+        The ``albedo`` pass of :func:`lentis.render_with_aovs`.
+    normal : array_like (H, W, 3) in [-1, 1], optional
+        The ``feature_normal`` pass; Open Image Denoise takes a normal only
+        together with an albedo.
+    quality : {"high", "balanced", "fast"}
+
+    Returns
+    -------
+    numpy.ndarray
+        float32 (H, W, 3), finite and >= 0 (the network's rare small
+        negative outputs are clamped to 0).
+
+    Raises
+    ------
+    ImportError
+        pyoidn is not installed (the message names ``lentis[denoise]``).
+    ValueError
+        A bad shape or value, a normal without an albedo, or an unknown quality.
+    """
+    quality = v.choice(quality, "quality", QUALITIES)
+    color = _plane(hdr, "hdr", None, 0.0, np.inf)
+    aux = {}
+    if albedo is not None:
+        aux["albedo"] = _plane(albedo, "albedo", color.shape, 0.0, 1.0)
+    if normal is not None:
+        if albedo is None:
+            v.fail("normal", "needs an albedo too (Open Image Denoise takes a normal only with an albedo)")
+        aux["normal"] = _plane(normal, "normal", color.shape, -1.0, 1.0)
+    pyoidn = require()
+    out = pyoidn.denoise(color, aux.get("albedo"), aux.get("normal"), hdr=True, quality=quality)
+    out = np.nan_to_num(np.asarray(out, dtype=np.float32), nan=0.0, posinf=0.0)
+    return np.maximum(out, 0.0)
