@@ -244,3 +244,29 @@ def test_bad_bits_and_half(tmp_path):
         write_image(tmp_path / "b.tif", img, half=True)
     with pytest.raises(ValueError, match="image"):
         write_image(tmp_path / "b.png", np.zeros((2, 2, 3), np.int32))
+
+
+def test_exr_layers_and_metadata_round_trip(tmp_path):
+    import lentis as lt
+    rng = np.random.default_rng(3)
+    img = rng.random((6, 5, 3), dtype=np.float32)
+    layers = {"albedo": rng.random((6, 5, 3), dtype=np.float32),
+              "normal": rng.uniform(-1, 1, (6, 5, 3)).astype(np.float32),
+              "depth": np.where(rng.random((6, 5)) < 0.3, np.inf, 4.0).astype(np.float32),
+              "object": rng.integers(-1, 7, (6, 5)).astype(np.int32),
+              "mask": rng.random((6, 5), dtype=np.float32)}
+    meta = {"spp": 16, "seed": 2 ** 40, "sampler": "sobol", "focus_distance": 4.5, "scene_hash": "ab12"}
+    path = tmp_path / "layers.exr"
+    lt.write_image(path, img, layers=layers, metadata=meta)
+    back, got, got_meta = lt.read_image(path, layers=True)
+    assert np.array_equal(back, img) and set(got) == set(layers)
+    for name, arr in layers.items():
+        assert np.array_equal(got[name], arr) and got[name].dtype == arr.dtype, name
+    assert got_meta == {**meta, "seed": str(2 ** 40)}      # EXR ints are 32-bit: a larger one as text
+    assert read_image(path).shape == (6, 5, 3 + 3 + 3 + 1 + 1 + 1)   # all channels without layers=True
+    with pytest.raises(ValueError, match=r"\.exr"):
+        lt.write_image(tmp_path / "x.png", img, layers=layers)
+    with pytest.raises(ValueError, match="size"):
+        lt.write_image(path, img, layers={"albedo": np.zeros((2, 2, 3))})
+    with pytest.raises(ValueError, match="metadata"):
+        lt.write_image(path, img, metadata={"camera": [1, 2]})

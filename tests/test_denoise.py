@@ -1,0 +1,80 @@
+"""lt.denoise over Open Image Denoise (pyoidn, the extra lentis[denoise]), fed
+with the albedo and feature normal passes of the same render."""
+
+import sys
+
+import numpy as np
+import pytest
+
+import lentis as lt
+from lentis.denoise import available
+
+needs_oidn = pytest.mark.skipif(not available(), reason="pyoidn (lentis[denoise]) is not installed")
+
+
+def test_a_missing_pyoidn_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pyoidn", None)       # import pyoidn -> ImportError
+    assert not available()
+    with pytest.raises(ImportError, match=r"lentis\[denoise\]"):
+        lt.denoise(np.zeros((4, 4, 3), np.float32))
+    with pytest.raises(ImportError, match=r"lentis\[denoise\]"):
+        lt.render(lt.load_scene("scenes/dof.toml").replace(width=8, height=6), 1, progress=False, denoise=True)
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    ({"hdr": -np.ones((4, 4, 3))}, "hdr"), ({"hdr": np.full((4, 4, 3), np.nan)}, "hdr"),
+    ({"hdr": np.ones((4, 4))}, "hdr"), ({"albedo": np.full((4, 4, 3), 2.0)}, "albedo"),
+    ({"albedo": np.ones((4, 5, 3))}, "albedo"), ({"normal": np.zeros((4, 4, 3))}, "normal"),
+    ({"quality": "best"}, "quality"),
+])
+def test_bad_inputs_name_their_field(kwargs, field):
+    args = {"hdr": np.ones((4, 4, 3))} | kwargs
+    with pytest.raises(ValueError, match=field):
+        lt.denoise(**args)
+
+
+# The converged references, rendered once for the module (about 7 s on 2 cores).
+REFERENCE_SPP = 512
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for name in ("codermind4", "dof"):
+        scene = lt.load_scene(f"scenes/{name}.toml").replace(width=160, height=120)
+        ref = lt.render(scene, REFERENCE_SPP, seed=1000, progress=False)
+        out[name] = scene, ref
+    return out
+
+
+def _rmse(a, b):
+    return float(np.sqrt(np.mean((np.asarray(a, np.float64) - b) ** 2)))
+
+
+@needs_oidn
+@pytest.mark.parametrize("name", ["codermind4", "dof"])
+def test_denoised_16_spp_is_closer_to_the_converged_render(runs, name):
+    scene, ref = runs[name]
+    res = lt.render_with_aovs(scene, 16, denoise=True, progress=False)
+    assert np.isfinite(res.image).all() and res.image.min() >= 0 and res.image.dtype == np.float32
+    assert res.stats["denoise_seconds"] > 0 and res.metadata["denoised"] == 1
+    raw16, den16 = _rmse(res.noisy, ref), _rmse(res.image, ref)
+    assert den16 < raw16
+    if name == "codermind4":   # the feature passes help where the colour alone blurs detail
+        assert den16 < _rmse(lt.denoise(res.noisy), ref)
+    # the same pass denoised by hand: render(denoise=True) adds nothing else
+    by_hand = lt.denoise(res.noisy, res.aovs["albedo"], res.aovs["feature_normal"])
+    assert np.array_equal(by_hand, res.image)
+    assert np.array_equal(lt.render(scene, 16, progress=False, denoise=True), res.image)
+
+
+@needs_oidn
+def test_renderer_previews_denoised(runs):
+    scene, ref = runs["codermind4"]
+    r = lt.Renderer(scene, denoise=True)
+    r.step(4)
+    preview = r.denoised()
+    assert set(r.aovs) == {"albedo", "feature_normal"}
+    assert _rmse(preview, ref) < _rmse(r.image, ref)
+    r.step(12)       # progressive: 16 spp in two steps is the 16-spp render
+    assert np.array_equal(r.denoised(), lt.render(scene, 16, progress=False, denoise=True))
