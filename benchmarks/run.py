@@ -24,7 +24,7 @@ ROOT = HERE.parent
 RESULTS = HERE / "results"
 sys.path.insert(0, str(ROOT))
 
-PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare")
+PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare", "denoise")
 
 
 def run_parts(parts) -> None:
@@ -183,7 +183,8 @@ def report() -> None:
         for r in blob["rows"]:
             L.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['relative_to_1']:.1f} | {r['hit_fraction']:.2f} |")
         L.append("")
-    for name, title in (("depth_bias", "Bias of the path-depth cap"), ("mitsuba", "Mitsuba 3 comparison")):
+    for name, title in (("depth_bias", "Bias of the path-depth cap"), ("mitsuba", "Mitsuba 3 comparison"),
+                        ("denoise", "Denoising")):
         md = RESULTS / f"{name}.md"
         if md.exists():
             text = md.read_text().strip().splitlines()

@@ -57,7 +57,7 @@ def test_denoised_16_spp_is_closer_to_the_converged_render(runs, name):
     scene, ref = runs[name]
     res = lt.render_with_aovs(scene, 16, denoise=True, progress=False)
     assert np.isfinite(res.image).all() and res.image.min() >= 0 and res.image.dtype == np.float32
-    assert res.stats["denoise_seconds"] > 0 and res.metadata["denoised"] == 1
+    assert res.stats["denoise_seconds"] > 0 and res.metadata["denoised"] == "preview"
     raw16, den16 = _rmse(res.noisy, ref), _rmse(res.image, ref)
     assert den16 < raw16
     if name == "codermind4":   # the feature passes help where the colour alone blurs detail
@@ -78,3 +78,26 @@ def test_renderer_previews_denoised(runs):
     assert _rmse(preview, ref) < _rmse(r.image, ref)
     r.step(12)       # progressive: 16 spp in two steps is the 16-spp render
     assert np.array_equal(r.denoised(), lt.render(scene, 16, progress=False, denoise=True))
+
+
+@needs_oidn
+def test_final_mode_prefilters_the_passes(runs):
+    scene, ref = runs["dof"]
+    preview = lt.render_with_aovs(scene, 16, denoise=True, progress=False)
+    final = lt.render_with_aovs(scene, 16, denoise="final", progress=False)
+    assert np.array_equal(preview.noisy, final.noisy) and final.metadata["denoised"] == "final"
+    assert _rmse(final.image, ref) < 0.9 * _rmse(preview.image, ref)
+    with pytest.raises(ValueError, match="denoise"):
+        lt.render(scene, 1, progress=False, denoise="best")
+
+
+@needs_oidn
+def test_the_command_line_denoises(tmp_path):
+    scene = lt.load_scene("scenes/dof.toml").replace(width=40, height=24)
+    lt.save_scene(scene, tmp_path / "tiny.toml")
+    from lentis.cli import main
+    exr = tmp_path / "d.exr"
+    assert main(["render", str(tmp_path / "tiny.toml"), "--spp", "4", "--denoise", "-o", str(tmp_path / "d.png"),
+                 "--exr", str(exr), "--no-progress"]) == 0
+    hdr, _, meta = lt.read_image(exr, layers=True)
+    assert np.array_equal(hdr, lt.render(scene, 4, progress=False, denoise=True)) and meta["denoised"] == "preview"

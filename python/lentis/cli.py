@@ -105,9 +105,10 @@ def _render_parser(sub) -> None:
                         "lens) and render metadata as one EXR: the --exr file, else OUTPUT-stem.aovs.exr; "
                         "passes depth (Z, inf on a miss), normal (N), object (index, -1 on a miss), albedo, "
                         "feature_normal; default all")
-    r.add_argument("--denoise", action="store_true",
+    r.add_argument("--denoise", nargs="?", const="preview", default=None, choices=("preview", "final"),
                    help="denoise with Open Image Denoise guided by albedo and normal passes "
-                        "(pip install 'lentis[denoise]')")
+                        "(pip install 'lentis[denoise]'); 'final' prefilters the passes (slower, "
+                        "lower error); default preview")
     r.add_argument("--spp", type=int, default=_default_spp(),
                    help="samples per pixel (default %(default)s; the most with --tolerance)")
     r.add_argument("--tolerance", type=float, default=None, metavar="REL",
@@ -434,7 +435,7 @@ def _render(args) -> int:
     scene, path = _load_for_render(args)
     outputs = _outputs(args, path)
     progress = "auto" if not args.no_progress and sys.stderr.isatty() else False
-    if args.denoise:
+    if args.denoise is not None:
         from .denoise import require
         try:
             require()
@@ -442,7 +443,7 @@ def _render(args) -> int:
             raise CliError(str(e)) from None
     aovs = [a.strip() for a in args.aovs.split(",") if a.strip()] if args.aovs is not None else []
     res = lt.render_with_aovs(scene, args.spp, aovs, args.seed, args.threads, progress, sampler=args.sampler,
-                              tolerance=args.tolerance, denoise=args.denoise)
+                              tolerance=args.tolerance, denoise=args.denoise or False)
     hdr, stats = res.image, res.stats
     layered = outputs.get("aovs", outputs.get("exr"))
     if "exr" in outputs or aovs:

@@ -58,7 +58,31 @@ def _plane(a: Any, name: str, shape: Optional[tuple[int, ...]], lo: float, hi: f
     return np.ascontiguousarray(np.clip(arr, lo, hi))
 
 
-def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "high") -> np.ndarray:
+_device: Any = None  # pyoidn device of the prefilter, made on first use
+
+
+def _prefiltered(pyoidn: Any, name: str, image: np.ndarray, quality: str) -> np.ndarray:
+    """An auxiliary image denoised by itself (Open Image Denoise's prefiltering)."""
+    global _device
+    if _device is None:
+        _device = pyoidn.Device()
+        _device.commit()
+    out = np.empty_like(image)
+    flt = pyoidn.Filter(_device, "RT")
+    try:
+        flt.set_image(name, image, pyoidn.OIDN_FORMAT_FLOAT3)
+        flt.set_image("output", out, pyoidn.OIDN_FORMAT_FLOAT3)
+        flt.set_quality({"high": pyoidn.OIDN_QUALITY_HIGH, "balanced": pyoidn.OIDN_QUALITY_BALANCED,
+                         "fast": pyoidn.OIDN_QUALITY_FAST}[quality])
+        flt.commit()
+        flt.execute()
+    finally:
+        flt.release()
+    return np.ascontiguousarray(np.clip(np.nan_to_num(out), -1.0 if name == "normal" else 0.0, 1.0))
+
+
+def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "high", *,
+            prefilter: bool = False) -> np.ndarray:
     """Denoise a linear HDR image with Open Image Denoise's ``RT`` filter.
 
     Parameters
@@ -71,6 +95,10 @@ def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "hi
         The ``feature_normal`` pass; Open Image Denoise takes a normal only
         together with an albedo.
     quality : {"high", "balanced", "fast"}
+    prefilter : bool
+        Denoise the albedo and normal first and pass them as noise-free
+        (Open Image Denoise's advice for final frames): a lower error,
+        for about three times the time (``benchmarks/results/denoise.md``).
 
     Returns
     -------
@@ -95,6 +123,9 @@ def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "hi
             v.fail("normal", "needs an albedo too (Open Image Denoise takes a normal only with an albedo)")
         aux["normal"] = _plane(normal, "normal", color.shape, -1.0, 1.0)
     pyoidn = require()
-    out = pyoidn.denoise(color, aux.get("albedo"), aux.get("normal"), hdr=True, quality=quality)
+    if prefilter:
+        aux = {k: _prefiltered(pyoidn, k, a, quality) for k, a in aux.items()}
+    out = pyoidn.denoise(color, aux.get("albedo"), aux.get("normal"), hdr=True, quality=quality,
+                         clean_aux=prefilter and bool(aux))
     out = np.nan_to_num(np.asarray(out, dtype=np.float32), nan=0.0, posinf=0.0)
     return np.maximum(out, 0.0)

@@ -334,14 +334,14 @@ class Renderer:
             out["object"] = self._core.render_aovs(self.seed, False)[2]
         return {k: out[k] for k in self.aov_names}
 
-    def denoised(self, quality: str = "high") -> np.ndarray:
+    def denoised(self, quality: str = "high", *, prefilter: bool = False) -> np.ndarray:
         """The current image denoised (:func:`lentis.denoise`), guided by the
         albedo and feature normal passes when this Renderer accumulates them
         (``denoise=True``), else by the colour alone."""
         from .denoise import denoise
         a = self.aovs
         return denoise(self.image, a.get("albedo"), a.get("feature_normal") if "albedo" in a else None,
-                       quality=quality)
+                       quality=quality, prefilter=prefilter)
 
     @property
     def samples_per_second(self) -> float:
@@ -355,6 +355,8 @@ AOVS = ("depth", "normal", "object", "albedo", "feature_normal")
 GEOMETRY_AOVS = ("depth", "normal", "object")
 #: The passes the denoiser uses (:func:`lentis.denoise`).
 DENOISE_AOVS = ("albedo", "feature_normal")
+#: ``denoise=`` modes: True is "preview".
+DENOISE_MODES = ("preview", "final")
 # channels of the kernel's AOV sums (cpp/aovs.hpp)
 _ALBEDO, _FNORMAL, _NORMAL, _DEPTH, _HITS, _CHANNELS = slice(0, 3), slice(3, 6), slice(6, 9), 9, 10, 11
 
@@ -399,9 +401,12 @@ def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: An
          denoise_quality: str) -> RenderResult:
     """The one render behind :func:`render` and :func:`render_with_aovs`."""
     names = _aov_names(aovs)
-    if denoise:
+    if denoise is not False:
+        v.choice("preview" if denoise is True else denoise, "denoise", DENOISE_MODES)
         from .denoise import require
         require()
+    prefilter = denoise == "final"
+    denoise = denoise is not False
     r = Renderer(scene, seed=seed, threads=threads, sampler=sampler,
                  aovs=tuple(dict.fromkeys(names + (DENOISE_AOVS if denoise else ()))))
     if tolerance is None:
@@ -414,17 +419,18 @@ def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: An
     image, noisy = r.image, None
     if denoise:
         t0 = time.perf_counter()
-        image, noisy = r.denoised(denoise_quality), image
+        image, noisy = r.denoised(denoise_quality, prefilter=prefilter), image
         stats["denoise_seconds"] = time.perf_counter() - t0
     all_aovs = r.aovs
-    meta = image_metadata(scene, spp=r.spp, seed=r.seed, sampler=r.sampler, denoised=denoise)
+    meta = image_metadata(scene, spp=r.spp, seed=r.seed, sampler=r.sampler,
+                          denoised=("final" if prefilter else "preview") if denoise else "no")
     return RenderResult(image, {a: all_aovs[a] for a in names}, stats, noisy, meta)
 
 
 def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = None,
            progress: Union[bool, str, Callable[[int, int], Any]] = "auto", *, sampler: str = "sobol",
            tolerance: Optional[float] = None, min_spp: int = 16,
-           return_stats: bool = False, denoise: bool = False, denoise_quality: str = "high") -> Any:
+           return_stats: bool = False, denoise: Union[bool, str] = False, denoise_quality: str = "high") -> Any:
     """Render a scene to a float32 ``(H, W, 3)`` array of linear radiance.
 
     Parameters
@@ -449,12 +455,14 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
         ``error`` (the per-pixel error estimate), ``seconds``, ``nonfinite``,
         ``unresolved`` (see :class:`Renderer`) and
         ``samples_per_second`` (and ``denoise_seconds`` when denoised).
-    denoise : bool
+    denoise : bool or {"preview", "final"}
         Denoise the result with Open Image Denoise (:func:`lentis.denoise`,
         the extra ``lentis[denoise]``), guided by the albedo and feature
-        normal passes, which the same pass traces from the image's own
-        paths (no second trace). The denoiser is not unbiased: see
-        ``benchmarks/results/denoise.md`` for its error floor.
+        normal passes, which the same pass traces along the image's camera
+        rays (no second render). True or "preview": the passes as they are;
+        "final": the passes denoised first (``prefilter=True``), a lower
+        error for about three times the denoising time. The denoiser is
+        not unbiased: see ``benchmarks/results/denoise.md`` for its error floor.
     denoise_quality : {"high", "balanced", "fast"}
         Open Image Denoise's quality mode.
 
@@ -472,7 +480,7 @@ def render_with_aovs(scene: Scene, spp: int = 64, aovs: Union[str, Sequence[str]
                      seed: int = 0, threads: Optional[int] = None,
                      progress: Union[bool, str, Callable[[int, int], Any]] = "auto", *,
                      sampler: str = "sobol", tolerance: Optional[float] = None, min_spp: int = 16,
-                     denoise: bool = False, denoise_quality: str = "high") -> RenderResult:
+                     denoise: Union[bool, str] = False, denoise_quality: str = "high") -> RenderResult:
     """Render the image and its AOVs in one pass; returns a :class:`RenderResult`.
 
     The image is the one :func:`render` gives for the same arguments (bit
@@ -532,13 +540,13 @@ def render_aovs(scene: Scene, aovs: Union[str, Sequence[str]] = GEOMETRY_AOVS, s
     return r.aovs
 
 
-def image_metadata(scene: Scene, *, spp: int, seed: int, sampler: str, denoised: bool = False) -> dict[str, Any]:
+def image_metadata(scene: Scene, *, spp: int, seed: int, sampler: str, denoised: str = "no") -> dict[str, Any]:
     """What a render file records about how it was made (``lentis:*`` EXR attributes)."""
     import json
     from . import __version__
     cam = scene.camera
     return {"version": __version__, "spp": int(spp), "seed": int(seed), "sampler": sampler,
-            "precision": "float32", "denoised": int(denoised),
+            "precision": "float32", "denoised": denoised,
             "camera": json.dumps(dataclasses.asdict(cam), sort_keys=True, default=str),
             "focus_distance": float(scene.focus_distance()), "scene_hash": scene_hash(scene)}
 

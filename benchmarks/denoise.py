@@ -1,0 +1,111 @@
+"""Denoising: error versus time with and without Open Image Denoise.
+
+    python -m benchmarks.denoise            # codermind4 and dof at 640x480 (several minutes on 2 cores)
+
+For each scene, renders at several spp raw and denoised (lt.render_with_aovs
+with denoise=True: albedo and feature normal from the same pass), measures
+RMSE against a converged reference (convergence.reference, cached; corrected
+for the reference's own noise) and SSIM (scikit-image, on the linear image
+clipped to [0, 1]), and the render and denoise times. Writes
+benchmarks/results/denoise.json and denoise.md. Needs the extras
+``lentis[bench]`` (pyoidn, scikit-image). Timings come from one run on a
+machine that may be shared: compare ratios within the run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from datetime import datetime, timezone
+
+import numpy as np
+
+import lentis as lt
+from benchmarks.convergence import OUT, _kernel_digest, _load, corrected, reference, rmse
+
+SCENES = ("codermind4", "dof")
+SIZE = (640, 480)
+REF_SPP = 1024
+RAW_SPPS = (4, 16, 32, 64, 256)
+DENOISED_SPPS = (4, 16, 64, 256)
+SEED = 1
+
+
+def ssim(a: np.ndarray, b: np.ndarray) -> float:
+    from skimage.metrics import structural_similarity
+    return float(structural_similarity(np.clip(a, 0, 1), np.clip(b, 0, 1), channel_axis=-1, data_range=1.0))
+
+
+def measure(name: str) -> dict:
+    scene = lt.load_scene(f"scenes/{name}.toml").replace(width=SIZE[0], height=SIZE[1])
+    ref, noise, info = reference(name, scene, REF_SPP, kernel=_kernel_digest())
+    rows = []
+    for spp in sorted(set(RAW_SPPS) | set(DENOISED_SPPS)):
+        res = lt.render_with_aovs(scene, spp, seed=SEED, progress=False, denoise=spp in DENOISED_SPPS)
+        raw = res.noisy if res.noisy is not None else res.image
+        row = {"spp": spp, "render_s": res.stats["seconds"], "raw_rmse": corrected(rmse(raw, ref), noise),
+               "raw_ssim": ssim(raw, ref)}
+        if res.noisy is not None:
+            row.update(denoised_rmse=corrected(rmse(res.image, ref), noise), denoised_ssim=ssim(res.image, ref),
+                       denoise_s=res.stats["denoise_seconds"],
+                       colour_only_rmse=corrected(rmse(lt.denoise(raw), ref), noise))
+            t0 = time.perf_counter()
+            final = lt.denoise(raw, res.aovs["albedo"], res.aovs["feature_normal"], prefilter=True)
+            row.update(final_s=time.perf_counter() - t0, final_rmse=corrected(rmse(final, ref), noise),
+                       final_ssim=ssim(final, ref))
+        print(f"  {name} {spp:4d} spp: " + ", ".join(f"{k} {v:.4g}" for k, v in row.items() if k != "spp"))
+        rows.append(row)
+    return {"reference": info, "rows": rows}
+
+
+def checks(sc: dict) -> dict:
+    by = {r["spp"]: r for r in sc["rows"]}
+    return {"denoised16_le_raw64": by[16]["denoised_rmse"] <= by[64]["raw_rmse"],
+            "denoised4_le_raw32": by[4]["denoised_rmse"] <= by[32]["raw_rmse"],
+            "denoise_le_half_render16": by[16]["denoise_s"] <= 0.5 * by[16]["render_s"]}
+
+
+def markdown(rec: dict) -> str:
+    L = ["# Denoising (Open Image Denoise through pyoidn)", "",
+         f"Measured {rec['date']} at {SIZE[0]}x{SIZE[1]}, {rec['cpus']} cores, load {rec['load']} (a machine "
+         "shared with other work: timings from one run, compare ratios). RMSE of linear radiance against a "
+         f"{REF_SPP}-spp reference, corrected for its noise; SSIM (scikit-image) of the linear image clipped "
+         "to [0, 1]. Denoised: `lt.render_with_aovs(..., denoise=True)`, guided by the albedo and feature "
+         "normal passes of the same pass (`denoise=True`, "preview"); colour only: `lt.denoise(raw)`; final: "
+         "the passes prefiltered (`denoise=\"final\"`, `lt.denoise(..., prefilter=True)`).", ""]
+    for name, sc in rec["scenes"].items():
+        L += [f"## {name}", "", "| spp | render s | raw RMSE | raw SSIM | denoised RMSE | denoised SSIM | "
+              "denoise s | colour-only RMSE | final RMSE | final SSIM | final s |",
+              "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in sc["rows"]:
+            d = (f"{r['denoised_rmse']:.3e} | {r['denoised_ssim']:.4f} | {r['denoise_s']:.2f} | "
+                 f"{r['colour_only_rmse']:.3e} | {r['final_rmse']:.3e} | {r['final_ssim']:.4f} | "
+                 f"{r['final_s']:.2f}") if "denoised_rmse" in r else "| | | | | |"
+            L.append(f"| {r['spp']} | {r['render_s']:.2f} | {r['raw_rmse']:.3e} | {r['raw_ssim']:.4f} | {d} |")
+        c = sc["checks"]
+        L += ["", "Targets: denoised 16 spp RMSE <= raw 64 spp: **" + ("met" if c["denoised16_le_raw64"] else "missed")
+              + "**; denoised 4 spp <= raw 32 spp: **" + ("met" if c["denoised4_le_raw32"] else "missed")
+              + "**; denoise step <= 0.5 x the 16-spp render: **"
+              + ("met" if c["denoise_le_half_render16"] else "missed") + "**. The denoised error at 256 spp "
+              "is the denoiser's bias floor: it does not fall like the raw error.", ""]
+    return "\n".join(L) + "\n"
+
+
+def main() -> dict:
+    rec = {"date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "cpus": len(os.sched_getaffinity(0)),
+           "load": _load(), "machine": platform.machine(), "size": list(SIZE), "scenes": {}}
+    for name in SCENES:
+        sc = measure(name)
+        sc["checks"] = checks(sc)
+        rec["scenes"][name] = sc
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "denoise.json").write_text(json.dumps(rec, indent=1))
+    (OUT / "denoise.md").write_text(markdown(rec))
+    print(markdown(rec))
+    return rec
+
+
+if __name__ == "__main__":
+    main()
