@@ -41,6 +41,12 @@ def ssim(a: np.ndarray, b: np.ndarray) -> float:
 def measure(name: str) -> dict:
     scene = lt.load_scene(f"scenes/{name}.toml").replace(width=SIZE[0], height=SIZE[1])
     ref, noise, info = reference(name, scene, REF_SPP, kernel=_kernel_digest())
+    # Open Image Denoise builds its device and filters on the first call (a
+    # one-off cost, timed here); the rows time the steady state
+    warm = lt.render_with_aovs(scene, 1, progress=False)
+    t0 = time.perf_counter()
+    lt.denoise(warm.image, warm.aovs["albedo"], warm.aovs["feature_normal"], prefilter=True)
+    info["first_denoise_s"] = time.perf_counter() - t0
     rows = []
     for spp in sorted(set(RAW_SPPS) | set(DENOISED_SPPS)):
         res = lt.render_with_aovs(scene, spp, seed=SEED, progress=False, denoise=spp in DENOISED_SPPS)
@@ -73,8 +79,11 @@ def markdown(rec: dict) -> str:
          "shared with other work: timings from one run, compare ratios). RMSE of linear radiance against a "
          f"{REF_SPP}-spp reference, corrected for its noise; SSIM (scikit-image) of the linear image clipped "
          "to [0, 1]. Denoised: `lt.render_with_aovs(..., denoise=True)`, guided by the albedo and feature "
-         "normal passes of the same pass (`denoise=True`, "preview"); colour only: `lt.denoise(raw)`; final: "
-         "the passes prefiltered (`denoise=\"final\"`, `lt.denoise(..., prefilter=True)`).", ""]
+         "normal passes of the same pass (`denoise=True`, 'preview'); colour only: `lt.denoise(raw)`; final: "
+         "the passes prefiltered (`denoise='final'`, `lt.denoise(..., prefilter=True)`). Denoise times "
+         "are the steady state: the first call of a process also builds Open Image Denoise's device and "
+         "filters (" + ", ".join(f"{n} {sc['reference']['first_denoise_s']:.1f} s" for n, sc in rec["scenes"].items())
+         + " here, with its prefilters).", ""]
     for name, sc in rec["scenes"].items():
         L += [f"## {name}", "", "| spp | render s | raw RMSE | raw SSIM | denoised RMSE | denoised SSIM | "
               "denoise s | colour-only RMSE | final RMSE | final SSIM | final s |",

@@ -33,7 +33,8 @@ struct Features {
     Vec3 normal{0, 0, 0};
     bool hit = false;        // the first segment hit a surface
     Vec3 first_normal{0, 0, 0};  // outward shading normal there
-    Hit first;
+    Vec3 first_point{0, 0, 0};
+    double first_t = 0;
 };
 
 // The specular-chain walk of the feature passes (aovs.hpp). At each vertex
@@ -60,7 +61,7 @@ private:
         for (; depth < cap && w > 1e-4; ++depth) {
             Hit h;
             if (!s_.intersect(r, kInf, h, scratch_)) { f_.albedo += w * clamp01(s_.env.eval(r.d)); return; }
-            if (depth == 0) { f_.hit = true; f_.first = h; f_.first_normal = h.ns; }
+            if (depth == 0) { f_.hit = true; f_.first_point = h.p; f_.first_t = h.t; f_.first_normal = h.ns; }
             const double cos_g = dot(r.d, h.ng);
             if (cos_g == 0) { r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d; continue; }
             const int obj = s_.object_of(h);
@@ -119,9 +120,34 @@ uint64_t chain_key(uint64_t seed, uint64_t pixel, uint32_t sample) { return hash
 void add3(double* a, Vec3 v) { a[0] += v.x; a[1] += v.y; a[2] += v.z; }
 void put3(float* a, Vec3 v) { a[0] = float(v.x); a[1] = float(v.y); a[2] = float(v.z); }
 
-// Distance from the camera position to a first hit (the depth AOV).
-double hit_depth(const Camera& c, const Hit& h) {
-    return c.projection == Projection::Orthographic ? h.t : length(h.p - c.position);
+// Distance from the camera position to a first hit at p, t along the ray (the depth AOV).
+double hit_depth(const Camera& c, Vec3 p, double t) {
+    return c.projection == Projection::Orthographic ? t : length(p - c.position);
+}
+
+// The features of a sample straight from its radiance path's record, when
+// its first vertex ends the chain walk there too (an escape, or local
+// shading of a material with no mirror or refraction): no second trace.
+// False when the walk is needed.
+bool features_from_path(const Scene& s, const std::vector<int>& mat_of, const std::vector<PathVertex>& rec,
+                        Features& f) {
+    if (rec.empty()) return false;
+    const PathVertex& v = rec[0];
+    if (v.event == PathEvent::Escape) {
+        f = Features{};
+        f.albedo = clamp01(s.env.eval(v.direction));
+        return true;
+    }
+    if (v.event != PathEvent::Shade) return false;
+    const Material& m = s.materials[size_t(mat_of[size_t(v.object)])];
+    if (m.dielectric() || m.reflection > 0) return false;
+    f = Features{};
+    f.albedo = clamp01(m.albedo(v.p));
+    f.normal = v.n;
+    f.hit = true;
+    f.first_point = v.p;
+    f.first_t = v.t;
+    return true;
 }
 
 }  // namespace
@@ -164,7 +190,7 @@ void AovJob::join() {
 
 // All samples of one pixel: the sampler dimensions, camera ray and path of
 // RenderJob::worker, so the radiance sums are bit-identical to it.
-void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys) {
+void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys, std::vector<PathVertex>& rec) {
     const Camera& cam = scene_.camera;
     const bool lens = cam.uses_lens();
     const uint64_t pixel = uint64_t(y) * cam.width + x;
@@ -179,16 +205,19 @@ void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys)
         else sampler.skip(2);
         if (!st_.jitter) fx = fy = 0.5;
         Ray ray = cam.generate(x + fx, y + fy, lu, lv);
-        ChainWalk chain(scene_, material_of_object_, scratch, chain_key(st_.seed, pixel, s));
-        Features f = chain.run(ray, camera_media_);
+        rec.clear();
+        Color c = trace(scene_, ray, sampler, scratch, camera_media_, &rec);
+        Features f;
+        // the outward first-hit normal is not in the record: the walk finds it
+        if (st_.first_normal || !features_from_path(scene_, material_of_object_, rec, f))
+            f = ChainWalk(scene_, material_of_object_, scratch, chain_key(st_.seed, pixel, s)).run(ray, camera_media_);
         add3(a + kAovAlbedo, f.albedo);
         add3(a + kAovFeatureNormal, f.normal);
         if (f.hit) {
             add3(a + kAovNormal, f.first_normal);
-            a[kAovDepth] += hit_depth(cam, f.first);
+            a[kAovDepth] += hit_depth(cam, f.first_point, f.first_t);
             a[kAovHits] += 1;
         }
-        Color c = trace(scene_, ray, sampler, scratch, camera_media_);
         if (!is_finite(c) || c.x < 0 || c.y < 0 || c.z < 0) { nonfinite_.fetch_add(1); continue; }
         sum += c;
         if ((s & 1) == 0) even += c;
@@ -201,6 +230,7 @@ void AovJob::worker() {
     try {
         ThreadScratch scratch;
         PixelKeys keys;
+        std::vector<PathVertex> rec;
         const int W = scene_.camera.width, H = scene_.camera.height;
         for (;;) {
             int tile = next_.fetch_add(1);
@@ -209,7 +239,7 @@ void AovJob::worker() {
             int x1 = std::min(x0 + kTile, W), y1 = std::min(y0 + kTile, H);
             for (int y = y0; y < y1 && !cancel_.load(std::memory_order_relaxed); ++y)
                 for (int x = x0; x < x1; ++x)
-                    if (!st_.active || st_.active[uint64_t(y) * W + x]) sample_pixel(x, y, scratch, keys);
+                    if (!st_.active || st_.active[uint64_t(y) * W + x]) sample_pixel(x, y, scratch, keys, rec);
             done_.fetch_add(1);
         }
         unresolved_.fetch_add(scratch.blob.unresolved);
@@ -235,7 +265,7 @@ void centre_aovs(const Scene& s, uint64_t seed, float* dp, float* np_, int32_t* 
             Hit h;
             size_t i = size_t(y) * c.width + x;
             if (s.intersect(r, kInf, h, scratch)) {
-                dp[i] = float(hit_depth(c, h));
+                dp[i] = float(hit_depth(c, h.p, h.t));
                 put3(np_ + 3 * i, h.ns);
                 op[i] = s.object_of(h);
             } else {

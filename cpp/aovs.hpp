@@ -21,7 +21,10 @@
 // escapes adds the environment radiance clamped to [0, 1] (and no normal).
 // The walk does not use the radiance path's samples: the image's noise
 // (which branch a path took) is not copied into the features, which a
-// denoiser would otherwise keep as detail.
+// denoiser would otherwise keep as detail. Where the radiance path's first
+// vertex already ends the walk (an escape, or a surface with no mirror or
+// refraction: most pixels), its recorded vertex gives the same features
+// without a second trace.
 #pragma once
 
 #include <atomic>
@@ -49,6 +52,7 @@ struct AovSettings {
     uint64_t seed = 0;
     int threads = 1;
     bool jitter = true;     // false: every film point at the pixel centre
+    bool first_normal = true;  // the first-hit normal channels are wanted
     const uint8_t* active = nullptr;  // as PassSettings::active
     double* accum_even = nullptr;     // as PassSettings::accum_even
 };
@@ -72,7 +76,7 @@ public:
 
 private:
     void worker();
-    void sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys);
+    void sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys, std::vector<PathVertex>& rec);
     const Scene& scene_;
     double* accum_;
     double* aov_;

@@ -42,8 +42,9 @@ void check_material(const Scene& s, int m, const char* field) {
 
 py::tuple to_tuple(Vec3 v) { return py::make_tuple(v.x, v.y, v.z); }
 
-// The optional adaptive mask and even-sample buffer of a render pass, checked
-// against the film; the arrays keep the data alive for the pass.
+// The buffers of a render pass checked against the film: the accumulation
+// buffer and sample range, and the optional adaptive mask and even-sample
+// buffer (the arrays keep their data alive for the pass).
 struct PassBuffers {
     py::array_t<uint8_t, py::array::c_style | py::array::forcecast> mask;
     py::array_t<double, py::array::c_style> even;
@@ -51,7 +52,12 @@ struct PassBuffers {
     double* even_data = nullptr;
 };
 
-PassBuffers pass_buffers(const Camera& c, const py::object& active, const py::object& accum_even) {
+PassBuffers pass_buffers(const Camera& c, const py::array_t<double, py::array::c_style>& accum,
+                         uint32_t sample_begin, uint32_t sample_end, const py::object& active,
+                         const py::object& accum_even) {
+    if (accum.ndim() != 3 || accum.shape(0) != c.height || accum.shape(1) != c.width || accum.shape(2) != 3)
+        throw py::value_error("accumulation buffer must have shape (height, width, 3)");
+    if (sample_end < sample_begin) throw py::value_error("sample range is reversed");
     PassBuffers b;
     if (!active.is_none()) {
         b.mask = py::array_t<uint8_t, py::array::c_style | py::array::forcecast>(active);
@@ -68,8 +74,10 @@ PassBuffers pass_buffers(const Camera& c, const py::object& active, const py::ob
     return b;
 }
 
+// Runs a render job (RenderJob or AovJob) to the end, polling for
+// KeyboardInterrupt and progress; returns its counters.
 template <class Job>
-void run_job(Job& job, const py::object& progress) {
+py::dict run_job(Job& job, const py::object& progress) {
     {
         py::gil_scoped_release release;
         job.start();
@@ -104,8 +112,14 @@ void run_job(Job& job, const py::object& progress) {
         }
         if (finished) break;
     }
-    py::gil_scoped_release release;
-    job.join();
+    {
+        py::gil_scoped_release release;
+        job.join();
+    }
+    py::dict out;
+    out["nonfinite"] = job.nonfinite();
+    out["unresolved"] = job.unresolved();
+    return out;
 }
 
 }  // namespace
@@ -286,20 +300,13 @@ PYBIND11_MODULE(_core, m) {
                                py::object progress, py::object active, py::object accum_even) {
             if (s.dirty) s.prepare();
             const Camera& c = s.camera;
-            if (accum.ndim() != 3 || accum.shape(0) != c.height || accum.shape(1) != c.width || accum.shape(2) != 3)
-                throw py::value_error("accumulation buffer must have shape (height, width, 3)");
-            if (sample_end < sample_begin) throw py::value_error("sample range is reversed");
+            PassBuffers bufs = pass_buffers(c, accum, sample_begin, sample_end, active, accum_even);
             PassSettings st;
             st.sample_begin = sample_begin; st.sample_end = sample_end; st.seed = seed;
             st.threads = std::max(1, threads);
-            PassBuffers bufs = pass_buffers(c, active, accum_even);
             st.active = bufs.active; st.accum_even = bufs.even_data;
             RenderJob job(s, accum.mutable_data(), st);
-            run_job(job, progress);
-            py::dict out;
-            out["nonfinite"] = job.nonfinite();
-            out["unresolved"] = job.unresolved();
-            return out;
+            return run_job(job, progress);
         }, py::arg("accum"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
            py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),
            py::arg("accum_even") = py::none())
@@ -382,28 +389,21 @@ PYBIND11_MODULE(_core, m) {
            "features=True).")
         .def("render_aov_pass", [](Scene& s, py::array_t<double, py::array::c_style> accum,
                                    py::array_t<double, py::array::c_style> aov, uint32_t sample_begin,
-                                   uint32_t sample_end, uint64_t seed, int threads, bool jitter,
+                                   uint32_t sample_end, uint64_t seed, int threads, bool jitter, bool first_normal,
                                    py::object progress, py::object active, py::object accum_even) {
             if (s.dirty) s.prepare();
             const Camera& c = s.camera;
-            if (accum.ndim() != 3 || accum.shape(0) != c.height || accum.shape(1) != c.width || accum.shape(2) != 3)
-                throw py::value_error("accumulation buffer must have shape (height, width, 3)");
             if (aov.ndim() != 3 || aov.shape(0) != c.height || aov.shape(1) != c.width || aov.shape(2) != kAovChannels)
                 throw py::value_error("AOV buffer must have shape (height, width, " + std::to_string(kAovChannels) + ")");
-            if (sample_end < sample_begin) throw py::value_error("sample range is reversed");
+            PassBuffers bufs = pass_buffers(c, accum, sample_begin, sample_end, active, accum_even);
             AovSettings st;
             st.sample_begin = sample_begin; st.sample_end = sample_end; st.seed = seed;
-            st.threads = std::max(1, threads); st.jitter = jitter;
-            PassBuffers bufs = pass_buffers(c, active, accum_even);
+            st.threads = std::max(1, threads); st.jitter = jitter; st.first_normal = first_normal;
             st.active = bufs.active; st.accum_even = bufs.even_data;
             AovJob job(s, accum.mutable_data(), aov.mutable_data(), st);
-            run_job(job, progress);
-            py::dict out;
-            out["nonfinite"] = job.nonfinite();
-            out["unresolved"] = job.unresolved();
-            return out;
+            return run_job(job, progress);
         }, py::arg("accum"), py::arg("aov"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
-           py::arg("threads"), py::arg("jitter") = true,
+           py::arg("threads"), py::arg("jitter") = true, py::arg("first_normal") = true,
            py::arg("progress") = py::none(), py::arg("active") = py::none(), py::arg("accum_even") = py::none(),
            "render_pass that also adds each sample's AOV features (aovs.hpp) into `aov`.")
         .def("trace_path", [](Scene& s, double px, double py_, uint64_t seed, uint32_t sample) {

@@ -101,3 +101,15 @@ def test_bad_aov_requests_fail_clearly():
         lt.render_with_aovs(_dof(), 1, ("emission",), progress=False)
     with pytest.raises(ValueError, match="spp"):
         lt.render_aovs(_dof(), "albedo", spp=0)
+
+
+def test_adaptive_sampling_averages_each_pixel_over_its_own_samples():
+    scene = _dof()
+    res = lt.render_with_aovs(scene, 64, ("albedo", "depth"), tolerance=0.2, progress=False)
+    ref, stats = lt.render(scene, 64, tolerance=0.2, progress=False, return_stats=True)
+    assert np.array_equal(res.image, ref) and stats["spp"].min() < stats["spp"].max()
+    assert np.array_equal(res.stats["spp"], stats["spp"])
+    assert res.aovs["albedo"].min() >= 0 and res.aovs["albedo"].max() <= 1     # means, not sums
+    full = lt.render_aovs(scene, ("albedo",), spp=64)["albedo"]
+    done = res.stats["spp"] == 64                   # pixels that took every sample agree
+    assert np.array_equal(res.aovs["albedo"][done], full[done])

@@ -13,6 +13,7 @@ levels off (``benchmarks/results/denoise.md`` measures it).
 
 from __future__ import annotations
 
+import threading
 from typing import Any, Optional
 
 import numpy as np
@@ -58,27 +59,36 @@ def _plane(a: Any, name: str, shape: Optional[tuple[int, ...]], lo: float, hi: f
     return np.ascontiguousarray(np.clip(arr, lo, hi))
 
 
-_device: Any = None  # pyoidn device of the prefilter, made on first use
+# The prefilter's pyoidn device and its filters by image name, made on first
+# use and kept (creating a filter costs more than running it); one at a time.
+_prefilters: dict[str, Any] = {}
+_lock = threading.Lock()
 
 
 def _prefiltered(pyoidn: Any, name: str, image: np.ndarray, quality: str) -> np.ndarray:
     """An auxiliary image denoised by itself (Open Image Denoise's prefiltering)."""
-    global _device
-    if _device is None:
-        _device = pyoidn.Device()
-        _device.commit()
-    out = np.empty_like(image)
-    flt = pyoidn.Filter(_device, "RT")
-    try:
-        flt.set_image(name, image, pyoidn.OIDN_FORMAT_FLOAT3)
-        flt.set_image("output", out, pyoidn.OIDN_FORMAT_FLOAT3)
-        flt.set_quality({"high": pyoidn.OIDN_QUALITY_HIGH, "balanced": pyoidn.OIDN_QUALITY_BALANCED,
-                         "fast": pyoidn.OIDN_QUALITY_FAST}[quality])
-        flt.commit()
+    with _lock:
+        if "device" not in _prefilters:
+            device = pyoidn.Device()
+            device.commit()
+            _prefilters["device"] = device
+        flt, src, out, q = _prefilters.get(name, (None, None, None, None))
+        if flt is None or src.shape != image.shape or q != quality:
+            # a new filter only for a new size or quality: a commit costs more than a run
+            if flt is not None:
+                flt.release()
+            flt = pyoidn.Filter(_prefilters["device"], "RT")
+            src, out = np.empty_like(image), np.empty_like(image)
+            flt.set_image(name, src, pyoidn.OIDN_FORMAT_FLOAT3)
+            flt.set_image("output", out, pyoidn.OIDN_FORMAT_FLOAT3)
+            flt.set_quality({"high": pyoidn.OIDN_QUALITY_HIGH, "balanced": pyoidn.OIDN_QUALITY_BALANCED,
+                             "fast": pyoidn.OIDN_QUALITY_FAST}[quality])
+            flt.commit()
+            _prefilters[name] = (flt, src, out, quality)
+        np.copyto(src, image)
         flt.execute()
-    finally:
-        flt.release()
-    return np.ascontiguousarray(np.clip(np.nan_to_num(out), -1.0 if name == "normal" else 0.0, 1.0))
+        result = out.copy()
+    return np.ascontiguousarray(np.clip(np.nan_to_num(result), -1.0 if name == "normal" else 0.0, 1.0))
 
 
 def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "high", *,

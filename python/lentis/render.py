@@ -152,7 +152,13 @@ class Renderer:
         self.seed = v.integer(seed, "seed", lo=0, hi=(1 << 64) - 1)
         self.threads = _threads(threads)
         self.sampler = v.choice(sampler, "sampler", SAMPLERS)
-        v.check_memory(scene.width * scene.height * v.RENDER_BYTES_PER_PIXEL,
+        names = _aov_names(aovs) + (DENOISE_AOVS if denoise else ())
+        #: the passes accumulated with the image
+        self.aov_names = tuple(dict.fromkeys(names))
+        self.jitter = bool(jitter)
+        with_aovs = bool(self.aov_names) or not self.jitter
+        # with AOVs: their running sums and a step's (float64, cpp/aovs.hpp channels)
+        v.check_memory(scene.width * scene.height * (v.RENDER_BYTES_PER_PIXEL + (16 * _CHANNELS if with_aovs else 0)),
                        f"a {scene.width} x {scene.height} render")
         # one step at a time: steps from two threads would both read the
         # sample counts before either adds its samples
@@ -167,13 +173,8 @@ class Renderer:
         self.seconds = 0.0
         self.nonfinite = 0
         self.unresolved = 0
-        names = _aov_names(aovs) + (DENOISE_AOVS if denoise else ())
-        #: the passes accumulated with the image
-        self.aov_names = tuple(dict.fromkeys(names))
-        self.jitter = bool(jitter)
         # the kernel's AOV sums (cpp/aovs.hpp), when any pass or jitter=False asks for them
-        self._aov = (np.zeros(shape[:2] + (_CHANNELS,), dtype=np.float64)
-                     if self.aov_names or not self.jitter else None)
+        self._aov = np.zeros(shape[:2] + (_CHANNELS,), dtype=np.float64) if with_aovs else None
 
     @contextlib.contextmanager
     def _exclusive(self) -> Any:
@@ -222,7 +223,7 @@ class Renderer:
                                                    active, even)
                 else:
                     stats = self._core.render_aov_pass(buf, aov, int(c), int(c + k), self.seed, self.threads,
-                                                       self.jitter, cb, active, even)
+                                                       self.jitter, "normal" in self.aov_names, cb, active, even)
                 self.nonfinite += int(stats["nonfinite"])
                 if stats["unresolved"]:
                     self.unresolved += int(stats["unresolved"])
