@@ -1,10 +1,7 @@
 #include "aovs.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <limits>
-
-#include "render.hpp"  // kTile
 
 namespace lentis {
 
@@ -153,43 +150,14 @@ bool features_from_path(const Scene& s, const std::vector<int>& mat_of, const st
 }  // namespace
 
 AovJob::AovJob(const Scene& scene, double* accum, double* aov, AovSettings settings)
-    : scene_(scene), accum_(accum), aov_(aov), st_(settings) {
-    const Camera& cam = scene_.camera;
-    tiles_x_ = (cam.width + kTile - 1) / kTile;
-    n_tiles_ = tiles_x_ * ((cam.height + kTile - 1) / kTile);
-    camera_media_ = media_at(scene_, cam.position);
+    : TiledJob(scene.camera.width, scene.camera.height, settings.threads), scene_(scene), accum_(accum),
+      aov_(aov), st_(settings) {
+    camera_media_ = media_at(scene_, scene_.camera.position);
     material_of_object_ = materials_by_object(scene_);
 }
 
-AovJob::~AovJob() {
-    cancel_.store(true);
-    for (auto& t : threads_) if (t.joinable()) t.join();
-}
-
-void AovJob::start() {
-    int n = std::max(1, std::min(st_.threads, std::max(1, n_tiles_)));
-    running_.store(n);
-    threads_.reserve(n);
-    for (int i = 0; i < n; ++i) threads_.emplace_back([this] { worker(); });
-}
-
-bool AovJob::wait_for(int ms) {
-    auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(ms);
-    while (running_.load() > 0) {
-        if (std::chrono::steady_clock::now() >= until) return false;
-        std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-    return true;
-}
-
-void AovJob::join() {
-    for (auto& t : threads_) if (t.joinable()) t.join();
-    threads_.clear();
-    if (error_) std::rethrow_exception(error_);
-}
-
 // All samples of one pixel: the sampler dimensions, camera ray and path of
-// RenderJob::worker, so the radiance sums are bit-identical to it.
+// RenderJob::work, so the radiance sums are bit-identical to it.
 void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys, std::vector<PathVertex>& rec) {
     const Camera& cam = scene_.camera;
     const bool lens = cam.uses_lens();
@@ -198,13 +166,9 @@ void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys,
     double* a = aov_ + pixel * kAovChannels;
     keys.reset(st_.seed, pixel);
     for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
-        if (((s - st_.sample_begin) & 63) == 63 && cancel_.load(std::memory_order_relaxed)) break;
+        if (((s - st_.sample_begin) & 63) == 63 && cancelled()) break;
         Sampler sampler(scene_.options.sampler, st_.seed, pixel, s, &keys);
-        double fx = sampler.get(), fy = sampler.get(), lu = 0, lv = 0;
-        if (lens) { lu = sampler.get(); lv = sampler.get(); }
-        else sampler.skip(2);
-        if (!st_.jitter) fx = fy = 0.5;
-        Ray ray = cam.generate(x + fx, y + fy, lu, lv);
+        Ray ray = camera_ray(cam, lens, x, y, sampler, st_.jitter);
         rec.clear();
         Color c = trace(scene_, ray, sampler, scratch, camera_media_, &rec);
         Features f;
@@ -226,29 +190,17 @@ void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys,
     if (st_.accum_even) add3(st_.accum_even + pixel * 3, even);
 }
 
-void AovJob::worker() {
-    try {
-        ThreadScratch scratch;
-        PixelKeys keys;
-        std::vector<PathVertex> rec;
-        const int W = scene_.camera.width, H = scene_.camera.height;
-        for (;;) {
-            int tile = next_.fetch_add(1);
-            if (tile >= n_tiles_ || cancel_.load(std::memory_order_relaxed)) break;
-            int x0 = (tile % tiles_x_) * kTile, y0 = (tile / tiles_x_) * kTile;
-            int x1 = std::min(x0 + kTile, W), y1 = std::min(y0 + kTile, H);
-            for (int y = y0; y < y1 && !cancel_.load(std::memory_order_relaxed); ++y)
-                for (int x = x0; x < x1; ++x)
-                    if (!st_.active || st_.active[uint64_t(y) * W + x]) sample_pixel(x, y, scratch, keys, rec);
-            done_.fetch_add(1);
-        }
-        unresolved_.fetch_add(scratch.blob.unresolved);
-    } catch (...) {
-        bool expected = false;
-        if (has_error_.compare_exchange_strong(expected, true)) error_ = std::current_exception();
-        cancel_.store(true);
+void AovJob::work(ThreadScratch& scratch) {
+    PixelKeys keys;
+    std::vector<PathVertex> rec;
+    const int W = scene_.camera.width;
+    int x0, y0, x1, y1;
+    while (next_tile(x0, y0, x1, y1)) {
+        for (int y = y0; y < y1 && !cancelled(); ++y)
+            for (int x = x0; x < x1; ++x)
+                if (!st_.active || st_.active[uint64_t(y) * W + x]) sample_pixel(x, y, scratch, keys, rec);
+        tile_done();
     }
-    running_.fetch_sub(1);
 }
 
 void centre_aovs(const Scene& s, uint64_t seed, float* dp, float* np_, int32_t* op, float* albedo,

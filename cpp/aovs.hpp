@@ -27,13 +27,10 @@
 // without a second trace.
 #pragma once
 
-#include <atomic>
 #include <cstdint>
-#include <exception>
-#include <thread>
 #include <vector>
 
-#include "integrator.hpp"
+#include "render.hpp"
 
 namespace lentis {
 
@@ -57,25 +54,14 @@ struct AovSettings {
     double* accum_even = nullptr;     // as PassSettings::accum_even
 };
 
-class AovJob {
+class AovJob : public TiledJob {
 public:
     // accum: H*W*3 radiance sums (as RenderJob); aov: H*W*kAovChannels sums
     AovJob(const Scene& scene, double* accum, double* aov, AovSettings settings);
-    ~AovJob();
-    AovJob(const AovJob&) = delete;
-    AovJob& operator=(const AovJob&) = delete;
-
-    void start();
-    bool wait_for(int ms);
-    void cancel() { cancel_.store(true); }
-    void join();
-    int tiles_done() const { return done_.load(); }
-    int tiles_total() const { return n_tiles_; }
-    int64_t nonfinite() const { return nonfinite_.load(); }
-    int64_t unresolved() const { return unresolved_.load(); }
+    ~AovJob() override { stop(); }
 
 private:
-    void worker();
+    void work(ThreadScratch& scratch) override;
     void sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys, std::vector<PathVertex>& rec);
     const Scene& scene_;
     double* accum_;
@@ -83,13 +69,6 @@ private:
     AovSettings st_;
     MediumStack camera_media_;
     std::vector<int> material_of_object_;
-    int tiles_x_ = 0, n_tiles_ = 0;
-    std::atomic<int> next_{0}, done_{0}, running_{0};
-    std::atomic<bool> cancel_{false};
-    std::atomic<int64_t> nonfinite_{0}, unresolved_{0};
-    std::vector<std::thread> threads_;
-    std::exception_ptr error_;
-    std::atomic<bool> has_error_{false};
 };
 
 // The centre-ray AOVs of every pixel. depth (H*W), normal (H*W*3) and object

@@ -1,32 +1,23 @@
 #include "render.hpp"
 
 #include <chrono>
-#include <mutex>
 
 namespace lentis {
 
-RenderJob::RenderJob(const Scene& scene, double* accum, PassSettings settings)
-    : scene_(scene), accum_(accum), st_(settings) {
-    const Camera& cam = scene_.camera;
-    tiles_x_ = (cam.width + kTile - 1) / kTile;
-    int tiles_y = (cam.height + kTile - 1) / kTile;
-    n_tiles_ = tiles_x_ * tiles_y;
-    camera_media_ = media_at(scene_, cam.position);
+TiledJob::TiledJob(int width, int height, int threads)
+    : width_(width), height_(height), n_threads_(std::max(1, threads)) {
+    tiles_x_ = (width + kTile - 1) / kTile;
+    n_tiles_ = tiles_x_ * ((height + kTile - 1) / kTile);
 }
 
-RenderJob::~RenderJob() {
-    cancel_.store(true);
-    for (auto& t : threads_) if (t.joinable()) t.join();
-}
-
-void RenderJob::start() {
-    int n = std::max(1, std::min(st_.threads, std::max(1, n_tiles_)));
+void TiledJob::start() {
+    int n = std::min(n_threads_, std::max(1, n_tiles_));
     running_.store(n);
     threads_.reserve(n);
-    for (int i = 0; i < n; ++i) threads_.emplace_back([this] { worker(); });
+    for (int i = 0; i < n; ++i) threads_.emplace_back([this] { run(); });
 }
 
-bool RenderJob::wait_for(int ms) {
+bool TiledJob::wait_for(int ms) {
     auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(ms);
     while (running_.load() > 0) {
         if (std::chrono::steady_clock::now() >= until) return false;
@@ -35,57 +26,29 @@ bool RenderJob::wait_for(int ms) {
     return true;
 }
 
-void RenderJob::join() {
+void TiledJob::stop() {
+    cancel_.store(true);
+    for (auto& t : threads_) if (t.joinable()) t.join();
+}
+
+void TiledJob::join() {
     for (auto& t : threads_) if (t.joinable()) t.join();
     threads_.clear();
     if (error_) std::rethrow_exception(error_);
 }
 
-void RenderJob::worker() {
+bool TiledJob::next_tile(int& x0, int& y0, int& x1, int& y1) {
+    int tile = next_.fetch_add(1);
+    if (tile >= n_tiles_ || cancelled()) return false;
+    x0 = (tile % tiles_x_) * kTile; y0 = (tile / tiles_x_) * kTile;
+    x1 = std::min(x0 + kTile, width_); y1 = std::min(y0 + kTile, height_);
+    return true;
+}
+
+void TiledJob::run() {
     try {
         ThreadScratch scratch;
-        PixelKeys keys;
-        const Camera& cam = scene_.camera;
-        const bool lens = cam.uses_lens();
-        const int W = cam.width, H = cam.height;
-        for (;;) {
-            int tile = next_.fetch_add(1);
-            if (tile >= n_tiles_ || cancel_.load(std::memory_order_relaxed)) break;
-            int x0 = (tile % tiles_x_) * kTile, y0 = (tile / tiles_x_) * kTile;
-            int x1 = std::min(x0 + kTile, W), y1 = std::min(y0 + kTile, H);
-            for (int y = y0; y < y1 && !cancel_.load(std::memory_order_relaxed); ++y) {
-                for (int x = x0; x < x1; ++x) {
-                    const uint64_t pixel = uint64_t(y) * W + x;
-                    if (st_.active && !st_.active[pixel]) continue;
-                    Color sum{0, 0, 0}, even{0, 0, 0};
-                    keys.reset(st_.seed, pixel);
-                    for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
-                        // a cancelled pass is discarded whole, so stop mid-pixel
-                        if (((s - st_.sample_begin) & 63) == 63 && cancel_.load(std::memory_order_relaxed)) break;
-                        Sampler sampler(scene_.options.sampler, st_.seed, pixel, s, &keys);
-                        double fx = sampler.get(), fy = sampler.get(), lu = 0, lv = 0;
-                        if (lens) { lu = sampler.get(); lv = sampler.get(); }
-                        else sampler.skip(2);  // the path's dimensions do not depend on the lens
-                        Ray ray = cam.generate(x + fx, y + fy, lu, lv);
-                        Color c = trace(scene_, ray, sampler, scratch, camera_media_);
-                        if (!is_finite(c) || c.x < 0 || c.y < 0 || c.z < 0) {
-                            // never expected; counted so that tests can assert none
-                            nonfinite_.fetch_add(1);
-                            continue;
-                        }
-                        sum += c;
-                        if ((s & 1) == 0) even += c;
-                    }
-                    double* a = accum_ + pixel * 3;
-                    a[0] += sum.x; a[1] += sum.y; a[2] += sum.z;
-                    if (st_.accum_even) {
-                        double* e = st_.accum_even + pixel * 3;
-                        e[0] += even.x; e[1] += even.y; e[2] += even.z;
-                    }
-                }
-            }
-            done_.fetch_add(1);
-        }
+        work(scratch);
         unresolved_.fetch_add(scratch.blob.unresolved);
     } catch (...) {
         bool expected = false;
@@ -93,6 +56,51 @@ void RenderJob::worker() {
         cancel_.store(true);
     }
     running_.fetch_sub(1);
+}
+
+RenderJob::RenderJob(const Scene& scene, double* accum, PassSettings settings)
+    : TiledJob(scene.camera.width, scene.camera.height, settings.threads), scene_(scene), accum_(accum),
+      st_(settings) {
+    camera_media_ = media_at(scene_, scene_.camera.position);
+}
+
+void RenderJob::work(ThreadScratch& scratch) {
+    PixelKeys keys;
+    const Camera& cam = scene_.camera;
+    const bool lens = cam.uses_lens();
+    const int W = cam.width;
+    int x0, y0, x1, y1;
+    while (next_tile(x0, y0, x1, y1)) {
+        for (int y = y0; y < y1 && !cancelled(); ++y) {
+            for (int x = x0; x < x1; ++x) {
+                const uint64_t pixel = uint64_t(y) * W + x;
+                if (st_.active && !st_.active[pixel]) continue;
+                Color sum{0, 0, 0}, even{0, 0, 0};
+                keys.reset(st_.seed, pixel);
+                for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
+                    // a cancelled pass is discarded whole, so stop mid-pixel
+                    if (((s - st_.sample_begin) & 63) == 63 && cancelled()) break;
+                    Sampler sampler(scene_.options.sampler, st_.seed, pixel, s, &keys);
+                    Ray ray = camera_ray(cam, lens, x, y, sampler);
+                    Color c = trace(scene_, ray, sampler, scratch, camera_media_);
+                    if (!is_finite(c) || c.x < 0 || c.y < 0 || c.z < 0) {
+                        // never expected; counted so that tests can assert none
+                        nonfinite_.fetch_add(1);
+                        continue;
+                    }
+                    sum += c;
+                    if ((s & 1) == 0) even += c;
+                }
+                double* a = accum_ + pixel * 3;
+                a[0] += sum.x; a[1] += sum.y; a[2] += sum.z;
+                if (st_.accum_even) {
+                    double* e = st_.accum_even + pixel * 3;
+                    e[0] += even.x; e[1] += even.y; e[2] += even.z;
+                }
+            }
+        }
+        tile_done();
+    }
 }
 
 }  // namespace lentis

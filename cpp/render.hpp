@@ -28,12 +28,32 @@ struct PassSettings {
     double* accum_even = nullptr;
 };
 
-class RenderJob {
+// Tiles of 8x8 pixels: small enough that the threads stay balanced when an
+// adaptive pass leaves only a few pixels active, large enough to be cheap.
+constexpr int kTile = 8;
+
+// The camera ray of a sample: film dimensions 0-1 (fixed at the pixel
+// centre when !jitter), lens dimensions 2-3 (skipped by a pinhole: the
+// path's dimensions do not depend on the lens). Every pass uses this one
+// sequence, so their samples are the same.
+inline Ray camera_ray(const Camera& cam, bool lens, int x, int y, Sampler& sampler, bool jitter = true) {
+    double fx = sampler.get(), fy = sampler.get(), lu = 0, lv = 0;
+    if (lens) { lu = sampler.get(); lv = sampler.get(); }
+    else sampler.skip(2);
+    if (!jitter) fx = fy = 0.5;
+    return cam.generate(x + fx, y + fy, lu, lv);
+}
+
+// The worker threads of a tiled pass: tile counter, progress, cancellation
+// and the first worker exception. A job derives from it, implements work()
+// (one worker thread's loop over next_tile()) and calls stop() in its own
+// destructor, before its members go.
+class TiledJob {
 public:
-    RenderJob(const Scene& scene, double* accum, PassSettings settings);
-    ~RenderJob();
-    RenderJob(const RenderJob&) = delete;
-    RenderJob& operator=(const RenderJob&) = delete;
+    TiledJob(int width, int height, int threads);
+    virtual ~TiledJob() { stop(); }
+    TiledJob(const TiledJob&) = delete;
+    TiledJob& operator=(const TiledJob&) = delete;
 
     void start();
     // Waits up to `ms` milliseconds; true when every worker has finished.
@@ -46,23 +66,37 @@ public:
     // rays that an exact blob gave up on (its iteration cap) and treated as misses
     int64_t unresolved() const { return unresolved_.load(); }
 
+protected:
+    virtual void work(ThreadScratch& scratch) = 0;
+    // The next tile's pixel range [x0, x1) x [y0, y1); false when none is left or cancelled.
+    bool next_tile(int& x0, int& y0, int& x1, int& y1);
+    void tile_done() { done_.fetch_add(1); }
+    bool cancelled() const { return cancel_.load(std::memory_order_relaxed); }
+    void stop();  // cancels and joins, without rethrowing
+    std::atomic<int64_t> nonfinite_{0};
+
 private:
-    void worker();
-    const Scene& scene_;
-    double* accum_;
-    PassSettings st_;
-    MediumStack camera_media_;
-    int tiles_x_ = 0, n_tiles_ = 0;
+    void run();
+    int width_, height_, n_threads_, tiles_x_, n_tiles_;
     std::atomic<int> next_{0}, done_{0}, running_{0};
     std::atomic<bool> cancel_{false};
-    std::atomic<int64_t> nonfinite_{0}, unresolved_{0};
+    std::atomic<int64_t> unresolved_{0};
     std::vector<std::thread> threads_;
     std::exception_ptr error_;
     std::atomic<bool> has_error_{false};
 };
 
-// Tiles of 8x8 pixels: small enough that the threads stay balanced when an
-// adaptive pass leaves only a few pixels active, large enough to be cheap.
-constexpr int kTile = 8;
+class RenderJob : public TiledJob {
+public:
+    RenderJob(const Scene& scene, double* accum, PassSettings settings);
+    ~RenderJob() override { stop(); }
+
+private:
+    void work(ThreadScratch& scratch) override;
+    const Scene& scene_;
+    double* accum_;
+    PassSettings st_;
+    MediumStack camera_media_;
+};
 
 }  // namespace lentis
