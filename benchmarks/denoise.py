@@ -67,10 +67,15 @@ def measure(name: str) -> dict:
 
 
 def checks(sc: dict) -> dict:
+    """The issue's targets, for the preview ("denoised") and the final mode."""
     by = {r["spp"]: r for r in sc["rows"]}
-    return {"denoised16_le_raw64": by[16]["denoised_rmse"] <= by[64]["raw_rmse"],
-            "denoised4_le_raw32": by[4]["denoised_rmse"] <= by[32]["raw_rmse"],
-            "denoise_le_half_render16": by[16]["denoise_s"] <= 0.5 * by[16]["render_s"]}
+    out = {}
+    for mode in ("denoised", "final"):
+        out[mode] = {"16 spp RMSE <= raw 64 spp": by[16][f"{mode}_rmse"] <= by[64]["raw_rmse"],
+                     "4 spp RMSE <= raw 32 spp": by[4][f"{mode}_rmse"] <= by[32]["raw_rmse"],
+                     "denoise step <= 0.5 x the 16-spp render":
+                         by[16]["denoise_s" if mode == "denoised" else "final_s"] <= 0.5 * by[16]["render_s"]}
+    return out
 
 
 def markdown(rec: dict) -> str:
@@ -93,12 +98,17 @@ def markdown(rec: dict) -> str:
                  f"{r['colour_only_rmse']:.3e} | {r['final_rmse']:.3e} | {r['final_ssim']:.4f} | "
                  f"{r['final_s']:.2f}") if "denoised_rmse" in r else "| | | | | |"
             L.append(f"| {r['spp']} | {r['render_s']:.2f} | {r['raw_rmse']:.3e} | {r['raw_ssim']:.4f} | {d} |")
-        c = sc["checks"]
-        L += ["", "Targets: denoised 16 spp RMSE <= raw 64 spp: **" + ("met" if c["denoised16_le_raw64"] else "missed")
-              + "**; denoised 4 spp <= raw 32 spp: **" + ("met" if c["denoised4_le_raw32"] else "missed")
-              + "**; denoise step <= 0.5 x the 16-spp render: **"
-              + ("met" if c["denoise_le_half_render16"] else "missed") + "**. The denoised error at 256 spp "
-              "is the denoiser's bias floor: it does not fall like the raw error.", ""]
+        L.append("")
+        for mode, label in (("denoised", "Preview (`denoise=True`)"), ("final", "Final (`denoise='final'`)")):
+            L.append(f"- {label}: " + "; ".join(f"{k}: **{'met' if ok else 'missed'}**"
+                                                 for k, ok in sc["checks"][mode].items()) + ".")
+        L.append("")
+    L += ["Reading: the denoised error at high spp is the denoiser's bias floor: it does not fall like "
+          "the raw error, so the gain shrinks as spp grows and reverses where the raw error falls fast "
+          "(Owen-scrambled Sobol on smooth surfaces, dof). The feature passes are averaged over the "
+          "image's own lens samples, so where a texture is blurred by the lens they are as noisy as the "
+          "image, and unfiltered they can do worse than the colour alone (dof); prefiltering them "
+          "(`denoise='final'`) fixes that for three to four times the denoising time.", ""]
     return "\n".join(L) + "\n"
 
 

@@ -101,3 +101,9 @@ def test_the_command_line_denoises(tmp_path):
                  "--exr", str(exr), "--no-progress"]) == 0
     hdr, _, meta = lt.read_image(exr, layers=True)
     assert np.array_equal(hdr, lt.render(scene, 4, progress=False, denoise=True)) and meta["denoised"] == "preview"
+
+
+def test_a_bad_quality_fails_before_rendering():
+    scene = lt.load_scene("scenes/dof.toml").replace(width=8, height=6)
+    with pytest.raises(ValueError, match="denoise_quality"):
+        lt.render(scene, 1 << 20, progress=False, denoise=True, denoise_quality="best")

@@ -24,6 +24,10 @@ __all__ = ["denoise", "available", "QUALITIES"]
 
 #: Open Image Denoise's quality modes.
 QUALITIES = ("high", "balanced", "fast")
+#: Quality of the prefilter of the albedo and normal: measured on codermind4
+#: and dof (320x240, 4 and 16 spp), "fast" gives the final image the error of
+#: "high" (within 1 %) in 0.4 times the time (Open Image Denoise 2.5, CPU).
+PREFILTER_QUALITY = "fast"
 
 
 def available() -> bool:
@@ -106,9 +110,11 @@ def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "hi
         together with an albedo.
     quality : {"high", "balanced", "fast"}
     prefilter : bool
-        Denoise the albedo and normal first and pass them as noise-free
-        (Open Image Denoise's advice for final frames): a lower error,
-        for about three times the time (``benchmarks/results/denoise.md``).
+        Denoise the albedo and normal first (at :data:`PREFILTER_QUALITY`)
+        and pass them as noise-free, Open Image Denoise's advice for final
+        frames: a lower error where the passes are noisy (textures blurred
+        by the lens), for three to four times the time
+        (``benchmarks/results/denoise.md``).
 
     Returns
     -------
@@ -134,7 +140,7 @@ def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "hi
         aux["normal"] = _plane(normal, "normal", color.shape, -1.0, 1.0)
     pyoidn = require()
     if prefilter:
-        aux = {k: _prefiltered(pyoidn, k, a, quality) for k, a in aux.items()}
+        aux = {k: _prefiltered(pyoidn, k, a, PREFILTER_QUALITY) for k, a in aux.items()}
     out = pyoidn.denoise(color, aux.get("albedo"), aux.get("normal"), hdr=True, quality=quality,
                          clean_aux=prefilter and bool(aux))
     out = np.nan_to_num(np.asarray(out, dtype=np.float32), nan=0.0, posinf=0.0)

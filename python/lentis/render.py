@@ -398,13 +398,14 @@ class RenderResult:
 
 
 def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: Any, sampler: str,
-         tolerance: Optional[float], min_spp: int, aovs: Sequence[str], denoise: bool,
+         tolerance: Optional[float], min_spp: int, aovs: Sequence[str], denoise: Union[bool, str],
          denoise_quality: str) -> RenderResult:
     """The one render behind :func:`render` and :func:`render_with_aovs`."""
     names = _aov_names(aovs)
     if denoise is not False:
         v.choice("preview" if denoise is True else denoise, "denoise", DENOISE_MODES)
-        from .denoise import require
+        from .denoise import QUALITIES, require
+        v.choice(denoise_quality, "denoise_quality", QUALITIES)   # before the render, not after
         require()
     prefilter = denoise == "final"
     denoise = denoise is not False
@@ -462,7 +463,7 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
         normal passes, which the same pass traces along the image's camera
         rays (no second render). True or "preview": the passes as they are;
         "final": the passes denoised first (``prefilter=True``), a lower
-        error for about three times the denoising time. The denoiser is
+        error for three to four times the denoising time. The denoiser is
         not unbiased: see ``benchmarks/results/denoise.md`` for its error floor.
     denoise_quality : {"high", "balanced", "fast"}
         Open Image Denoise's quality mode.
