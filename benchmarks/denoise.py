@@ -1,13 +1,14 @@
 """Denoising: error versus time with and without Open Image Denoise.
 
-    python -m benchmarks.denoise            # codermind4 and dof at 640x480 (several minutes on 2 cores)
+    python -m benchmarks.denoise            # codermind4, dof and glass at 640x480 (10-15 minutes on 2 cores)
 
 For each scene, renders at several spp raw and denoised (lt.render_with_aovs
 with denoise=True: albedo and feature normal from the same pass), measures
 RMSE against a converged reference (convergence.reference, cached; corrected
 for the reference's own noise) and SSIM (scikit-image, on the linear image
 clipped to [0, 1]), and the render and denoise times. Writes
-benchmarks/results/denoise.json and denoise.md. Needs the extras
+benchmarks/results/denoise.json, denoise.md and denoise.png (error against
+time, render plus denoise). Needs the extras
 ``lentis[bench]`` (pyoidn, scikit-image). Timings come from one run on a
 machine that may be shared: compare ratios within the run.
 """
@@ -25,7 +26,7 @@ import numpy as np
 import lentis as lt
 from benchmarks.convergence import OUT, _kernel_digest, _load, corrected, reference, rmse
 
-SCENES = ("codermind4", "dof")
+SCENES = ("codermind4", "dof", "glass")
 SIZE = (640, 480)
 REF_SPP = 1024
 RAW_SPPS = (4, 16, 32, 64, 256)
@@ -88,7 +89,7 @@ def markdown(rec: dict) -> str:
          "the passes prefiltered (`denoise='final'`, `lt.denoise(..., prefilter=True)`). Denoise times "
          "are the steady state: the first call of a process also builds Open Image Denoise's device and "
          "filters (" + ", ".join(f"{n} {sc['reference']['first_denoise_s']:.1f} s" for n, sc in rec["scenes"].items())
-         + " here, with its prefilters).", ""]
+         + " here, with its prefilters).", "", "![error against time](denoise.png)", ""]
     for name, sc in rec["scenes"].items():
         L += [f"## {name}", "", "| spp | render s | raw RMSE | raw SSIM | denoised RMSE | denoised SSIM | "
               "denoise s | colour-only RMSE | final RMSE | final SSIM | final s |",
@@ -112,6 +113,30 @@ def markdown(rec: dict) -> str:
     return "\n".join(L) + "\n"
 
 
+def plot(rec: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(rec["scenes"]), figsize=(4.5 * len(rec["scenes"]), 3.6))
+    for ax, (name, sc) in zip(list(axes), rec["scenes"].items()):
+        rows = sc["rows"]
+        ax.loglog([r["render_s"] for r in rows], [r["raw_rmse"] for r in rows], "o-", label="raw")
+        for key, t, mark in (("denoised", "denoise_s", "s-"), ("final", "final_s", "^-")):
+            dn = [r for r in rows if f"{key}_rmse" in r]
+            ax.loglog([r["render_s"] + r[t] for r in dn], [r[f"{key}_rmse"] for r in dn], mark,
+                      label=key if key == "final" else "denoised (preview)")
+        for r in rows:
+            ax.annotate(str(r["spp"]), (r["render_s"], r["raw_rmse"]), fontsize=7)
+        ax.set_title(name)
+        ax.set_xlabel("seconds (render + denoise)")
+        ax.set_ylabel("RMSE")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(OUT / "denoise.png", dpi=110)
+    plt.close(fig)
+
+
 def main() -> dict:
     rec = {"date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "cpus": len(os.sched_getaffinity(0)),
            "load": _load(), "machine": platform.machine(), "size": list(SIZE), "scenes": {}}
@@ -122,6 +147,7 @@ def main() -> dict:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "denoise.json").write_text(json.dumps(rec, indent=1))
     (OUT / "denoise.md").write_text(markdown(rec))
+    plot(rec)
     print(markdown(rec))
     return rec
 

@@ -14,6 +14,7 @@ import importlib
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 from datetime import datetime, timezone
@@ -190,6 +191,8 @@ def report() -> None:
             text = md.read_text().strip().splitlines()
             if text and text[0].startswith("#"):
                 text = text[1:]
+            # images beside the part's .md are under results/ from the report
+            text = [re.sub(r"\]\((?!results/|https?:)([^)]+\.png)\)", r"](results/\1)", t) for t in text]
             L += [f"## {title}", ""] + text + [""]
     (HERE / "REPORT.md").write_text("\n".join(L) + "\n")
     print(f"wrote {HERE / 'REPORT.md'} and {', '.join(made)}")
