@@ -14,14 +14,13 @@ Color clamp01(Color c) {
 
 std::vector<int> materials_by_object(const Scene& s) {
     std::vector<int> m;
-    auto put = [&](int id, int mat) {
-        if (id < 0) return;
-        if (size_t(id) >= m.size()) m.resize(size_t(id) + 1, 0);
-        m[size_t(id)] = mat;
-    };
-    for (const auto& o : s.spheres) put(o.object_id, o.material);
-    for (const auto& o : s.planes) put(o.object_id, o.material);
-    for (const auto& o : s.blobs) put(o.object_id, o.material);
+    s.shapes.each([&](ShapeKind, const auto& list) {
+        for (const auto& o : list) {
+            if (o.object_id < 0) continue;
+            if (size_t(o.object_id) >= m.size()) m.resize(size_t(o.object_id) + 1, 0);
+            m[size_t(o.object_id)] = o.material;
+        }
+    });
     return m;
 }
 
@@ -38,13 +37,14 @@ struct Features {
 // the local share 1 - P_r - P_t of the material's albedo and normal is added
 // with the chain's weight w, then the walk follows the mirror or the
 // refraction, in proportion P_r : P_t: both, each with its weight, at the
-// first dielectric vertex (Open Image Denoise's advice), one chosen by `u`
-// further on. An opaque partial mirror thus gives its exact blend with no
-// sampling noise; the radiance path's own choices (its sampler) are not used.
+// first dielectric vertex (Open Image Denoise's advice), and past it (inside
+// glass) albedo 1 for the dielectric's share, the fallback it recommends. An
+// opaque partial mirror thus gives its exact blend with no sampling noise;
+// nothing is random and the radiance path's choices (its sampler) are not used.
 class ChainWalk {
 public:
-    ChainWalk(const Scene& s, const std::vector<int>& mat_of, ThreadScratch& scratch, uint64_t key)
-        : s_(s), mat_of_(mat_of), scratch_(scratch), key_(key) {}
+    ChainWalk(const Scene& s, const std::vector<int>& mat_of, ThreadScratch& scratch)
+        : s_(s), mat_of_(mat_of), scratch_(scratch) {}
 
     Features run(const Ray& r, const MediumStack& media) {
         f_ = Features{};
@@ -63,33 +63,21 @@ private:
             if (cos_g == 0) { r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d; continue; }
             const int obj = s_.object_of(h);
             const Material& m = s_.materials[size_t(mat_of_[size_t(obj)])];
-            const bool entering = cos_g < 0;
-            const Vec3 ng_f = entering ? h.ng : -h.ng;
-            Vec3 ns_f = entering ? h.ns : -h.ns;
-            if (m.bump > 0) ns_f = bump_normal(ns_f, h.p, m.bump, m.bump_scale, m.texture_frame);
+            const SurfaceSide side = surface_side(h, r.d, m);
             double n1 = media.ior(), n2 = media.ior(), F = 0, cos_t = 0;
             if (m.dielectric()) {
-                const bool listed = media.find(obj) >= 0;
-                n1 = (entering || listed) ? media.ior() : m.ior;
-                n2 = entering ? m.ior : (listed ? media.ior_without(obj) : media.ior());
-                F = fresnel_dielectric(std::min(1.0, std::max(0.0, -dot(r.d, ns_f))), n1, n2, &cos_t);
+                interface_iors(media, m, obj, side.entering, n1, n2);
+                F = fresnel_dielectric(std::min(1.0, std::max(0.0, -dot(r.d, side.ns_f))), n1, n2, &cos_t);
             }
             const double pr = m.p_reflect(F), pt = m.p_transmit(F), local = std::max(0.0, 1 - pr - pt);
             f_.albedo += (w * local) * clamp01(m.albedo(h.p));
-            f_.normal += (w * local) * ns_f;
+            f_.normal += (w * local) * side.ns_f;
             if (pr + pt <= 0) return;
-            Ray refl{offset_ray_origin(h.p, h.ng, reflect(r.d, ns_f), h.scale, h.err), reflect(r.d, ns_f)};
-            if (dot(refl.d, ng_f) <= 0) refl.d = reflect(r.d, ng_f);
+            const Ray refl = reflected_ray(h, r.d, side);
             if (pt <= 0) { r = refl; w *= pr; continue; }
-            Vec3 td = refract(r.d, ns_f, n1 / n2, cos_t);
-            if (dot(td, ng_f) >= 0) {
-                double ct;
-                fresnel_dielectric(std::max(0.0, -dot(r.d, ng_f)), n1, n2, &ct);
-                td = refract(r.d, ng_f, n1 / n2, ct);
-            }
-            Ray tr{offset_ray_origin(h.p, h.ng, td, h.scale, h.err), td};
+            const Ray tr = refracted_ray(h, r.d, side, n1, n2, cos_t);
             MediumStack inside = media;
-            if (entering) inside.push({obj, m.ior, m.absorption});
+            if (side.entering) inside.push({obj, m.ior, m.absorption});
             else inside.remove(obj);
             if (may_split) {
                 if (pr > 0) walk(refl, media, w * pr, depth + 1, false);
@@ -99,7 +87,7 @@ private:
             // past the first dielectric vertex: albedo 1 (Open Image Denoise's
             // fallback), which keeps the chains inside glass from adding noise
             f_.albedo += (w * (pr + pt)) * Color{1, 1, 1};
-            f_.normal += (w * (pr + pt)) * ns_f;
+            f_.normal += (w * (pr + pt)) * side.ns_f;
             return;
         }
     }
@@ -107,12 +95,8 @@ private:
     const Scene& s_;
     const std::vector<int>& mat_of_;
     ThreadScratch& scratch_;
-    uint64_t key_;
     Features f_;
 };
-
-// The key of the chain's random choices for one sample.
-uint64_t chain_key(uint64_t seed, uint64_t pixel, uint32_t sample) { return hash4(seed, pixel, sample, 0xa0c5ULL); }
 
 void add3(double* a, Vec3 v) { a[0] += v.x; a[1] += v.y; a[2] += v.z; }
 void put3(float* a, Vec3 v) { a[0] = float(v.x); a[1] = float(v.y); a[2] = float(v.z); }
@@ -174,7 +158,7 @@ void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys,
         Features f;
         // the outward first-hit normal is not in the record: the walk finds it
         if (st_.first_normal || !features_from_path(scene_, material_of_object_, rec, f))
-            f = ChainWalk(scene_, material_of_object_, scratch, chain_key(st_.seed, pixel, s)).run(ray, camera_media_);
+            f = ChainWalk(scene_, material_of_object_, scratch).run(ray, camera_media_);
         add3(a + kAovAlbedo, f.albedo);
         add3(a + kAovFeatureNormal, f.normal);
         if (f.hit) {
@@ -203,7 +187,7 @@ void AovJob::work(ThreadScratch& scratch) {
     }
 }
 
-void centre_aovs(const Scene& s, uint64_t seed, float* dp, float* np_, int32_t* op, float* albedo,
+void centre_aovs(const Scene& s, float* dp, float* np_, int32_t* op, float* albedo,
                  float* feature_normal) {
     const Camera& c = s.camera;
     Camera pin = c;
@@ -226,7 +210,7 @@ void centre_aovs(const Scene& s, uint64_t seed, float* dp, float* np_, int32_t* 
                 op[i] = -1;
             }
             if (!albedo) continue;
-            Features f = ChainWalk(s, mat_of, scratch, chain_key(seed, i, 0)).run(r, media);
+            Features f = ChainWalk(s, mat_of, scratch).run(r, media);
             put3(albedo + 3 * i, f.albedo);
             put3(feature_normal + 3 * i, f.normal);
         }

@@ -3,10 +3,9 @@
 //
 // Two ways to get them:
 // - centre_aovs: one pinhole ray through each pixel centre (depth, normal,
-//   object as before; albedo and feature normal from that ray, with the
-//   chain's choices of sample 0);
-// - AovJob: a render pass that traces exactly the camera rays and paths of RenderJob (the
-//   same sampler dimensions: 0-1 film, 2-3 lens, then the path), adds their
+//   object as before; albedo and feature normal from that ray's chain);
+// - AovJob: a render pass that traces exactly the camera rays and paths of
+//   RenderJob (camera_ray: 0-1 film, 2-3 lens, then the path), adds their
 //   radiance to the same accumulation buffer, bit-identical to RenderJob,
 //   and adds each sample's features to an AOV buffer, so the feature passes
 //   are blurred by the lens and anti-aliased like the image.
@@ -17,7 +16,8 @@
 // material's albedo there, clamped to [0, 1], and times its face-forwarded
 // shading normal (bump included); the rest follows the mirror and the
 // refraction, so the passes are the Fresnel blend of the reflected and
-// transmitted surfaces that Open Image Denoise recommends. A share that
+// transmitted surfaces that Open Image Denoise recommends (split at the
+// first dielectric vertex; past it, albedo 1 for the dielectric's share). A share that
 // escapes adds the environment radiance clamped to [0, 1] (and no normal).
 // The walk does not use the radiance path's samples: the image's noise
 // (which branch a path took) is not copied into the features, which a
@@ -73,8 +73,8 @@ private:
 
 // The centre-ray AOVs of every pixel. depth (H*W), normal (H*W*3) and object
 // (H*W) are always written; albedo and feature_normal (H*W*3 each) only when
-// not null (the centre ray's chain, with the choices of sample 0 of `seed`).
-void centre_aovs(const Scene& scene, uint64_t seed, float* depth, float* normal, int32_t* object,
+// not null (the centre ray's chain walk).
+void centre_aovs(const Scene& scene, float* depth, float* normal, int32_t* object,
                  float* albedo, float* feature_normal);
 
 }  // namespace lentis

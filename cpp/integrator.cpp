@@ -57,9 +57,9 @@ MediumStack media_at(const Scene& scene, Vec3 p) {
         if (m.dielectric() && shape.contains(p))
             inside.push_back({shape.size(), {shape.object_id, m.ior, m.absorption}});
     };
-    for (const auto& s : scene.spheres) consider(s);
-    for (const auto& s : scene.planes) consider(s);
-    for (const auto& s : scene.blobs) consider(s);
+    scene.shapes.each([&](ShapeKind, const auto& list) {
+        for (const auto& shape : list) consider(shape);
+    });
     std::stable_sort(inside.begin(), inside.end(),
                      [](const Closed& a, const Closed& b) { return a.size > b.size; });
     MediumStack st;
@@ -109,41 +109,25 @@ struct Scatter {
 };
 
 // The page-4 roulette at hit h (material.hpp): follow the mirror with
-// probability P_r, refract with P_t, shade locally with the rest. Shading
-// directions use the shading normal ns_f, with the geometric normal ng_f as
-// the fallback where ns_f would send the ray through the wrong side.
-Scatter scatter(const Material& mat, const Hit& h, const Ray& r, Vec3 ng_f, Vec3 ns_f, bool entering,
-                int obj, double u, MediumStack& media) {
+// probability P_r, refract with P_t, shade locally with the rest.
+Scatter scatter(const Material& mat, const Hit& h, const Ray& r, const SurfaceSide& side, int obj, double u,
+                MediumStack& media) {
     Scatter out{PathEvent::Shade, r};
     double cos_t = 0;
     if (mat.dielectric()) {
-        // n1: the medium the ray is in; n2: the one it is in after crossing
-        // (for overlapping volumes, leaving an object that is not the
-        // innermost medium changes nothing)
-        const bool listed = media.find(obj) >= 0;
-        out.n1 = (entering || listed) ? media.ior() : mat.ior;
-        out.n2 = entering ? mat.ior : (listed ? media.ior_without(obj) : media.ior());
-        double cos_i = std::min(1.0, std::max(0.0, -dot(r.d, ns_f)));
+        interface_iors(media, mat, obj, side.entering, out.n1, out.n2);
+        double cos_i = std::min(1.0, std::max(0.0, -dot(r.d, side.ns_f)));
         out.fresnel = fresnel_dielectric(cos_i, out.n1, out.n2, &cos_t);
     } else {
         out.n1 = out.n2 = media.ior();
     }
     const double pr = mat.p_reflect(out.fresnel), pt = mat.p_transmit(out.fresnel);
     if (u < pr) {
-        Vec3 dir = reflect(r.d, ns_f);
-        if (dot(dir, ng_f) <= 0) dir = reflect(r.d, ng_f);
-        out.next = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
+        out.next = reflected_ray(h, r.d, side);
         out.event = mat.dielectric() ? PathEvent::Reflect : PathEvent::Mirror;
     } else if (u < pr + pt) {
-        const double eta = out.n1 / out.n2;
-        Vec3 dir = refract(r.d, ns_f, eta, cos_t);
-        if (dot(dir, ng_f) >= 0) {
-            double ct;
-            fresnel_dielectric(std::max(0.0, -dot(r.d, ng_f)), out.n1, out.n2, &ct);
-            dir = refract(r.d, ng_f, eta, ct);
-        }
-        out.next = {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
-        if (entering) media.push({obj, mat.ior, mat.absorption});
+        out.next = refracted_ray(h, r.d, side, out.n1, out.n2, cos_t);
+        if (side.entering) media.push({obj, mat.ior, mat.absorption});
         else media.remove(obj);
         out.event = PathEvent::Transmit;
     }
@@ -157,7 +141,8 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
     const Options& opt = scene.options;
     Color L{0, 0, 0}, beta{1, 1, 1};
     MediumStack media = start;
-    auto log = [&](PathVertex v) { if (record) record->push_back(v); };
+    // the path record, built only when asked for (a vertex is 200 bytes)
+    auto log = [&](auto&& make) { if (record) record->push_back(make()); };
     for (int depth = 0; depth < opt.max_depth; ++depth) {
         // two sample dimensions per vertex, consumed whatever the branch
         double u_branch = sampler.get(), u_rr = sampler.get();
@@ -166,7 +151,7 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         if (media.absorbing()) beta *= hit ? vexp(-h.t * media.sigma()) : Color{0, 0, 0};
         if (!hit) {
             L += beta * scene.env.eval(r.d);
-            log({r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta});
+            log([&] { return PathVertex{r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta}; });
             break;
         }
         const Material& mat = scene.materials[scene.material_of(h)];
@@ -175,19 +160,19 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
         if (cos_g == 0) {
             // exactly tangent: the ray touches the surface without crossing
             // it; continue past the touching point unchanged
-            log({r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
-                 mat.dielectric() ? mat.ior : media.ior(), 0, beta});
+            log([&] { return PathVertex{r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
+                                        mat.dielectric() ? mat.ior : media.ior(), 0, beta}; });
             r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
             continue;
         }
-        const bool entering = cos_g < 0;
-        const Vec3 ng_f = entering ? h.ng : -h.ng;
-        Vec3 ns_f = entering ? h.ns : -h.ns;
-        if (mat.bump > 0) ns_f = bump_normal(ns_f, h.p, mat.bump, mat.bump_scale, mat.texture_frame);
+        const SurfaceSide side = surface_side(h, r.d, mat);
+        const Vec3& ng_f = side.ng_f;
+        const Vec3& ns_f = side.ns_f;
         const Ray incoming = r;
-        Scatter sc = scatter(mat, h, r, ng_f, ns_f, entering, obj, u_branch, media);
+        Scatter sc = scatter(mat, h, r, side, obj, u_branch, media);
         auto vertex = [&](PathEvent e, Color tp) {
-            return PathVertex{incoming.o, incoming.d, h.t, h.p, ns_f, obj, e, sc.n1, sc.n2, sc.fresnel, tp};
+            return [&, e, tp] { return PathVertex{incoming.o, incoming.d, h.t, h.p, ns_f, obj, e, sc.n1, sc.n2,
+                                                  sc.fresnel, tp}; };
         };
         if (sc.event == PathEvent::Shade) {
             L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);

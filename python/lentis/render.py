@@ -24,7 +24,7 @@ import numpy as np
 from . import _core
 from . import _validate as v
 from ._progress import TileProgress
-from .scene import Blob, Plane, Scene, Sphere, SAMPLERS
+from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
 
 __all__ = ["render", "render_aovs", "render_with_aovs", "RenderResult", "Renderer", "trace_path", "RenderCancelled",
            "build_core_scene", "image_metadata", "scene_hash"]
@@ -37,6 +37,24 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
     """Translate a validated :class:`Scene` into the kernel's ``_core.Scene``."""
     v.choice(sampler, "sampler", SAMPLERS)
     cs = _core.Scene()
+    _set_camera(cs, scene)
+    index: dict[str, int] = {}
+    for i, o in enumerate(scene.objects):
+        if o.material not in index:
+            index[o.material] = _add_material(cs, scene.materials.get(o.material) or Material())
+        _ADD_SHAPE[type(o)](cs, o, material=index[o.material], object_id=i)
+    for light in scene.lights:
+        cs.add_light(position=light.position, power=tuple(c * light.intensity for c in light.color),
+                     inverse_square=light.falloff == "inverse_square")
+    if scene.environment is not None:
+        _set_environment(cs, scene.environment)
+    cs.set_options(max_depth=scene.max_depth, rr_depth=scene.rr_depth,
+                   sampler=_core.SamplerKind.__members__[sampler],
+                   shadows=_core.ShadowMode.__members__[scene.shadows])
+    return cs
+
+
+def _set_camera(cs: Any, scene: Scene) -> None:
     cam = scene.camera
     fwd, right, up = cam.frame()
     cs.set_camera(position=cam.position, fwd=fwd, right=right, up=up, width=scene.width, height=scene.height,
@@ -46,47 +64,37 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
                   focus_distance=scene.focus_distance(),
                   focus_surface=_core.FocusSurface.__members__[cam.focus_surface],
                   blades=cam.blades, blade_rotation=math.radians(cam.blade_rotation))
-    index: dict[str, int] = {}
 
-    def material_index(name: str) -> int:
-        if name not in index:
-            m = scene.materials.get(name)
-            if m is None:
-                from .scene import Material
-                m = Material()
-            index[name] = cs.add_material(
-                diffuse=m.diffuse, diffuse2=m.diffuse2, texture=_core.TextureKind.__members__[m.texture or "none"],
-                texture_scale=m.texture_scale, texture_frame=m.texture_frame, bump=m.bump,
-                bump_scale=m.bump_scale, specular=m.specular, shininess=m.shininess, reflection=m.reflection,
-                transmission=m.transmission, ior=m.ior or 0.0, absorption=m.absorption)
-        return index[name]
 
-    for i, o in enumerate(scene.objects):
-        mi = material_index(o.material)
-        if isinstance(o, Sphere):
-            cs.add_sphere(o.center, o.radius, mi, i)
-        elif isinstance(o, Plane):
-            cs.add_plane(o.point, o.normal, mi, i)
-        elif isinstance(o, Blob):
-            cs.add_blob(np.asarray(o.centers, dtype=np.float64), o.strength_array(), o.radius, o.threshold,
-                        o.zones, 0 if o.method == "zones" else 1, o.tolerance or 0.0, mi, i)
-    for light in scene.lights:
-        cs.add_light(light.position, tuple(c * light.intensity for c in light.color),
-                     light.falloff == "inverse_square")
-    env = scene.environment
-    if env is not None:
-        if env.kind == "constant":
-            cs.set_environment_constant(env.color)
-        elif env.kind in ("latlong", "cubemap"):
-            cs.set_environment_image(env.image, env.kind == "cubemap", env.scale)
-        elif env.kind == "sky":
-            sun = env.sun_direction or (0.0, 1.0, 0.0)
-            sun_color = env.sun_color if env.sun_direction is not None else (0.0, 0.0, 0.0)
-            cs.set_environment_sky(env.zenith, env.horizon, env.ground, sun, sun_color,
-                                   math.cos(math.radians(env.sun_size)))
-    cs.set_options(scene.max_depth, scene.rr_depth, SAMPLERS.index(sampler),
-                   0 if scene.shadows == "opaque" else 1)
-    return cs
+def _add_material(cs: Any, m: Material) -> int:
+    return cs.add_material(
+        diffuse=m.diffuse, diffuse2=m.diffuse2, texture=_core.TextureKind.__members__[m.texture or "none"],
+        texture_scale=m.texture_scale, texture_frame=m.texture_frame, bump=m.bump,
+        bump_scale=m.bump_scale, specular=m.specular, shininess=m.shininess, reflection=m.reflection,
+        transmission=m.transmission, ior=m.ior or 0.0, absorption=m.absorption)
+
+
+# one kernel call per shape dataclass (the kernel's shape table: cpp/scene.hpp)
+_ADD_SHAPE: dict[type, Callable[..., None]] = {
+    Sphere: lambda cs, o, **ids: cs.add_sphere(center=o.center, radius=o.radius, **ids),
+    Plane: lambda cs, o, **ids: cs.add_plane(point=o.point, normal=o.normal, **ids),
+    Blob: lambda cs, o, **ids: cs.add_blob(
+        centers=np.asarray(o.centers, dtype=np.float64), strengths=o.strength_array(), radius=o.radius,
+        threshold=o.threshold, zones=o.zones, method=_core.BlobMethod.__members__[o.method],
+        tolerance=o.tolerance or 0.0, **ids),
+}
+
+
+def _set_environment(cs: Any, env: Any) -> None:
+    if env.kind == "constant":
+        cs.set_environment_constant(color=env.color)
+    elif env.kind in ("latlong", "cubemap"):
+        cs.set_environment_image(image=env.image, cubemap=env.kind == "cubemap", scale=env.scale)
+    elif env.kind == "sky":
+        sun = env.sun_direction or (0.0, 1.0, 0.0)
+        sun_color = env.sun_color if env.sun_direction is not None else (0.0, 0.0, 0.0)
+        cs.set_environment_sky(zenith=env.zenith, horizon=env.horizon, ground=env.ground, sun_direction=sun,
+                               sun_color=sun_color, sun_cos=math.cos(math.radians(env.sun_size)))
 
 
 def available_cores() -> int:
@@ -223,7 +231,8 @@ class Renderer:
                                                    active, even)
                 else:
                     stats = self._core.render_aov_pass(buf, aov, int(c), int(c + k), self.seed, self.threads,
-                                                       self.jitter, "normal" in self.aov_names, cb, active, even)
+                                                       jitter=self.jitter, first_normal="normal" in self.aov_names,
+                                                       progress=cb, active=active, accum_even=even)
                 self.nonfinite += int(stats["nonfinite"])
                 if stats["unresolved"]:
                     self.unresolved += int(stats["unresolved"])
@@ -332,7 +341,7 @@ class Renderer:
             with np.errstate(invalid="ignore", divide="ignore"):
                 out["depth"] = np.where(a[..., _HITS] > 0, a[..., _DEPTH] / a[..., _HITS], np.inf).astype(np.float32)
         if "object" in self.aov_names:
-            out["object"] = self._core.render_aovs(self.seed, False)[2]
+            out["object"] = self._core.render_aovs(features=False)[2]
         return {k: out[k] for k in self.aov_names}
 
     def denoised(self, quality: str = "high", *, prefilter: bool = False) -> np.ndarray:
@@ -507,22 +516,24 @@ def render_aovs(scene: Scene, aovs: Union[str, Sequence[str]] = GEOMETRY_AOVS, s
     outward unit shading normal at the hit (0 on a miss); ``object``, int32
     (H, W), index into ``scene.objects`` (-1 on a miss); ``albedo``, float32
     (H, W, 3) in [0, 1], and ``feature_normal``, float32 (H, W, 3) in [-1, 1]:
-    the denoiser's features of that ray's path, traced with the roulette of
-    sample 0 of ``seed``. The path follows mirrors and dielectrics (the
-    specular chain) to the first surface it shades, which gives the albedo
-    (the material's diffuse colour or texture, clamped to [0, 1]) and the
-    face-forwarded shading normal (bump included); a path that escapes gives
-    the environment's radiance clamped to [0, 1] and a zero normal, and one
-    ended by roulette or ``max_depth`` gives zeros. Averaged over samples,
-    the roulette makes that the Fresnel blend of the reflected and
-    transmitted surfaces that Open Image Denoise recommends.
+    the denoiser's features, from a walk of the ray's specular chain (no
+    shadow rays, nothing random). Each surface adds its albedo (the
+    material's diffuse colour or texture, clamped to [0, 1]) and its
+    face-forwarded shading normal (bump included), weighted by the share of
+    the ray it shades locally (``1 - P_r - P_t`` of the material's roulette);
+    the rest follows the mirror and the refraction, both at the first
+    dielectric surface, and past it (inside glass) counts as albedo 1, Open
+    Image Denoise's fallback; a share that escapes adds the environment's
+    radiance clamped to [0, 1] and no normal. This is the Fresnel blend of
+    the reflected and transmitted surfaces Open Image Denoise recommends.
 
     With ``spp=N``, each pass is the mean over the ``N`` samples that
     :func:`render` takes (the same film, lens and path samples, so the
     passes are blurred by depth of field and anti-aliased like the image;
     this costs about as much as the render: use :func:`render_with_aovs` to
-    get both from one pass). ``albedo``, ``feature_normal`` and ``normal``
-    are plain means (misses count as 0, so normals are not renormalised);
+    get both from one pass; ``seed`` and ``sampler`` choose those samples).
+    ``albedo``, ``feature_normal`` and ``normal`` are plain means (misses
+    count as 0, so normals are not renormalised);
     ``depth`` is the mean distance over the samples that hit something
     (``inf`` when none did); ``object`` stays the centre ray's, since ids
     cannot be averaged. ``jitter=False`` puts every film point at the pixel
@@ -533,8 +544,7 @@ def render_aovs(scene: Scene, aovs: Union[str, Sequence[str]] = GEOMETRY_AOVS, s
     v.check_memory(scene.width * scene.height * v.AOV_BYTES_PER_PIXEL, f"{scene.width} x {scene.height} AOVs")
     if spp is None:
         features = any(a in DENOISE_AOVS for a in names)
-        depth, normal, obj, albedo, fnormal = build_core_scene(scene, sampler).render_aovs(
-            v.integer(seed, "seed", lo=0, hi=(1 << 64) - 1), features)
+        depth, normal, obj, albedo, fnormal = build_core_scene(scene, sampler).render_aovs(features=features)
         out = {"depth": depth, "normal": normal, "object": obj, "albedo": albedo, "feature_normal": fnormal}
         return {a: out[a] for a in names}
     r = Renderer(scene, seed=seed, threads=threads, sampler=sampler, aovs=names, jitter=jitter)
