@@ -14,6 +14,7 @@ import importlib
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 from datetime import datetime, timezone
@@ -24,7 +25,7 @@ ROOT = HERE.parent
 RESULTS = HERE / "results"
 sys.path.insert(0, str(ROOT))
 
-PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare")
+PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare", "denoise")
 
 
 def run_parts(parts) -> None:
@@ -184,12 +185,14 @@ def report() -> None:
             L.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['relative_to_1']:.1f} | {r['hit_fraction']:.2f} |")
         L.append("")
     for name, title in (("depth_bias", "Bias of the path-depth cap"), ("baseline", "This kernel against commit 00db765"),
-                        ("mitsuba", "Mitsuba 3 comparison")):
+                        ("mitsuba", "Mitsuba 3 comparison"), ("denoise", "Denoising")):
         md = RESULTS / f"{name}.md"
         if md.exists():
             text = md.read_text().strip().splitlines()
             if text and text[0].startswith("#"):
                 text = text[1:]
+            # images beside the part's .md are under results/ from the report
+            text = [re.sub(r"\]\((?!results/|https?:)([^)]+\.png)\)", r"](results/\1)", t) for t in text]
             L += [f"## {title}", ""] + text + [""]
     (HERE / "REPORT.md").write_text("\n".join(L) + "\n")
     print(f"wrote {HERE / 'REPORT.md'} and {', '.join(made)}")

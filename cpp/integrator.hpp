@@ -107,6 +107,52 @@ struct PathVertex {
     Color throughput;        // after this vertex
 };
 
+// How a path meets a surface: whether the ray enters it (meets the outward
+// geometric normal's side), and the geometric and shading normals on the
+// ray's side: the shading normal on the geometric normal's side (pbrt's
+// face-forward: a zone blob's true-field normal can point across its zone
+// surface), then bumped. Shared by trace and the AOV chain walk (aovs.cpp).
+struct SurfaceSide {
+    bool entering;
+    Vec3 ng_f, ns_f;
+};
+inline SurfaceSide surface_side(const Hit& h, Vec3 d, const Material& mat) {
+    const bool entering = dot(d, h.ng) < 0;
+    const Vec3 ng_f = entering ? h.ng : -h.ng;
+    Vec3 ns_f = dot(h.ns, ng_f) >= 0 ? h.ns : -h.ns;
+    if (mat.bump > 0) ns_f = bump_normal(ns_f, h.p, mat.bump, mat.bump_scale, mat.texture_frame);
+    return {entering, ng_f, ns_f};
+}
+
+// The indices of refraction of a dielectric interface: n1 the medium the ray
+// is in, n2 the one it is in after crossing (for overlapping volumes,
+// leaving an object that is not the innermost medium changes nothing).
+inline void interface_iors(const MediumStack& media, const Material& mat, int obj, bool entering,
+                           double& n1, double& n2) {
+    const bool listed = media.find(obj) >= 0;
+    n1 = (entering || listed) ? media.ior() : mat.ior;
+    n2 = entering ? mat.ior : (listed ? media.ior_without(obj) : media.ior());
+}
+
+// The mirror and the refracted ray at a hit, with the geometric normal as the
+// fallback where the shading normal would send the ray through the wrong side;
+// cos_t from fresnel_dielectric(n1, n2).
+inline Ray reflected_ray(const Hit& h, Vec3 d, const SurfaceSide& side) {
+    Vec3 dir = reflect(d, side.ns_f);
+    if (dot(dir, side.ng_f) <= 0) dir = reflect(d, side.ng_f);
+    return {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
+}
+inline Ray refracted_ray(const Hit& h, Vec3 d, const SurfaceSide& side, double n1, double n2, double cos_t) {
+    const double eta = n1 / n2;
+    Vec3 dir = refract(d, side.ns_f, eta, cos_t);
+    if (dot(dir, side.ng_f) >= 0) {
+        double ct;
+        fresnel_dielectric(std::max(0.0, -dot(d, side.ng_f)), n1, n2, &ct);
+        dir = refract(d, side.ng_f, eta, ct);
+    }
+    return {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
+}
+
 // The media the camera position lies inside, outermost first.
 MediumStack media_at(const Scene& scene, Vec3 p);
 
