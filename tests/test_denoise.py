@@ -7,9 +7,13 @@ import numpy as np
 import pytest
 
 import lentis as lt
+from conftest import SANITIZED
 from lentis.denoise import available
 
-needs_oidn = pytest.mark.skipif(not available(), reason="pyoidn (lentis[denoise]) is not installed")
+needs_oidn = pytest.mark.skipif(
+    not available() or SANITIZED,
+    reason="pyoidn (lentis[denoise]) is not installed" if not available() else
+    "under AddressSanitizer: pyoidn's TBB is loaded with RTLD_DEEPBIND, which the sanitiser runtime refuses")
 
 
 def test_a_missing_pyoidn_names_the_extra(monkeypatch):
