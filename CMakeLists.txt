@@ -15,6 +15,7 @@ pybind11_add_module(_core
   cpp/bindings.cpp
   cpp/aovs.cpp
   cpp/integrator.cpp
+  cpp/queries.cpp
   cpp/render.cpp)
 target_include_directories(_core PRIVATE cpp)
 target_link_libraries(_core PRIVATE Threads::Threads)

@@ -15,6 +15,7 @@
 #include <string>
 
 #include "aovs.hpp"
+#include "queries.hpp"
 #include "render.hpp"
 
 namespace py = pybind11;
@@ -342,16 +343,7 @@ PYBIND11_MODULE(_core, m) {
             long long unresolved = 0;
             {
                 py::gil_scoped_release release;
-                ThreadScratch scratch;
-                for (py::ssize_t i = 0; i < n; ++i) {
-                    Ray r{{op[3 * i], op[3 * i + 1], op[3 * i + 2]},
-                          normalize(Vec3{dp[3 * i], dp[3 * i + 1], dp[3 * i + 2]})};
-                    Hit h;
-                    bool hit = length_sq(r.d) > 0 && s.intersect(r, kInf, h, scratch);
-                    tp[i] = hit ? h.t : kInf;
-                    ob[i] = hit ? s.object_of(h) : -1;
-                }
-                unresolved = scratch.blob.unresolved;
+                unresolved = intersect_rays(s, op, dp, size_t(n), tp, ob);
             }
             if (report) return py::make_tuple(t, obj, unresolved);
             return py::make_tuple(t, obj);
@@ -418,14 +410,8 @@ PYBIND11_MODULE(_core, m) {
             const Camera& c = s.camera;
             if (!(px >= 0 && px < c.width && py_ >= 0 && py_ < c.height))
                 throw py::value_error("pixel must lie on the film");
-            uint64_t pixel = uint64_t(py_) * c.width + uint64_t(px);
-            Sampler sampler(s.options.sampler, seed, pixel, sample);
-            sampler.get(); sampler.get();
-            double lu = sampler.get(), lv = sampler.get();
-            Ray r = c.generate(px, py_, lu, lv);
-            ThreadScratch scratch;
             std::vector<PathVertex> rec;
-            Color L = trace(s, r, sampler, scratch, media_at(s, c.position), &rec);
+            Color L = trace_camera_path(s, px, py_, seed, sample, rec);
             py::list out;
             for (const auto& v : rec) {
                 py::dict d;
