@@ -25,13 +25,30 @@ above 1: the *power check* re-renders lentis with each such convention
 deliberately broken and reports the ratio it would give.
 
 **Speed** (scenes A and A2 at one resolution): samples per second of lentis
-(2 threads and 1), Mitsuba ``scalar_rgb`` and ``llvm_ad_rgb`` (sampler
-``independent``; for the LLVM variant the JIT compile is excluded by a
+(2 threads and 1) and of Mitsuba ``scalar_rgb`` and ``llvm_ad_rgb`` with each
+of its samplers (for the LLVM variant the JIT compile is excluded by a
 warm-up render and reported separately, also from an empty kernel cache),
 measured in interleaved rounds with the load average recorded; then RMSE
 against a common converged reference (lentis, legitimate once the agreement
-holds) versus wall time for a few spp, interpolated in log-log to a common
-target RMSE (time to equal error).
+holds) versus spp and wall time, interpolated in log-log to a common target
+RMSE (time to equal error).
+
+**A fair comparison**: Mitsuba runs with each of its samplers, at the sample
+count nearest each requested one that the sampler takes as given (Mitsuba's
+own rounding decides: ``independent`` any count, ``stratified`` squares,
+``multijitter`` counts that split into a near-cubic grid, ``ldsampler``
+squares of powers of two, ``orthogonal`` squares of primes; the count each
+render really used is read back and recorded). Per scene and variant the
+*best* sampler is the one with the shortest time to the target error
+(``spp to target`` x pixels / its own samples per second); lentis's
+equal-error ratio is taken against that one, and the sampler needing the
+fewest samples (lowest error at equal spp) is named too. lentis has one
+precision (double) today, so float against double is not measured here yet.
+
+The LLVM variant needs an LLVM that Dr.Jit can drive (on Debian 12
+``apt-get install libllvm19``: the distribution's 14 and 15 abort); Dr.Jit
+finds ``/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1`` by itself, elsewhere point
+``DRJIT_LIBLLVM_PATH`` at the library file (``dpkg -L libllvm19`` lists it).
 
     python -m benchmarks.mitsuba_compare            # from the repository root
     python -m benchmarks.mitsuba_compare --quick    # small smoke test (output to a temp dir)
@@ -70,6 +87,7 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results"
 
 VARIANTS = ("scalar_rgb", "llvm_ad_rgb")
+MITSUBA_SAMPLERS = ("independent", "stratified", "multijitter", "ldsampler", "orthogonal")
 MAX_DEPTH = 32          # lentis Scene.max_depth default; Mitsuba max_depth counts segments the same way
 SEEDS = (1, 2)          # the two independent renders of each renderer (agreement)
 REF_SEEDS = (10001, 10002)
@@ -192,8 +210,11 @@ def lentis_scene(name: str, width: int, height: int, *, env: Optional[np.ndarray
     raise ValueError(f"unknown scene {name!r}")
 
 
-def mitsuba_scene(name: str, width: int, height: int, variant: str, spp: int) -> Any:
-    """The Mitsuba side, loaded in ``variant`` (which this sets)."""
+def mitsuba_scene(name: str, width: int, height: int, variant: str, spp: int,
+                  sampler: str = "independent") -> Any:
+    """The Mitsuba side, loaded in ``variant`` (which this sets), with Mitsuba's ``sampler``."""
+    if sampler not in MITSUBA_SAMPLERS:
+        raise ValueError(f"sampler: {sampler!r} is not one of {MITSUBA_SAMPLERS}")
     mi = _mi()
     mi.set_variant(variant)
     cam = B_CAMERA if name == "B" else CAMERA
@@ -203,7 +224,7 @@ def mitsuba_scene(name: str, width: int, height: int, variant: str, spp: int) ->
         "type": "perspective", "fov": cam["fov"], "fov_axis": "x", "to_world": to_world,
         "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "box"},
                  "pixel_format": "rgb"},
-        "sampler": {"type": "independent", "sample_count": spp},
+        "sampler": {"type": sampler, "sample_count": spp},
     }
     if name == "A2":
         sensor.update(type="thinlens", aperture_radius=THIN_LENS["aperture"],
@@ -249,7 +270,9 @@ def render_lentis(scene: lt.Scene, spp: int, seed: int, threads: int = 2,
 def render_mitsuba(scene: Any, variant: str, spp: int, seed: int, spp_per_call: Optional[int] = None
                    ) -> tuple[np.ndarray, float, float]:
     """(image, wall seconds, CPU seconds) to a numpy array. ``spp_per_call`` splits the
-    render into calls of that many spp (seeds seed, seed + 1e6, ...), averaged."""
+    render into calls of that many spp (seeds seed, seed + 1e6, ...), averaged.
+
+    Raises ValueError if the scene's sampler rounded the count (see ``fitted_spp``)."""
     mi = _mi()
     mi.set_variant(variant)
     k = spp if not spp_per_call or spp_per_call >= spp else spp_per_call
@@ -260,7 +283,37 @@ def render_mitsuba(scene: Any, variant: str, spp: int, seed: int, spp_per_call: 
         img = np.array(mi.render(scene, seed=seed + 1_000_003 * i, spp=k), dtype=np.float64)
         acc = img if acc is None else acc + img
     out = (acc / n)[..., :3].astype(np.float32)
-    return out, time.perf_counter() - t0, cpu_seconds() - c0
+    wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+    used = scene.sensors()[0].sampler().sample_count()
+    if used != k:
+        raise ValueError(f"spp: Mitsuba's sampler took {used} samples per pixel, not {k}; use fitted_spp()")
+    return out, wall, cpu
+
+
+_FITTED: dict[tuple[str, int], int] = {}
+
+
+def fitted_spp(sampler: str, spp: int) -> int:
+    """The sample count nearest ``spp`` (by ratio) that Mitsuba's ``sampler`` takes
+    without rounding, found with Mitsuba's own rounding rule (``sample_count()``
+    of the loaded sampler); lentis's samplers take any count."""
+    if sampler not in MITSUBA_SAMPLERS:
+        return spp
+    key = (sampler, spp)
+    if key not in _FITTED:
+        mi = _mi()
+        if not mi.variant():
+            mi.set_variant(VARIANTS[0])
+        mi.set_log_level(mi.LogLevel.Error)   # the rounding warnings are the point here
+        try:
+            def count(n: int) -> int:
+                return mi.load_dict({"type": sampler, "sample_count": n}).sample_count()
+            up = count(spp)
+            down = next((m for m in range(spp, 0, -1) if count(m) == m), up)
+        finally:
+            mi.set_log_level(mi.LogLevel.Warn)
+        _FITTED[key] = down if spp / down <= up / spp else up
+    return _FITTED[key]
 
 
 # --------------------------------------------------------------------------
@@ -405,7 +458,17 @@ def save_comparison_png(path: Path, L1, L2, M1, M2) -> None:
 # speed
 # --------------------------------------------------------------------------
 
-RENDERERS = ("lentis_t2", "lentis_t1", "mitsuba_scalar_rgb", "mitsuba_llvm_ad_rgb")
+# a renderer is (engine, sampler); its label is "engine_sampler"
+MITSUBA = tuple((f"mitsuba_{v}", smp) for v in VARIANTS for smp in MITSUBA_SAMPLERS)
+RENDERERS = (("lentis_t2", "sobol"), ("lentis_t1", "sobol")) + MITSUBA          # throughput rounds
+CURVE_RENDERERS = (("lentis_t2", "sobol"), ("lentis_t2", "random")) + MITSUBA  # error curves
+# the per-sample comparison: Mitsuba's independent sampler, its cheapest per sample
+PER_SAMPLE = ("lentis_t2_sobol", "lentis_t1_sobol", "mitsuba_scalar_rgb_independent",
+              "mitsuba_llvm_ad_rgb_independent")
+
+
+def label(engine: str, sampler: str) -> str:
+    return f"{engine}_{sampler}"
 
 
 class Bench:
@@ -415,33 +478,44 @@ class Bench:
         self.name, self.size, self.log = name, size, log
         W, H = size
         self.lscene = lentis_scene(name, W, H)
-        self.mscenes: dict[str, Any] = {}
-        self.llvm_split: Optional[int] = None   # best spp per mi.render call for llvm (None: all at once)
-        self.llvm_first: dict[int, float] = {}  # first (compiling) render time by spp
+        self.mscenes: dict[tuple[str, str], Any] = {}
+        self.llvm_split: Optional[int] = None   # best spp per mi.render call for llvm independent (None: all at once)
+        self.llvm_first: dict[str, dict[int, float]] = {}  # first (compiling) render time by sampler and spp
+        self.last_llvm_spp: dict[str, int] = {}            # spp per call of the last llvm render by sampler
 
-    def mscene(self, variant: str) -> Any:
-        if variant not in self.mscenes:
+    def mscene(self, variant: str, sampler: str = "independent") -> Any:
+        if (variant, sampler) not in self.mscenes:
             W, H = self.size
-            self.mscenes[variant] = mitsuba_scene(self.name, W, H, variant, 1)
-        return self.mscenes[variant]
+            self.mscenes[variant, sampler] = mitsuba_scene(self.name, W, H, variant, 4, sampler)
+        return self.mscenes[variant, sampler]
 
-    def run(self, renderer: str, spp: int, seed: int, sampler: str = "sobol") -> tuple[np.ndarray, float, float]:
-        if renderer == "lentis_t2":
-            return render_lentis(self.lscene, spp, seed, threads=2, sampler=sampler)
-        if renderer == "lentis_t1":
-            return render_lentis(self.lscene, spp, seed, threads=1, sampler=sampler)
-        variant = renderer.removeprefix("mitsuba_")
-        split = self.llvm_split if variant == "llvm_ad_rgb" else None
+    def run(self, engine: str, spp: int, seed: int, sampler: str = "sobol") -> tuple[np.ndarray, float, float]:
+        """One timed render; for Mitsuba ``spp`` must be one ``sampler`` takes (``fitted_spp``)."""
+        if engine in ("lentis_t2", "lentis_t1"):
+            return render_lentis(self.lscene, spp, seed, threads=int(engine[-1]), sampler=sampler)
+        variant = engine.removeprefix("mitsuba_")
+        # splitting into calls keeps the estimator only for independent samples
+        # (the stratifying samplers spread their pattern over one call's count)
+        split = self.llvm_split if variant == "llvm_ad_rgb" and sampler == "independent" else None
         if variant == "llvm_ad_rgb":
-            self.warm(spp if not split else min(split, spp))
-        return render_mitsuba(self.mscene(variant), variant, spp, seed, split)
+            self.warm(sampler, spp if not split else min(split, spp))
+        out = render_mitsuba(self.mscene(variant, sampler), variant, spp, seed, split)
+        if variant == "llvm_ad_rgb":
+            self.last_llvm_spp[sampler] = spp if not split else min(split, spp)
+        return out
 
-    def warm(self, spp_per_call: int) -> None:
-        """One untimed render per distinct spp per call (the JIT compiles here)."""
-        if spp_per_call in self.llvm_first:
+    def warm(self, sampler: str, spp_per_call: int) -> None:
+        """An untimed render when the spp per call differs from this scene's last one.
+
+        Dr.Jit compiles a kernel per sampler and count; a kernel compiled before
+        is not always found again after renders at other counts (seen as cache
+        misses in its kernel history), so the warm-up is repeated on each change.
+        The first (compiling) time per sampler and count is kept for the report."""
+        if self.last_llvm_spp.get(sampler) == spp_per_call:
             return
-        _, t, _ = render_mitsuba(self.mscene("llvm_ad_rgb"), "llvm_ad_rgb", spp_per_call, 999)
-        self.llvm_first[spp_per_call] = t
+        _, t, _ = render_mitsuba(self.mscene("llvm_ad_rgb", sampler), "llvm_ad_rgb", spp_per_call, 999)
+        self.llvm_first.setdefault(sampler, {}).setdefault(spp_per_call, t)
+        self.last_llvm_spp[sampler] = spp_per_call
 
     def choose_llvm_split(self, spp: int, candidates=(None, 16, 4)) -> dict:
         """Pick the fastest spp per mi.render call for the LLVM variant (after a warm-up of each)."""
@@ -449,8 +523,9 @@ class Bench:
         for c in candidates:
             if c is not None and c >= spp:
                 continue
-            self.warm(spp if c is None else c)
+            self.warm("independent", spp if c is None else c)
             _, t, _ = render_mitsuba(self.mscene("llvm_ad_rgb"), "llvm_ad_rgb", spp, 7, c)
+            self.last_llvm_spp["independent"] = spp if c is None else c
             times[str(c or spp)] = t
         best = min(times, key=times.get)
         self.llvm_split = None if int(best) >= spp else int(best)
@@ -458,52 +533,53 @@ class Bench:
 
 
 def throughput(benches: list[Bench], spp: int, rounds: int, log=print) -> dict:
-    """Interleaved timing rounds: samples/s of every renderer on every scene."""
+    """Interleaved timing rounds: samples/s of every renderer on every scene (each
+    Mitsuba sampler at its count nearest ``spp``)."""
     rows = []
     for r in range(rounds):
         for b in benches:
-            order = RENDERERS if r % 2 == 0 else tuple(reversed(RENDERERS))
-            for renderer in order:
+            for engine, sampler in (RENDERERS if r % 2 == 0 else tuple(reversed(RENDERERS))):
+                n = fitted_spp(sampler, spp)
                 ld = load()
-                _, t, cpu = b.run(renderer, spp, seed=100 + r)
+                _, t, cpu = b.run(engine, n, seed=100 + r, sampler=sampler)
                 W, H = b.size
-                sps = W * H * spp / t
-                rows.append({"scene": b.name, "renderer": renderer, "round": r, "spp": spp, "seconds": t,
-                             "cpu_seconds": cpu, "cores_used": cpu / t, "samples_per_second": sps,
-                             "samples_per_cpu_second": W * H * spp / cpu if cpu > 0 else None,
+                sps = W * H * n / t
+                rows.append({"scene": b.name, "renderer": label(engine, sampler), "round": r, "spp": n,
+                             "seconds": t, "cpu_seconds": cpu, "cores_used": cpu / t, "samples_per_second": sps,
+                             "samples_per_cpu_second": W * H * n / cpu if cpu > 0 else None,
                              "load_before": ld, "load_after": load()})
-                log(f"  round {r} {b.name:2s} {renderer:20s} {t:7.2f} s  {sps / 1e6:6.2f} Ms/s  "
-                    f"cpu {cpu:6.2f} s ({cpu / t:4.2f} cores, {W * H * spp / max(cpu, 1e-9) / 1e6:5.2f} Ms/cpu-s)  "
-                    f"load {ld}")
-    summary: dict[str, Any] = {}
-    for b in benches:
-        s: dict[str, Any] = {}
-        for renderer in RENDERERS:
-            sel = [x for x in rows if x["scene"] == b.name and x["renderer"] == renderer]
-            v = [x["samples_per_second"] for x in sel]
-            c = [x["samples_per_cpu_second"] for x in sel if x["samples_per_cpu_second"]]
-            s[renderer] = {"median": float(np.median(v)), "max": float(np.max(v)), "min": float(np.min(v)),
-                           "per_cpu_second_median": float(np.median(c)) if c else None,
-                           "cores_used_median": float(np.median([x["cores_used"] for x in sel]))}
+                log(f"  round {r} {b.name:2s} {label(engine, sampler):34s} {n:4d} spp {t:7.2f} s  "
+                    f"{sps / 1e6:6.2f} Ms/s  cpu {cpu:6.2f} s ({cpu / t:4.2f} cores)  load {ld}")
+    return {"rows": rows, "summary": {b.name: throughput_summary(rows, b.name, rounds) for b in benches}}
 
-        # ratios per round (same-round measurements), then their median
-        def ratio(num: str, den: str, key: str = "samples_per_second") -> dict:
-            per = []
-            for r in range(rounds):
-                a = [x for x in rows if x["scene"] == b.name and x["round"] == r]
-                n = next(x[key] for x in a if x["renderer"] == num)
-                d = next(x[key] for x in a if x["renderer"] == den)
-                per.append(n / d)
-            return {"median": float(np.median(per)), "per_round": per}
-        pairs = {"ratio_lentis_t2_vs_scalar": ("lentis_t2", "mitsuba_scalar_rgb"),
-                 "ratio_lentis_t2_vs_llvm": ("lentis_t2", "mitsuba_llvm_ad_rgb"),
-                 "ratio_lentis_t2_vs_t1": ("lentis_t2", "lentis_t1"),
-                 "ratio_lentis_t1_vs_scalar": ("lentis_t1", "mitsuba_scalar_rgb")}
-        for key, (num, den) in pairs.items():
-            s[key] = ratio(num, den)
-            s[key + "_per_cpu_second"] = ratio(num, den, "samples_per_cpu_second")
-        summary[b.name] = s
-    return {"rows": rows, "summary": summary}
+
+RATIOS = {"ratio_lentis_t2_vs_scalar": ("lentis_t2_sobol", "mitsuba_scalar_rgb_independent"),
+          "ratio_lentis_t2_vs_llvm": ("lentis_t2_sobol", "mitsuba_llvm_ad_rgb_independent"),
+          "ratio_lentis_t2_vs_t1": ("lentis_t2_sobol", "lentis_t1_sobol"),
+          "ratio_lentis_t1_vs_scalar": ("lentis_t1_sobol", "mitsuba_scalar_rgb_independent")}
+
+
+def throughput_summary(rows: list[dict], scene: str, rounds: int) -> dict:
+    """Medians over rounds per renderer, and the medians of same-round ratios."""
+    s: dict[str, Any] = {}
+    for lab in (label(e, smp) for e, smp in RENDERERS):
+        sel = [x for x in rows if x["scene"] == scene and x["renderer"] == lab]
+        v = [x["samples_per_second"] for x in sel]
+        c = [x["samples_per_cpu_second"] for x in sel if x["samples_per_cpu_second"]]
+        s[lab] = {"spp": sel[0]["spp"], "median": float(np.median(v)), "max": float(np.max(v)),
+                  "min": float(np.min(v)), "per_cpu_second_median": float(np.median(c)) if c else None,
+                  "cores_used_median": float(np.median([x["cores_used"] for x in sel]))}
+
+    def ratio(num: str, den: str, key: str = "samples_per_second") -> dict:
+        per = []
+        for r in range(rounds):
+            a = [x for x in rows if x["scene"] == scene and x["round"] == r]
+            per.append(next(x[key] for x in a if x["renderer"] == num) / next(x[key] for x in a if x["renderer"] == den))
+        return {"median": float(np.median(per)), "per_round": per}
+    for key, (num, den) in RATIOS.items():
+        s[key] = ratio(num, den)
+        s[key + "_per_cpu_second"] = ratio(num, den, "samples_per_cpu_second")
+    return s
 
 
 def common_reference(b: Bench, spp: int, cache_dir: Path, log=print) -> tuple[np.ndarray, float, dict]:
@@ -561,47 +637,81 @@ def loglog_interp(xs, ys, y_target: float) -> tuple[Optional[float], str]:
     return float(math.exp(lx[i] + (t - ly[i]) / s)), "extrapolated"
 
 
-CURVE_RENDERERS = (("lentis_t2", "sobol"), ("lentis_t2", "random"), ("mitsuba_scalar_rgb", None),
-                   ("mitsuba_llvm_ad_rgb", None))
-
-
 def error_curves(benches: list[Bench], spps, ref_spp: int, cache_dir: Path, log=print) -> dict:
     out: dict[str, Any] = {}
     for b in benches:
         ref, noise, info = common_reference(b, ref_spp, cache_dir, log=log)
         mean = float(ref.mean())
         rows = []
-        # interleaved: for each spp, every renderer
+        # interleaved: for each spp, every renderer (each at the count nearest spp it takes)
         for spp in spps:
-            for renderer, sampler in CURVE_RENDERERS:
+            for engine, sampler in CURVE_RENDERERS:
+                n = fitted_spp(sampler, spp)
                 ld = load()
-                img, t, cpu = b.run(renderer, spp, seed=SEEDS[0], sampler=sampler or "sobol")
+                img, t, cpu = b.run(engine, n, seed=SEEDS[0], sampler=sampler)
                 e = rmse(img, ref)
-                label = renderer + (f"_{sampler}" if sampler else "")
-                rows.append({"renderer": label, "spp": spp, "seconds": t, "cpu_seconds": cpu, "rmse": e,
-                             "rmse_corr": corrected(e, noise),
-                             "relative_rmse": corrected(e, noise) / mean, "load": ld})
-                log(f"  curve {b.name:2s} {label:26s} {spp:5d} spp  {t:7.2f} s  cpu {cpu:7.2f} s  rmse {e:.3e}")
-        labels = list(dict.fromkeys(r["renderer"] for r in rows))
-        curves = {lab: [r for r in rows if r["renderer"] == lab] for lab in labels}
-        # the common target: inside every curve's range if the ranges overlap
-        lo = max(min(r["rmse_corr"] for r in c) for c in curves.values())
-        hi = min(max(r["rmse_corr"] for r in c) for c in curves.values())
-        target = math.sqrt(lo * hi) if lo > 0 and hi > 0 else max(lo, hi)
-        tte: dict[str, Any] = {}
-        slopes: dict[str, float] = {}
-        for lab, c in curves.items():
-            t_at, how = loglog_interp([r["seconds"] for r in c], [r["rmse_corr"] for r in c], target)
-            s_at, _ = loglog_interp([r["spp"] for r in c], [r["rmse_corr"] for r in c], target)
-            tte[lab] = {"seconds": t_at, "spp": s_at, "how": how}
-            slopes[lab] = loglog_slope([r["spp"] for r in c], [r["rmse_corr"] for r in c])
-        base = tte.get("lentis_t2_sobol", {}).get("seconds")
-        for lab in tte:
-            t_at = tte[lab]["seconds"]
-            tte[lab]["lentis_sobol_speedup"] = (t_at / base) if (t_at and base) else None
-        out[b.name] = {"reference": info, "reference_mean": mean, "rows": rows, "target_rmse": target,
-                       "target_relative_rmse": target / mean, "time_to_target": tte, "loglog_slope": slopes}
+                lab = label(engine, sampler)
+                rows.append({"renderer": lab, "spp": n, "spp_requested": spp, "seconds": t, "cpu_seconds": cpu,
+                             "rmse": e, "rmse_corr": corrected(e, noise), "relative_rmse": corrected(e, noise) / mean,
+                             "load": ld})
+                log(f"  curve {b.name:2s} {lab:34s} {n:5d} spp  {t:7.2f} s  cpu {cpu:7.2f} s  rmse {e:.3e}")
+        out[b.name] = {"reference": info, "reference_mean": mean, "rows": rows, **time_to_target(rows, mean)}
     return out
+
+
+def time_to_target(rows: list[dict], mean: float) -> dict:
+    """spp and curve time of every renderer at a common target RMSE, and the log-log slopes."""
+    labels = list(dict.fromkeys(r["renderer"] for r in rows))
+    curves = {lab: [r for r in rows if r["renderer"] == lab] for lab in labels}
+    # the common target: inside every curve's range if the ranges overlap
+    lo = max(min(r["rmse_corr"] for r in c) for c in curves.values())
+    hi = min(max(r["rmse_corr"] for r in c) for c in curves.values())
+    target = math.sqrt(lo * hi) if lo > 0 and hi > 0 else max(lo, hi)
+    tte: dict[str, Any] = {}
+    slopes: dict[str, float] = {}
+    for lab, c in curves.items():
+        t_at, how = loglog_interp([r["seconds"] for r in c], [r["rmse_corr"] for r in c], target)
+        s_at, _ = loglog_interp([r["spp"] for r in c], [r["rmse_corr"] for r in c], target)
+        tte[lab] = {"seconds": t_at, "spp": s_at, "how": how}
+        slopes[lab] = loglog_slope([r["spp"] for r in c], [r["rmse_corr"] for r in c])
+    base = tte.get("lentis_t2_sobol", {}).get("seconds")
+    for lab in tte:
+        t_at = tte[lab]["seconds"]
+        tte[lab]["lentis_sobol_speedup"] = (t_at / base) if (t_at and base) else None
+    return {"target_rmse": target, "target_relative_rmse": target / mean, "time_to_target": tte,
+            "loglog_slope": slopes}
+
+
+def add_throughput_times(speed: dict) -> None:
+    """Time to target from the load-independent spp to target and each renderer's
+    interleaved throughput median (the curves' own timings are single renders, more
+    exposed to other work), and the best Mitsuba sampler per scene and variant."""
+    W, H = speed["size"]
+    for name, c in speed["curves"].items():
+        sm = speed["throughput"]["summary"][name]
+        for lab, tt in c["time_to_target"].items():
+            key = "lentis_t2_sobol" if lab.startswith("lentis_t2") else lab  # lentis random at the sobol rate
+            tt["seconds_from_throughput"] = tt["spp"] * W * H / sm[key]["median"] if tt["spp"] else None
+        base = c["time_to_target"].get("lentis_t2_sobol", {}).get("seconds_from_throughput")
+        for tt in c["time_to_target"].values():
+            v = tt["seconds_from_throughput"]
+            tt["lentis_sobol_speedup_from_throughput"] = v / base if (v and base) else None
+        c["best_mitsuba"] = {v: best_sampler(c["time_to_target"], v) for v in VARIANTS}
+
+
+def best_sampler(tte: dict, variant: str) -> dict:
+    """Mitsuba's best sampler in ``variant``: shortest time to the target error (from
+    throughput), and, named too, the one needing the fewest samples (equal-spp error)."""
+    cand = {smp: tte[label(f"mitsuba_{variant}", smp)] for smp in MITSUBA_SAMPLERS}
+    timed = {smp: tt["seconds_from_throughput"] for smp, tt in cand.items() if tt["seconds_from_throughput"]}
+    counted = {smp: tt["spp"] for smp, tt in cand.items() if tt["spp"]}
+    if not timed:
+        return {"by_time": None, "by_spp": None, "ratio_to_lentis": None}
+    by_time = min(timed, key=timed.get)
+    return {"by_time": by_time, "by_spp": min(counted, key=counted.get), "seconds": timed[by_time],
+            "spp": cand[by_time]["spp"], "ratio_to_lentis": cand[by_time]["lentis_sobol_speedup_from_throughput"],
+            "ratio_to_lentis_curve": cand[by_time]["lentis_sobol_speedup"],
+            "independent_ratio_to_lentis": cand["independent"]["lentis_sobol_speedup_from_throughput"]}
 
 
 def cold_compile_seconds(name: str, size: tuple[int, int], spp: int) -> Optional[dict]:
@@ -631,19 +741,43 @@ def cold_compile_seconds(name: str, size: tuple[int, int], spp: int) -> Optional
 # --------------------------------------------------------------------------
 
 TARGETS = {"ratio_lentis_t2_vs_scalar": 5.0, "ratio_lentis_t2_vs_llvm": 1.5, "ratio_lentis_t2_vs_t1": 1.8}
+EQUAL_ERROR_TARGET = 2.0   # Mitsuba llvm_ad_rgb (its best sampler) time to equal error / lentis's
+VECTOR_FLAGS = ("sse2", "sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "neon", "asimd")
+
+
+def cpu_info() -> tuple[str, list[str]]:
+    """The CPU's model name and which of VECTOR_FLAGS /proc/cpuinfo lists."""
+    cpu, flags = platform.processor(), set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, val = line.partition(":")
+            if key.strip() == "model name" and cpu == platform.processor():
+                cpu = val.strip()
+            elif key.strip() in ("flags", "Features") and not flags:
+                flags = set(val.split())
+    except OSError:
+        pass
+    return cpu, [f for f in VECTOR_FLAGS if f in flags]
+
+
+def drjit_llvm_width() -> Optional[int]:
+    """Float lanes per instruction in Dr.Jit's LLVM kernels on this CPU, read from the
+    IR of a tiny kernel (a fresh process with Dr.Jit's trace log)."""
+    code = ("import drjit as dr\ndr.set_log_level(dr.LogLevel.Trace)\n"
+            "x = dr.llvm.Float(1, 2, 3) + 1\ndr.eval(x)\n")
+    try:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    import re
+    m = re.search(r"<(\d+) x float>", p.stdout + p.stderr)
+    return int(m.group(1)) if m else None
 
 
 def machine_info() -> dict:
     mi = _mi()
     import drjit as dr
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu, flags = cpu_info()
     llvm = None
     try:
         for line in Path(f"/proc/{os.getpid()}/maps").read_text().splitlines():
@@ -652,10 +786,12 @@ def machine_info() -> dict:
                 break
     except OSError:
         pass
-    return {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "cpu": cpu, "cores": nproc(),
-            "platform": platform.platform(), "python": platform.python_version(), "lentis": lt.__version__
-            if hasattr(lt, "__version__") else None, "mitsuba": mi.__version__, "drjit": dr.__version__,
-            "drjit_threads": dr.thread_count(), "libllvm": llvm, "load_start": load()}
+    build = getattr(lt, "build_info", None)
+    return {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "cpu": cpu, "cpu_vector_flags": flags,
+            "cores": nproc(), "platform": platform.platform(), "python": platform.python_version(),
+            "lentis": getattr(lt, "__version__", None), "lentis_build": build() if callable(build) else None,
+            "mitsuba": mi.__version__, "drjit": dr.__version__, "drjit_threads": dr.thread_count(),
+            "drjit_llvm_float_lanes": drjit_llvm_width(), "libllvm": llvm, "load_start": load()}
 
 
 def _f(x, spec=".2f"):
@@ -664,19 +800,32 @@ def _f(x, spec=".2f"):
 
 def write_markdown(res: dict, path: Path) -> None:
     m = res["machine"]
+    lanes = m.get("drjit_llvm_float_lanes")
     L = ["# lentis vs Mitsuba 3", "",
-         f"Machine: {m['cpu']}, {m['cores']} cores, {m['platform']}; Python {m['python']}, "
-         f"Mitsuba {m['mitsuba']} (Dr.Jit {m['drjit']}, {m['drjit_threads']} threads, LLVM `{m['libllvm']}`). "
+         f"Machine: {m['cpu']}, {m['cores']} cores, vector extensions "
+         f"{', '.join(m.get('cpu_vector_flags') or []) or 'unknown'} (Dr.Jit's LLVM kernels here use "
+         f"{lanes or '?'} float32 lanes), {m['platform']}; Python {m['python']}, Mitsuba {m['mitsuba']} "
+         f"(Dr.Jit {m['drjit']}, {m['drjit_threads']} threads, LLVM `{m['libllvm']}`)"
+         + (f"; lentis build {m['lentis_build']}" if m.get("lentis_build") else "") + ". "
          f"Date {m['date']}. Load average at start {m['load_start']}, at end {res.get('load_end')}. "
-         f"Mode: {'quick' if res['quick'] else 'full'}. Generated by `python -m benchmarks.mitsuba_compare`.", ""]
-    a = res["agreement"]
-    L += ["## Agreement of conventions", "",
-          f"{a['size'][0]}x{a['size'][1]}, {a['spp']} spp, two seeds per renderer. `rms ratio` = RMS of "
-          "mean(lentis) - mean(Mitsuba) over its prediction from the two renderers' own seed-to-seed noise "
-          f"(1 = agreement within noise; pass < {PASS_RATIO} and |bias z| < {PASS_Z}).", "",
-          "| scene | Mitsuba variant | mean lentis | mean Mitsuba | MAD L-L | MAD M-M | MAD L-M | MAD pred. | "
-          "rms ratio | bias z | worst 8x8 block ratio | result |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         f"Mode: {'quick' if res['quick'] else 'full'}. Generated by `python -m benchmarks.mitsuba_compare`. "
+         "Ratios are only taken within this one run.", ""]
+    L += md_agreement(res["agreement"])
+    if "speed" in res:
+        L += md_fair(res) + md_precision() + md_throughput(res) + md_curves(res["speed"]) + why_missed(res)
+    if res.get("notes"):
+        L += ["## Notes", ""] + [f"- {n}" for n in res["notes"]] + [""]
+    path.write_text("\n".join(L) + "\n")
+
+
+def md_agreement(a: dict) -> list[str]:
+    L = ["## Agreement of conventions", "",
+         f"{a['size'][0]}x{a['size'][1]}, {a['spp']} spp, two seeds per renderer, Mitsuba sampler `independent`. "
+         "`rms ratio` = RMS of mean(lentis) - mean(Mitsuba) over its prediction from the two renderers' own "
+         f"seed-to-seed noise (1 = agreement within noise; pass < {PASS_RATIO} and |bias z| < {PASS_Z}).", "",
+         "| scene | Mitsuba variant | mean lentis | mean Mitsuba | MAD L-L | MAD M-M | MAD L-M | MAD pred. | "
+         "rms ratio | bias z | worst 8x8 block ratio | result |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, per in a["scenes"].items():
         for variant, st in per.items():
             L.append(f"| {name} | {variant} | {st['mean_lentis']:.5f} | {st['mean_mitsuba']:.5f} | "
@@ -686,150 +835,241 @@ def write_markdown(res: dict, path: Path) -> None:
     L += ["", "Power check: the rms ratio lentis would give with one convention deliberately broken "
           "(so a mismatch of that kind could not hide in the noise):", ""]
     for name, per in a["scenes"].items():
-        st = next(iter(per.values()))
-        pc = st.get("power_checks_rms_ratio")
+        pc = next(iter(per.values())).get("power_checks_rms_ratio")
         if pc:
             L.append(f"- {name}: " + ", ".join(f"{k} {v}" for k, v in pc.items()))
-    L += ["", "Images: `mitsuba_A.png`, `mitsuba_A2.png`, `mitsuba_B.png`: lentis | Mitsuba scalar_rgb | "
-          "mean(lentis) - mean(Mitsuba) in units of its predicted noise (red: lentis brighter, blue: Mitsuba "
-          "brighter, full scale 3 sigma; speckle without structure = agreement).", ""]
-    if "speed" in res:
-        s = res["speed"]
-        W, H = s["size"]
-        L += ["## Samples per second", "",
-              f"{W}x{H}, {s['spp']} spp per render, {s['rounds']} interleaved rounds (order reversed every other "
-              "round); median over rounds; ratios are medians of same-round ratios. Mitsuba: sampler "
-              f"`independent`, {m['drjit_threads']} threads; LLVM: JIT warm-up excluded, spp per `mi.render` "
-              "call chosen as the fastest of the candidates.", "",
-              "| scene | lentis 2 thr | lentis 1 thr | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
-              "lentis/scalar (target 5) | lentis/llvm (target 1.5) | 2 thr/1 thr (target 1.8) |",
-              "|---|---|---|---|---|---|---|---|"]
-        for name, sm in s["throughput"]["summary"].items():
-            cells = [f"{sm[r]['median'] / 1e6:.2f} M/s" for r in RENDERERS]
-            rat = []
-            for key, tgt in TARGETS.items():
-                v = sm[key]["median"]
-                rat.append(f"{v:.2f} ({'met' if v >= tgt else f'missed by {tgt / v:.2f}x'})")
-            L.append(f"| {name} | " + " | ".join(cells + rat) + " |")
-        L += ["", "The same renders per CPU-second of this process (user + system time of all its threads, "
-              "getrusage), which other work on the machine disturbs much less than wall time; in brackets the "
-              "cores the renderer actually got (CPU time / wall time):", "",
-              "| scene | lentis 2 thr | lentis 1 thr | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
-              "lentis/scalar | lentis/llvm | 2 thr/1 thr |", "|---|---|---|---|---|---|---|---|"]
-        for name, sm in s["throughput"]["summary"].items():
-            cells = [f"{_f(sm[r]['per_cpu_second_median'] / 1e6 if sm[r]['per_cpu_second_median'] else None)} M/s "
-                     f"({sm[r]['cores_used_median']:.2f})" for r in RENDERERS]
-            rat = [f"{sm[key + '_per_cpu_second']['median']:.2f}" for key in TARGETS]
-            L.append(f"| {name} | " + " | ".join(cells + rat) + " |")
-        for name, sm in s["throughput"]["summary"].items():
-            got = sm["lentis_t2"]["cores_used_median"]
-            L += ["", f"{name}: lentis with 2 threads got {got:.2f} cores (median); its 2/1-thread wall ratio "
-                  f"{sm['ratio_lentis_t2_vs_t1']['median']:.2f} is bounded by that, and CPU time per sample with 2 "
-                  f"threads is {1 / sm['ratio_lentis_t2_vs_t1_per_cpu_second']['median']:.2f}x that with 1."
-                  + (" Other work held a core: the scaling figure is the machine's, not lentis's."
-                     if got < 1.8 else "")]
-        loads = [r["load_before"][0] for r in s["throughput"]["rows"] if r["load_before"]]
-        if loads:
-            L += ["", f"1-minute load average during the timing rounds: {min(loads):.2f} .. {max(loads):.2f} "
-                  f"(2 cores; above ~0 other work shared the cores)."]
-        L += ["", "LLVM variant, JIT: " + "; ".join(
-            f"{name}: first render (compiling, warm disk cache possible) "
-            + ", ".join(f"{k} spp/call {v:.2f} s" for k, v in s["llvm_first_render_s"][name].items())
-            + f"; split choice {s['llvm_split'][name]['seconds_by_spp_per_call']}"
-            for name in s["llvm_first_render_s"])]
-        if s.get("cold_compile"):
-            L += ["", "Cold kernel cache (fresh process, empty `~/.drjit`): " + "; ".join(
-                f"{k}: " + (v["error"] if "error" in v else
-                            f"scene load {v['scene_load_s']:.2f} s, first render {v['first_render_s']:.2f} s, "
-                            f"second {v['second_render_s']:.2f} s (compile ~{v['compile_estimate_s']:.2f} s)")
-                for k, v in s["cold_compile"].items())]
-        L += ["", "## Error versus time", "",
-              "RMSE against a common converged reference (lentis Sobol, 2 independent halves; its own error is "
-              "subtracted in quadrature), per spp; spp and time to the common target RMSE interpolated in "
-              "log-log (extrapolated where flagged). `time (curve)` interpolates the curve renders' own wall "
-              "times; `time (spp x throughput)` is spp-to-target x pixels / the interleaved median samples/s "
-              "above (lentis random taken at the sobol throughput), less exposed to other load. A ratio > 1 in "
-              "the `/ lentis sobol` columns means that renderer needs longer than lentis.", ""]
-        for name, c in s["curves"].items():
-            L += [f"### {name}", "",
-                  f"Reference {c['reference']['spp']} spp ({_f(c['reference']['seconds'], '.0f')} s), its RMSE "
-                  f"~{c['reference']['rmse_estimate']:.2e}; target RMSE {c['target_rmse']:.3e} "
-                  f"({100 * c['target_relative_rmse']:.2f} % of the mean).", "",
-                  "| renderer | " + " | ".join(f"{spp} spp: s / RMSE" for spp in s["curve_spps"]) +
-                  " | log-log slope | spp to target | time to target (curve) | time / lentis sobol (curve) | "
-                  "time to target (spp x throughput) | time / lentis sobol (throughput) |",
-                  "|---|" + "---|" * (len(s["curve_spps"]) + 6)]
-            for lab, tt in c["time_to_target"].items():
-                cells = []
-                for spp in s["curve_spps"]:
-                    r = next(x for x in c["rows"] if x["renderer"] == lab and x["spp"] == spp)
-                    cells.append(f"{r['seconds']:.2f} / {r['rmse_corr']:.2e}")
-                L.append(f"| {lab} | " + " | ".join(cells) + f" | {c['loglog_slope'][lab]:.2f} | "
-                         f"{_f(tt['spp'], '.1f')} | {_f(tt['seconds'], '.3f')} s ({tt['how']}) | "
-                         f"{_f(tt['lentis_sobol_speedup'])} | {_f(tt.get('seconds_from_throughput'), '.3f')} s | "
-                         f"{_f(tt.get('lentis_sobol_speedup_from_throughput'))} |")
-            L.append("")
-    if "speed" in res:
-        L += why_missed(res)
-    if res.get("notes"):
-        L += ["## Notes", ""] + [f"- {n}" for n in res["notes"]] + [""]
-    path.write_text("\n".join(L) + "\n")
+    return L + ["", "Images: `mitsuba_A.png`, `mitsuba_A2.png`, `mitsuba_B.png`: lentis | Mitsuba scalar_rgb | "
+                "mean(lentis) - mean(Mitsuba) in units of its predicted noise (red: lentis brighter, blue: Mitsuba "
+                "brighter, full scale 3 sigma; speckle without structure = agreement).", ""]
+
+
+def _verdict(value: float, target: float) -> str:
+    return "met" if value >= target else f"missed by {target / value:.2f}x"
+
+
+def md_fair(res: dict) -> list[str]:
+    """The headline: time to equal error against Mitsuba's best sampler per scene."""
+    s = res["speed"]
+    L = ["## Time to equal error against Mitsuba's best sampler", "",
+         "Mitsuba ran with each of its samplers (" + ", ".join(f"`{x}`" for x in MITSUBA_SAMPLERS) + "), each at "
+         "the sample counts nearest " + "/".join(str(n) for n in s["curve_spps"]) + " that it takes without "
+         "rounding (" + "; ".join(f"{smp} " + "/".join(str(n) for n in ns) for smp, ns in s["samplers_spp"].items()
+                                  if ns != s["curve_spps"]) + "; the others exactly). Per scene and variant the best "
+         "sampler is the one with the shortest time to the common target RMSE (spp to target x pixels / that "
+         "sampler's own median samples/s); `fewest spp` names the one with the lowest error at equal spp. "
+         "The ratio is Mitsuba's time over lentis's (Owen-scrambled Sobol, 2 threads): above 1 lentis is faster.", "",
+         "| scene | target RMSE | Mitsuba variant | best sampler (time) | fewest spp | Mitsuba spp / s to target | "
+         f"lentis spp / s to target | Mitsuba / lentis (target {EQUAL_ERROR_TARGET:g} for llvm) | "
+         "same with `independent` |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, c in s["curves"].items():
+        lt_ = c["time_to_target"]["lentis_t2_sobol"]
+        for v, best in c["best_mitsuba"].items():
+            r = best["ratio_to_lentis"]
+            verdict = "" if v != "llvm_ad_rgb" or r is None else f" ({_verdict(r, EQUAL_ERROR_TARGET)})"
+            L.append(f"| {name} | {c['target_rmse']:.2e} | {v} | `{best['by_time']}` | `{best['by_spp']}` | "
+                     f"{_f(best.get('spp'), '.1f')} / {_f(best.get('seconds'), '.3f')} | "
+                     f"{_f(lt_['spp'], '.1f')} / {_f(lt_['seconds_from_throughput'], '.3f')} | "
+                     f"{_f(r)}{verdict} | {_f(best['independent_ratio_to_lentis'])} |")
+    return L + [""]
+
+
+def md_precision() -> list[str]:
+    return ["## Float against double", "",
+            "Not measured yet: lentis has one precision today, double (there is no `Scene(precision=...)` knob), "
+            "so its float-against-double speed and error cannot be compared. Mitsuba's `scalar_rgb` and "
+            "`llvm_ad_rgb` variants compute in float32; every lentis number here is double precision.", ""]
+
+
+def md_throughput(res: dict) -> list[str]:
+    s, m = res["speed"], res["machine"]
+    W, H = s["size"]
+    sm_all = s["throughput"]["summary"]
+    L = ["## Samples per second", "",
+         f"{W}x{H}, {s['spp']} spp per render (each Mitsuba sampler at its nearest count), {s['rounds']} interleaved "
+         "rounds (order reversed every other round); median over rounds; ratios are medians of same-round ratios. "
+         f"Mitsuba: {m['drjit_threads']} threads; LLVM: JIT warm-up excluded; spp per `mi.render` call chosen as "
+         "the fastest of the candidates for `independent`, one call for the stratifying samplers. The per-sample "
+         "comparison is against Mitsuba's `independent` sampler, its cheapest per sample (table below).", "",
+         "| scene | lentis 2 thr | lentis 1 thr | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
+         "lentis/scalar (target 5) | lentis/llvm (target 1.5) | 2 thr/1 thr (target 1.8) |",
+         "|---|---|---|---|---|---|---|---|"]
+    for name, sm in sm_all.items():
+        cells = [f"{sm[r]['median'] / 1e6:.2f} M/s" for r in PER_SAMPLE]
+        rat = [f"{sm[k]['median']:.2f} ({_verdict(sm[k]['median'], t)})" for k, t in TARGETS.items()]
+        L.append(f"| {name} | " + " | ".join(cells + rat) + " |")
+    L += ["", "The same renders per CPU-second of this process (user + system time of all its threads, "
+          "getrusage), which other work on the machine disturbs much less than wall time; in brackets the "
+          "cores the renderer actually got (CPU time / wall time):", "",
+          "| scene | lentis 2 thr | lentis 1 thr | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
+          "lentis/scalar | lentis/llvm | 2 thr/1 thr |", "|---|---|---|---|---|---|---|---|"]
+    for name, sm in sm_all.items():
+        cells = [f"{_f(sm[r]['per_cpu_second_median'] / 1e6 if sm[r]['per_cpu_second_median'] else None)} M/s "
+                 f"({sm[r]['cores_used_median']:.2f})" for r in PER_SAMPLE]
+        L.append(f"| {name} | " + " | ".join(cells + [f"{sm[k + '_per_cpu_second']['median']:.2f}" for k in TARGETS])
+                 + " |")
+    L += ["", "Mitsuba per sampler, M samples/s (spp per render):", "",
+          "| scene | variant | " + " | ".join(MITSUBA_SAMPLERS) + " |", "|---|---|" + "---|" * len(MITSUBA_SAMPLERS)]
+    for name, sm in sm_all.items():
+        for v in VARIANTS:
+            L.append(f"| {name} | {v} | " + " | ".join(
+                f"{sm[label('mitsuba_' + v, smp)]['median'] / 1e6:.2f} ({sm[label('mitsuba_' + v, smp)]['spp']})"
+                for smp in MITSUBA_SAMPLERS) + " |")
+    return L + [""] + md_scaling_and_jit(s)
+
+
+def md_scaling_and_jit(s: dict) -> list[str]:
+    L = []
+    for name, sm in s["throughput"]["summary"].items():
+        got = sm["lentis_t2_sobol"]["cores_used_median"]
+        L += [f"{name}: lentis with 2 threads got {got:.2f} cores (median); its 2/1-thread wall ratio "
+              f"{sm['ratio_lentis_t2_vs_t1']['median']:.2f} is bounded by that, and CPU time per sample with 2 "
+              f"threads is {1 / sm['ratio_lentis_t2_vs_t1_per_cpu_second']['median']:.2f}x that with 1."
+              + (" Other work held a core: the scaling figure is the machine's, not lentis's." if got < 1.8 else ""), ""]
+    loads = [r["load_before"][0] for r in s["throughput"]["rows"] if r["load_before"]]
+    if loads:
+        L += [f"1-minute load average during the timing rounds: {min(loads):.2f} .. {max(loads):.2f} "
+              "(2 cores; above ~0 other work shared the cores).", ""]
+    L += ["LLVM variant, JIT: first render per sampler and spp per call (compiling; a warm disk cache possible): "
+          + "; ".join(f"{name}: " + ", ".join(f"{smp} " + "/".join(f"{k} spp {v:.2f} s" for k, v in d.items())
+                                              for smp, d in per.items())
+                      + f"; `independent` split choice {s['llvm_split'][name]['seconds_by_spp_per_call']}"
+                      for name, per in s["llvm_first_render_s"].items()), ""]
+    if s.get("cold_compile"):
+        L += ["Cold kernel cache (fresh process, empty `~/.drjit`, sampler `independent`): " + "; ".join(
+            f"{k}: " + (v["error"] if "error" in v else
+                        f"scene load {v['scene_load_s']:.2f} s, first render {v['first_render_s']:.2f} s, "
+                        f"second {v['second_render_s']:.2f} s (compile ~{v['compile_estimate_s']:.2f} s)")
+            for k, v in s["cold_compile"].items()), ""]
+    return L
+
+
+def plot_curves(speed: dict, path: Path) -> bool:
+    """RMSE against time (spp x pixels / median samples/s) per renderer, one panel per scene."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    W, H = speed["size"]
+    fig, axes = plt.subplots(1, len(speed["curves"]), figsize=(6 * len(speed["curves"]), 4.2), squeeze=False)
+    for ax, (name, c) in zip(axes[0], speed["curves"].items()):
+        sm = speed["throughput"]["summary"][name]
+        for lab in c["time_to_target"]:
+            if "scalar_rgb" in lab and not lab.endswith("independent"):
+                continue   # scalar_rgb: only its independent sampler, to keep the plot readable
+            rows = [r for r in c["rows"] if r["renderer"] == lab]
+            sps = sm["lentis_t2_sobol" if lab.startswith("lentis_t2") else lab]["median"]
+            ax.loglog([r["spp"] * W * H / sps for r in rows], [r["rmse_corr"] for r in rows],
+                      marker="o" if lab.startswith("lentis") else ".", lw=2 if lab.startswith("lentis") else 1,
+                      label=lab.replace("mitsuba_", "").replace("_ad_rgb", ""))
+        ax.axhline(c["target_rmse"], color="k", ls=":", lw=0.8)
+        ax.set(title=f"{name}: RMSE vs time (spp x pixels / samples per s)", xlabel="seconds",
+               ylabel="RMSE vs reference")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def md_curves(s: dict) -> list[str]:
+    L = ["## Error versus time", "",
+         "RMSE against a common converged reference (lentis Sobol, 2 independent halves; its own error is "
+         "subtracted in quadrature), per spp (a cell names the count a Mitsuba sampler really used where it "
+         "differs from the column's); spp and time to the common target RMSE interpolated in log-log "
+         "(extrapolated where flagged). `time (curve)` interpolates the curve renders' own wall times; "
+         "`time (spp x throughput)` is spp-to-target x pixels / that renderer's interleaved median samples/s "
+         "above (lentis random taken at the sobol throughput), less exposed to other load. A ratio > 1 in the "
+         "`/ lentis sobol` columns means that renderer needs longer than lentis.", ""]
+    if s.get("plot"):
+        L += [f"Plot: `{s['plot']}` (RMSE against spp x pixels / median samples/s, lentis and every `llvm_ad_rgb` "
+              "sampler; `scalar_rgb` with `independent` only; the dotted line is the target RMSE).", ""]
+    for name, c in s["curves"].items():
+        L += [f"### {name}", "",
+              f"Reference {c['reference']['spp']} spp ({_f(c['reference']['seconds'], '.0f')} s), its RMSE "
+              f"~{c['reference']['rmse_estimate']:.2e}; target RMSE {c['target_rmse']:.3e} "
+              f"({100 * c['target_relative_rmse']:.2f} % of the mean).", "",
+              "| renderer | " + " | ".join(f"{spp} spp: s / RMSE" for spp in s["curve_spps"]) +
+              " | log-log slope | spp to target | time to target (curve) | time / lentis sobol (curve) | "
+              "time to target (spp x throughput) | time / lentis sobol (throughput) |",
+              "|---|" + "---|" * (len(s["curve_spps"]) + 6)]
+        for lab, tt in c["time_to_target"].items():
+            cells = []
+            for spp in s["curve_spps"]:
+                r = next(x for x in c["rows"] if x["renderer"] == lab and x.get("spp_requested", x["spp"]) == spp)
+                cells.append((f"({r['spp']}) " if r["spp"] != spp else "") + f"{r['seconds']:.2f} / {r['rmse_corr']:.2e}")
+            L.append(f"| {lab} | " + " | ".join(cells) + f" | {c['loglog_slope'][lab]:.2f} | "
+                     f"{_f(tt['spp'], '.1f')} | {_f(tt['seconds'], '.3f')} s ({tt['how']}) | "
+                     f"{_f(tt['lentis_sobol_speedup'])} | {_f(tt.get('seconds_from_throughput'), '.3f')} s | "
+                     f"{_f(tt.get('lentis_sobol_speedup_from_throughput'))} |")
+        L.append("")
+    return L
 
 
 def why_missed(res: dict) -> list[str]:
     """The 'by how much and why' of every missed speed target, from this run's numbers."""
     sm_all = res["speed"]["throughput"]["summary"]
+    curves = res["speed"]["curves"]
+    lanes = res["machine"].get("drjit_llvm_float_lanes") or "several"
     L = ["## Why a target is missed", ""]
-    missed = [(name, key) for name, sm in sm_all.items() for key, tgt in TARGETS.items()
-              if sm[key]["median"] < tgt]
+    missed = [(name, key) for name, sm in sm_all.items() for key, tgt in TARGETS.items() if sm[key]["median"] < tgt]
+    missed += [(name, "equal_error") for name, c in curves.items()
+               if (c["best_mitsuba"]["llvm_ad_rgb"]["ratio_to_lentis"] or 0) < EQUAL_ERROR_TARGET]
     if not missed:
         return L + ["Every target is met in this run.", ""]
     L += ["| scene | lentis ns per sample per core | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
           "llvm / scalar (Mitsuba's own vectorisation gain) | lentis / scalar | lentis / llvm needs lentis / scalar of |",
           "|---|---|---|---|---|---|---|"]
     for name, sm in sm_all.items():
-        t1 = sm["lentis_t1"]["median"]
-        sc, ll = sm["mitsuba_scalar_rgb"]["median"], sm["mitsuba_llvm_ad_rgb"]["median"]
-        # per core: Mitsuba ran on 2 threads, lentis_t1 on 1
-        ns = [1e9 / t1, 2e9 / sc, 2e9 / ll]
+        t1 = sm["lentis_t1_sobol"]["median"]
+        sc, ll = sm[PER_SAMPLE[2]]["median"], sm[PER_SAMPLE[3]]["median"]
+        ns = [1e9 / t1, 2e9 / sc, 2e9 / ll]   # per core: Mitsuba ran on 2 threads, lentis_t1 on 1
         L.append(f"| {name} | {ns[0]:.0f} | {ns[1]:.0f} | {ns[2]:.0f} | {ll / sc:.2f} | "
-                 f"{sm['ratio_lentis_t2_vs_scalar']['median']:.2f} | "
-                 f"{TARGETS['ratio_lentis_t2_vs_llvm'] * ll / sc:.2f} |")
+                 f"{sm['ratio_lentis_t2_vs_scalar']['median']:.2f} | {TARGETS['ratio_lentis_t2_vs_llvm'] * ll / sc:.2f} |")
     L += ["",
-          "- **Against `llvm_ad_rgb`**: Dr.Jit compiles Mitsuba's path integrator into one 8-wide float32 AVX2 "
-          "kernel; the column `llvm / scalar` is what that vectorisation buys Mitsuba's own integrator on this "
-          "machine. lentis traces one path at a time in scalar double precision (SSE2 code), so per sample it is "
-          "compared with a renderer whose inner loop does 8 samples per instruction: the 1.5x target would need "
-          "lentis's scalar kernel to beat Mitsuba's scalar one by the last column, far beyond what removing "
-          "overhead can give. Closing it takes a packet (4- or 8-wide) or wavefront kernel, which lentis does "
-          "not have yet.",
+          f"- **Against `llvm_ad_rgb`**: Dr.Jit compiles Mitsuba's path integrator into one {lanes}-wide float32 "
+          "kernel for this CPU's widest vectors; the column `llvm / scalar` is what that vectorisation buys "
+          "Mitsuba's own integrator on this machine. lentis traces one path at a time in scalar double precision "
+          "(baseline x86-64 code), so per sample it is compared with a renderer whose inner loop does "
+          f"{lanes} samples per instruction: the 1.5x target would need lentis's scalar kernel to beat Mitsuba's "
+          "scalar one by the last column, far beyond what removing overhead can give. Closing it takes the "
+          "batched (wavefront SIMD) kernel of issue 14, which lentis does not have yet.",
           "- **Against `scalar_rgb`** (the like-for-like: one path at a time on both sides), lentis is faster per "
           "sample by the `lentis / scalar` column, in double precision against Mitsuba's float32; the 5x target "
-          "asks for more than a scalar kernel of this design reaches. The kernel's profile on A (perf, at "
-          "commit d0ec07d, 1 thread): ray-sphere hits and their re-projection ~20 %, the lat-long lookup ~18 %, "
-          "camera ray and sampler ~25 %, the dielectric vertex (Fresnel, refraction, offsets) ~25 %; none "
-          "dominates, so what is left is the per-path scalar arithmetic itself.",
-          "- Compiler auto-vectorisation does not change that: the same kernel built with `-march=native` "
-          "(AVX2, FMA) ran A at 3.06-3.17 M samples/s on one thread against 3.20 without, so the default build "
-          "stays portable (baseline x86-64)."]
-    tte = []
-    for name, c in res["speed"]["curves"].items():
-        for lab, tt in c["time_to_target"].items():
-            v = tt.get("lentis_sobol_speedup_from_throughput")
-            if lab.startswith("mitsuba") and v:
-                tte.append(f"{name} {lab.replace('mitsuba_', '')} {v:.2f}x")
+          "asks for more than a scalar kernel of this design reaches. The kernel's profile on A (perf, at commit "
+          "d0ec07d, 1 thread, an earlier run on another machine): ray-sphere hits and their re-projection ~20 %, "
+          "the lat-long lookup ~18 %, camera ray and sampler ~25 %, the dielectric vertex (Fresnel, refraction, "
+          "offsets) ~25 %; none dominates, so what is left is the per-path scalar arithmetic itself."]
+    tte, counts = [], []
+    for name, c in curves.items():
+        b = c["best_mitsuba"]["llvm_ad_rgb"]
+        if b["ratio_to_lentis"]:
+            tte.append(f"{name} {b['ratio_to_lentis']:.2f}x with `{b['by_time']}` "
+                       f"({_f(b['independent_ratio_to_lentis'])}x with `independent`)")
+            few = c["time_to_target"][label("mitsuba_llvm_ad_rgb", b["by_spp"])]["spp"]
+            mine = c["time_to_target"]["lentis_t2_sobol"]["spp"]
+            counts.append(f"{name}: lentis {_f(mine, '.1f')}, Mitsuba `{b['by_spp']}` {_f(few, '.1f')}"
+                          + (f", ratio {few / mine:.2f}" if few and mine else ""))
     if tte:
-        L.append("- Time to equal error, which is what a user waits for (the tables above, from spp to target "
-                 "and throughput): Mitsuba needs " + ", ".join(tte) + " lentis's time; below 1 would mean "
-                 "Mitsuba is faster. lentis's Owen-scrambled Sobol sampler needs fewer samples than Mitsuba's "
-                 "`independent` sampler for the same RMSE.")
+        L.append("- **Time to equal error** (what a user waits for; target: Mitsuba `llvm_ad_rgb` with its best "
+                 f"sampler needs >= {EQUAL_ERROR_TARGET:g}x lentis's time): Mitsuba needs " + ", ".join(tte)
+                 + " lentis's time; below 1 Mitsuba is the faster. Samples per pixel to the target error ("
+                 + "; ".join(counts) + "). The equal-error ratio is the product of Mitsuba's spp to target over "
+                 "lentis's and lentis's samples/s over Mitsuba's: where Mitsuba's stratifying samplers need about "
+                 "as many samples as lentis's Sobol sampler, it is close to the per-sample ratio, which the first "
+                 "point explains.")
     return L + [""]
 
 
 NOTES = [
     "LLVM variant on Debian 12: the distribution's libLLVM 14 and 15 abort at the first kernel with "
     "'LLVM ERROR: Cannot select: fminimum'; `apt-get install libllvm19` (bookworm, 1:19.1.7) fixes it and "
-    "Dr.Jit finds /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 by itself (no DRJIT_LIBLLVM_PATH needed).",
+    "Dr.Jit finds /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 by itself (no DRJIT_LIBLLVM_PATH needed; where it "
+    "does not, DRJIT_LIBLLVM_PATH names the library file).",
+    "Float against double: lentis has only double precision today, so that part of the comparison is not "
+    "measured yet; Mitsuba's variants here are float32.",
     "Path length for A/A2: max_depth 32 set on both (lentis Scene.max_depth, whose default is larger, and Mitsuba's "
     "path max_depth count path segments the same way; inside a sphere there is no total internal reflection, so "
     "the paths cut at 32 carry a negligible share), Mitsuba "
@@ -838,6 +1078,37 @@ NOTES = [
     "Scene B uses Mitsuba's `direct` integrator (emitter_samples 1, bsdf_samples 0): with a single point light "
     "it is deterministic apart from the pixel jitter, like lentis's local shading.",
 ]
+
+
+def speed_part(cfg: dict, cache: Path, out: Path) -> dict:
+    """Throughput rounds, error curves and JIT timings on scenes A and A2."""
+    size, spp = cfg["speed_size"], cfg["speed_spp"]
+    benches = [Bench(n, size) for n in ("A", "A2")]
+    speed: dict[str, Any] = {"size": list(size), "spp": spp, "rounds": cfg["rounds"],
+                             "curve_spps": list(cfg["curve_spps"]), "llvm_split": {}, "llvm_first_render_s": {},
+                             "samplers_spp": {smp: [fitted_spp(smp, n) for n in cfg["curve_spps"]]
+                                              for smp in MITSUBA_SAMPLERS}}
+    print("llvm warm-up and spp-per-call choice:")
+    for b in benches:
+        speed["llvm_split"][b.name] = b.choose_llvm_split(spp)
+        print(f"  {b.name}: {speed['llvm_split'][b.name]}")
+    print("throughput:")
+    speed["throughput"] = throughput(benches, spp, cfg["rounds"])
+    print("error vs time:")
+    speed["curves"] = error_curves(benches, cfg["curve_spps"], cfg["ref_spp"], cache)
+    for b in benches:
+        speed["llvm_first_render_s"][b.name] = {smp: {str(k): v for k, v in d.items()}
+                                                for smp, d in b.llvm_first.items()}
+    if cfg["cold_compile"]:
+        print("cold JIT compile:")
+        speed["cold_compile"] = {n: cold_compile_seconds(n, size, spp) for n in ("A", "A2")}
+        print(f"  {speed['cold_compile']}")
+    add_throughput_times(speed)
+    if plot_curves(speed, out / "mitsuba_curves.png"):
+        speed["plot"] = "mitsuba_curves.png"
+    for name, c in speed["curves"].items():
+        print(f"  best Mitsuba sampler {name}: {c['best_mitsuba']}")
+    return speed
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -861,39 +1132,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     res["agreement"] = agreement(cfg["agree_size"], cfg["agree_spp"], png_dir=out)
     res["machine"]["libllvm"] = machine_info()["libllvm"]
     if not args.agreement_only:
-        size, spp = cfg["speed_size"], cfg["speed_spp"]
-        benches = [Bench(n, size) for n in ("A", "A2")]
-        speed: dict[str, Any] = {"size": list(size), "spp": spp, "rounds": cfg["rounds"],
-                                 "curve_spps": list(cfg["curve_spps"]), "llvm_split": {}, "llvm_first_render_s": {}}
-        print("llvm warm-up and spp-per-call choice:")
-        for b in benches:
-            speed["llvm_split"][b.name] = b.choose_llvm_split(spp)
-            print(f"  {b.name}: {speed['llvm_split'][b.name]}")
-        print("throughput:")
-        speed["throughput"] = throughput(benches, spp, cfg["rounds"])
-        print("error vs time:")
-        speed["curves"] = error_curves(benches, cfg["curve_spps"], cfg["ref_spp"], cache)
-        for b in benches:
-            speed["llvm_first_render_s"][b.name] = {str(k): v for k, v in b.llvm_first.items()}
-        if cfg["cold_compile"]:
-            print("cold JIT compile:")
-            speed["cold_compile"] = {n: cold_compile_seconds(n, size, spp) for n in ("A", "A2")}
-            print(f"  {speed['cold_compile']}")
-        # time to target from the load-independent spp-to-target and the
-        # interleaved throughput medians (the curves' own timings are single
-        # renders, more exposed to other work on the machine)
-        W, H = size
-        for name, c in speed["curves"].items():
-            sm = speed["throughput"]["summary"][name]
-            for lab, tt in c["time_to_target"].items():
-                key = "lentis_t2" if lab.startswith("lentis_t2") else lab
-                sps = sm[key]["median"]
-                tt["seconds_from_throughput"] = tt["spp"] * W * H / sps if tt["spp"] else None
-            base = c["time_to_target"].get("lentis_t2_sobol", {}).get("seconds_from_throughput")
-            for tt in c["time_to_target"].values():
-                v = tt["seconds_from_throughput"]
-                tt["lentis_sobol_speedup_from_throughput"] = v / base if (v and base) else None
-        res["speed"] = speed
+        res["speed"] = speed_part(cfg, cache, out)
     res["load_end"] = load()
     res["notes"] = NOTES
     (out / "mitsuba.json").write_text(json.dumps(res, indent=1, default=float) + "\n")
