@@ -462,7 +462,7 @@ def save_comparison_png(path: Path, L1, L2, M1, M2) -> None:
 MITSUBA = tuple((f"mitsuba_{v}", smp) for v in VARIANTS for smp in MITSUBA_SAMPLERS)
 RENDERERS = (("lentis_t2", "sobol"), ("lentis_t1", "sobol")) + MITSUBA          # throughput rounds
 CURVE_RENDERERS = (("lentis_t2", "sobol"), ("lentis_t2", "random")) + MITSUBA  # error curves
-# the per-sample comparison: Mitsuba's independent sampler, its cheapest per sample
+# the per-sample comparison: against Mitsuba's independent sampler (as before; per-sampler rates reported too)
 PER_SAMPLE = ("lentis_t2_sobol", "lentis_t1_sobol", "mitsuba_scalar_rgb_independent",
               "mitsuba_llvm_ad_rgb_independent")
 
@@ -847,10 +847,35 @@ def _verdict(value: float, target: float) -> str:
     return "met" if value >= target else f"missed by {target / value:.2f}x"
 
 
+def headline(res: dict) -> str:
+    """The README's headline sentences, from this run's numbers."""
+    m, s = res["machine"], res["speed"]
+    sm, cv = s["throughput"]["summary"], s["curves"]
+    W, H = s["size"]
+    per = {k: " / ".join(f"{sm[n][k]['median']:.2f}x" for n in sm) for k in ("ratio_lentis_t2_vs_scalar",
+                                                                           "ratio_lentis_t2_vs_llvm")}
+    best = {n: c["best_mitsuba"]["llvm_ad_rgb"] for n, c in cv.items()}
+    agree = "agree within noise" if res["agreement"]["all_agree"] else "do NOT all agree"
+    return (f"Headline numbers (2 cores, one run on an {m['cpu']} with "
+            f"{', '.join(m.get('cpu_vector_flags') or []) or 'unknown vector extensions'}): "
+            f"lentis and Mitsuba {m['mitsuba']} render the same images (the three comparison scenes {agree}). "
+            f"Per sample, on a glass sphere in a lat-long environment at {W}x{H} and {s['spp']} spp (pinhole / "
+            f"thin lens), lentis's scalar double-precision kernel is {per['ratio_lentis_t2_vs_scalar']} "
+            f"Mitsuba's `scalar_rgb` and {per['ratio_lentis_t2_vs_llvm']} its "
+            f"{m.get('drjit_llvm_float_lanes') or 'SIMD'}-wide float32 `llvm_ad_rgb` (both with Mitsuba's "
+            "`independent` sampler; the other samplers' rates are in the report). To equal error against `llvm_ad_rgb` with its best "
+            "sampler per scene (the fastest to the target RMSE among " + ", ".join(MITSUBA_SAMPLERS) + "): "
+            + ", ".join(f"`{b['by_time']}` on {n}" for n, b in best.items()) + ", Mitsuba needs "
+            + " / ".join(f"{_f(b['ratio_to_lentis'])}x" for b in best.values()) + " lentis's time (below 1: "
+            "Mitsuba is the faster; against `independent` alone it would be "
+            + " / ".join(f"{_f(b['independent_ratio_to_lentis'])}x" for b in best.values()) + "). lentis has "
+            "double precision only, so float against double is not measured yet.")
+
+
 def md_fair(res: dict) -> list[str]:
     """The headline: time to equal error against Mitsuba's best sampler per scene."""
     s = res["speed"]
-    L = ["## Time to equal error against Mitsuba's best sampler", "",
+    L = ["## Time to equal error against Mitsuba's best sampler", "", headline(res), "",
          "Mitsuba ran with each of its samplers (" + ", ".join(f"`{x}`" for x in MITSUBA_SAMPLERS) + "), each at "
          "the sample counts nearest " + "/".join(str(n) for n in s["curve_spps"]) + " that it takes without "
          "rounding (" + "; ".join(f"{smp} " + "/".join(str(n) for n in ns) for smp, ns in s["samplers_spp"].items()
@@ -889,7 +914,7 @@ def md_throughput(res: dict) -> list[str]:
          "rounds (order reversed every other round); median over rounds; ratios are medians of same-round ratios. "
          f"Mitsuba: {m['drjit_threads']} threads; LLVM: JIT warm-up excluded; spp per `mi.render` call chosen as "
          "the fastest of the candidates for `independent`, one call for the stratifying samplers. The per-sample "
-         "comparison is against Mitsuba's `independent` sampler, its cheapest per sample (table below).", "",
+         "comparison is against Mitsuba's `independent` sampler (the other samplers' rates: the table below).", "",
          "| scene | lentis 2 thr | lentis 1 thr | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
          "lentis/scalar (target 5) | lentis/llvm (target 1.5) | 2 thr/1 thr (target 1.8) |",
          "|---|---|---|---|---|---|---|---|"]
