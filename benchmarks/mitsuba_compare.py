@@ -740,7 +740,8 @@ def cold_compile_seconds(name: str, size: tuple[int, int], spp: int) -> Optional
 # report
 # --------------------------------------------------------------------------
 
-TARGETS = {"ratio_lentis_t2_vs_scalar": 5.0, "ratio_lentis_t2_vs_llvm": 1.5, "ratio_lentis_t2_vs_t1": 1.8}
+# per-sample targets (issue 14: 1.5x llvm_ad_rgb, 2/1 threads 1.85x; the 5x scalar_rgb one is older)
+TARGETS = {"ratio_lentis_t2_vs_scalar": 5.0, "ratio_lentis_t2_vs_llvm": 1.5, "ratio_lentis_t2_vs_t1": 1.85}
 EQUAL_ERROR_TARGET = 2.0   # Mitsuba llvm_ad_rgb (its best sampler) time to equal error / lentis's
 VECTOR_FLAGS = ("sse2", "sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "neon", "asimd")
 
@@ -916,7 +917,7 @@ def md_throughput(res: dict) -> list[str]:
          "the fastest of the candidates for `independent`, one call for the stratifying samplers. The per-sample "
          "comparison is against Mitsuba's `independent` sampler (the other samplers' rates: the table below).", "",
          "| scene | lentis 2 thr | lentis 1 thr | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
-         "lentis/scalar (target 5) | lentis/llvm (target 1.5) | 2 thr/1 thr (target 1.8) |",
+         "lentis/scalar (target {:g}) | lentis/llvm (target {:g}) | 2 thr/1 thr (target {:g}) |".format(*TARGETS.values()),
          "|---|---|---|---|---|---|---|---|"]
     for name, sm in sm_all.items():
         cells = [f"{sm[r]['median'] / 1e6:.2f} M/s" for r in PER_SAMPLE]
