@@ -954,7 +954,8 @@ def md_scaling_and_jit(s: dict) -> list[str]:
     loads = [r["load_before"][0] for r in s["throughput"]["rows"] if r["load_before"]]
     if loads:
         L += [f"1-minute load average during the timing rounds: {min(loads):.2f} .. {max(loads):.2f} "
-              "(2 cores; above ~0 other work shared the cores).", ""]
+              "(2 cores; this benchmark's own threads count in it, so ~1-2 is a quiet machine; the cores each "
+              "renderer actually got are in brackets above).", ""]
     L += ["LLVM variant, JIT: first render per sampler and spp per call (compiling; a warm disk cache possible): "
           + "; ".join(f"{name}: " + ", ".join(f"{smp} " + "/".join(f"{k} spp {v:.2f} s" for k, v in d.items())
                                               for smp, d in per.items())
