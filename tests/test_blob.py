@@ -14,6 +14,8 @@ import lentis as lt
 from lentis.render import build_core_scene
 from lentis.studies import blob_error, surface_distance
 
+from conftest import centre_dirs
+
 
 def core(*objects, **kw):
     return build_core_scene(lt.Scene(objects=list(objects), **kw))
@@ -180,16 +182,10 @@ def _true_gradient(c, w, p):
 
 
 def _centre_hits(scene):
-    """Double-precision hit points of the pixel-centre rays, through the
-    kernel's batch intersection of rays built here from the camera frame."""
-    cam = scene.camera
-    fwd, right, up = (np.array(v) for v in cam.frame())
-    t = math.tan(math.radians(cam.fov) / 2)
-    j, i = np.mgrid[0:scene.height, 0:scene.width]
-    d = (((2 * (i + 0.5) / scene.width - 1) * t)[..., None] * right
-         + ((1 - 2 * (j + 0.5) / scene.height) * t * scene.height / scene.width)[..., None] * up + fwd)
-    d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).reshape(-1, 3)
-    o = np.broadcast_to(np.array(cam.position), d.shape)
+    """Double-precision hit points of the pixel-centre rays (conftest's
+    independent camera model), through the kernel's batch intersection."""
+    d = centre_dirs(scene).reshape(-1, 3)
+    o = np.broadcast_to(np.array(scene.camera.position), d.shape)
     th, _ = build_core_scene(scene).intersect_many(o, d)
     return o + th[:, None] * d, np.isfinite(th)
 

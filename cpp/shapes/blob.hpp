@@ -294,7 +294,6 @@ struct Blob {
     Vec3 zone_normal(Vec3 p) const {
         Vec3 g;
         auto add = [&](int i) {
-            if (strengths[i] == 0) return;
             Vec3 r = p - centers[i];
             double y = inv_k[i] * length_sq(r);
             if (y == 0) return;

@@ -22,7 +22,6 @@ inline int Blob::zone_of(double y) const {
 }
 
 inline double Blob::zone_value(int i, Vec3 p) const {
-    if (strengths[i] == 0) return 0;
     double y = inv_k[i] * length_sq(p - centers[i]);
     int j = zone_of(y);
     if (j < 0) return 0;
@@ -36,7 +35,6 @@ inline double Blob::intersect_zones(const Ray& r, double tmin, double tmax, Blob
     scratch.blocks.clear();
     tree.traverse(r, tmin, tmax, [&](int i) {
         double s = strengths[i];
-        if (s == 0) return;
         double sg = s > 0 ? 1.0 : -1.0, k = inv_k[i];
         Vec3 oc = r.o - centers[i];
         double bb = dot(oc, r.d);               // t of closest approach is -bb
