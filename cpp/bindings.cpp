@@ -1,4 +1,6 @@
-// bindings.cpp - the pybind11 module lentis._core.
+// bindings.cpp - the pybind11 module lentis._core (and, built from the same
+// sources for wider instruction sets, _core_avx2 and _core_avx512; see
+// CMakeLists.txt and lentis/_native.py).
 //
 // Python (lentis.scene) validates every field and builds a _core.Scene
 // through the add_* calls below; these re-check what crosses the boundary
@@ -123,11 +125,53 @@ py::dict run_job(Job& job, const py::object& progress) {
     return out;
 }
 
+std::string compiler_name() {
+#if defined(__clang__)
+    return std::string("clang ") + __clang_version__;
+#elif defined(__GNUC__)
+    return std::string("gcc ") + __VERSION__;
+#else
+    return "unknown";
+#endif
+}
+
+// What lentis._native needs to pick a module: the x86-64-v3 (AVX2 module)
+// and x86-64-v4 (AVX-512 module) feature sets. GCC's and Clang's
+// __builtin_cpu_supports check the OS's XSAVE state for AVX and AVX-512 too.
+py::dict cpu_features() {
+    py::dict f;
+#if (defined(__x86_64__) || defined(_M_X64)) && (defined(__GNUC__) || defined(__clang__))
+    __builtin_cpu_init();
+    f["sse2"] = bool(__builtin_cpu_supports("sse2"));
+    f["sse4.2"] = bool(__builtin_cpu_supports("sse4.2"));
+    f["avx"] = bool(__builtin_cpu_supports("avx"));
+    f["avx2"] = bool(__builtin_cpu_supports("avx2"));
+    f["fma"] = bool(__builtin_cpu_supports("fma"));
+    f["bmi2"] = bool(__builtin_cpu_supports("bmi2"));
+    f["avx512f"] = bool(__builtin_cpu_supports("avx512f"));
+    f["avx512bw"] = bool(__builtin_cpu_supports("avx512bw"));
+    f["avx512dq"] = bool(__builtin_cpu_supports("avx512dq"));
+    f["avx512vl"] = bool(__builtin_cpu_supports("avx512vl"));
+#endif
+    return f;
+}
+
 }  // namespace
 
-PYBIND11_MODULE(_core, m) {
+#ifndef LENTIS_MODULE
+#define LENTIS_MODULE _core
+#define LENTIS_ISA "baseline"
+#endif
+
+PYBIND11_MODULE(LENTIS_MODULE, m) {
     m.doc() = "lentis ray-tracing kernel";
-    py::register_exception<RenderCancelled>(m, "RenderCancelled", PyExc_RuntimeError);
+    // Every type is module-local: the per-ISA modules register the same C++
+    // types and may be loaded side by side (tests compare them).
+    py::register_local_exception<RenderCancelled>(m, "RenderCancelled", PyExc_RuntimeError);
+    m.attr("ISA") = LENTIS_ISA;
+    m.attr("COMPILER") = compiler_name();
+    m.def("cpu_features", &cpu_features,
+          "The vector extensions this CPU and its operating system support, as {name: bool}.");
 
     m.def("fresnel", [](double cos_i, double n1, double n2) {
         check_finite(cos_i, "cos_i");
@@ -160,19 +204,19 @@ PYBIND11_MODULE(_core, m) {
 
     m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 
-    py::enum_<Projection>(m, "Projection")
+    py::enum_<Projection>(m, "Projection", py::module_local())
         .value("perspective", Projection::Perspective).value("orthographic", Projection::Orthographic);
-    py::enum_<FocusSurface>(m, "FocusSurface")
+    py::enum_<FocusSurface>(m, "FocusSurface", py::module_local())
         .value("plane", FocusSurface::Plane).value("sphere", FocusSurface::Sphere);
-    py::enum_<BlobMethod>(m, "BlobMethod").value("zones", BlobMethod::Zones).value("exact", BlobMethod::Exact);
-    py::enum_<SamplerKind>(m, "SamplerKind").value("sobol", SamplerKind::Sobol).value("random", SamplerKind::Random);
-    py::enum_<ShadowMode>(m, "ShadowMode")
+    py::enum_<BlobMethod>(m, "BlobMethod", py::module_local()).value("zones", BlobMethod::Zones).value("exact", BlobMethod::Exact);
+    py::enum_<SamplerKind>(m, "SamplerKind", py::module_local()).value("sobol", SamplerKind::Sobol).value("random", SamplerKind::Random);
+    py::enum_<ShadowMode>(m, "ShadowMode", py::module_local())
         .value("opaque", ShadowMode::Opaque).value("transmissive", ShadowMode::Transmissive);
-    py::enum_<TextureKind>(m, "TextureKind")
+    py::enum_<TextureKind>(m, "TextureKind", py::module_local())
         .value("none", TextureKind::None).value("turbulence", TextureKind::Turbulence)
         .value("marble", TextureKind::Marble);
 
-    py::class_<Scene>(m, "Scene")
+    py::class_<Scene>(m, "Scene", py::module_local())
         .def(py::init<>())
         .def("set_camera", [](Scene& s, A3 pos, A3 fwd, A3 right, A3 up, int w, int h, Projection projection,
                               double tan_half_fov, double ortho_width, double aperture, double aperture_ratio,
@@ -315,7 +359,7 @@ PYBIND11_MODULE(_core, m) {
             st.active = bufs.active; st.accum_even = bufs.even_data;
             RenderJob job(s, accum.mutable_data(), st);
             return run_job(job, progress);
-        }, py::arg("accum"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
+        }, py::arg("accum"), py::kw_only(), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
            py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),
            py::arg("accum_even") = py::none())
         .def("intersect", [](Scene& s, A3 o, A3 d) -> py::object {
@@ -401,8 +445,8 @@ PYBIND11_MODULE(_core, m) {
             st.active = bufs.active; st.accum_even = bufs.even_data;
             AovJob job(s, accum.mutable_data(), aov.mutable_data(), st);
             return run_job(job, progress);
-        }, py::arg("accum"), py::arg("aov"), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
-           py::arg("threads"), py::kw_only(), py::arg("jitter") = true, py::arg("first_normal") = true,
+        }, py::arg("accum"), py::arg("aov"), py::kw_only(), py::arg("sample_begin"), py::arg("sample_end"),
+           py::arg("seed"), py::arg("threads"), py::arg("jitter"), py::arg("first_normal"),
            py::arg("progress") = py::none(), py::arg("active") = py::none(), py::arg("accum_even") = py::none(),
            "render_pass that also adds each sample's AOV features (aovs.hpp) into `aov`.")
         .def("trace_path", [](Scene& s, double px, double py_, uint64_t seed, uint32_t sample) {

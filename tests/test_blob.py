@@ -464,8 +464,8 @@ def test_rays_given_up_by_the_kernel_are_reported_not_silent():
         def __getattr__(self, name):
             return getattr(real, name)
 
-        def render_pass(self, *args):
-            stats = dict(real.render_pass(*args))
+        def render_pass(self, *args, **kwargs):
+            stats = dict(real.render_pass(*args, **kwargs))
             assert stats["unresolved"] == 0
             stats["unresolved"] = 3
             return stats

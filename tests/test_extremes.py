@@ -228,7 +228,7 @@ def test_large_image_one_sample():
     scene = lt.Scene(width=2000, height=1500, camera=_cam(fov=60),
                      environment=lt.Environment.constant((0.25, 0.5, 0.75)))
     buf = np.zeros((1500, 2000, 3))
-    stats = build_core_scene(scene).render_pass(buf, 0, 1, 0, 2)
+    stats = build_core_scene(scene).render_pass(buf, sample_begin=0, sample_end=1, seed=0, threads=2)
     assert stats["nonfinite"] == 0
     assert np.all(buf == [0.25, 0.5, 0.75])
 
@@ -247,7 +247,7 @@ def test_render_overhead_on_a_large_image():
     buf = np.zeros((480, 640, 3))
     cs = build_core_scene(scene)
     t0 = time.perf_counter()
-    cs.render_pass(buf, 0, 1, 0, 2)
+    cs.render_pass(buf, sample_begin=0, sample_end=1, seed=0, threads=2)
     kernel = time.perf_counter() - t0
     t0 = time.perf_counter()
     img = lt.render(scene, spp=1, threads=2)

@@ -167,28 +167,24 @@ inline bool Blob::tree_proves(const Ray& r, double ta, double tb, int sg, BlobSc
 
 inline void Blob::taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out) const {
     size_t i = lo;
-#if defined(__GNUC__) || defined(__clang__)
-    const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z};
-    const v2d dx = {d.x, d.x}, dy = {d.y, d.y}, dz = {d.z, d.z};
-    const v2d two = {2, 2}, eight = {8, 8}, one = {1, 1};
-    v2d f[2] = {}, f1[2] = {}, f2[2] = {}, ab[2] = {};
-    for (; i + 4 <= hi; i += 4) {
-        for (int k = 0; k < 2; ++k) {
-            const size_t j = i + 2 * k;
-            v2d qx = px - load2(&ex[j]), qy = py - load2(&ey[j]), qz = pz - load2(&ez[j]);
-            v2d inv = one / (qx * qx + qy * qy + qz * qz);
-            v2d tau = qx * dx + qy * dy + qz * dz;
-            v2d wi = load2(&ew[j]) * inv;
-            f[k] += wi;
-            f1[k] -= two * wi * tau * inv;
-            f2[k] += wi * inv * (eight * tau * tau * inv - two);
-            ab[k] += load2(&eaw[j]) * inv;
-        }
+#ifdef LENTIS_VECTOR_EXT
+    const v8d px = splat8(p.x), py = splat8(p.y), pz = splat8(p.z);
+    const v8d dx = splat8(d.x), dy = splat8(d.y), dz = splat8(d.z);
+    v8d f = {}, f1 = {}, f2 = {}, ab = {};
+    for (; i + kLanes <= hi; i += kLanes) {
+        v8d qx = px - load8(&ex[i]), qy = py - load8(&ey[i]), qz = pz - load8(&ez[i]);
+        v8d inv = 1.0 / (qx * qx + qy * qy + qz * qz);
+        v8d tau = qx * dx + qy * dy + qz * dz;
+        v8d wi = load8(&ew[i]) * inv;
+        f += wi;
+        f1 -= 2.0 * wi * tau * inv;
+        f2 += wi * inv * (8.0 * tau * tau * inv - 2.0);
+        ab += load8(&eaw[i]) * inv;
     }
-    out.f += (f[0][0] + f[0][1]) + (f[1][0] + f[1][1]);
-    out.f1 += (f1[0][0] + f1[0][1]) + (f1[1][0] + f1[1][1]);
-    out.f2 += (f2[0][0] + f2[0][1]) + (f2[1][0] + f2[1][1]);
-    out.abs += (ab[0][0] + ab[0][1]) + (ab[1][0] + ab[1][1]);
+    out.f += hsum(f);
+    out.f1 += hsum(f1);
+    out.f2 += hsum(f2);
+    out.abs += hsum(ab);
 #endif
     for (; i < hi; ++i) {
         double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
@@ -206,16 +202,14 @@ inline double Blob::exact_field(Vec3 p) const {
     const size_t n = ex.size();
     size_t i = 0;
     double f = 0;
-#if defined(__GNUC__) || defined(__clang__)
-    const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z};
-    v2d acc[2] = {};
-    for (; i + 4 <= n; i += 4)
-        for (int k = 0; k < 2; ++k) {
-            const size_t j = i + 2 * k;
-            v2d qx = px - load2(&ex[j]), qy = py - load2(&ey[j]), qz = pz - load2(&ez[j]);
-            acc[k] += load2(&ew[j]) / (qx * qx + qy * qy + qz * qz);
-        }
-    f = (acc[0][0] + acc[0][1]) + (acc[1][0] + acc[1][1]);
+#ifdef LENTIS_VECTOR_EXT
+    const v8d px = splat8(p.x), py = splat8(p.y), pz = splat8(p.z);
+    v8d acc = {};
+    for (; i + kLanes <= n; i += kLanes) {
+        v8d qx = px - load8(&ex[i]), qy = py - load8(&ey[i]), qz = pz - load8(&ez[i]);
+        acc += load8(&ew[i]) / (qx * qx + qy * qy + qz * qz);
+    }
+    f = hsum(acc);
 #endif
     for (; i < n; ++i) {
         double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
@@ -228,16 +222,16 @@ inline Vec3 Blob::exact_gradient(Vec3 p) const {
     const size_t n = ex.size();
     size_t i = 0;
     Vec3 g;
-#if defined(__GNUC__) || defined(__clang__)
-    const v2d px = {p.x, p.x}, py = {p.y, p.y}, pz = {p.z, p.z}, m2 = {-2, -2};
-    v2d gx = {}, gy = {}, gz = {};
-    for (; i + 2 <= n; i += 2) {
-        v2d qx = px - load2(&ex[i]), qy = py - load2(&ey[i]), qz = pz - load2(&ez[i]);
-        v2d d2 = qx * qx + qy * qy + qz * qz;
-        v2d c = m2 * load2(&ew[i]) / (d2 * d2);
+#ifdef LENTIS_VECTOR_EXT
+    const v8d px = splat8(p.x), py = splat8(p.y), pz = splat8(p.z);
+    v8d gx = {}, gy = {}, gz = {};
+    for (; i + kLanes <= n; i += kLanes) {
+        v8d qx = px - load8(&ex[i]), qy = py - load8(&ey[i]), qz = pz - load8(&ez[i]);
+        v8d d2 = qx * qx + qy * qy + qz * qz;
+        v8d c = -2.0 * load8(&ew[i]) / (d2 * d2);
         gx += c * qx; gy += c * qy; gz += c * qz;
     }
-    g = Vec3{gx[0] + gx[1], gy[0] + gy[1], gz[0] + gz[1]};
+    g = Vec3{hsum(gx), hsum(gy), hsum(gz)};
 #endif
     for (; i < n; ++i) {
         double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];

@@ -22,6 +22,7 @@ from ._validate import SceneFileError, limits
 from .batch import BatchResult, Sweep, render_many, sweep
 from .tutorial_format import load_tutorial_scene
 from . import generators, studies
+from ._native import build_info
 
 __version__ = "0.1.0"
 
@@ -32,5 +33,5 @@ __all__ = [
     "denoise", "trace_path",
     "tonemap", "auto_exposure", "luminance", "read_image", "write_image",
     "load_scene", "save_scene", "load_tutorial_scene", "scene_from_dict", "SceneFileError", "limits",
-    "render_many", "sweep", "Sweep", "BatchResult", "generators", "studies",
+    "render_many", "sweep", "Sweep", "BatchResult", "generators", "studies", "build_info",
 ]

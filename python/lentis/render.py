@@ -21,7 +21,7 @@ from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from . import _core
+from ._native import ISA, core as _core
 from . import _validate as v
 from ._progress import TileProgress
 from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
@@ -227,12 +227,13 @@ class Renderer:
                 mask = (counts == c) & (add == k)
                 active = None if mask.all() else np.ascontiguousarray(mask, dtype=np.uint8)
                 if aov is None:
-                    stats = self._core.render_pass(buf, int(c), int(c + k), self.seed, self.threads, cb,
-                                                   active, even)
+                    stats = self._core.render_pass(buf, sample_begin=int(c), sample_end=int(c + k),
+                                                   seed=self.seed, threads=self.threads, progress=cb,
+                                                   active=active, accum_even=even)
                 else:
-                    stats = self._core.render_aov_pass(buf, aov, int(c), int(c + k), self.seed, self.threads,
-                                                       jitter=self.jitter, first_normal="normal" in self.aov_names,
-                                                       progress=cb, active=active, accum_even=even)
+                    stats = self._core.render_aov_pass(buf, aov, sample_begin=int(c), sample_end=int(c + k),
+                                                       seed=self.seed, threads=self.threads, jitter=self.jitter,
+                                                       first_normal="normal" in self.aov_names, progress=cb, active=active, accum_even=even)
                 self.nonfinite += int(stats["nonfinite"])
                 if stats["unresolved"]:
                     self.unresolved += int(stats["unresolved"])
@@ -426,7 +427,7 @@ def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: An
         r.adapt(tolerance, spp, min_spp=min(min_spp, spp), progress=progress)
     stats = {"spp": r.pixel_spp.copy(), "error": r.error(), "seconds": r.seconds,
              "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite,
-             "unresolved": r.unresolved}
+             "unresolved": r.unresolved, "isa": ISA}
     image, noisy = r.image, None
     if denoise:
         t0 = time.perf_counter()
