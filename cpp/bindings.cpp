@@ -1,6 +1,4 @@
-// bindings.cpp - the pybind11 module lentis._core (and, built from the same
-// sources for wider instruction sets, _core_avx2 and _core_avx512; see
-// CMakeLists.txt and lentis/_native.py).
+// bindings.cpp - the pybind11 module lentis._core.
 //
 // Python (lentis.scene) validates every field and builds a _core.Scene
 // through the add_* calls below; these re-check what crosses the boundary
@@ -135,9 +133,9 @@ std::string compiler_name() {
 #endif
 }
 
-// What lentis._native needs to pick a module: the x86-64-v3 (AVX2 module)
-// and x86-64-v4 (AVX-512 module) feature sets. GCC's and Clang's
-// __builtin_cpu_supports check the OS's XSAVE state for AVX and AVX-512 too.
+// The x86-64 vector extensions of this CPU, for lt.build_info(). GCC's and
+// Clang's __builtin_cpu_supports check the OS's XSAVE state for AVX and
+// AVX-512 too.
 py::dict cpu_features() {
     py::dict f;
 #if (defined(__x86_64__) || defined(_M_X64)) && (defined(__GNUC__) || defined(__clang__))
@@ -156,20 +154,34 @@ py::dict cpu_features() {
     return f;
 }
 
+// The vector extensions this module was compiled for (what it may execute).
+py::list compiled_extensions() {
+    py::list l;
+#ifdef __SSE2__
+    l.append("sse2");
+#endif
+#ifdef __AVX2__
+    l.append("avx2");
+#endif
+#ifdef __FMA__
+    l.append("fma");
+#endif
+#ifdef __AVX512F__
+    l.append("avx512f");
+#endif
+#ifdef __ARM_NEON
+    l.append("neon");
+#endif
+    return l;
+}
+
 }  // namespace
 
-#ifndef LENTIS_MODULE
-#define LENTIS_MODULE _core
-#define LENTIS_ISA "baseline"
-#endif
-
-PYBIND11_MODULE(LENTIS_MODULE, m) {
+PYBIND11_MODULE(_core, m) {
     m.doc() = "lentis ray-tracing kernel";
-    // Every type is module-local: the per-ISA modules register the same C++
-    // types and may be loaded side by side (tests compare them).
-    py::register_local_exception<RenderCancelled>(m, "RenderCancelled", PyExc_RuntimeError);
-    m.attr("ISA") = LENTIS_ISA;
+    py::register_exception<RenderCancelled>(m, "RenderCancelled", PyExc_RuntimeError);
     m.attr("COMPILER") = compiler_name();
+    m.attr("VECTOR_EXTENSIONS") = compiled_extensions();
     m.def("cpu_features", &cpu_features,
           "The vector extensions this CPU and its operating system support, as {name: bool}.");
 
@@ -204,19 +216,19 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
 
     m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 
-    py::enum_<Projection>(m, "Projection", py::module_local())
+    py::enum_<Projection>(m, "Projection")
         .value("perspective", Projection::Perspective).value("orthographic", Projection::Orthographic);
-    py::enum_<FocusSurface>(m, "FocusSurface", py::module_local())
+    py::enum_<FocusSurface>(m, "FocusSurface")
         .value("plane", FocusSurface::Plane).value("sphere", FocusSurface::Sphere);
-    py::enum_<BlobMethod>(m, "BlobMethod", py::module_local()).value("zones", BlobMethod::Zones).value("exact", BlobMethod::Exact);
-    py::enum_<SamplerKind>(m, "SamplerKind", py::module_local()).value("sobol", SamplerKind::Sobol).value("random", SamplerKind::Random);
-    py::enum_<ShadowMode>(m, "ShadowMode", py::module_local())
+    py::enum_<BlobMethod>(m, "BlobMethod").value("zones", BlobMethod::Zones).value("exact", BlobMethod::Exact);
+    py::enum_<SamplerKind>(m, "SamplerKind").value("sobol", SamplerKind::Sobol).value("random", SamplerKind::Random);
+    py::enum_<ShadowMode>(m, "ShadowMode")
         .value("opaque", ShadowMode::Opaque).value("transmissive", ShadowMode::Transmissive);
-    py::enum_<TextureKind>(m, "TextureKind", py::module_local())
+    py::enum_<TextureKind>(m, "TextureKind")
         .value("none", TextureKind::None).value("turbulence", TextureKind::Turbulence)
         .value("marble", TextureKind::Marble);
 
-    py::class_<Scene>(m, "Scene", py::module_local())
+    py::class_<Scene>(m, "Scene")
         .def(py::init<>())
         .def("set_camera", [](Scene& s, A3 pos, A3 fwd, A3 right, A3 up, int w, int h, Projection projection,
                               double tan_half_fov, double ortho_width, double aperture, double aperture_ratio,

@@ -21,7 +21,8 @@ from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from ._native import ISA, core as _core
+from . import _core
+from ._native import KERNEL
 from . import _validate as v
 from ._progress import TileProgress
 from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
@@ -427,7 +428,7 @@ def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: An
         r.adapt(tolerance, spp, min_spp=min(min_spp, spp), progress=progress)
     stats = {"spp": r.pixel_spp.copy(), "error": r.error(), "seconds": r.seconds,
              "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite,
-             "unresolved": r.unresolved, "isa": ISA}
+             "unresolved": r.unresolved, "kernel": KERNEL}
     image, noisy = r.image, None
     if denoise:
         t0 = time.perf_counter()
@@ -465,7 +466,8 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
     return_stats : bool
         Also return a dict with ``spp`` (per-pixel sample counts, (H, W)),
         ``error`` (the per-pixel error estimate), ``seconds``, ``nonfinite``,
-        ``unresolved`` (see :class:`Renderer`) and
+        ``unresolved`` (see :class:`Renderer`), ``kernel`` (the path that
+        ran, as :func:`lentis.build_info` names it) and
         ``samples_per_second`` (and ``denoise_seconds`` when denoised).
     denoise : bool or {"preview", "final"}
         Denoise the result with Open Image Denoise (:func:`lentis.denoise`,

@@ -132,7 +132,7 @@ def perlin_noise(points) -> np.ndarray:
     points, exactly as the kernel's textures and bump evaluate it (his
     permutation table and gradient set; values in about [-1, 1], zero on the
     integer lattice)."""
-    from ._native import core as _core
+    from . import _core
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 3:
         v.fail("points", f"must have shape (N, 3), got {p.shape}")
