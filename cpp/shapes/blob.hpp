@@ -162,6 +162,8 @@ struct Blob {
     std::vector<BlobNodeSide> side[2];          // exact: per sign, per tree node
     std::vector<double> ex, ey, ez, ew, eaw;    // exact: centres, w, |w| in tree order (SoA)
 
+    // zones: up to this many sources' crossings are merged on the fly, more are sorted
+    static constexpr size_t kMergeBlocks = 8;
     // exact: tuning of the march (see the header); none affects rigour
     static constexpr double kOpen = 0.7;     // a node is bounded whole if rho < kOpen * distance
     static constexpr int kBudget = 48;       // node openings per segment bound
@@ -361,15 +363,17 @@ private:
 
     // Crossings of one source's shells come out sorted: entries move inwards
     // (t0 grows from shell to shell), exits outwards. So each source adds a
-    // sorted block, and a few blocks are merged (linear each) rather than
-    // sorted (a tenth of codermind4's time went to the sort).
+    // sorted block, and the walk takes the blocks' heads in t order as it
+    // goes (a tenth of codermind4's time went to a sort, then a fifth of the
+    // march to merging and copying events past the first root).
     double intersect_zones(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const;
 
-    // Sorts scratch.events by t, given that each block (from scratch.blocks[k]
-    // to the next) is sorted: merged pairwise into scratch.merged when there
-    // are few blocks, sorted whole otherwise. No allocation once the buffers
-    // have grown.
-    static void sort_blocks(BlobScratch& sc);
+    // The walk over the crossings in t order: the field's quadratic between
+    // neighbouring crossings, its smallest root in (tmin, tmax) or kInf.
+    // `next()` yields the index of the next crossing in scratch.events, or
+    // SIZE_MAX when none is left.
+    template <class Next>
+    static double walk_zones(const std::vector<BlobEvent>& ev, double tmin, double tmax, Next&& next);
 
     // Smallest root of A t^2 + B t + C in [lo, hi] and > tmin, or kInf. The
     // quadratic is re-centred at lo to keep the coefficients well scaled.

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "blob.hpp"
@@ -62,31 +63,45 @@ inline double Blob::intersect_zones(const Ray& r, double tmin, double tmax, Blob
         if (ev.size() > start) scratch.blocks.push_back(start);
     });
     if (ev.size() < 2) return kInf;
-    sort_blocks(scratch);
+    const auto& blocks = scratch.blocks;
+    const size_t nb = blocks.size();
+    if (nb > kMergeBlocks) {
+        // many sources: one sort (not stable; ties between sources are
+        // crossings at the same t, whose order changes no segment)
+        std::sort(ev.begin(), ev.end(), [](const BlobEvent& x, const BlobEvent& y) { return x.t < y.t; });
+        size_t i = 0;
+        return walk_zones(ev, tmin, tmax, [&] { return i < ev.size() ? i++ : SIZE_MAX; });
+    }
+    // few sources: merge the blocks' heads on the fly, ties to the lower
+    // block (the order of a stable merge)
+    size_t head[kMergeBlocks], end[kMergeBlocks];
+    for (size_t b = 0; b < nb; ++b) {
+        head[b] = blocks[b];
+        end[b] = b + 1 < nb ? blocks[b + 1] : ev.size();
+    }
+    return walk_zones(ev, tmin, tmax, [&] {
+        size_t best = SIZE_MAX, from = 0;
+        for (size_t b = 0; b < nb; ++b)
+            if (head[b] < end[b] && (best == SIZE_MAX || ev[head[b]].t < ev[best].t)) { best = head[b]; from = b; }
+        if (best != SIZE_MAX) ++head[from];
+        return best;
+    });
+}
+
+template <class Next>
+inline double Blob::walk_zones(const std::vector<BlobEvent>& ev, double tmin, double tmax, Next&& next) {
     double A = 0, B = 0, C = -1.0;  // field - 1
-    for (size_t e = 0; e + 1 < ev.size(); ++e) {
+    for (size_t e = next(), f; e != SIZE_MAX; e = f) {
         A += ev[e].a; B += ev[e].b; C += ev[e].c;
         if (ev[e].t >= tmax) break;
-        double lo = std::max(ev[e].t, tmin), hi = std::min(ev[e + 1].t, tmax);
+        f = next();
+        if (f == SIZE_MAX) break;
+        double lo = std::max(ev[e].t, tmin), hi = std::min(ev[f].t, tmax);
         if (!(lo < hi)) continue;
         double t = smallest_root_in(A, B, C, lo, hi, tmin);
         if (t < kInf) return t;
     }
     return kInf;
-}
-
-inline void Blob::sort_blocks(BlobScratch& sc) {
-    auto& ev = sc.events;
-    auto by_t = [](const BlobEvent& x, const BlobEvent& y) { return x.t < y.t; };
-    const size_t nb = sc.blocks.size();
-    if (nb <= 1) return;
-    if (nb > 8) { std::sort(ev.begin(), ev.end(), by_t); return; }
-    for (size_t k = 1; k < nb; ++k) {
-        const size_t mid = sc.blocks[k], end = k + 1 < nb ? sc.blocks[k + 1] : ev.size();
-        sc.merged.resize(end);
-        std::merge(ev.begin(), ev.begin() + mid, ev.begin() + mid, ev.begin() + end, sc.merged.begin(), by_t);
-        std::copy(sc.merged.begin(), sc.merged.begin() + end, ev.begin());
-    }
 }
 
 inline double Blob::smallest_root_in(double A, double B, double C, double lo, double hi, double tmin) {

@@ -31,7 +31,7 @@ struct BlobNear {
 
 struct BlobScratch {
     std::vector<BlobEvent> events;     // zones: shell crossings
-    std::vector<BlobEvent> exits, merged;  // zones: one source's exit crossings; merge buffer
+    std::vector<BlobEvent> exits;      // zones: one source's exit crossings
     std::vector<size_t> blocks;        // zones: where each source's sorted crossings start
     std::vector<BlobBoundItem> heap;   // exact: nodes of the segment bound
     std::vector<BlobNear> near;        // exact: the near list of a window
