@@ -6,9 +6,9 @@
 // one around the item centres with the sums of positive and negative weights
 // (for bounding a 1/r^2 field from far away).
 //
-// Built once (median split on the widest axis, up to kLeaf items a leaf),
-// then read-only: traversals keep their stack on the C stack, so queries are
-// thread safe and allocate nothing.
+// Built once (median split on the widest axis, up to kLeaf items a leaf or
+// as many as the caller asks), then read-only: traversals keep their stack
+// on the C stack, so queries are thread safe and allocate nothing.
 #pragma once
 
 #include <algorithm>
@@ -39,13 +39,15 @@ public:
     std::vector<TreeNode> nodes;
     std::vector<int> order;  // item indices in leaf order
 
+    // `leaf`: the most items a leaf holds
     void build(const std::vector<Vec3>& centers, const std::vector<double>& radii,
-               const std::vector<double>& weights) {
+               const std::vector<double>& weights, int leaf = kLeaf) {
+        leaf_ = std::max(1, leaf);
         nodes.clear();
         order.resize(centers.size());
         std::iota(order.begin(), order.end(), 0);
         if (centers.empty()) return;
-        nodes.reserve(2 * centers.size() / kLeaf + 2);
+        nodes.reserve(2 * centers.size() / leaf_ + 2);
         build_node(0, int(centers.size()), centers, radii, weights, 0);
     }
 
@@ -102,6 +104,8 @@ public:
     }
 
 private:
+    int leaf_ = kLeaf;
+
     int build_node(int lo, int hi, const std::vector<Vec3>& centers, const std::vector<double>& radii,
                    const std::vector<double>& weights, int depth) {
         int index = int(nodes.size());
@@ -131,7 +135,7 @@ private:
         // a hair of slack so that rounding never excludes a point on the boundary
         n.r *= 1 + 1e-12; n.pr *= 1 + 1e-12;
         n.wpos = wpos; n.wneg = wneg;
-        if (hi - lo <= kLeaf || depth >= kMaxDepth - 1) {
+        if (hi - lo <= leaf_ || depth >= kMaxDepth - 1) {
             n.first = lo; n.count = hi - lo;
             nodes[index] = n;
             return index;

@@ -164,6 +164,11 @@ struct Blob {
 
     // zones: up to this many sources' crossings are merged on the fly, more are sorted
     static constexpr size_t kMergeBlocks = 8;
+    // exact: sources per tree leaf. The segment bounds cost node visits
+    // more than source sums: on the same-shape cloud (blob_scaling) 16 a
+    // leaf is 1.6-1.9x faster than the zone tree's 4 at 100-10,000 sources,
+    // 32 is slower at 100 and on the sheet.
+    static constexpr int kExactLeaf = 16;
     // exact: tuning of the march (see the header); none affects rigour
     static constexpr double kOpen = 0.7;     // a node is bounded whole if rho < kOpen * distance
     static constexpr int kBudget = 48;       // node openings per segment bound
@@ -192,7 +197,7 @@ struct Blob {
             if (strengths[i] > 0)
                 reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(double(n_pos) / inv_k[i]);
         }
-        tree.build(centers, tree_r, w);
+        tree.build(centers, tree_r, w, method == BlobMethod::Exact ? kExactLeaf : SphereTree::kLeaf);
         prepare_moments();  // both methods: shading normals use the true field
         prepare_step_scale();
         if (n_pos == 0) { bound_radius = -1; return; }
