@@ -38,9 +38,38 @@ struct Camera {
 
     // Direction (not normalised) of the pinhole ray through film point (px, py).
     Vec3 film_direction(double px, double py) const {
-        double sx = (2 * px / width - 1) * tan_half_fov;
-        double sy = (1 - 2 * py / height) * tan_half_fov * (double(height) / width);
-        return sx * right + sy * up + fwd;
+        Vec3 d;
+        film_direction(px, py, d.x, d.y, d.z);
+        return d;
+    }
+    // The same by components; T is double or v8d (simd.hpp), lane by lane
+    // the same values (the packet tracer's camera rays, packet.cpp).
+    template <class T>
+    void film_direction(T px, T py, T& dx, T& dy, T& dz) const {
+        T sx = (2.0 * px / double(width) - 1.0) * tan_half_fov;
+        T sy = (1.0 - 2.0 * py / double(height)) * tan_half_fov * (double(height) / width);
+        dx = sx * right.x + sy * up.x + fwd.x;
+        dy = sx * right.y + sy * up.y + fwd.y;
+        dz = sx * right.z + sy * up.z + fwd.z;
+    }
+
+    // A perspective ray from lens point (lx, ly) on the unit disk (0, 0:
+    // the pinhole) toward the focus surface along the pinhole direction d
+    // (not normalised; d has unit component along fwd, so the focus plane is
+    // met at position + focus_distance * d, the sphere at position +
+    // focus_distance * d / |d|). The direction from the lens point is
+    // focus_distance * d - off, written scale-free so that a focus at 1e12
+    // or 1e-9 loses no precision. Components; T is double or v8d.
+    template <class T>
+    void lens_ray(T lx, T ly, T dx, T dy, T dz, T (&o)[3], T (&w)[3]) const {
+        const double ar = aperture * aperture_ratio;
+        T offx = (aperture * lx) * right.x + (ar * ly) * up.x;
+        T offy = (aperture * lx) * right.y + (ar * ly) * up.y;
+        T offz = (aperture * lx) * right.z + (ar * ly) * up.z;
+        if (focus_surface == FocusSurface::Sphere) normalize3(dx, dy, dz);
+        w[0] = dx - offx / focus_distance; w[1] = dy - offy / focus_distance; w[2] = dz - offz / focus_distance;
+        normalize3(w[0], w[1], w[2]);
+        o[0] = position.x + offx; o[1] = position.y + offy; o[2] = position.z + offz;
     }
 
     // The primary ray through film point (px, py) with lens sample (u0, u1).
@@ -56,15 +85,9 @@ struct Camera {
         double lx, ly;
         if (blades >= 3) sample_polygon(u0, u1, blades, blade_rotation, lx, ly);
         else sample_disk(u0, u1, lx, ly);
-        Vec3 off = (aperture * lx) * right + (aperture * aperture_ratio * ly) * up;
-        // d has unit component along fwd, so the focus plane is met at
-        // position + focus_distance * d (the sphere at position +
-        // focus_distance * d / |d|); the direction from the lens point is
-        // focus_distance * d - off, written scale-free so that a focus at 1e12
-        // or 1e-9 loses no precision.
-        if (focus_surface == FocusSurface::Sphere) d = normalize(d);
-        Vec3 dir = normalize(d - off / focus_distance);
-        return {position + off, dir};
+        double o[3], w[3];
+        lens_ray(lx, ly, d.x, d.y, d.z, o, w);
+        return {{o[0], o[1], o[2]}, {w[0], w[1], w[2]}};
     }
 };
 

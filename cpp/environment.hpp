@@ -28,6 +28,26 @@ struct Environment {
     double sun_cos = 1.0;
     double scale = 1.0;        // radiance multiplier for images
 
+#ifdef LENTIS_VECTOR_EXT
+    // eval() of eight directions at once, for the lat-long environment
+    // (which vectorises: the rest of the lookup is per-lane texel loads).
+    void eval_latlong8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
+        v8d fx, fy, x0f, y0f;
+        latlong_coords(dx, dy, dz, fx, fy, x0f, y0f);
+        v8d ax = fx - x0f, ay = fy - y0f;
+        v8d t[4][3];
+        for (int l = 0; l < kLanes; ++l) {
+            Color c[4];
+            latlong_texels(int(x0f[l]), int(y0f[l]), c[0], c[1], c[2], c[3]);
+            for (int k = 0; k < 4; ++k) { t[k][0][l] = c[k].x; t[k][1][l] = c[k].y; t[k][2][l] = c[k].z; }
+        }
+        v8d* out[3] = {&r, &g, &b};
+        for (int ch = 0; ch < 3; ++ch)
+            *out[ch] = scale * ((1.0 - ay) * ((1.0 - ax) * t[0][ch] + ax * t[1][ch]) +
+                                ay * ((1.0 - ax) * t[2][ch] + ax * t[3][ch]));
+    }
+#endif
+
     Color eval(Vec3 d) const {
         switch (kind) {
             case EnvKind::None: return {0, 0, 0};
@@ -45,23 +65,40 @@ private:
         return {texels[i], texels[i + 1], texels[i + 2]};
     }
 
-    Color latlong(Vec3 d) const {
+    // The lat-long texel coordinates of direction d: fx, fy and their
+    // floors x0f, y0f. T is double or v8d (lane by lane the same values).
+    template <class T>
+    void latlong_coords(T dx, T dy, T dz, T& fx, T& fy, T& x0f, T& y0f) const {
         // polar angle as atan2(|d_xz|, d_y): acos of d.y, but accurate near the
         // poles and with the fast atan2 (within 3e-11 rad)
-        double u = fast_atan2(d.x, -d.z) * (0.5 / kPi);  // in [-1/2, 1/2]
-        if (u < 0) u += 1;  // = u - floor(u) here
-        double v = fast_atan2(std::sqrt(d.x * d.x + d.z * d.z), d.y) * (1 / kPi);
-        double fx = u * width - 0.5, fy = v * (height - 1);
-        double x0f = fast_floor(fx), y0f = fast_floor(fy);
-        double ax = fx - x0f, ay = fy - y0f;
-        int x0 = int(x0f), y0 = int(y0f);
-        // u in [0, 1] puts x0 in [-1, W - 1]: wrap without integer division
+        T u = fast_atan2(dx, -dz) * (0.5 / kPi);  // in [-1/2, 1/2]
+        u = vsel(u < bc<T>(0), u + 1.0, u);  // = u - floor(u) here
+        T v = fast_atan2(vsqrt(dx * dx + dz * dz), dy) * (1 / kPi);
+        fx = u * double(width) - 0.5; fy = v * double(height - 1);
+        x0f = floor_small(fx); y0f = floor_small(fy);
+    }
+    static double floor_small(double x) { return fast_floor(x); }
+#ifdef LENTIS_VECTOR_EXT
+    static v8d floor_small(v8d x) { return floor8_small(x); }  // |x| <= width here
+#endif
+
+    // The four texels around texel coordinate (x0, y0): u in [0, 1] puts x0
+    // in [-1, W - 1], wrapped without integer division; rows clamped.
+    void latlong_texels(int x0, int y0, Color& t00, Color& t10, Color& t01, Color& t11) const {
         int xa = x0 < 0 ? x0 + width : (x0 >= width ? x0 - width : x0);
         xa = std::min(std::max(xa, 0), width - 1);
         int xb = xa + 1 < width ? xa + 1 : 0;
         int ya = std::min(std::max(y0, 0), height - 1), yb = std::min(std::max(y0 + 1, 0), height - 1);
-        return (1 - ay) * ((1 - ax) * texel(0, xa, ya) + ax * texel(0, xb, ya)) +
-               ay * ((1 - ax) * texel(0, xa, yb) + ax * texel(0, xb, yb));
+        t00 = texel(0, xa, ya); t10 = texel(0, xb, ya); t01 = texel(0, xa, yb); t11 = texel(0, xb, yb);
+    }
+
+    Color latlong(Vec3 d) const {
+        double fx, fy, x0f, y0f;
+        latlong_coords(d.x, d.y, d.z, fx, fy, x0f, y0f);
+        double ax = fx - x0f, ay = fy - y0f;
+        Color t00, t10, t01, t11;
+        latlong_texels(int(x0f), int(y0f), t00, t10, t01, t11);
+        return (1 - ay) * ((1 - ax) * t00 + ax * t10) + ay * ((1 - ax) * t01 + ax * t11);
     }
 
     Color cubemap(Vec3 d) const {

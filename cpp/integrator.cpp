@@ -136,61 +136,68 @@ Scatter scatter(const Material& mat, const Hit& h, const Ray& r, const SurfaceSi
 
 }  // namespace
 
-Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
-            const MediumStack& start, std::vector<PathVertex>* record) {
+bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const VertexSamples& u,
+             ThreadScratch& scratch, std::vector<PathVertex>* record, const Color* env) {
     const Options& opt = scene.options;
-    Color L{0, 0, 0}, beta{1, 1, 1};
-    MediumStack media = start;
+    Ray& r = st.r;
+    Color& beta = st.beta;
+    MediumStack& media = st.media;
     // the path record, built only when asked for (a vertex is 200 bytes)
     auto log = [&](auto&& make) { if (record) record->push_back(make()); };
-    for (int depth = 0; depth < opt.max_depth; ++depth) {
-        // two sample dimensions per vertex, consumed whatever the branch
-        double u_branch = sampler.get(), u_rr = sampler.get();
-        Hit h;
-        bool hit = scene.intersect(r, kInf, h, scratch);
-        if (media.absorbing()) beta *= hit ? vexp(-h.t * media.sigma()) : Color{0, 0, 0};
-        if (!hit) {
-            L += beta * scene.env.eval(r.d);
-            log([&] { return PathVertex{r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta}; });
-            break;
-        }
-        const Material& mat = scene.materials[scene.material_of(h)];
-        const int obj = scene.object_of(h);
-        const double cos_g = dot(r.d, h.ng);
-        if (cos_g == 0) {
-            // exactly tangent: the ray touches the surface without crossing
-            // it; continue past the touching point unchanged
-            log([&] { return PathVertex{r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
-                                        mat.dielectric() ? mat.ior : media.ior(), 0, beta}; });
-            r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
-            continue;
-        }
-        const SurfaceSide side = surface_side(h, r.d, mat);
-        const Vec3& ng_f = side.ng_f;
-        const Vec3& ns_f = side.ns_f;
-        const Ray incoming = r;
-        Scatter sc = scatter(mat, h, r, side, obj, u_branch, media);
-        auto vertex = [&](PathEvent e, Color tp) {
-            return [&, e, tp] { return PathVertex{incoming.o, incoming.d, h.t, h.p, ns_f, obj, e, sc.n1, sc.n2,
-                                                  sc.fresnel, tp}; };
-        };
-        if (sc.event == PathEvent::Shade) {
-            L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);
-            log(vertex(PathEvent::Shade, beta));
-            break;
-        }
-        r = sc.next;
-        if (depth + 1 >= opt.rr_depth) {
-            double q = std::min(1.0, max_comp(beta));
-            if (q < 1) {
-                if (u_rr >= q) { log(vertex(PathEvent::Terminate, {0, 0, 0})); break; }
-                beta *= 1.0 / q;
-            }
-        }
-        log(vertex(sc.event, beta));
-        if (!(max_comp(beta) > 0)) break;
+    if (media.absorbing()) beta *= hit ? vexp(-h.t * media.sigma()) : Color{0, 0, 0};
+    if (!hit) {
+        st.L += beta * (env ? *env : scene.env.eval(r.d));
+        log([&] { return PathVertex{r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta}; });
+        return false;
     }
-    return L;
+    const Material& mat = scene.materials[scene.material_of(h)];
+    const int obj = scene.object_of(h);
+    const double cos_g = dot(r.d, h.ng);
+    if (cos_g == 0) {
+        // exactly tangent: the ray touches the surface without crossing
+        // it; continue past the touching point unchanged
+        log([&] { return PathVertex{r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
+                                    mat.dielectric() ? mat.ior : media.ior(), 0, beta}; });
+        r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
+        return true;
+    }
+    const SurfaceSide side = surface_side(h, r.d, mat);
+    const Vec3& ng_f = side.ng_f;
+    const Vec3& ns_f = side.ns_f;
+    const Ray incoming = r;
+    Scatter sc = scatter(mat, h, r, side, obj, u.branch, media);
+    auto vertex = [&](PathEvent e, Color tp) {
+        return [&, e, tp] { return PathVertex{incoming.o, incoming.d, h.t, h.p, ns_f, obj, e, sc.n1, sc.n2,
+                                              sc.fresnel, tp}; };
+    };
+    if (sc.event == PathEvent::Shade) {
+        st.L += beta * local_shading(scene, mat, h.p, ng_f, ns_f, r.d, h.scale, h.err, media, scratch);
+        log(vertex(PathEvent::Shade, beta));
+        return false;
+    }
+    r = sc.next;
+    if (u.depth + 1 >= opt.rr_depth) {
+        double q = std::min(1.0, max_comp(beta));
+        if (q < 1) {
+            if (u.rr >= q) { log(vertex(PathEvent::Terminate, {0, 0, 0})); return false; }
+            beta *= 1.0 / q;
+        }
+    }
+    log(vertex(sc.event, beta));
+    return max_comp(beta) > 0;
+}
+
+Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
+            const MediumStack& start, std::vector<PathVertex>* record) {
+    PathState st{r, start};
+    for (int depth = 0; depth < scene.options.max_depth; ++depth) {
+        // two sample dimensions per vertex, consumed whatever the branch
+        VertexSamples u{depth, sampler.get(), sampler.get()};
+        Hit h;
+        bool hit = scene.intersect(st.r, kInf, h, scratch);
+        if (!advance(scene, st, hit, h, u, scratch, record)) break;
+    }
+    return st.L;
 }
 
 }  // namespace lentis

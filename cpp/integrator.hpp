@@ -156,6 +156,29 @@ inline Ray refracted_ray(const Hit& h, Vec3 d, const SurfaceSide& side, double n
 // The media the camera position lies inside, outermost first.
 MediumStack media_at(const Scene& scene, Vec3 p);
 
+// A path between vertices: the ray it follows, the radiance gathered and
+// the throughput so far, and the media it is inside.
+struct PathState {
+    Ray r;
+    MediumStack media;
+    Color L{0, 0, 0}, beta{1, 1, 1};
+};
+
+// The sample dimensions of one vertex (two, consumed whatever the branch)
+// and its depth (vertices before it).
+struct VertexSamples {
+    int depth;
+    double branch, rr;
+};
+
+// One vertex of a path given the closest-hit query's answer (h is read only
+// when hit): absorption up to it, then the escape (the environment, or
+// `env` when the caller has evaluated it), or the roulette at the surface
+// and Russian roulette. False when the path ends there. The one definition
+// of a vertex, for trace() and for the packet tracer (packet.cpp).
+bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const VertexSamples& u,
+             ThreadScratch& scratch, std::vector<PathVertex>* record = nullptr, const Color* env = nullptr);
+
 // Radiance along ray r; `record`, when given, receives the path's vertices.
 Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
             const MediumStack& start, std::vector<PathVertex>* record = nullptr);

@@ -13,6 +13,8 @@
 #include <cstdint>
 #include <limits>
 
+#include "simd.hpp"
+
 // Keeps a large function out of its callers: the shape table's visit
 // (scene.hpp) instantiates every kind's intersect in one switch, and an
 // inlined blob march there made GCC stop inlining the cheap sphere and plane
@@ -88,13 +90,51 @@ using Color = Vec3;
 
 // sin and cos of |x| <= pi/4 by their Taylor series to x^15 and x^16, whose
 // remainders are below 5e-17 there: as accurate as libm, without its range
-// reduction and call (the lens sample needs both for every ray).
-inline void sincos_quarter(double x, double& s, double& c) {
-    double x2 = x * x;
-    s = x * (1 + x2 * (-1.0 / 6 + x2 * (1.0 / 120 + x2 * (-1.0 / 5040 + x2 * (1.0 / 362880 +
+// reduction and call (the lens sample needs both for every ray). T is double
+// or v8d (simd.hpp).
+template <class T>
+inline void sincos_quarter(T x, T& s, T& c) {
+    T x2 = x * x;
+    s = x * (1.0 + x2 * (-1.0 / 6 + x2 * (1.0 / 120 + x2 * (-1.0 / 5040 + x2 * (1.0 / 362880 +
         x2 * (-1.0 / 39916800 + x2 * (1.0 / 6227020800 + x2 * (-1.0 / 1307674368000))))))));
-    c = 1 + x2 * (-0.5 + x2 * (1.0 / 24 + x2 * (-1.0 / 720 + x2 * (1.0 / 40320 + x2 * (-1.0 / 3628800 +
+    c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24 + x2 * (-1.0 / 720 + x2 * (1.0 / 40320 + x2 * (-1.0 / 3628800 +
         x2 * (1.0 / 479001600 + x2 * (-1.0 / 87178291200 + x2 * (1.0 / 20922789888000))))))));
+}
+
+// Lane-generic helpers: the same expressions in double and in v8d
+// (simd.hpp), so that a vector stage computes in each lane exactly what the
+// scalar code computes.
+template <class T> inline T bc(double x);
+template <> inline double bc<double>(double x) { return x; }
+inline double vsel(bool m, double a, double b) { return m ? a : b; }
+inline double vfabs(double x) { return std::fabs(x); }
+inline double vsqrt(double x) { return std::sqrt(x); }
+inline double vmax(double a, double b) { return std::max(a, b); }
+inline double vmin(double a, double b) { return std::min(a, b); }
+inline double vcopysign(double x, double y) { return std::copysign(x, y); }
+inline bool vsignbit(double x) { return std::signbit(x); }
+inline bool visnan(double x) { return std::isnan(x); }
+inline bool visfinite(double x) { return std::isfinite(x); }
+#ifdef LENTIS_VECTOR_EXT
+template <> inline v8d bc<v8d>(double x) { return splat8(x); }
+inline v8d vsel(v8l m, v8d a, v8d b) { return m ? a : b; }
+inline v8d vfabs(v8d x) { return fabs8(x); }
+inline v8d vsqrt(v8d x) { return sqrt8(x); }
+inline v8d vmax(v8d a, v8d b) { return max8(a, b); }
+inline v8d vmin(v8d a, v8d b) { return min8(a, b); }
+inline v8d vcopysign(v8d x, v8d y) { return copysign8(x, y); }
+inline v8l vsignbit(v8d x) { return (v8l)x < 0; }
+inline v8l visnan(v8d x) { return x != x; }
+inline v8l visfinite(v8d x) { return (x - x) == 0.0; }
+#endif
+
+// normalize() of a vector given by components, in place.
+template <class T>
+inline void normalize3(T& x, T& y, T& z) {
+    T l = vsqrt(x * x + y * y + z * z);
+    auto ok = (l > bc<T>(0)) & visfinite(l);
+    T inv = 1.0 / l;
+    x = vsel(ok, inv * x, bc<T>(0)); y = vsel(ok, inv * y, bc<T>(0)); z = vsel(ok, inv * z, bc<T>(0));
 }
 
 // atan2(y, x) within 3e-11 rad of the exact value (libm's takes ~3x as long
@@ -102,25 +142,26 @@ inline void sincos_quarter(double x, double& s, double& c) {
 // [0, 1], then an odd minimax polynomial of degree 23 for atan(a) (fitted by
 // iteratively reweighted least squares; max error 2.2e-11 over [0, 1]).
 // Exact at the axes (atan(0) = 0). Same signs as std::atan2, including
-// atan2(+-0, x < 0) = +-pi; NaN in, NaN out. For finite arguments.
-inline double fast_atan2(double y, double x) {
-    if (std::isnan(x) || std::isnan(y)) return x + y;
-    double ax = std::fabs(x), ay = std::fabs(y);
-    double mx = std::max(ax, ay), mn = std::min(ax, ay);
-    double a = mx > 0 ? mn / mx : 0.0;
-    double s = a * a, s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
+// atan2(+-0, x < 0) = +-pi; NaN in, NaN out. For finite arguments; T is
+// double or v8d (lane by lane the same values).
+template <class T>
+inline T fast_atan2(T y, T x) {
+    T ax = vfabs(x), ay = vfabs(y);
+    T mx = vmax(ax, ay), mn = vmin(ax, ay);
+    T a = vsel(mx > bc<T>(0), mn / mx, bc<T>(0));
+    T s = a * a, s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
     // Estrin's scheme, for instruction-level parallelism
-    double p01 = 0.9999999994271076 + -0.33333327022293785 * s;
-    double p23 = 0.19999793165829977 + -0.14282547613269969 * s;
-    double p45 = 0.11083648964910041 + -0.089410368819020231 * s;
-    double p67 = 0.071428778230106196 + -0.052511398989455824 * s;
-    double p89 = 0.032229227149516967 + -0.014718980360368443 * s;
-    double pab = 0.004292787542162578 + -0.00058755575646245867 * s;
-    double q0 = p01 + p23 * s2, q1 = p45 + p67 * s2, q2 = p89 + pab * s2;
-    double r = a * ((q0 + q1 * s4) + q2 * s8);
-    if (ay > ax) r = 0.5 * kPi - r;
-    if (std::signbit(x)) r = kPi - r;
-    return std::copysign(r, y);
+    T p01 = 0.9999999994271076 + -0.33333327022293785 * s;
+    T p23 = 0.19999793165829977 + -0.14282547613269969 * s;
+    T p45 = 0.11083648964910041 + -0.089410368819020231 * s;
+    T p67 = 0.071428778230106196 + -0.052511398989455824 * s;
+    T p89 = 0.032229227149516967 + -0.014718980360368443 * s;
+    T pab = 0.004292787542162578 + -0.00058755575646245867 * s;
+    T q0 = p01 + p23 * s2, q1 = p45 + p67 * s2, q2 = p89 + pab * s2;
+    T r = a * ((q0 + q1 * s4) + q2 * s8);
+    r = vsel(ay > ax, 0.5 * kPi - r, r);
+    r = vsel(vsignbit(x), kPi - r, r);
+    return vsel(visnan(x) | visnan(y), x + y, vcopysign(r, y));
 }
 
 struct Ray {

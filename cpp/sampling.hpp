@@ -192,19 +192,18 @@ private:
     SobolGroupKey key_;
 };
 
-// Uniform point on the unit disk, concentric map (Shirley and Chiu).
-inline void sample_disk(double u0, double u1, double& x, double& y) {
-    double a = 2 * u0 - 1, b = 2 * u1 - 1;
-    if (a == 0 && b == 0) { x = y = 0; return; }
+// Uniform point on the unit disk, concentric map (Shirley and Chiu). T is
+// double or v8d (simd.hpp): lane by lane the same values.
+template <class T>
+inline void sample_disk(T u0, T u1, T& x, T& y) {
+    T a = 2.0 * u0 - 1.0, b = 2.0 * u1 - 1.0;
     // angle phi = (pi/4)(b/a), or pi/2 - (pi/4)(a/b) with cos and sin swapped
-    double s, c;
-    if (std::fabs(a) > std::fabs(b)) {
-        sincos_quarter((kPi / 4) * (b / a), s, c);
-        x = a * c; y = a * s;
-    } else {
-        sincos_quarter((kPi / 4) * (a / b), s, c);
-        x = b * s; y = b * c;
-    }
+    auto wide = vfabs(a) > vfabs(b);
+    T s, c;
+    sincos_quarter((kPi / 4) * vsel(wide, b / a, a / b), s, c);
+    auto centre = (a == bc<T>(0)) & (b == bc<T>(0));
+    x = vsel(centre, bc<T>(0), vsel(wide, a * c, b * s));
+    y = vsel(centre, bc<T>(0), vsel(wide, a * s, b * c));
 }
 
 // Uniform point in the regular polygon with `blades` vertices on the unit

@@ -10,6 +10,12 @@
 // extensions those loops run scalar.
 #pragma once
 
+#include <cstring>
+
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
+
 namespace lentis {
 
 #if defined(__GNUC__) || defined(__clang__)
@@ -26,6 +32,46 @@ inline v8d splat8(double x) { return v8d{x, x, x, x, x, x, x, x}; }
 // the lanes' sum, in a fixed tree
 inline double hsum(v8d v) {
     return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]));
+}
+
+// Lane masks: a comparison of two v8d gives all ones (true) or zero per
+// lane, and m ? a : b selects lane by lane. Each helper below gives in every
+// lane exactly what its scalar namesake gives.
+typedef decltype(v8d{} < v8d{}) v8l;  // 64-bit integer lanes (GCC's choice of type)
+
+inline v8d sqrt8(v8d x) {
+#if defined(__AVX512F__)
+    return (v8d)_mm512_sqrt_pd((__m512d)x);
+#elif defined(__AVX__)
+    __m256d h[2];
+    std::memcpy(h, &x, sizeof x);
+    h[0] = _mm256_sqrt_pd(h[0]); h[1] = _mm256_sqrt_pd(h[1]);
+    std::memcpy(&x, h, sizeof x);
+    return x;
+#elif defined(__SSE2__)
+    __m128d h[4];
+    std::memcpy(h, &x, sizeof x);
+    for (auto& q : h) q = _mm_sqrt_pd(q);
+    std::memcpy(&x, h, sizeof x);
+    return x;
+#else
+    for (int i = 0; i < kLanes; ++i) x[i] = __builtin_sqrt(x[i]);
+    return x;
+#endif
+}
+inline v8d fabs8(v8d x) { return (v8d)((v8l)x & ~(v8l)splat8(-0.0)); }
+// std::copysign(x, y)
+inline v8d copysign8(v8d x, v8d y) {
+    const v8l sign = (v8l)splat8(-0.0);
+    return (v8d)(((v8l)x & ~sign) | ((v8l)y & sign));
+}
+// std::max(a, b) and std::min(a, b) (their order, NaN and signed zeros)
+inline v8d max8(v8d a, v8d b) { return a < b ? b : a; }
+inline v8d min8(v8d a, v8d b) { return b < a ? b : a; }
+// fast_floor (math.hpp) for |x| < 2^52
+inline v8d floor8_small(v8d x) {
+    v8d t = __builtin_convertvector(__builtin_convertvector(x, v8l), v8d);
+    return t > x ? t - 1.0 : t;
 }
 #endif
 
