@@ -11,33 +11,41 @@ find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 
-# One extension module, for the baseline instruction set of the target (SSE2
-# on x86-64): no -march=native, so a build runs on any CPU of its
-# architecture. Per-ISA modules (x86-64-v3, x86-64-v4) chosen at import were
-# built and measured at commit 874c442: 0.92-0.98x the baseline's speed on
-# this scalar kernel (benchmarks/results/isa.md), so they wait for code that
-# uses the width. -ffp-contract=off: the compiler fuses no a*b+c on its own,
-# so a build for another -march computes the same bits.
-pybind11_add_module(_core
-  cpp/bindings.cpp
-  cpp/aovs.cpp
-  cpp/integrator.cpp
-  cpp/queries.cpp
-  cpp/render.cpp)
-target_include_directories(_core PRIVATE cpp)
-target_link_libraries(_core PRIVATE Threads::Threads)
-if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  # -O3 for the kernel; no -ffast-math: the optics tests need IEEE semantics
-  # (inf distances, exact Fresnel at ior 1, NaN checks). -Wno-psabi: the
-  # fixed-width vectors of simd.hpp never cross a function boundary of the module.
-  target_compile_options(_core PRIVATE -O3 -Wall -Wextra -Wno-psabi -ffp-contract=off)
-endif()
+# One extension module per instruction set, all from the same sources: the
+# baseline `_core` (SSE2 on x86-64, the only one elsewhere) and, on x86-64,
+# `_core_avx2` (x86-64-v3: AVX2, FMA) and `_core_avx512` (x86-64-v4:
+# AVX-512 F/BW/DQ/VL). lentis._native picks the widest the CPU runs at
+# import time, so one build runs on any x86-64 CPU with no -march=native.
+# The wider modules trace eligible scenes in packets (cpp/packet.hpp); the
+# baseline, where packets measured no faster, one path at a time.
+# -ffp-contract=off everywhere: no module fuses a*b+c on its own, so all of
+# them compute bit-identical images (tests/test_build.py).
+set(LENTIS_SOURCES cpp/bindings.cpp cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cpp cpp/render.cpp)
 option(LENTIS_SANITIZE "Build with address and undefined-behaviour sanitisers" OFF)
-if(LENTIS_SANITIZE)
-  target_compile_options(_core PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
-  target_link_options(_core PRIVATE -fsanitize=address,undefined)
+function(lentis_module name isa)
+  pybind11_add_module(${name} ${LENTIS_SOURCES})
+  target_include_directories(${name} PRIVATE cpp)
+  target_link_libraries(${name} PRIVATE Threads::Threads)
+  target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name} LENTIS_ISA="${isa}")
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    # -O3 for the kernel; no -ffast-math: the optics tests need IEEE semantics
+    # (inf distances, exact Fresnel at ior 1, NaN checks). -Wno-psabi: the
+    # fixed-width vectors of simd.hpp change no interface that leaves a module.
+    target_compile_options(${name} PRIVATE -O3 -Wall -Wextra -Wno-psabi -ffp-contract=off ${ARGN})
+  endif()
+  if(LENTIS_SANITIZE)
+    target_compile_options(${name} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    target_link_options(${name} PRIVATE -fsanitize=address,undefined)
+  endif()
+  install(TARGETS ${name} LIBRARY DESTINATION lentis)
+endfunction()
+
+lentis_module(_core baseline)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang"
+   AND NOT LENTIS_SANITIZE)
+  lentis_module(_core_avx2 avx2 -march=x86-64-v3 -mtune=generic)
+  lentis_module(_core_avx512 avx512 -march=x86-64-v4 -mtune=generic)
 endif()
 
-install(TARGETS _core LIBRARY DESTINATION lentis)
 # the bundled scenes, so that `lentis render` works from any directory
 install(DIRECTORY scenes/ DESTINATION lentis/data FILES_MATCHING PATTERN "*.toml" PATTERN "*.txt")

@@ -25,7 +25,7 @@ ROOT = HERE.parent
 RESULTS = HERE / "results"
 sys.path.insert(0, str(ROOT))
 
-PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare", "denoise")
+PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare", "denoise", "isa")
 
 
 def run_parts(parts) -> None:
@@ -185,7 +185,8 @@ def report() -> None:
             L.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['relative_to_1']:.1f} | {r['hit_fraction']:.2f} |")
         L.append("")
     for name, title in (("depth_bias", "Bias of the path-depth cap"), ("baseline", "This kernel against commit 00db765"),
-                        ("mitsuba", "Mitsuba 3 comparison"), ("denoise", "Denoising")):
+                        ("mitsuba", "Mitsuba 3 comparison"), ("denoise", "Denoising"),
+                        ("isa", "Kernel modules per instruction set")):
         md = RESULTS / f"{name}.md"
         if md.exists():
             text = md.read_text().strip().splitlines()

@@ -1,4 +1,6 @@
-// bindings.cpp - the pybind11 module lentis._core.
+// bindings.cpp - the pybind11 module lentis._core (and, built from the same
+// sources for wider instruction sets, _core_avx2 and _core_avx512; see
+// CMakeLists.txt and lentis/_native.py).
 //
 // Python (lentis.scene) validates every field and builds a _core.Scene
 // through the add_* calls below; these re-check what crosses the boundary
@@ -133,9 +135,9 @@ std::string compiler_name() {
 #endif
 }
 
-// The x86-64 vector extensions of this CPU, for lt.build_info(). GCC's and
-// Clang's __builtin_cpu_supports check the OS's XSAVE state for AVX and
-// AVX-512 too.
+// What lentis._native needs to pick a module: the x86-64-v3 (AVX2 module)
+// and x86-64-v4 (AVX-512 module) feature sets. GCC's and Clang's
+// __builtin_cpu_supports check the OS's XSAVE state for AVX and AVX-512 too.
 py::dict cpu_features() {
     py::dict f;
 #if (defined(__x86_64__) || defined(_M_X64)) && (defined(__GNUC__) || defined(__clang__))
@@ -177,9 +179,18 @@ py::list compiled_extensions() {
 
 }  // namespace
 
-PYBIND11_MODULE(_core, m) {
+#ifndef LENTIS_MODULE
+#define LENTIS_MODULE _core
+#define LENTIS_ISA "baseline"
+#endif
+
+PYBIND11_MODULE(LENTIS_MODULE, m) {
     m.doc() = "lentis ray-tracing kernel";
-    py::register_exception<RenderCancelled>(m, "RenderCancelled", PyExc_RuntimeError);
+    // Every type is module-local: the per-ISA modules register the same C++
+    // types and may be loaded side by side (tests compare them).
+    py::register_local_exception<RenderCancelled>(m, "RenderCancelled", PyExc_RuntimeError);
+    m.attr("ISA") = LENTIS_ISA;
+    m.attr("PACKETS") = packets_built();
     m.attr("COMPILER") = compiler_name();
     m.attr("VECTOR_EXTENSIONS") = compiled_extensions();
     m.def("cpu_features", &cpu_features,
@@ -216,20 +227,23 @@ PYBIND11_MODULE(_core, m) {
 
     m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 
-    py::enum_<Projection>(m, "Projection")
+    py::enum_<Projection>(m, "Projection", py::module_local())
         .value("perspective", Projection::Perspective).value("orthographic", Projection::Orthographic);
-    py::enum_<FocusSurface>(m, "FocusSurface")
+    py::enum_<FocusSurface>(m, "FocusSurface", py::module_local())
         .value("plane", FocusSurface::Plane).value("sphere", FocusSurface::Sphere);
-    py::enum_<BlobMethod>(m, "BlobMethod").value("zones", BlobMethod::Zones).value("exact", BlobMethod::Exact);
-    py::enum_<SamplerKind>(m, "SamplerKind").value("sobol", SamplerKind::Sobol).value("random", SamplerKind::Random);
-    py::enum_<ShadowMode>(m, "ShadowMode")
+    py::enum_<BlobMethod>(m, "BlobMethod", py::module_local()).value("zones", BlobMethod::Zones).value("exact", BlobMethod::Exact);
+    py::enum_<SamplerKind>(m, "SamplerKind", py::module_local()).value("sobol", SamplerKind::Sobol).value("random", SamplerKind::Random);
+    py::enum_<ShadowMode>(m, "ShadowMode", py::module_local())
         .value("opaque", ShadowMode::Opaque).value("transmissive", ShadowMode::Transmissive);
-    py::enum_<TextureKind>(m, "TextureKind")
+    py::enum_<TextureKind>(m, "TextureKind", py::module_local())
         .value("none", TextureKind::None).value("turbulence", TextureKind::Turbulence)
         .value("marble", TextureKind::Marble);
 
-    py::class_<Scene>(m, "Scene")
+    py::class_<Scene>(m, "Scene", py::module_local())
         .def(py::init<>())
+        .def_property("packets", [](const Scene& s) { return s.options.packets; },
+                      [](Scene& s, bool on) { s.options.packets = on; },
+                      "Trace eligible scenes' camera paths in packets (packet.hpp); the same image either way.")
         .def("set_camera", [](Scene& s, A3 pos, A3 fwd, A3 right, A3 up, int w, int h, Projection projection,
                               double tan_half_fov, double ortho_width, double aperture, double aperture_ratio,
                               double focus_distance, FocusSurface focus_surface, int blades, double blade_rotation) {
@@ -370,7 +384,9 @@ PYBIND11_MODULE(_core, m) {
             st.threads = std::max(1, threads);
             st.active = bufs.active; st.accum_even = bufs.even_data;
             RenderJob job(s, accum.mutable_data(), st);
-            return run_job(job, progress);
+            py::dict out = run_job(job, progress);
+            out["packets"] = job.packets();
+            return out;
         }, py::arg("accum"), py::kw_only(), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
            py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),
            py::arg("accum_even") = py::none())

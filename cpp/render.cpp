@@ -2,6 +2,10 @@
 
 #include <chrono>
 
+#ifdef LENTIS_VECTOR_EXT
+static_assert(lentis::RenderJob::kBatchLanes == lentis::kLanes, "a pixel's batch of samples is one packet");
+#endif
+
 namespace lentis {
 
 TiledJob::TiledJob(int width, int height, int threads)
@@ -62,13 +66,29 @@ RenderJob::RenderJob(const Scene& scene, double* accum, PassSettings settings)
     : TiledJob(scene.camera.width, scene.camera.height, settings.threads), scene_(scene), accum_(accum),
       st_(settings) {
     camera_media_ = media_at(scene_, scene_.camera.position);
+    lens_ = scene_.camera.uses_lens();
+    packets_ = scene_.options.packets && packet_eligible(scene_);
+}
+
+// The radiance of samples [s0, s0 + n) of a pixel, n <= kLanes, in sample order.
+void RenderJob::samples(int x, int y, uint32_t s0, int n, PixelKeys& keys, ThreadScratch& scratch,
+                        Color* out) const {
+    const Camera& cam = scene_.camera;
+    const uint64_t pixel = uint64_t(y) * cam.width + x;
+    if (packets_) {
+        trace_packet(scene_, x, y, s0, n, st_.seed, keys, scratch, camera_media_, out);
+        return;
+    }
+    for (int l = 0; l < n; ++l) {
+        Sampler sampler(scene_.options.sampler, st_.seed, pixel, s0 + l, &keys);
+        Ray ray = camera_ray(cam, lens_, x, y, sampler);
+        out[l] = trace(scene_, ray, sampler, scratch, camera_media_);
+    }
 }
 
 void RenderJob::work(ThreadScratch& scratch) {
     PixelKeys keys;
-    const Camera& cam = scene_.camera;
-    const bool lens = cam.uses_lens();
-    const int W = cam.width;
+    const int W = scene_.camera.width;
     int x0, y0, x1, y1;
     while (next_tile(x0, y0, x1, y1)) {
         for (int y = y0; y < y1 && !cancelled(); ++y) {
@@ -77,19 +97,21 @@ void RenderJob::work(ThreadScratch& scratch) {
                 if (st_.active && !st_.active[pixel]) continue;
                 Color sum{0, 0, 0}, even{0, 0, 0};
                 keys.reset(st_.seed, pixel);
-                for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
+                for (uint32_t s0 = st_.sample_begin; s0 < st_.sample_end; s0 += kBatch) {
                     // a cancelled pass is discarded whole, so stop mid-pixel
-                    if (((s - st_.sample_begin) & 63) == 63 && cancelled()) break;
-                    Sampler sampler(scene_.options.sampler, st_.seed, pixel, s, &keys);
-                    Ray ray = camera_ray(cam, lens, x, y, sampler);
-                    Color c = trace(scene_, ray, sampler, scratch, camera_media_);
-                    if (!is_finite(c) || c.x < 0 || c.y < 0 || c.z < 0) {
-                        // never expected; counted so that tests can assert none
-                        nonfinite_.fetch_add(1);
-                        continue;
+                    if (s0 > st_.sample_begin && ((s0 - st_.sample_begin) & 63) == 0 && cancelled()) break;
+                    const int n = int(std::min<uint32_t>(kBatch, st_.sample_end - s0));
+                    Color c[kBatch];
+                    samples(x, y, s0, n, keys, scratch, c);
+                    for (int l = 0; l < n; ++l) {
+                        if (!is_finite(c[l]) || c[l].x < 0 || c[l].y < 0 || c[l].z < 0) {
+                            // never expected; counted so that tests can assert none
+                            nonfinite_.fetch_add(1);
+                            continue;
+                        }
+                        sum += c[l];
+                        if (((s0 + l) & 1) == 0) even += c[l];
                     }
-                    sum += c;
-                    if ((s & 1) == 0) even += c;
                 }
                 double* a = accum_ + pixel * 3;
                 a[0] += sum.x; a[1] += sum.y; a[2] += sum.z;

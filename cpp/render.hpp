@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "integrator.hpp"
+#include "packet.hpp"
 
 namespace lentis {
 
@@ -90,13 +91,20 @@ class RenderJob : public TiledJob {
 public:
     RenderJob(const Scene& scene, double* accum, PassSettings settings);
     ~RenderJob() override { stop(); }
+    // whether the pass traces packets of samples (packet.hpp) or one path at a time
+    bool packets() const { return packets_; }
+    static constexpr int kBatchLanes = 8;
 
 private:
+    // samples a pixel's paths this many at a time (the packet's lanes)
+    static constexpr int kBatch = kBatchLanes;
     void work(ThreadScratch& scratch) override;
+    void samples(int x, int y, uint32_t s0, int n, PixelKeys& keys, ThreadScratch& scratch, Color* out) const;
     const Scene& scene_;
     double* accum_;
     PassSettings st_;
     MediumStack camera_media_;
+    bool lens_ = false, packets_ = false;
 };
 
 }  // namespace lentis

@@ -1,29 +1,88 @@
-"""What the build is for: lt.build_info() and the portable-build promise."""
+"""One build, one kernel module per instruction set (lentis._native).
 
+The modules compile the same sources for SSE2, x86-64-v3 (AVX2) and
+x86-64-v4 (AVX-512) with no fused multiply-add formed by the compiler, so
+each must give the same bits, packets or not; the widest one the CPU runs is
+chosen at import unless LENTIS_ISA forces one.
+"""
+
+import os
 import platform
+import subprocess
+import sys
 
+import numpy as np
 import pytest
 
 import lentis as lt
+from lentis import _native
+from lentis.generators import random_blob
+
+from conftest import SANITIZED
+
+RUNNABLE = [isa for isa in _native.isas_built() if isa in _native.isas_supported()]
+SCENES = os.path.join(os.path.dirname(__file__), "..", "scenes")
 
 
-def test_build_info_describes_the_kernel_that_runs():
+def _scenes():
+    cm4 = lt.load_scene(os.path.join(SCENES, "codermind4.toml")).replace(width=40, height=30)
+    glass = lt.load_scene(os.path.join(SCENES, "glass.toml")).replace(width=40, height=30)
+    blob = lt.Scene(width=24, height=16, objects=[random_blob(40, seed=3, method="exact", spacing=1.5),
+                                                  lt.Plane(point=(0, -3, 0), normal=(0, 1, 0))],
+                    environment=lt.Environment.constant(0.3))
+    # glass without its fifth sphere: few enough objects for packets
+    return {"codermind4": cm4, "exact blob": blob, "glass": glass.replace(objects=glass.objects[:5])}
+
+
+@pytest.mark.parametrize("isa", RUNNABLE)
+def test_every_instruction_set_renders_the_same_bits(isa, monkeypatch):
+    R = sys.modules["lentis.render"]  # the module (lt.render is the function)
+    reference = {k: lt.render(s, spp=9, threads=2, progress=False) for k, s in _scenes().items()}
+    monkeypatch.setattr(R, "_core", _native.load(isa))
+    for name, scene in _scenes().items():
+        img = lt.render(scene, spp=9, threads=2, progress=False)
+        assert img.tobytes() == reference[name].tobytes(), f"{isa} differs from {_native.ISA} on {name}"
+        assert np.isfinite(img).all() and img.max() > 0
+
+
+def test_build_info_names_the_module_that_runs():
     info = lt.build_info()
-    _, stats = lt.render(lt.Scene(width=2, height=2), spp=1, progress=False, return_stats=True)
-    assert info["kernel"] == stats["kernel"] == "scalar"
-    assert info["precision"] == ["double"]
-    assert info["version"] == lt.__version__
-    assert isinstance(info["cpu"], str) and info["cpu"]
-    assert info["compiler"].split()[0] in ("gcc", "clang", "unknown")
+    assert info["isa"] == _native.ISA and info["version"] == lt.__version__
+    assert info["isa"] in info["isas_built"] and info["isa"] in info["isas_supported"]
+    assert info["isas_built"][0] == "baseline" and info["precision"] == ["double"]
+    assert info["kernel"] == ("packet" if info["isa"] != "baseline" else "scalar")
+    if platform.machine().lower() in ("x86_64", "amd64") and not SANITIZED:
+        # the build's promise on x86-64: all three (the sanitised build of
+        # tools/sanitize.sh has the baseline only), and baseline SSE2 always runs
+        assert info["isas_built"] == ["baseline", "avx2", "avx512"]
+        assert info["cpu_features"]["sse2"] is True
+        assert info["isa"] == info["isas_supported"][-1] or info["forced"]
+        assert ("avx512f" in info["vector_extensions"]) == (info["isa"] == "avx512")
 
 
-def test_an_x86_64_build_runs_on_any_x86_64_cpu():
-    # compiled for SSE2 only (no -march=native), whatever CPU built it
-    if platform.machine().lower() not in ("x86_64", "amd64"):
-        pytest.skip("the SSE2 baseline is x86-64's")
-    info = lt.build_info()
-    assert info["vector_extensions"] == ["sse2"]
-    assert info["cpu_features"]["sse2"] is True
-    # the features are read from the CPU, not assumed: AVX-512 implies AVX2
-    f = info["cpu_features"]
-    assert not f["avx512f"] or (f["avx2"] and f["avx"])
+def test_render_stats_say_how_the_paths_were_traced():
+    few = lt.Scene(width=4, height=3, objects=[lt.Sphere(center=(0, 0, 0), radius=1.0)])
+    many = few.replace(objects=[lt.Sphere(center=(i, 0, 0), radius=0.3) for i in range(6)])
+    packets = lt.build_info()["kernel"] == "packet"
+    assert lt.render(few, spp=8, progress=False, return_stats=True)[1]["kernel"] == ("packet" if packets else "scalar")
+    # more objects than are tested without the object tree: one path at a time
+    assert lt.render(many, spp=8, progress=False, return_stats=True)[1]["kernel"] == "scalar"
+
+
+def _import_with(isa):
+    env = dict(os.environ, LENTIS_ISA=isa)
+    code = "import lentis as lt, json; print(json.dumps(lt.build_info()))"
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+
+
+def test_lentis_isa_forces_a_module():
+    out = _import_with("baseline")
+    assert out.returncode == 0, out.stderr
+    assert '"isa": "baseline"' in out.stdout and '"forced": true' in out.stdout
+    assert '"kernel": "scalar"' in out.stdout
+
+
+def test_a_bad_lentis_isa_is_a_clear_error():
+    out = _import_with("avx1024")
+    assert out.returncode != 0
+    assert "ValueError: LENTIS_ISA='avx1024': must be one of auto, baseline, avx2, avx512" in out.stderr

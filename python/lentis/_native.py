@@ -1,19 +1,73 @@
-"""What the kernel module is built for, and what the CPU it runs on has.
+"""The kernel module this CPU runs: one build, one module per instruction set.
 
-The kernel is built once, for the baseline instruction set of its target
-(SSE2 on x86-64; no -march=native), so one build runs on any CPU of its
-architecture. It traces one scalar double-precision path at a time.
+The build compiles the same C++ sources into ``_core`` (baseline: SSE2 on
+x86-64, the only module on other architectures), ``_core_avx2`` (x86-64-v3:
+AVX2 and FMA) and ``_core_avx512`` (x86-64-v4: AVX-512 F/BW/DQ/VL). At import
+the widest module that this CPU (and its operating system) supports is
+chosen; ``LENTIS_ISA=baseline|avx2|avx512`` forces one, ``auto`` (or unset)
+chooses. All modules compute bit-identical images (no fused multiply-add is
+formed by the compiler), so the choice changes speed only: the wider modules
+trace the camera paths of eligible scenes in packets of eight
+(cpp/packet.hpp), the baseline one path at a time.
 """
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
+import os
 import platform
-from typing import Any, Dict
+from typing import Any, Dict, List
 
-from . import _core
+from . import _core as _baseline
 
-#: how the kernel traces (reported by build_info and in render stats)
-KERNEL = "scalar"
+#: instruction sets, narrowest first: (name, module, CPU features it needs)
+ISAS = (
+    ("baseline", "_core", ()),
+    ("avx2", "_core_avx2", ("avx", "avx2", "fma", "bmi2")),
+    ("avx512", "_core_avx512", ("avx", "avx2", "fma", "bmi2", "avx512f", "avx512bw", "avx512dq", "avx512vl")),
+)
+ENV_VAR = "LENTIS_ISA"
+
+
+def _built(module: str) -> bool:
+    return module == "_core" or importlib.util.find_spec(f"{__package__}.{module}") is not None
+
+
+def isas_built() -> List[str]:
+    """The instruction sets this build has a module for."""
+    return [name for name, module, _ in ISAS if _built(module)]
+
+
+def isas_supported() -> List[str]:
+    """The instruction sets this CPU can run (built or not)."""
+    have = _baseline.cpu_features()
+    return [name for name, _, needs in ISAS if all(have.get(f, False) for f in needs)]
+
+
+def _choose() -> str:
+    want = os.environ.get(ENV_VAR, "auto").strip().lower() or "auto"
+    names = [n for n, _, _ in ISAS]
+    if want not in names + ["auto"]:
+        raise ValueError(f"{ENV_VAR}={want!r}: must be one of auto, {', '.join(names)}")
+    built, runs = isas_built(), isas_supported()
+    if want == "auto":
+        return [n for n in names if n in built and n in runs][-1]
+    if want not in built:
+        raise ValueError(f"{ENV_VAR}={want!r}: this build has no {want} module (built: {', '.join(built)})")
+    if want not in runs:
+        raise ValueError(f"{ENV_VAR}={want!r}: this CPU cannot run it (supported: {', '.join(runs)})")
+    return want
+
+
+def load(isa: str) -> Any:
+    """The kernel module of instruction set `isa` (for tests that compare them)."""
+    module = dict((n, m) for n, m, _ in ISAS)[isa]
+    return importlib.import_module(f"{__package__}.{module}")
+
+
+ISA = _choose()
+core = load(ISA)
 
 
 def _cpu_name() -> str:
@@ -28,23 +82,29 @@ def _cpu_name() -> str:
 
 
 def build_info() -> Dict[str, Any]:
-    """Which kernel runs here.
+    """Which kernel runs here, and what it could have been.
 
-    Keys: ``version``; ``kernel`` (how it traces: "scalar", one path at a
-    time); ``precision`` (the precisions it computes in: ["double"]);
-    ``vector_extensions`` (what the module was compiled to use, e.g.
-    ["sse2"]); ``cpu`` (the CPU's name), ``machine``, ``cpu_features``
-    ({extension: bool} of this CPU and operating system, on x86-64);
-    ``compiler``.
+    Keys: ``isa`` (the module in use: "baseline", "avx2" or "avx512");
+    ``kernel`` ("packet": eligible scenes are traced in packets of eight
+    paths, the rest one path at a time; "scalar": one path at a time);
+    ``precision`` (the precisions the kernel computes in: ["double"]);
+    ``isas_built``; ``isas_supported`` (by this CPU); ``forced`` (whether
+    LENTIS_ISA chose the module); ``vector_extensions`` (what the module
+    was compiled to use); ``cpu`` (its name), ``machine``, ``cpu_features``
+    ({extension: bool}); ``compiler``; ``version``.
     """
     from . import __version__
     return {
         "version": __version__,
-        "kernel": KERNEL,
+        "isa": ISA,
+        "kernel": "packet" if core.PACKETS else "scalar",
         "precision": ["double"],
-        "vector_extensions": list(_core.VECTOR_EXTENSIONS),
+        "isas_built": isas_built(),
+        "isas_supported": isas_supported(),
+        "forced": os.environ.get(ENV_VAR, "auto").strip().lower() not in ("", "auto"),
+        "vector_extensions": list(core.VECTOR_EXTENSIONS),
         "cpu": _cpu_name(),
         "machine": platform.machine(),
-        "cpu_features": dict(_core.cpu_features()),
-        "compiler": _core.COMPILER,
+        "cpu_features": dict(_baseline.cpu_features()),
+        "compiler": core.COMPILER,
     }

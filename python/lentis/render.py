@@ -21,8 +21,7 @@ from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from . import _core
-from ._native import KERNEL
+from ._native import core as _core
 from . import _validate as v
 from ._progress import TileProgress
 from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
@@ -142,6 +141,10 @@ class Renderer:
         Rays (camera, secondary or shadow) that an exact blob gave up on at
         its iteration cap and treated as misses (never expected either; a
         RuntimeWarning says so when it happens).
+    kernel : str
+        How the last pass traced its camera paths: "packet" (eight paths of
+        a pixel in lockstep, cpp/packet.hpp) or "scalar" (one at a time);
+        the same image either way.
 
     Examples
     --------
@@ -182,6 +185,7 @@ class Renderer:
         self.seconds = 0.0
         self.nonfinite = 0
         self.unresolved = 0
+        self.kernel = "scalar"  # how the last pass traced its camera paths ("packet" or "scalar")
         # the kernel's AOV sums (cpp/aovs.hpp), when any pass or jitter=False asks for them
         self._aov = np.zeros(shape[:2] + (_CHANNELS,), dtype=np.float64) if with_aovs else None
 
@@ -236,6 +240,7 @@ class Renderer:
                                                        seed=self.seed, threads=self.threads, jitter=self.jitter,
                                                        first_normal="normal" in self.aov_names, progress=cb, active=active, accum_even=even)
                 self.nonfinite += int(stats["nonfinite"])
+                self.kernel = "packet" if stats.get("packets") else "scalar"
                 if stats["unresolved"]:
                     self.unresolved += int(stats["unresolved"])
                     warnings.warn(f"{stats['unresolved']} rays reached the exact blob's iteration cap and "
@@ -428,7 +433,7 @@ def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: An
         r.adapt(tolerance, spp, min_spp=min(min_spp, spp), progress=progress)
     stats = {"spp": r.pixel_spp.copy(), "error": r.error(), "seconds": r.seconds,
              "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite,
-             "unresolved": r.unresolved, "kernel": KERNEL}
+             "unresolved": r.unresolved, "kernel": r.kernel}
     image, noisy = r.image, None
     if denoise:
         t0 = time.perf_counter()
@@ -466,8 +471,9 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
     return_stats : bool
         Also return a dict with ``spp`` (per-pixel sample counts, (H, W)),
         ``error`` (the per-pixel error estimate), ``seconds``, ``nonfinite``,
-        ``unresolved`` (see :class:`Renderer`), ``kernel`` (the path that
-        ran, as :func:`lentis.build_info` names it) and
+        ``unresolved`` (see :class:`Renderer`), ``kernel`` ("packet" when
+        the camera paths were traced in packets of eight, else "scalar";
+        :func:`lentis.build_info`) and
         ``samples_per_second`` (and ``denoise_seconds`` when denoised).
     denoise : bool or {"preview", "final"}
         Denoise the result with Open Image Denoise (:func:`lentis.denoise`,

@@ -1,0 +1,108 @@
+"""The kernel modules per instruction set against each other, in one run.
+
+Each module the CPU runs (lentis._native: baseline SSE2, AVX2, AVX-512)
+renders the Mitsuba comparison's scenes A and A2 (a glass sphere in a
+lat-long environment, pinhole and thin lens: packets in the wider modules),
+the bundled scenes (codermind4, dof, glass and blobs: one path at a time, too
+many objects or blobs for packets) and casts rays at the same-shape
+exact-blob cloud of blob_scaling, in its own Python process (LENTIS_ISA),
+alternating modules for `--rounds` rounds and keeping the least CPU time of
+each (one thread, so the other core's load matters little). Images are
+hashed: all modules must give the same bits.
+
+    python -m benchmarks.isa [--rounds 3]
+
+Writes ``benchmarks/results/isa.md`` and ``isa.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from datetime import date
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = Path(__file__).parent / "results"
+
+PROBE = r"""
+import hashlib, json, sys, time
+import numpy as np
+import lentis as lt
+sys.path.insert(0, sys.argv[1])
+from benchmarks.blob_scaling import cloud_rays
+from lentis.generators import random_cloud
+from lentis.render import build_core_scene
+from benchmarks.mitsuba_compare import lentis_scene
+out = {"isa": lt.build_info()["isa"], "rows": {}}
+def cpu(f):
+    f(); t0 = time.process_time(); r = f(); return time.process_time() - t0, r
+scenes = [(n, lentis_scene(n, 160, 120)) for n in ("A", "A2")]
+scenes += [(n, lt.load_scene(f"{sys.argv[1]}/scenes/{n}.toml").replace(width=160, height=120))
+           for n in ("codermind4", "dof", "glass", "blobs")]
+for name, sc in scenes:
+    dt, (img, st) = cpu(lambda: lt.render(sc, spp=16, threads=1, progress=False, return_stats=True))
+    out["rows"][name] = {"us_per_sample": dt / (160 * 120 * 16) * 1e6, "kernel": st["kernel"],
+                         "hash": hashlib.sha1(img.tobytes()).hexdigest()[:12]}
+o, d = cloud_rays(1000, 7)
+for n in (100, 1000, 10000):
+    cs = build_core_scene(lt.Scene(objects=[random_cloud(n, seed=1, method="exact").replace(material="default")]))
+    dt, (t, _) = cpu(lambda: cs.intersect_many(o, d))
+    out["rows"][f"exact cloud {n}"] = {"us_per_sample": dt / len(o) * 1e6, "kernel": "rays",
+                                       "hash": hashlib.sha1(np.nan_to_num(t, posinf=-1).tobytes()).hexdigest()[:12]}
+print(json.dumps(out))
+"""
+
+
+def probe(isa: str) -> dict:
+    env = dict(os.environ, LENTIS_ISA=isa)
+    out = subprocess.run([sys.executable, "-c", PROBE, str(ROOT)], env=env, capture_output=True, text=True,
+                         check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(rounds: int = 3) -> dict:
+    from lentis import _native
+    from benchmarks.baseline import cpu_description
+    isas = [i for i in _native.isas_built() if i in _native.isas_supported()]
+    best: dict = {}
+    for _ in range(rounds):
+        for isa in isas:
+            for name, row in probe(isa)["rows"].items():
+                cur = best.setdefault(isa, {}).get(name)
+                if cur is None or row["us_per_sample"] < cur["us_per_sample"]:
+                    best[isa][name] = row
+    cpu = cpu_description()
+    res = {"date": str(date.today()), "cpu": cpu, "rounds": rounds, "isas": isas, "best": best}
+    OUT.mkdir(exist_ok=True)
+    (OUT / "isa.json").write_text(json.dumps(res, indent=1))
+    names = list(best[isas[0]])
+    L = [f"# Kernel modules per instruction set ({res['date']})", "",
+         f"CPU: {cpu['model']} ({', '.join(cpu['vector_extensions'])}); one thread, least CPU time of "
+         f"{rounds} alternating rounds. Scenes: 160x120, 16 spp, µs per sample; exact cloud: 1,000 rays, "
+         "µs per ray.", "",
+         "| scene | " + " | ".join(isas) + " | " + " | ".join(f"{i} / baseline" for i in isas[1:])
+         + " | traced as (" + ", ".join(isas) + ") | same bits |",
+         "|---|" + "---:|" * (2 * len(isas) - 1) + "---|---|"]
+    for n in names:
+        t = [best[i][n]["us_per_sample"] for i in isas]
+        same = len({best[i][n]["hash"] for i in isas}) == 1
+        L.append(f"| {n} | " + " | ".join(f"{x:.3f}" for x in t) + " | "
+                 + " | ".join(f"{t[0] / x:.2f}x" for x in t[1:]) + " | "
+                 + ", ".join(best[i][n]["kernel"] for i in isas) + f" | {'yes' if same else 'NO'} |")
+    L += ["", "Speed-ups are baseline time / module time (µs per sample, or per ray for the cloud). \"packet\": "
+          "the camera paths traced eight at a time with the closest hits, camera rays, samples and lat-long "
+          "lookups in vector lanes (cpp/packet.hpp); \"scalar\": one path at a time, where only the eight-lane "
+          "sums over exact-blob sources are vector code, so the wider modules gain little there."]
+    (OUT / "isa.md").write_text("\n".join(L) + "\n")
+    print("\n".join(L))
+    return res
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    main(ap.parse_args().rounds)

@@ -1,0 +1,216 @@
+#include "packet.hpp"
+
+namespace lentis {
+
+// Packets pay where a vector instruction holds four or more doubles: on
+// scene A (a glass sphere in a lat-long environment) the x86-64-v4 build
+// traces 1.47x as many samples per second with packets as without; the
+// SSE2 build, two doubles per instruction, 0.90-0.99x.
+#if defined(LENTIS_VECTOR_EXT) && defined(__AVX2__)
+#define LENTIS_PACKETS 1
+#endif
+
+#ifdef LENTIS_PACKETS
+
+namespace {
+
+// Sampler::get() of kLanes samplers at once: those of a pixel's
+// consecutive samples s0, s0 + 1, ..., which consume their dimensions in
+// lockstep. The Sobol sampler's group key is the pixel's, the same for every
+// lane; only the shuffled index differs. The random sampler stays per lane.
+class LaneSampler {
+public:
+    LaneSampler(SamplerKind kind, uint64_t seed, uint64_t pixel, uint32_t s0, PixelKeys& keys)
+        : kind_(kind), seed_(seed), pixel_(pixel), keys_(keys) {
+        for (int l = 0; l < kLanes; ++l) index_[l] = s0 + uint32_t(l);
+    }
+
+    v8d get() {
+        const uint32_t dim = dim_++;
+        v8d out;
+        if (kind_ == SamplerKind::Random) {
+            for (int l = 0; l < kLanes; ++l) out[l] = to_unit(hash4(seed_, pixel_, index_[l], dim));
+            return out;
+        }
+        const uint32_t group = dim >> 2, comp = dim & 3;
+        if (group != group_) enter_group(group);
+        const uint32_t scramble = key_.scramble[comp];
+        for (int l = 0; l < kLanes; ++l)
+            out[l] = to_unit32(reverse_bits(owen_hash_reversed(sobol_reversed(shuffled_[l], int(comp)), scramble)));
+        return out;
+    }
+    void skip(uint32_t n) { dim_ += n; }
+
+private:
+    void enter_group(uint32_t group) {
+        key_ = group < PixelKeys::kGroups ? keys_.get(group) : sobol_group_key(seed_, pixel_, group);
+        for (int l = 0; l < kLanes; ++l) shuffled_[l] = owen_scramble(index_[l], key_.shuffle);
+        group_ = group;
+    }
+
+    SamplerKind kind_;
+    uint64_t seed_, pixel_;
+    PixelKeys& keys_;
+    uint32_t index_[kLanes], shuffled_[kLanes];
+    uint32_t dim_ = 0, group_ = 0xffffffffu;
+    SobolGroupKey key_;
+};
+
+// The rays of the lanes, one component per vector.
+struct LaneRays {
+    v8d ox, oy, oz, dx, dy, dz;
+};
+
+// Sphere::intersect(r, 0, tmax) in every lane.
+v8d sphere_distance(const Sphere& s, const LaneRays& r, v8d tmax) {
+    const v8d inf = splat8(kInf), zero = splat8(0);
+    v8d ocx = r.ox - s.center.x, ocy = r.oy - s.center.y, ocz = r.oz - s.center.z;
+    v8d b = ocx * r.dx + ocy * r.dy + ocz * r.dz;
+    v8d px = ocx - b * r.dx, py = ocy - b * r.dy, pz = ocz - b * r.dz;
+    const double rr = s.radius * s.radius;
+    v8d disc = rr - (px * px + py * py + pz * pz);
+    v8d c = (ocx * ocx + ocy * ocy + ocz * ocz) - rr;
+    v8d q = -b - copysign8(sqrt8(disc), b);
+    v8d t0 = q, t1 = q != zero ? c / q : zero;
+    v8l swap = t0 > t1;
+    v8d lo = swap ? t1 : t0, hi = swap ? t0 : t1;
+    v8d t = (lo > zero) & (lo < tmax) ? lo : ((hi > zero) & (hi < tmax) ? hi : inf);
+    return disc < zero ? inf : t;
+}
+
+// Plane::intersect(r, 0, tmax) in every lane.
+v8d plane_distance(const Plane& p, const LaneRays& r, v8d tmax) {
+    const v8d inf = splat8(kInf), zero = splat8(0);
+    const Vec3 n = p.normal;
+    v8d denom = r.dx * n.x + r.dy * n.y + r.dz * n.z;
+    v8d t = ((p.point.x - r.ox) * n.x + (p.point.y - r.oy) * n.y + (p.point.z - r.oz) * n.z) / denom;
+    t = (t > zero) & (t < tmax) ? t : inf;
+    return denom == zero ? inf : t;
+}
+
+// Scene::intersect's choice in every lane (bounded list, then unbounded;
+// a later primitive wins only when strictly nearer): the distance, and the
+// position of the primitive in that order (-1: none).
+void closest_hits(const Scene& scene, const LaneRays& r, v8d& best, v8l& found) {
+    best = splat8(kInf);
+    found = v8l{} - 1;
+    long long order = 0;
+    auto take = [&](v8d t) {
+        v8l nearer = t < best;
+        best = nearer ? t : best;
+        found = nearer ? v8l{} + order : found;
+        ++order;
+    };
+    auto test = [&](PrimRef p) {
+        if (p.kind == ShapeKind::Sphere) take(sphere_distance(scene.shapes.spheres[p.index], r, best));
+        else take(plane_distance(scene.shapes.planes[p.index], r, best));
+    };
+    for (PrimRef p : scene.bounded) test(p);
+    for (PrimRef p : scene.unbounded) test(p);
+}
+
+PrimRef prim_at(const Scene& scene, long long order) {
+    const size_t nb = scene.bounded.size();
+    return size_t(order) < nb ? scene.bounded[order] : scene.unbounded[order - nb];
+}
+
+// camera_ray() of every lane: film dimensions 0-1, lens 2-3.
+LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sampler) {
+    v8d fx = sampler.get(), fy = sampler.get(), lu = {}, lv = {};
+    if (lens) { lu = sampler.get(); lv = sampler.get(); }
+    else sampler.skip(2);
+    const v8d px = double(x) + fx, py = double(y) + fy;
+    LaneRays r;
+    if (cam.projection == Projection::Orthographic || cam.blades >= 3) {
+        for (int l = 0; l < kLanes; ++l) {
+            Ray ray = cam.generate(px[l], py[l], lu[l], lv[l]);
+            r.ox[l] = ray.o.x; r.oy[l] = ray.o.y; r.oz[l] = ray.o.z;
+            r.dx[l] = ray.d.x; r.dy[l] = ray.d.y; r.dz[l] = ray.d.z;
+        }
+        return r;
+    }
+    v8d dx, dy, dz;
+    cam.film_direction(px, py, dx, dy, dz);
+    if (!(cam.aperture > 0)) {
+        normalize3(dx, dy, dz);
+        r.ox = splat8(cam.position.x); r.oy = splat8(cam.position.y); r.oz = splat8(cam.position.z);
+        r.dx = dx; r.dy = dy; r.dz = dz;
+        return r;
+    }
+    v8d lx, ly, o[3], w[3];
+    sample_disk(lu, lv, lx, ly);
+    cam.lens_ray(lx, ly, dx, dy, dz, o, w);
+    r.ox = o[0]; r.oy = o[1]; r.oz = o[2];
+    r.dx = w[0]; r.dy = w[1]; r.dz = w[2];
+    return r;
+}
+
+}  // namespace
+
+bool packets_built() { return true; }
+
+bool packet_eligible(const Scene& scene) {
+    return scene.shapes.blobs.empty() && int(scene.bounded.size()) <= Scene::kDirect;
+}
+
+void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t seed, PixelKeys& keys,
+                  ThreadScratch& scratch, const MediumStack& start, Color* out) {
+    const uint64_t pixel = uint64_t(y) * scene.camera.width + x;
+    LaneSampler sampler(scene.options.sampler, seed, pixel, s0, keys);
+    LaneRays r = camera_rays(scene.camera, scene.camera.uses_lens(), x, y, sampler);
+    PathState st[kLanes];
+    bool alive[kLanes] = {};
+    for (int l = 0; l < kLanes; ++l) {
+        st[l] = PathState{{{r.ox[l], r.oy[l], r.oz[l]}, {r.dx[l], r.dy[l], r.dz[l]}}, start};
+        alive[l] = l < n;
+    }
+    const bool latlong = scene.env.kind == EnvKind::LatLong;
+    int n_alive = n;
+    for (int depth = 0; depth < scene.options.max_depth && n_alive > 0; ++depth) {
+        // two sample dimensions per vertex, drawn for every lane (a lane's
+        // dimensions depend only on the depth)
+        const v8d ub = sampler.get(), ur = sampler.get();
+        if (depth > 0) {
+            for (int l = 0; l < kLanes; ++l) {
+                const Ray& ray = st[l].r;
+                r.ox[l] = ray.o.x; r.oy[l] = ray.o.y; r.oz[l] = ray.o.z;
+                r.dx[l] = ray.d.x; r.dy[l] = ray.d.y; r.dz[l] = ray.d.z;
+            }
+        }
+        v8d best;
+        v8l found;
+        closest_hits(scene, r, best, found);
+        bool escapes = false;
+        for (int l = 0; l < kLanes; ++l) escapes |= alive[l] && found[l] < 0;
+        v8d er = {}, eg = {}, eb = {};
+        if (latlong && escapes) scene.env.eval_latlong8(r.dx, r.dy, r.dz, er, eg, eb);
+        for (int l = 0; l < kLanes; ++l) {
+            if (!alive[l]) continue;
+            Hit h;
+            const bool hit = found[l] >= 0;
+            if (hit) {
+                const PrimRef p = prim_at(scene, found[l]);
+                h.t = best[l];
+                h.kind = p.kind;
+                h.prim = p.index;
+                scene.shapes.visit(p, [&](const auto& shape) { shape.fill(st[l].r, h.t, h); });
+            }
+            const Color env{er[l], eg[l], eb[l]};
+            alive[l] = advance(scene, st[l], hit, h, {depth, ub[l], ur[l]}, scratch, nullptr,
+                               (latlong && !hit) ? &env : nullptr);
+            n_alive -= !alive[l];
+        }
+    }
+    for (int l = 0; l < n; ++l) out[l] = st[l].L;
+}
+
+#else
+
+bool packets_built() { return false; }
+bool packet_eligible(const Scene&) { return false; }
+void trace_packet(const Scene&, int, int, uint32_t, int, uint64_t, PixelKeys&, ThreadScratch&, const MediumStack&,
+                  Color*) {}
+
+#endif
+
+}  // namespace lentis

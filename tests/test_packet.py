@@ -1,0 +1,88 @@
+"""The packet tracer (cpp/packet.hpp) against one path at a time.
+
+Every lane of a packet computes what trace() computes, so the two must give
+the same bits on every scene the packets take: cameras, samplers,
+environments, materials, lights and media.
+"""
+
+import numpy as np
+import pytest
+
+import lentis as lt
+from lentis import build_info
+from lentis.render import build_core_scene
+
+from conftest import gradient_latlong
+
+pytestmark = pytest.mark.skipif(build_info()["kernel"] != "packet",
+                                reason="this module traces one path at a time (baseline ISA)")
+
+GLASS = lt.Material(ior=1.5, reflection=1.0, transmission=1.0)
+TINTED = lt.Material(ior=1.33, reflection=1.0, transmission=1.0, absorption=(0.4, 0.1, 0.0))
+MIRROR = lt.Material(diffuse=(0.1, 0.1, 0.1), reflection=0.7, specular=(0.5, 0.5, 0.5))
+MARBLE = lt.Material(diffuse=(0.9, 0.8, 0.7), diffuse2=(0.2, 0.3, 0.5), texture="marble", bump=0.3)
+CAM = lt.Camera(position=(0, 0.5, -6), look_at=(0, 0, 0), fov=50)
+
+
+def _scene(**kw):
+    base = dict(width=24, height=18, camera=CAM,
+                materials={"glass": GLASS, "tinted": TINTED, "mirror": MIRROR, "marble": MARBLE},
+                objects=[lt.Sphere(center=(-1.2, 0, 0), radius=1.0, material="glass"),
+                         lt.Sphere(center=(1.2, 0, 0.5), radius=0.9, material="mirror"),
+                         lt.Sphere(center=(0, 0, 0), radius=0.4, material="tinted"),
+                         lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="marble")],
+                lights=[lt.PointLight(position=(3, 4, -3), color=(1, 1, 1), intensity=30)],
+                environment=lt.Environment.latlong(gradient_latlong()))
+    base.update(kw)
+    return lt.Scene(**base)
+
+
+CASES = {
+    "pinhole, lat-long": _scene(),
+    "thin lens": _scene(camera=CAM.replace(aperture=0.3, focus_distance=6)),
+    "blades, focus sphere": _scene(camera=CAM.replace(aperture=0.3, blades=5, focus_surface="sphere")),
+    "orthographic": _scene(camera=CAM.replace(projection="orthographic", width=6.0)),
+    "sky, transmissive shadows": _scene(environment=lt.Environment.sky(), shadows="transmissive"),
+    "constant, no lights": _scene(environment=lt.Environment.constant(0.4), lights=[]),
+    "camera inside glass": _scene(camera=CAM.replace(position=(-1.2, 0, 0.2), look_at=(2, 0, 3))),
+    "nested media": _scene(objects=[lt.Sphere(center=(0, 0, 0), radius=1.5, material="glass"),
+                                    lt.Sphere(center=(0, 0, 0), radius=0.7, material="tinted")]),
+}
+
+
+def _pass(scene, packets, sampler="sobol", begin=3, end=22, mask=None):
+    cs = build_core_scene(scene, sampler)
+    cs.packets = packets
+    buf = np.zeros((scene.height, scene.width, 3))
+    even = np.zeros_like(buf)
+    stats = cs.render_pass(buf, sample_begin=begin, sample_end=end, seed=11, threads=2, active=mask,
+                           accum_even=even)
+    return buf, even, stats
+
+
+@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("sampler", ["sobol", "random"])
+def test_packets_give_the_bits_of_one_path_at_a_time(name, sampler):
+    scene = CASES[name]
+    a, ae, sa = _pass(scene, True, sampler)
+    b, be, sb = _pass(scene, False, sampler)
+    assert sa["packets"] and not sb["packets"]
+    assert a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes()
+    assert a.max() > 0 and np.isfinite(a).all() and sa["nonfinite"] == 0
+
+
+def test_packets_under_an_adaptive_mask_and_odd_sample_ranges():
+    scene = CASES["thin lens"]
+    mask = (np.random.default_rng(2).random((scene.height, scene.width)) < 0.4).astype(np.uint8)
+    for begin, end in ((0, 1), (5, 6), (7, 30)):
+        a, ae, _ = _pass(scene, True, begin=begin, end=end, mask=mask)
+        b, be, _ = _pass(scene, False, begin=begin, end=end, mask=mask)
+        assert a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes()
+        assert (a[mask == 0] == 0).all() and a[mask == 1].max() > 0
+
+
+def test_scenes_the_packets_do_not_take():
+    blob = _scene(objects=[lt.Blob(centers=[(0, 0, 0), (1, 0, 0)], radius=0.8)])
+    crowd = _scene(objects=[lt.Sphere(center=(i - 2.5, 0, 0), radius=0.4) for i in range(6)])
+    for scene in (blob, crowd):
+        assert not _pass(scene, True)[2]["packets"]
