@@ -37,6 +37,22 @@ def test_bad_inputs_name_their_field(kwargs, field):
         lt.denoise(**args)
 
 
+@needs_oidn
+@pytest.mark.parametrize("size", [(160, 120), (100, 75)])
+def test_a_flat_image_stays_flat_up_to_the_corners(size):
+    """Open Image Denoise alone tints the corner pixels (0.17 off on a flat 0.223 at 160x120);
+    lt.denoise mirrors a border around the image first."""
+    w, h = size
+    flat, albedo = np.full((h, w, 3), 0.223, np.float32), np.full((h, w, 3), 0.5, np.float32)
+    normal = np.zeros((h, w, 3), np.float32)
+    normal[..., 1] = 1
+    for args in ((flat,), (flat, albedo), (flat, albedo, normal)):
+        out = lt.denoise(*args)
+        assert out.shape == flat.shape and np.abs(out - 0.223).max() < 0.005, (len(args), np.abs(out - 0.223).max())
+    out = lt.denoise(flat, albedo, normal, prefilter=True)
+    assert np.abs(out - 0.223).max() < 0.005
+
+
 # The converged references, rendered once for the module (about 7 s on 2 cores).
 REFERENCE_SPP = 512
 

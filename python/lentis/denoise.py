@@ -28,6 +28,13 @@ QUALITIES = ("high", "balanced", "fast")
 #: and dof (320x240, 4 and 16 spp), "fast" gives the final image the error of
 #: "high" (within 1 %) in 0.4 times the time (Open Image Denoise 2.5, CPU).
 PREFILTER_QUALITY = "fast"
+#: Pixels of mirrored border added on every side before filtering (and cut
+#: off after): Open Image Denoise's network darkens or tints the pixels at
+#: the image's corners (measured: a constant 0.223 image with a constant
+#: albedo comes back 0.17 off at the corner of 160x120, 0.04 at 320x240);
+#: with 16 mirrored pixels the deviation is under 1e-3, and the RMSE of the
+#: denoised 16-spp renders of the tests falls 3-12 %.
+BORDER = 16
 
 
 def available() -> bool:
@@ -47,6 +54,14 @@ def require() -> Any:
         raise ImportError("denoising needs Open Image Denoise: pip install 'lentis[denoise]' "
                           f"(the pyoidn package; {e})") from e
     return pyoidn
+
+
+def _padded(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.pad(a, ((BORDER, BORDER), (BORDER, BORDER), (0, 0)), mode="symmetric"))
+
+
+def _cropped(a: Any) -> np.ndarray:
+    return np.asarray(a, dtype=np.float32)[BORDER:-BORDER, BORDER:-BORDER]
 
 
 def _plane(a: Any, name: str, shape: Optional[tuple[int, ...]], lo: float, hi: float) -> np.ndarray:
@@ -139,9 +154,10 @@ def denoise(hdr: Any, albedo: Any = None, normal: Any = None, quality: str = "hi
             v.fail("normal", "needs an albedo too (Open Image Denoise takes a normal only with an albedo)")
         aux["normal"] = _plane(normal, "normal", color.shape, -1.0, 1.0)
     pyoidn = require()
+    color, aux = _padded(color), {k: _padded(a) for k, a in aux.items()}
     if prefilter:
         aux = {k: _prefiltered(pyoidn, k, a, PREFILTER_QUALITY) for k, a in aux.items()}
     out = pyoidn.denoise(color, aux.get("albedo"), aux.get("normal"), hdr=True, quality=quality,
                          clean_aux=prefilter and bool(aux))
-    out = np.nan_to_num(np.asarray(out, dtype=np.float32), nan=0.0, posinf=0.0)
+    out = np.nan_to_num(_cropped(out), nan=0.0, posinf=0.0)
     return np.maximum(out, 0.0)
