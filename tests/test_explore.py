@@ -36,6 +36,7 @@ def explorer():
     def make(scene=None, **kw):
         kw.setdefault("spp", 8)
         kw.setdefault("threads", 2)
+        kw.setdefault("denoise", False)      # the tests of the denoise toggle turn it on
         ex = explore(scene or _dof(), **kw)
         made.append(ex)
         return ex
@@ -418,7 +419,7 @@ def test_focus_peaking_marks_the_sharp_pixels(explorer):
 def test_preview_is_upscaled_smoothly_and_badged(explorer):
     ex = explorer(spp=4, autostart=False)
     small = lt.render(ex.scene_for(scale=0.25), spp=2)
-    ex.hdr, ex.shown = small, {"stage": "preview", "width": 24, "height": 14, "spp": 2, "spp_total": 4,
+    ex.noisy, ex.shown = small, {"stage": "preview", "width": 24, "height": 14, "spp": 2, "spp_total": 4,
                                 "seconds": 0.0, "settings": ex.settings}
     ex._show()
     assert ex.display.shape == (54, 96, 3)
@@ -480,3 +481,96 @@ def test_set_from_code_offers_an_exact_value(explorer):
     assert ex.wait(WAIT) and ex.started <= 3 and ex.shown["settings"] == ex.settings   # requests coalesce
     with pytest.raises(ValueError, match="unknown state key"):
         ex.set(focal=3)
+
+
+# --------------------------------------------------------------------------
+# the denoise toggle
+# --------------------------------------------------------------------------
+
+def _oidn():
+    from lentis.denoise import available
+    if not available():
+        pytest.skip("pyoidn (lentis[denoise]) is not installed")
+
+
+def test_the_denoise_toggle_shows_the_denoised_or_the_raw_frame(explorer):
+    _oidn()
+    ex = explorer(spp=8, denoise=True)
+    assert ex.wait(WAIT)
+    assert ex.shown["stage"] == "final" and ex.shown["denoised"]
+    # the frame on display is lt.denoise of the accumulated passes: the one-pass denoised render
+    res = lt.render_with_aovs(ex.scene_for(), 8, seed=0, denoise=True, progress=False)
+    assert np.array_equal(ex.noisy, res.noisy) and np.array_equal(ex.hdr, res.image)
+    assert np.array_equal(ex.display, lt.tonemap(res.image, exposure=lt.auto_exposure(res.image)))
+    assert 'data-denoised="1"' in ex.badge.value and "denoised" in ex.badge.value
+    assert all("denoised_image" not in h for h in ex.history)       # no images kept in the history
+    started = ex.started
+    ex.denoise.value = False                 # off: the mean of the samples at once, no render
+    assert ex.hdr is ex.noisy and 'data-denoised="0"' in ex.badge.value
+    assert np.array_equal(ex.display, lt.tonemap(res.noisy, exposure=lt.auto_exposure(res.noisy)))
+    ex.denoise.value = True                  # on again: this frame was denoised, still no render
+    assert np.array_equal(ex.hdr, res.image) and ex.started == started and not ex.busy
+    assert np.array_equal(res.image, lt.denoise(res.noisy, res.aovs["albedo"], res.aovs["feature_normal"]))
+    # and closer to a converged render than the mean of its samples
+    ref = lt.render(ex.scene_for(), 256, seed=99, progress=False).astype(np.float64)
+    rmse = lambda im: float(np.sqrt(np.mean((im - ref) ** 2)))          # noqa: E731
+    assert rmse(res.image) < 0.9 * rmse(res.noisy), (rmse(res.image), rmse(res.noisy))
+
+
+def test_turning_denoise_on_renders_the_passes_and_keeps_following_the_controls(explorer):
+    _oidn()
+    ex = explorer(spp=4)                     # the fixture starts it off
+    assert ex.wait(WAIT) and not ex.shown["denoised"] and ex.denoised is None
+    ex.denoise.value = True                  # the frame has no passes: one new render
+    assert ex.wait(WAIT) and ex.started == 2 and ex.shown["denoised"]
+    ex.set(focus_distance=2.0)               # a control moved with denoise on: denoised again
+    assert ex.wait(WAIT) and ex.started == 3 and ex.shown["denoised"]
+    assert ex.shown["settings"]["focus_distance"] == 2.0
+    assert np.array_equal(ex.hdr, lt.render(ex.scene_for(), 4, seed=0, denoise=True, progress=False))
+
+
+def test_the_worker_never_waits_on_a_cold_denoiser_except_for_the_last_step(monkeypatch):
+    """Until Open Image Denoise's set-up is done, steps are published raw; the last step waits for
+    it, and a newer request still cancels that wait (no hang, no blocked drag)."""
+    _oidn()
+    import importlib
+    import threading
+
+    from lentis.progressive import ProgressiveWorker, progressive_stages
+
+    dn = importlib.import_module("lentis.denoise")      # (lt.denoise is the function)
+    cold = threading.Event()
+    monkeypatch.setattr(dn, "_warm", cold)
+    monkeypatch.setattr(dn, "_warm_thread", threading.current_thread())    # "started": never set by itself
+    scene = _dof(48, 27)
+    infos = []
+    w = ProgressiveWorker(threads=2, on_image=lambda g, hdr, info: infos.append(info))
+    try:
+        first = w.request(progressive_stages(scene, 8, 0.5, 2, denoise=True))
+        deadline = time.monotonic() + WAIT
+        while len(infos) < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.2)
+        assert [i["stage"] for i in infos] == ["preview", "full", "full"] and not any(i["denoised"] for i in infos)
+        assert w.busy                            # the last step waits for the denoiser
+        second = w.request(progressive_stages(scene, 4, 1, 4, denoise=True))
+        deadline = time.monotonic() + WAIT
+        while w.cancelled == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert w.cancelled == 1 and all(i["generation"] == first for i in infos)
+        cold.set()                               # warm: the newer request's last step is denoised
+        assert w.wait(WAIT)
+        last = infos[-1]
+        assert last["generation"] == second and last["stage"] == "final" and last["denoised"]
+        assert np.array_equal(last["denoised_image"], lt.render(scene, 4, seed=0, denoise=True, progress=False))
+    finally:
+        w.close()
+
+
+def test_without_pyoidn_the_toggle_is_off_and_disabled(monkeypatch, explorer):
+    import sys
+    monkeypatch.setitem(sys.modules, "pyoidn", None)
+    ex = explorer(spp=1, denoise=None, autostart=False)
+    assert ex.denoise.value is False and ex.denoise.disabled and "lentis[denoise]" in ex.denoise.tooltip
+    with pytest.raises(ImportError, match=r"lentis\[denoise\]"):
+        explore(_dof(), denoise=True, autostart=False)

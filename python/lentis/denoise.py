@@ -20,7 +20,7 @@ import numpy as np
 
 from . import _validate as v
 
-__all__ = ["denoise", "available", "QUALITIES"]
+__all__ = ["denoise", "available", "warm_up", "QUALITIES"]
 
 #: Open Image Denoise's quality modes.
 QUALITIES = ("high", "balanced", "fast")
@@ -44,6 +44,38 @@ def available() -> bool:
     except ImportError:
         return False
     return True
+
+
+_warm = threading.Event()
+_warm_lock = threading.Lock()
+_warm_thread: Optional[threading.Thread] = None
+
+
+def warm_up() -> threading.Event:
+    """Build Open Image Denoise's device and filter on a background thread, once a process.
+
+    The first filter of a process costs a one-off set-up (loading the
+    network; 1-4 s measured on a shared 2-core machine), which an
+    interactive preview must not spend on its UI thread or in the middle of
+    a slider drag. Returns an event that is set when the warm-up is over
+    (successful or not: a failure shows again at the next :func:`denoise`).
+    """
+    global _warm_thread
+    with _warm_lock:
+        if _warm_thread is None:
+            _warm_thread = threading.Thread(target=_warm_run, name="lentis-denoise-warm-up", daemon=True)
+            _warm_thread.start()
+    return _warm
+
+
+def _warm_run() -> None:
+    try:
+        flat = np.full((8, 8, 3), 0.5, np.float32)
+        denoise(flat, flat, flat - 0.5)
+    except Exception:  # noqa: BLE001 - reported by the caller's own denoise()
+        pass
+    finally:
+        _warm.set()
 
 
 def require() -> Any:

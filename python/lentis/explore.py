@@ -191,7 +191,9 @@ class Explorer:
     value the focus had when it was last set elsewhere), ``focus_object``
     (focus on a named object), ``blades``, ``blade_rotation``, ``exposure``
     (stops; re-tonemaps without rendering), ``spp``, ``peaking`` (overlay
-    the pixels whose blur circle is under one pixel), ``image`` (click to
+    the pixels whose blur circle is under one pixel), ``denoise`` (show the
+    frames denoised by Open Image Denoise; on by default when pyoidn is
+    installed, disabled when it is not), ``image`` (click to
     focus there), ``readout`` (f-number, diameter, focal length, focus, depth
     of field), ``badge``, ``status``, ``progress``.
 
@@ -199,7 +201,9 @@ class Explorer:
     rendering is :class:`lentis.progressive.ProgressiveWorker` (``worker``),
     whose counters (``started``, ``cancelled``, ``finished``, ``published``)
     and ``history`` the panel exposes. ``hdr`` is the HDR image on display
-    and ``shown`` its info (stage, size, spp, settings).
+    (``denoised`` when the toggle is on and the frame was denoised, else
+    ``noisy``, the mean of its samples) and ``shown`` its info (stage, size,
+    spp, denoised, settings).
     """
 
     def __init__(self, scene: Scene, *, spp: int = 64, preview_scale: float = 0.25, preview_spp: int = 2,
@@ -207,8 +211,14 @@ class Explorer:
                  physical: bool = False, sensor_width_mm: float = 36.0,
                  max_aperture: Optional[float] = None, focus_range: Optional[tuple[float, float]] = None,
                  exposure: Union[float, str] = "auto", coc_mm: float = 0.03, peaking: bool = False,
-                 autostart: bool = True) -> None:
+                 denoise: Optional[bool] = None, autostart: bool = True) -> None:
         _check_arguments(scene, spp, preview_spp, preview_scale, exposure, coc_mm)
+        from .denoise import available, require, warm_up
+
+        if denoise:
+            require()                    # asked for: a missing pyoidn names the extra now
+        self._can_denoise = available()
+        denoise = self._can_denoise if denoise is None else bool(denoise)
         self.scene = scene
         self.preview_scale, self.preview_spp = float(preview_scale), preview_spp
         self.base_exposure = exposure
@@ -229,16 +239,20 @@ class Explorer:
         self._show_lock = threading.Lock()
         self._depths: dict[float, np.ndarray] = {}
         self.hdr: Optional[np.ndarray] = None
+        self.noisy: Optional[np.ndarray] = None        # the mean of the samples of the frame on display
+        self.denoised: Optional[np.ndarray] = None     # that frame denoised, if its stage was
         self.shown: Optional[dict[str, Any]] = None
         self.display: Optional[np.ndarray] = None     # the display image (full size, [0, 1])
         self._progress_sent = -1.0
         self._state_text, self._note = "idle", ""
-        self._build_widgets(max_aperture, peaking, spp)
+        self._build_widgets(max_aperture, peaking, spp, denoise)
         self._controls = self._make_controls()
         self._wire()
         self.worker = ProgressiveWorker(seed=seed, threads=threads, sampler=sampler, on_image=self._on_image,
                                         on_progress=self._on_progress, on_state=self._on_state)
         self._sync()
+        if denoise:
+            warm_up()                    # Open Image Denoise's one-off set-up, off the UI thread
         if autostart:
             self.refresh()
 
@@ -295,7 +309,7 @@ class Explorer:
         return self._depths[fov]
 
     # -- widgets -----------------------------------------------------------------
-    def _build_widgets(self, max_aperture: Optional[float], peaking: bool, spp: int) -> None:
+    def _build_widgets(self, max_aperture: Optional[float], peaking: bool, spp: int, denoise: bool) -> None:
         import ipywidgets as w
 
         style = {"description_width": "110px"}
@@ -340,6 +354,11 @@ class Explorer:
                        "samples per pixel of the final image")
         self.peaking = w.Checkbox(value=peaking, description="focus peaking", indent=False,
                                   tooltip="mark (green) the pixels whose blur circle is under one pixel")
+        self.denoise = w.Checkbox(value=denoise, description="denoise", indent=False, disabled=not self._can_denoise,
+                                  tooltip="Open Image Denoise guided by albedo and normal passes of the same "
+                                  "samples (off shows the mean of the samples)" if self._can_denoise else
+                                  "needs Open Image Denoise: pip install 'lentis[denoise]'")
+        self.denoise.add_class("lentis-denoise")
         self._build_display_widgets(w)
 
     def _build_focus_widgets(self, w: Any, style: dict, _lay: Any) -> None:
@@ -386,7 +405,8 @@ class Explorer:
         self.progress.add_class("lentis-progress")
         lens = [c for c in (self.f_number, self.focal_length, self.aperture) if c is not None]
         left = w.VBox(lens + [self.focus, self.focus_object])
-        right = w.VBox([self.blades, self.blade_rotation, self.exposure, self.spp, self.peaking])
+        right = w.VBox([self.blades, self.blade_rotation, self.exposure, self.spp,
+                        w.HBox([self.peaking, self.denoise])])
         self.widget = w.VBox([self.badge, self.frame, self.readout, self.focus_slider, self.focus_fine,
                               w.HBox([left, right]),
                               w.HBox([self.progress, self.status])])
@@ -461,6 +481,15 @@ class Explorer:
             ctl.widget.observe(lambda ch, name=name: self._from_widget(name, ch["new"]), names="value")
         self.exposure.observe(lambda _c: self._show(), names="value")
         self.peaking.observe(lambda _c: (self._show(), self._sync()), names="value")
+        self.denoise.observe(lambda ch: self._denoise_toggled(ch["new"]), names="value")
+
+    def _denoise_toggled(self, on: bool) -> None:
+        """Off: show the mean of the samples at once; on: the denoised frame, rendering the passes
+        if the frame on display was rendered without them."""
+        if on and self.noisy is not None and self.denoised is None:
+            self.refresh()
+        else:
+            self._show()
 
     def _from_widget(self, name: str, value: Any) -> None:
         """A control moved (user, browser echo or code): change the state only if it means a change."""
@@ -563,7 +592,7 @@ class Explorer:
         """Render the current state (superseding a running render)."""
         settings = self.settings
         stages = progressive_stages(self.scene_for(settings), settings["spp"], self.preview_scale,
-                                    self.preview_spp)
+                                    self.preview_spp, denoise=bool(self.denoise.value))
         self.worker.request(stages, {"settings": settings})
 
     def _on_progress(self, done: float, total: int, stage: str) -> None:
@@ -593,7 +622,9 @@ class Explorer:
         return f"· {i['stage']} {i['width']}×{i['height']}, {i['spp']} / {i['spp_total']} spp, {i['seconds']:.2f} s"
 
     def _on_image(self, _gen: int, hdr: np.ndarray, info: dict[str, Any]) -> None:
-        self.hdr, self.shown = hdr, info
+        with self._show_lock:
+            self.noisy, self.denoised = hdr, info.get("denoised_image")
+            self.shown = {k: v for k, v in info.items() if k != "denoised_image"}
         if info["stage"] != "preview":
             self.progress.value = info["spp"] / info["spp_total"]
             self.progress.description = f"{info['spp']} / {info['spp_total']} spp"
@@ -613,9 +644,11 @@ class Explorer:
         from .notebook import png_bytes
 
         with self._show_lock:
-            hdr, info = self.hdr, self.shown
-            if hdr is None or info is None:
+            info = self.shown
+            if self.noisy is None or info is None:
                 return
+            on = bool(self.denoise.value) and self.denoised is not None
+            hdr = self.hdr = self.denoised if on else self.noisy
             ldr = tonemap(hdr, exposure=self.exposure_value(hdr))
             h, w = self.scene.height, self.scene.width
             if ldr.shape[:2] != (h, w):
@@ -626,10 +659,9 @@ class Explorer:
                 ldr = np.where(sharp[..., None], 0.4 * ldr + 0.6 * PEAK_COLOUR, ldr)
             self.display = ldr
             self.image.value = png_bytes(ldr)
-            self.badge.value = self._badge_html(info)
+            self.badge.value = self._badge_html(info, on)
 
-    @staticmethod
-    def _badge_html(info: dict[str, Any]) -> str:
+    def _badge_html(self, info: dict[str, Any], denoised: bool) -> str:
         if info["stage"] == "preview":
             style, text = "background:#c60;color:white", (f"PREVIEW · {info['width']}×{info['height']} upscaled"
                                                         f" · {info['spp']} spp")
@@ -637,8 +669,12 @@ class Explorer:
             style, text = "background:#246;color:white", f"refining · {info['spp']} / {info['spp_total']} spp"
         else:
             style, text = "background:#ddd;color:#222", f"final · {info['spp']} spp"
-        return (f'<span class="lentis-badge" data-stage="{info["stage"]}" style="{style};padding:1px 6px;'
-                f'border-radius:3px;font-size:85%">{text}</span>')
+        if denoised:
+            text += " · denoised"
+        elif self.denoise.value:             # the denoiser warming up, or the passes to be rendered
+            text += " · not denoised yet"
+        return (f'<span class="lentis-badge" data-stage="{info["stage"]}" data-denoised="{int(denoised)}" '
+                f'style="{style};padding:1px 6px;border-radius:3px;font-size:85%">{text}</span>')
 
     # -- counters, waiting, closing -------------------------------------------------------
     started = property(lambda self: self.worker.started)
@@ -658,7 +694,7 @@ class Explorer:
         self.worker.close(timeout)
         self._click.close()
         for wd in (self.widget, self.frame, self.image, self.badge, self.readout, self.status, self.progress,
-                   self.peaking, self.exposure, *(c.widget for c in self._controls.values())):
+                   self.peaking, self.denoise, self.exposure, *(c.widget for c in self._controls.values())):
             wd.close()
 
     def __enter__(self) -> "Explorer":
@@ -718,6 +754,13 @@ def explore(scene: Scene, **options: Any) -> Explorer:
         Circle of confusion for the depth-of-field limits (0.03 mm on the 36 mm sensor).
     peaking : bool
         Start with the focus-peaking overlay on.
+    denoise : bool or None
+        Start with the denoise toggle on (None: on when Open Image Denoise,
+        ``lentis[denoise]``, is installed; True without it: ImportError).
+        With it on, the worker also accumulates the albedo and feature
+        normal passes (about 1.5-1.9x the render time) and denoises every
+        step (:meth:`lentis.Renderer.denoised`); the denoiser's one-off
+        set-up runs on a background thread (:func:`lentis.denoise.warm_up`).
     autostart : bool
         Start rendering at once (True).
     """

@@ -34,11 +34,13 @@ __all__ = ["Stage", "ProgressiveWorker", "progressive_steps", "progressive_stage
 
 @dataclass(frozen=True)
 class Stage:
-    """One stage of a request: ``name`` ("preview" or "full"), its scene and its sample steps."""
+    """One stage of a request: ``name`` ("preview" or "full"), its scene, its sample steps and
+    whether its images are also denoised (guided by the albedo and feature normal of the same samples)."""
 
     name: str
     scene: Scene
     steps: tuple[int, ...]
+    denoise: bool = False
 
 
 def progressive_steps(total: int, first: int) -> tuple[int, ...]:
@@ -51,15 +53,16 @@ def progressive_steps(total: int, first: int) -> tuple[int, ...]:
     return tuple(steps)
 
 
-def progressive_stages(scene: Scene, spp: int, preview_scale: float, preview_spp: int) -> list[Stage]:
+def progressive_stages(scene: Scene, spp: int, preview_scale: float, preview_spp: int,
+                       denoise: bool = False) -> list[Stage]:
     """A preview at ``preview_scale`` with ``preview_spp`` samples (none when the scale is 1),
-    then the full image in :func:`progressive_steps` up to ``spp``."""
+    then the full image in :func:`progressive_steps` up to ``spp``; every stage denoised if asked."""
     stages = []
     if preview_scale < 1:
         w = max(1, round(scene.width * preview_scale))
         h = max(1, round(scene.height * preview_scale))
-        stages.append(Stage("preview", scene.replace(width=w, height=h), (min(preview_spp, spp),)))
-    stages.append(Stage("full", scene, progressive_steps(spp, preview_spp)))
+        stages.append(Stage("preview", scene.replace(width=w, height=h), (min(preview_spp, spp),), denoise))
+    stages.append(Stage("full", scene, progressive_steps(spp, preview_spp), denoise))
     return stages
 
 
@@ -73,7 +76,14 @@ class ProgressiveWorker:
     Callbacks (all called from the worker thread):
     ``on_image(generation, hdr, info)`` after every step of the newest request
     (``info``: generation, stage ("preview", "full" or "final" for the last
-    step), width, height, spp, spp_total, seconds and the request's ``meta``);
+    step), width, height, spp, spp_total, seconds, ``denoised`` and the
+    request's ``meta``); ``hdr`` is always the mean of the samples, and for a
+    stage with ``denoise`` the callback's ``info`` also holds the denoised
+    image as ``denoised_image`` (:meth:`lentis.Renderer.denoised`; not kept in
+    ``history``). Open Image Denoise's one-off set-up runs on its own thread
+    (:func:`lentis.denoise.warm_up`): until it is done the steps are published
+    undenoised (``denoised`` False), and the last step waits for it (a newer
+    request still cancels the wait);
     ``on_progress(samples_done, samples_total, stage)`` about every 50 ms,
     counting the full image's samples (the preview reports 0 of the total);
     ``on_state(text)`` with "rendering" or "idle".
@@ -151,7 +161,8 @@ class ProgressiveWorker:
         total = sum(stages[-1].steps)
         try:
             for st in stages:
-                r = Renderer(st.scene, seed=self.seed, threads=self.threads, sampler=self.sampler)
+                r = Renderer(st.scene, seed=self.seed, threads=self.threads, sampler=self.sampler,
+                             denoise=st.denoise)
                 for n, k in enumerate(st.steps):
                     base = r.spp if st.name == "full" else 0
 
@@ -163,23 +174,38 @@ class ProgressiveWorker:
                         raise RenderCancelled("superseded")
                     r.step(k, progress=cb)
                     last = st is stages[-1] and n == len(st.steps) - 1
+                    denoised = self._denoised(gen, r, last) if st.denoise else None
                     info = {"generation": gen, "stage": "final" if last else st.name, "width": st.scene.width,
                             "height": st.scene.height, "spp": r.spp, "spp_total": total,
-                            "seconds": time.perf_counter() - t0, **(meta or {})}
-                    self._publish(gen, r.image, info)
+                            "seconds": time.perf_counter() - t0, "denoised": denoised is not None, **(meta or {})}
+                    self._publish(gen, r.image, info, denoised)
         except RenderCancelled:
             self.cancelled += 1
             return
         self.finished += 1
 
-    def _publish(self, gen: int, hdr: np.ndarray, info: dict[str, Any]) -> None:
+    def _denoised(self, gen: int, r: Renderer, last: bool) -> Optional[np.ndarray]:
+        """``r``'s image denoised; None while the denoiser warms up, except for the last step, which waits."""
+        from .denoise import warm_up
+
+        ready = warm_up()
+        if not ready.is_set() and not last:
+            return None
+        while not ready.wait(0.05):
+            if self.stale(gen):
+                raise RenderCancelled("superseded")
+        if self.stale(gen):                          # a denoise cannot be cancelled: skip it
+            raise RenderCancelled("superseded")
+        return r.denoised()
+
+    def _publish(self, gen: int, hdr: np.ndarray, info: dict[str, Any], denoised: Optional[np.ndarray]) -> None:
         with self._cond:
             if self.stale(gen):
                 return
             self.history.append(info)
             del self.history[:-1000]
             self.published += 1
-        self.on_image(gen, hdr, info)
+        self.on_image(gen, hdr, info if denoised is None else {**info, "denoised_image": denoised})
 
     # -- waiting and closing -------------------------------------------------
     def wait(self, timeout: Optional[float] = None) -> bool:
