@@ -174,7 +174,7 @@ def _values(drv) -> dict:
 def _state(drv) -> dict:
     r = _read(drv)
     return {"state": r["state"].get("data-state"), "started": int(r["state"].get("data-started", 0)),
-            "stage": r["badge"].get("data-stage"), "src": r["src"]}
+            "stage": r["badge"].get("data-stage"), "denoised": r["badge"].get("data-denoised"), "src": r["src"]}
 
 
 def _settle(drv, t_release: float, limit: float = 15.0) -> float:
@@ -258,7 +258,7 @@ def test_screenshot_of_the_panel(browser, panel, tmp_path):
     assert browser.find_element(By.CSS_SELECTOR, ".lentis-explorer").screenshot(str(plain))
     if os.environ.get("LENTIS_SCREENSHOT"):
         shutil.copyfile(plain, REPO / "docs" / "explore_panel.png")
-    box = browser.find_element(By.CSS_SELECTOR, ".lentis-explorer .widget-checkbox input")
+    box = browser.find_element(By.CSS_SELECTOR, ".lentis-peaking input")
     src = _state(browser)["src"]
     box.click()
     deadline = time.monotonic() + 10
@@ -295,6 +295,43 @@ def test_click_focuses_on_the_object_under_the_cursor(browser, panel):
     assert got == pytest.approx(expected, rel=0.01), (got, expected)
     assert _settle(browser, t0) < SETTLE + 1
     assert _selected(browser) == "(focus distance)"
+
+
+def _wait_for(drv, pred, limit=10.0) -> dict:
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        s = _state(drv)
+        if pred(s):
+            return s
+        time.sleep(0.05)
+    raise AssertionError(f"the panel did not reach the state within {limit} s: {_state(drv)}")
+
+
+def test_the_denoise_toggle_switches_between_denoised_and_raw(browser, panel):
+    """pyoidn is installed (the test extra): the toggle starts on and the final frame is denoised;
+    off shows the raw mean at once and on the denoised frame again, neither renders; a slider drag
+    with it on still settles on a denoised frame, and nothing loops afterwards."""
+    box = browser.find_element(By.CSS_SELECTOR, ".lentis-denoise input")
+    assert box.is_selected() and box.is_enabled()
+    s0 = _state(browser)
+    assert s0["denoised"] == "1" and s0["stage"] == "final" and s0["state"] == "idle"
+    box.click()
+    off = _wait_for(browser, lambda s: s["denoised"] == "0")
+    assert off["src"] != s0["src"] and off["started"] == s0["started"]
+    box.click()
+    on = _wait_for(browser, lambda s: s["denoised"] == "1")
+    assert on["src"] != off["src"] and on["started"] == s0["started"]     # the same frame, not re-rendered
+    handle = browser.find_element(By.CSS_SELECTOR, ".lentis-focusfine .noUi-handle")
+    chain = ActionChains(browser).click_and_hold(handle)
+    for _ in range(8):
+        chain.move_by_offset(5, 0).pause(0.06)
+    chain.release().perform()
+    took = _settle(browser, time.monotonic())
+    after = _state(browser)
+    print(f"denoised drag: settled {took:.2f} s after release, {after['started'] - on['started']} renders")
+    assert took < SETTLE and after["denoised"] == "1" and after["started"] > on["started"]
+    time.sleep(0.5)
+    assert _state(browser)["started"] == after["started"] and _state(browser)["state"] == "idle"
 
 
 SLIDERS = [("lentis-fnumber", 70), ("lentis-fnumber", -40), ("lentis-focal", 60), ("lentis-focusslider", -50),

@@ -358,6 +358,7 @@ class Explorer:
                                   tooltip="Open Image Denoise guided by albedo and normal passes of the same "
                                   "samples (off shows the mean of the samples)" if self._can_denoise else
                                   "needs Open Image Denoise: pip install 'lentis[denoise]'")
+        self.peaking.add_class("lentis-peaking")
         self.denoise.add_class("lentis-denoise")
         self._build_display_widgets(w)
 
