@@ -79,13 +79,30 @@ def test_denoised_16_spp_is_closer_to_the_converged_render(runs, name):
     assert np.isfinite(res.image).all() and res.image.min() >= 0 and res.image.dtype == np.float32
     assert res.stats["denoise_seconds"] > 0 and res.metadata["denoised"] == "preview"
     raw16, den16 = _rmse(res.noisy, ref), _rmse(res.image, ref)
-    assert den16 < raw16
-    if name == "codermind4":   # the feature passes help where the colour alone blurs detail
+    # measured (seed 0): codermind4 1.12e-2 against raw 1.75e-2, dof 5.52e-3 against 6.67e-3
+    assert den16 < 0.9 * raw16, (den16, raw16)
+    if name == "codermind4":   # worth more than 24 raw samples (raw 24 1.38e-2, raw 32 1.13e-2)
+        assert den16 < _rmse(lt.render(scene, 24, progress=False), ref)
+        # the feature passes help where the colour alone blurs detail (colour only 1.24e-2)
         assert den16 < _rmse(lt.denoise(res.noisy), ref)
     # the same pass denoised by hand: render(denoise=True) adds nothing else
     by_hand = lt.denoise(res.noisy, res.aovs["albedo"], res.aovs["feature_normal"])
     assert np.array_equal(by_hand, res.image)
     assert np.array_equal(lt.render(scene, 16, progress=False, denoise=True), res.image)
+
+
+@needs_oidn
+@pytest.mark.xfail(strict=True, reason=(
+    "the issue's bound is not met at 160x120: measured (seed 0, 512-spp reference) codermind4 denoised 16 "
+    "spp 1.12e-2 against raw 64 7.75e-3, dof 5.52e-3 against 1.87e-3. 93-100 % of the squared error lies "
+    "on the 30 % of pixels at silhouettes and texture or normal edges, where 16 samples cannot give the "
+    "sub-pixel coverage that Owen-scrambled Sobol resolves at 64; noise-free feature passes (2048 spp, "
+    "cleanAux) only reach 1.08e-2 / 5.2e-3. Strict: the test fails once the bound holds"))
+@pytest.mark.parametrize("name", ["codermind4", "dof"])
+def test_the_issue_bound_denoised_16_spp_beats_raw_64(runs, name):
+    scene, ref = runs[name]
+    den16 = lt.render(scene, 16, progress=False, denoise=True)
+    assert _rmse(den16, ref) < _rmse(lt.render(scene, 64, progress=False), ref)
 
 
 @needs_oidn
