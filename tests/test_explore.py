@@ -527,6 +527,11 @@ def test_turning_denoise_on_renders_the_passes_and_keeps_following_the_controls(
     assert ex.wait(WAIT) and ex.started == 3 and ex.shown["denoised"]
     assert ex.shown["settings"]["focus_distance"] == 2.0
     assert np.array_equal(ex.hdr, lt.render(ex.scene_for(), 4, seed=0, denoise=True, progress=False))
+    ex.set(focus_distance=3.0)
+    ex.denoise.value = False                 # a render without the passes starts ...
+    ex.set(focus_distance=2.5)
+    ex.denoise.value = True                  # ... and turning denoise on before its first image re-renders
+    assert ex.wait(WAIT) and ex.shown["denoised"] and ex.shown["settings"]["focus_distance"] == 2.5
 
 
 def test_the_worker_never_waits_on_a_cold_denoiser_except_for_the_last_step(monkeypatch):

@@ -241,6 +241,7 @@ class Explorer:
         self.hdr: Optional[np.ndarray] = None
         self.noisy: Optional[np.ndarray] = None        # the mean of the samples of the frame on display
         self.denoised: Optional[np.ndarray] = None     # that frame denoised, if its stage was
+        self._denoising = False
         self.shown: Optional[dict[str, Any]] = None
         self.display: Optional[np.ndarray] = None     # the display image (full size, [0, 1])
         self._progress_sent = -1.0
@@ -485,9 +486,9 @@ class Explorer:
         self.denoise.observe(lambda ch: self._denoise_toggled(ch["new"]), names="value")
 
     def _denoise_toggled(self, on: bool) -> None:
-        """Off: show the mean of the samples at once; on: the denoised frame, rendering the passes
-        if the frame on display was rendered without them."""
-        if on and self.noisy is not None and self.denoised is None:
+        """Off: show the mean of the samples at once; on: the denoised frame, rendering again
+        with the passes if the newest request has none."""
+        if on and not self._denoising:
             self.refresh()
         else:
             self._show()
@@ -592,8 +593,9 @@ class Explorer:
     def refresh(self) -> None:
         """Render the current state (superseding a running render)."""
         settings = self.settings
+        self._denoising = bool(self.denoise.value)      # the newest request renders the passes
         stages = progressive_stages(self.scene_for(settings), settings["spp"], self.preview_scale,
-                                    self.preview_spp, denoise=bool(self.denoise.value))
+                                    self.preview_spp, denoise=self._denoising)
         self.worker.request(stages, {"settings": settings})
 
     def _on_progress(self, done: float, total: int, stage: str) -> None:
