@@ -346,7 +346,8 @@ def markdown_diagnosis(d: dict) -> list[str]:
 
 def markdown(rec: dict) -> str:
     L = ["# Denoising (Open Image Denoise through pyoidn)", "",
-         f"Measured {rec['date']} at {SIZE[0]}x{SIZE[1]}, {rec['cpus']} cores, load {rec['load']} (a machine "
+         f"Measured {rec['date']} at {SIZE[0]}x{SIZE[1]}, {rec['cpus']} cores, load {rec['load']}"
+         + (f" at the start, {rec['load_end']} at the end" if rec.get("load_end") else "") + " (a machine "
          "shared with other work: timings from one run, compare ratios). RMSE of linear radiance against a "
          f"{REF_SPP}-spp reference, corrected for its noise; SSIM (scikit-image) of the linear image clipped "
          "to [0, 1]. Raw: a plain `lt.render` (its time without the feature passes). "
@@ -400,7 +401,7 @@ def plot(rec: dict) -> None:
         for r in rows:
             ax.annotate(str(r["spp"]), (r["render_s"], r["raw_rmse"]), fontsize=7)
         ax.set_title(name)
-        ax.set_xlabel("seconds (render, with the passes when denoised, + denoise)")
+        ax.set_xlabel("seconds (render [+ passes + denoise])")
         ax.set_ylabel("RMSE")
         ax.legend(fontsize=7)
     fig.tight_layout()
@@ -415,6 +416,7 @@ def scenes_part() -> dict:
         sc = measure(name)
         sc["checks"] = checks(sc)
         rec["scenes"][name] = sc
+    rec["load_end"] = _load()
     return rec
 
 
