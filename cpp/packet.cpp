@@ -149,9 +149,17 @@ LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sa
 
 bool packets_built() { return true; }
 
-bool packet_eligible(const Scene& scene) {
+namespace {
+
+// Whether closest_hits() answers the scene's closest-hit query: spheres and
+// planes, with the bounded ones few enough that Scene::intersect tests them
+// in list order (so that ties resolve alike). Otherwise each lane asks
+// Scene::intersect (the object tree, blobs).
+bool lanes_testable(const Scene& scene) {
     return scene.shapes.blobs.empty() && int(scene.bounded.size()) <= Scene::kDirect;
 }
+
+}  // namespace
 
 void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t seed, PixelKeys& keys,
                   ThreadScratch& scratch, const MediumStack& start, Color* out) {
@@ -164,7 +172,7 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
         st[l] = PathState{{{r.ox[l], r.oy[l], r.oz[l]}, {r.dx[l], r.dy[l], r.dz[l]}}, start};
         alive[l] = l < n;
     }
-    const bool latlong = scene.env.kind == EnvKind::LatLong;
+    const bool latlong = scene.env.kind == EnvKind::LatLong, testable = lanes_testable(scene);
     int n_alive = n;
     for (int depth = 0; depth < scene.options.max_depth && n_alive > 0; ++depth) {
         // two sample dimensions per vertex, drawn for every lane (a lane's
@@ -177,18 +185,24 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
                 r.dx[l] = ray.d.x; r.dy[l] = ray.d.y; r.dz[l] = ray.d.z;
             }
         }
-        v8d best;
-        v8l found;
-        closest_hits(scene, r, best, found);
+        v8d best = splat8(kInf);
+        v8l found = v8l{} - 1;
+        Hit hits[kLanes];
+        if (testable) {
+            closest_hits(scene, r, best, found);
+        } else {
+            for (int l = 0; l < kLanes; ++l)
+                if (alive[l] && scene.intersect(st[l].r, kInf, hits[l], scratch)) found[l] = 0;
+        }
         bool escapes = false;
         for (int l = 0; l < kLanes; ++l) escapes |= alive[l] && found[l] < 0;
         v8d er = {}, eg = {}, eb = {};
         if (latlong && escapes) scene.env.eval_latlong8(r.dx, r.dy, r.dz, er, eg, eb);
         for (int l = 0; l < kLanes; ++l) {
             if (!alive[l]) continue;
-            Hit h;
+            Hit& h = hits[l];
             const bool hit = found[l] >= 0;
-            if (hit) {
+            if (hit && testable) {
                 const PrimRef p = prim_at(scene, found[l]);
                 h.t = best[l];
                 h.kind = p.kind;
@@ -207,7 +221,6 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
 #else
 
 bool packets_built() { return false; }
-bool packet_eligible(const Scene&) { return false; }
 void trace_packet(const Scene&, int, int, uint32_t, int, uint64_t, PixelKeys&, ThreadScratch&, const MediumStack&,
                   Color*) {}
 

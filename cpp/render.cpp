@@ -67,7 +67,7 @@ RenderJob::RenderJob(const Scene& scene, double* accum, PassSettings settings)
       st_(settings) {
     camera_media_ = media_at(scene_, scene_.camera.position);
     lens_ = scene_.camera.uses_lens();
-    packets_ = scene_.options.packets && packet_eligible(scene_);
+    packets_ = scene_.options.packets && packets_built();
 }
 
 // The radiance of samples [s0, s0 + n) of a pixel, n <= kLanes, in sample order.

@@ -27,8 +27,8 @@ struct Options {
     int rr_depth = 8;        // Russian roulette on throughput from this depth on
     SamplerKind sampler = SamplerKind::Sobol;
     ShadowMode shadows = ShadowMode::Opaque;
-    // trace the camera paths of eligible scenes in packets (packet.hpp); the
-    // same image either way, so this is only for tests and measurements
+    // trace camera paths in packets where the build has them (packet.hpp);
+    // the same image either way, so this is only for tests and measurements
     bool packets = true;
 };
 

@@ -61,12 +61,12 @@ def test_build_info_names_the_module_that_runs():
 
 
 def test_render_stats_say_how_the_paths_were_traced():
-    few = lt.Scene(width=4, height=3, objects=[lt.Sphere(center=(0, 0, 0), radius=1.0)])
-    many = few.replace(objects=[lt.Sphere(center=(i, 0, 0), radius=0.3) for i in range(6)])
-    packets = lt.build_info()["kernel"] == "packet"
-    assert lt.render(few, spp=8, progress=False, return_stats=True)[1]["kernel"] == ("packet" if packets else "scalar")
-    # more objects than are tested without the object tree: one path at a time
-    assert lt.render(many, spp=8, progress=False, return_stats=True)[1]["kernel"] == "scalar"
+    scene = lt.Scene(width=4, height=3, objects=[lt.Sphere(center=(0, 0, 0), radius=1.0)])
+    kernel = lt.build_info()["kernel"]
+    assert lt.render(scene, spp=8, progress=False, return_stats=True)[1]["kernel"] == kernel
+    # the AOV pass traces one path at a time
+    res = lt.render_with_aovs(scene, 8, aovs=("albedo",), progress=False)
+    assert res.stats["kernel"] == "scalar"
 
 
 def _import_with(isa):

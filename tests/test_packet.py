@@ -81,8 +81,15 @@ def test_packets_under_an_adaptive_mask_and_odd_sample_ranges():
         assert (a[mask == 0] == 0).all() and a[mask == 1].max() > 0
 
 
-def test_scenes_the_packets_do_not_take():
-    blob = _scene(objects=[lt.Blob(centers=[(0, 0, 0), (1, 0, 0)], radius=0.8)])
-    crowd = _scene(objects=[lt.Sphere(center=(i - 2.5, 0, 0), radius=0.4) for i in range(6)])
+@pytest.mark.parametrize("method", ["zones", "exact"])
+def test_packets_whose_lanes_ask_the_scene(method):
+    # blobs, and more bounded objects than are tested in list order: each
+    # lane's closest hit is Scene::intersect's (the object tree)
+    blob = _scene(objects=[lt.Blob(centers=[(0, 0, 0), (1, 0, 0)], radius=0.8, method=method, material="glass"),
+                           lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="marble")])
+    crowd = _scene(objects=[lt.Sphere(center=(i - 2.5, 0, 0), radius=0.4, material=m)
+                            for i, m in enumerate(["glass", "mirror", "tinted"] * 2)])
     for scene in (blob, crowd):
-        assert not _pass(scene, True)[2]["packets"]
+        a, ae, sa = _pass(scene, True)
+        b, be, _ = _pass(scene, False)
+        assert sa["packets"] and a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes() and a.max() > 0
