@@ -861,7 +861,7 @@ def headline(res: dict) -> str:
             f"{', '.join(m.get('cpu_vector_flags') or []) or 'unknown vector extensions'}): "
             f"lentis and Mitsuba {m['mitsuba']} render the same images (the three comparison scenes {agree}). "
             f"Per sample, on a glass sphere in a lat-long environment at {W}x{H} and {s['spp']} spp (pinhole / "
-            f"thin lens), lentis's scalar double-precision kernel is {per['ratio_lentis_t2_vs_scalar']} "
+            f"thin lens), lentis's double-precision kernel ({_kernel_phrase()}) is {per['ratio_lentis_t2_vs_scalar']} "
             f"Mitsuba's `scalar_rgb` and {per['ratio_lentis_t2_vs_llvm']} its "
             f"{m.get('drjit_llvm_float_lanes') or 'SIMD'}-wide float32 `llvm_ad_rgb` (both with Mitsuba's "
             "`independent` sampler; the other samplers' rates are in the report). To equal error against `llvm_ad_rgb` with its best "
@@ -1058,17 +1058,18 @@ def why_missed(res: dict) -> list[str]:
     L += ["",
           f"- **Against `llvm_ad_rgb`**: Dr.Jit compiles Mitsuba's path integrator into one {lanes}-wide float32 "
           "kernel for this CPU's widest vectors; the column `llvm / scalar` is what that vectorisation buys "
-          "Mitsuba's own integrator on this machine. lentis traces one path at a time in scalar double precision "
-          "(baseline x86-64 code), so per sample it is compared with a renderer whose inner loop does "
-          f"{lanes} samples per instruction: the 1.5x target would need lentis's scalar kernel to beat Mitsuba's "
-          "scalar one by the last column, far beyond what removing overhead can give. Closing it takes the "
-          "batched (wavefront SIMD) kernel of issue 14, which lentis does not have yet.",
-          "- **Against `scalar_rgb`** (the like-for-like: one path at a time on both sides), lentis is faster per "
-          "sample by the `lentis / scalar` column, in double precision against Mitsuba's float32; the 5x target "
-          "asks for more than a scalar kernel of this design reaches. The kernel's profile on A (perf, at commit "
-          "d0ec07d, 1 thread, an earlier run on another machine): ray-sphere hits and their re-projection ~20 %, "
-          "the lat-long lookup ~18 %, camera ray and sampler ~25 %, the dielectric vertex (Fresnel, refraction, "
-          "offsets) ~25 %; none dominates, so what is left is the per-path scalar arithmetic itself."]
+          f"Mitsuba's own integrator on this machine. lentis ran {_kernel_phrase()}, in double precision, so per "
+          f"sample it is compared with a renderer whose inner loop does {lanes} float32 samples per instruction "
+          "through the whole path; lentis's packets put the camera rays, samples, closest hits and lat-long "
+          "lookups in vector lanes and leave the rest of each vertex lane by lane (cpp/packet.hpp).",
+          "- **Against `scalar_rgb`**, lentis is faster per sample by the `lentis / scalar` column, in double "
+          "precision against Mitsuba's float32. The packet tracer's profile on A (perf, x86-64-v4 module, 1 "
+          "thread, 2026-12-16): the packet loop 37 % (gathering lane rays, fills, texel loads), the per-lane "
+          "vertex (advance: materials, media, Fresnel, refraction, offsets) 23 %, the Sobol samples 21 %, the "
+          "vector sphere test 4 %. What is left is per-lane scalar work and the gathers around it: a vector "
+          "roulette stage (Fresnel, reflection, refraction and offsets in lanes) measured only 2 % faster, "
+          "because each lane's 20 inputs are gathered from its path state; paths kept in structure-of-arrays "
+          "queues, float lanes and compaction are the next steps."]
     tte, counts = [], []
     for name, c in curves.items():
         b = c["best_mitsuba"]["llvm_ad_rgb"]
@@ -1136,6 +1137,14 @@ def speed_part(cfg: dict, cache: Path, out: Path) -> dict:
     for name, c in speed["curves"].items():
         print(f"  best Mitsuba sampler {name}: {c['best_mitsuba']}")
     return speed
+
+
+def _kernel_phrase() -> str:
+    """How lentis traced here: its module and kernel (lt.build_info())."""
+    info = lt.build_info()
+    if info["kernel"] == "packet":
+        return f"module `{info['isa']}`, eight paths a packet"
+    return f"module `{info['isa']}`, one path at a time"
 
 
 def main(argv: Optional[list[str]] = None) -> int:
