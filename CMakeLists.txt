@@ -41,8 +41,7 @@ function(lentis_module name isa)
 endfunction()
 
 lentis_module(_core baseline)
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang"
-   AND NOT LENTIS_SANITIZE)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   lentis_module(_core_avx2 avx2 -march=x86-64-v3 -mtune=generic)
   lentis_module(_core_avx512 avx512 -march=x86-64-v4 -mtune=generic)
 endif()

@@ -18,8 +18,6 @@ import lentis as lt
 from lentis import _native
 from lentis.generators import random_blob
 
-from conftest import SANITIZED
-
 RUNNABLE = [isa for isa in _native.isas_built() if isa in _native.isas_supported()]
 SCENES = os.path.join(os.path.dirname(__file__), "..", "scenes")
 
@@ -51,9 +49,8 @@ def test_build_info_names_the_module_that_runs():
     assert info["isa"] in info["isas_built"] and info["isa"] in info["isas_supported"]
     assert info["isas_built"][0] == "baseline" and info["precision"] == ["double"]
     assert info["kernel"] == ("packet" if info["isa"] != "baseline" else "scalar")
-    if platform.machine().lower() in ("x86_64", "amd64") and not SANITIZED:
-        # the build's promise on x86-64: all three (the sanitised build of
-        # tools/sanitize.sh has the baseline only), and baseline SSE2 always runs
+    if platform.machine().lower() in ("x86_64", "amd64"):
+        # the build's promise on x86-64: all three, and baseline SSE2 always runs
         assert info["isas_built"] == ["baseline", "avx2", "avx512"]
         assert info["cpu_features"]["sse2"] is True
         assert info["isa"] == info["isas_supported"][-1] or info["forced"]

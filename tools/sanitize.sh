@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
-# tools/sanitize.sh - build lentis._core with AddressSanitizer + UBSan into a
-# separate venv and run the test suite under the sanitisers.
+# tools/sanitize.sh - build lentis's kernel modules (_core and, on x86-64,
+# _core_avx2 and _core_avx512) with AddressSanitizer + UBSan into a separate
+# venv and run the test suite under the sanitisers. The tests run the module
+# lentis._native picks for this CPU (LENTIS_ISA=baseline|avx2|avx512 picks
+# another: the packet tracer is only in the wider ones).
 #
 # usage: tools/sanitize.sh [VENV_DIR] [-- PYTEST_ARGS...]
 #   VENV_DIR     where the sanitised venv goes (default /tmp/lentis-asan-venv);
@@ -82,14 +85,17 @@ if [ "${LENTIS_ASAN_REBUILD:-0}" = 1 ] || [ -z "$(find_core)" ]; then
     "$here[test]"
 fi
 
-# the installed extension must really be instrumented
+# the installed extensions must really be instrumented
 # (located by path: importing an ASan build without libasan preloaded aborts)
 core=$(find_core)
-if [ -z "$core" ] || ! ldd "$core" | grep -q libasan; then
-  echo "sanitize: $core is not linked against libasan; is LENTIS_SANITIZE honoured?" >&2
-  exit 2
-fi
-echo "sanitize: extension $core"
+for so in $(find "$venv/lib" -path '*site-packages/lentis/_core*.so' 2>/dev/null); do
+  if ! ldd "$so" | grep -q libasan; then
+    echo "sanitize: $so is not linked against libasan; is LENTIS_SANITIZE honoured?" >&2
+    exit 2
+  fi
+done
+if [ -z "$core" ]; then echo "sanitize: no extension was installed" >&2; exit 2; fi
+echo "sanitize: extensions $(find "$venv/lib" -path '*site-packages/lentis/_core*.so' | xargs -n1 basename | tr '\n' ' ')"
 t_build=$(( $(date +%s) - t0 ))
 
 rm -rf "$reports"; mkdir -p "$reports"
