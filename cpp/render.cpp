@@ -3,7 +3,7 @@
 #include <chrono>
 
 #ifdef LENTIS_VECTOR_EXT
-static_assert(lentis::RenderJob::kBatchLanes == lentis::kLanes, "a pixel's batch of samples is one packet");
+static_assert(lentis::RenderJob::kBatch == lentis::kLanes, "a pixel's batch of samples is one packet");
 #endif
 
 namespace lentis {

@@ -93,11 +93,10 @@ public:
     ~RenderJob() override { stop(); }
     // whether the pass traces packets of samples (packet.hpp) or one path at a time
     bool packets() const { return packets_; }
-    static constexpr int kBatchLanes = 8;
+    // a pixel's samples are traced this many at a time (a packet's lanes)
+    static constexpr int kBatch = 8;
 
 private:
-    // samples a pixel's paths this many at a time (the packet's lanes)
-    static constexpr int kBatch = kBatchLanes;
     void work(ThreadScratch& scratch) override;
     void samples(int x, int y, uint32_t s0, int n, PixelKeys& keys, ThreadScratch& scratch, Color* out) const;
     const Scene& scene_;
