@@ -29,6 +29,12 @@ struct RenderCancelled : std::exception {
     const char* what() const noexcept override { return "render cancelled"; }
 };
 
+// The Python class a RenderCancelled becomes (set by lentis._native).
+PyObject*& cancelled_type() {
+    static PyObject* type = PyExc_RuntimeError;
+    return type;
+}
+
 using A3 = std::array<double, 3>;
 
 void check_finite(double v, const char* field) {
@@ -187,8 +193,22 @@ py::list compiled_extensions() {
 PYBIND11_MODULE(LENTIS_MODULE, m) {
     m.doc() = "lentis ray-tracing kernel";
     // Every type is module-local: the per-ISA modules register the same C++
-    // types and may be loaded side by side (tests compare them).
-    py::register_local_exception<RenderCancelled>(m, "RenderCancelled", PyExc_RuntimeError);
+    // types and may be loaded side by side (lentis picks one per scene). A
+    // cancelled render raises the one Python class lentis._native hands every
+    // module (RuntimeError until then).
+    m.def("_set_cancelled_type", [](py::object cls) {
+        if (!PyType_Check(cls.ptr()) || !PyObject_IsSubclass(cls.ptr(), PyExc_Exception))
+            throw py::value_error("the cancelled type must be an exception class");
+        cls.inc_ref();  // kept for the life of the process (no teardown-order hazard)
+        cancelled_type() = cls.ptr();
+    });
+    py::register_local_exception_translator([](std::exception_ptr p) {
+        try {
+            if (p) std::rethrow_exception(p);
+        } catch (const RenderCancelled& e) {
+            PyErr_SetString(cancelled_type(), e.what());
+        }
+    });
     m.attr("ISA") = LENTIS_ISA;
     m.attr("PACKETS") = packets_built();
     m.attr("COMPILER") = compiler_name();

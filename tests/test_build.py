@@ -34,9 +34,8 @@ def _scenes():
 
 @pytest.mark.parametrize("isa", RUNNABLE)
 def test_every_instruction_set_renders_the_same_bits(isa, monkeypatch):
-    R = sys.modules["lentis.render"]  # the module (lt.render is the function)
     reference = {k: lt.render(s, spp=9, threads=2, progress=False) for k, s in _scenes().items()}
-    monkeypatch.setattr(R, "_core", _native.load(isa))
+    monkeypatch.setattr(_native, "core_for", lambda blobs: _native.load(isa))
     for name, scene in _scenes().items():
         img = lt.render(scene, spp=9, threads=2, progress=False)
         assert img.tobytes() == reference[name].tobytes(), f"{isa} differs from {_native.ISA} on {name}"
@@ -64,6 +63,22 @@ def test_render_stats_say_how_the_paths_were_traced():
     # the AOV pass traces one path at a time
     res = lt.render_with_aovs(scene, 8, aovs=("albedo",), progress=False)
     assert res.stats["kernel"] == "scalar"
+
+
+def test_scenes_with_blobs_render_in_the_baseline_module():
+    from lentis.render import build_core_scene
+    spheres, blob = _scenes()["glass"], _scenes()["exact blob"]
+    module = lambda scene: type(build_core_scene(scene)).__module__
+    assert module(spheres) == f"lentis.{dict((n, m) for n, m, _ in _native.ISAS)[_native.ISA]}"
+    assert module(blob) == ("lentis._core" if not lt.build_info()["forced"] else module(spheres))
+
+
+@pytest.mark.parametrize("scene", ["glass", "exact blob"])
+def test_a_cancelled_render_raises_lentis_render_cancelled_in_every_module(scene):
+    r = lt.Renderer(_scenes()[scene], threads=2)
+    with pytest.raises(lt.RenderCancelled, match="render cancelled"):
+        r.step(64, progress=lambda done, total: True)
+    assert issubclass(lt.RenderCancelled, RuntimeError) and r.spp == 0
 
 
 def _import_with(isa):

@@ -82,9 +82,13 @@ def test_packets_under_an_adaptive_mask_and_odd_sample_ranges():
 
 
 @pytest.mark.parametrize("method", ["zones", "exact"])
-def test_packets_whose_lanes_ask_the_scene(method):
+def test_packets_whose_lanes_ask_the_scene(method, monkeypatch):
     # blobs, and more bounded objects than are tested in list order: each
-    # lane's closest hit is Scene::intersect's (the object tree)
+    # lane's closest hit is Scene::intersect's (the object tree). Blob scenes
+    # render in the baseline module by default (lentis._native.core_for);
+    # here in the packet module.
+    from lentis import _native
+    monkeypatch.setattr(_native, "core_for", lambda blobs: _native.core)
     blob = _scene(objects=[lt.Blob(centers=[(0, 0, 0), (1, 0, 0)], radius=0.8, method=method, material="glass"),
                            lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="marble")])
     crowd = _scene(objects=[lt.Sphere(center=(i - 2.5, 0, 0), radius=0.4, material=m)

@@ -60,14 +60,40 @@ def _choose() -> str:
     return want
 
 
+class RenderCancelled(RuntimeError):
+    """A render stopped by Renderer.cancel(), a progress callback or KeyboardInterrupt."""
+
+
 def load(isa: str) -> Any:
-    """The kernel module of instruction set `isa` (for tests that compare them)."""
-    module = dict((n, m) for n, m, _ in ISAS)[isa]
-    return importlib.import_module(f"{__package__}.{module}")
+    """The kernel module of instruction set `isa`."""
+    module = importlib.import_module(f"{__package__}.{dict((n, m) for n, m, _ in ISAS)[isa]}")
+    module._set_cancelled_type(RenderCancelled)
+    return module
 
 
 ISA = _choose()
 core = load(ISA)
+
+
+def core_for(*, blobs: bool) -> Any:
+    """The module that renders a scene: the chosen one, except that a scene
+    with blobs renders in the baseline module unless LENTIS_ISA forces one.
+    Blob marches are per-path code, measured 4-7% slower in the wider modules
+    (benchmarks/results/isa.md: codermind4, blobs), where packets speed up
+    only a blob scene's camera rays and samples. Every module gives the same
+    bits, so the choice changes speed only."""
+    if blobs and ISA != "baseline" and not _forced():
+        return _baseline_loaded()
+    return core
+
+
+def _forced() -> bool:
+    return os.environ.get(ENV_VAR, "auto").strip().lower() not in ("", "auto")
+
+
+def _baseline_loaded() -> Any:
+    _baseline._set_cancelled_type(RenderCancelled)
+    return _baseline
 
 
 def _cpu_name() -> str:
@@ -84,7 +110,9 @@ def _cpu_name() -> str:
 def build_info() -> Dict[str, Any]:
     """Which kernel runs here, and what it could have been.
 
-    Keys: ``isa`` (the module in use: "baseline", "avx2" or "avx512");
+    Keys: ``isa`` (the module chosen: "baseline", "avx2" or "avx512";
+    scenes with blobs render in the baseline one unless it is forced, see
+    core_for);
     ``kernel`` ("packet": eligible scenes are traced in packets of eight
     paths, the rest one path at a time; "scalar": one path at a time);
     ``precision`` (the precisions the kernel computes in: ["double"]);
@@ -101,7 +129,7 @@ def build_info() -> Dict[str, Any]:
         "precision": ["double"],
         "isas_built": isas_built(),
         "isas_supported": isas_supported(),
-        "forced": os.environ.get(ENV_VAR, "auto").strip().lower() not in ("", "auto"),
+        "forced": _forced(),
         "vector_extensions": list(core.VECTOR_EXTENSIONS),
         "cpu": _cpu_name(),
         "machine": platform.machine(),

@@ -21,7 +21,7 @@ from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
-from ._native import core as _core
+from . import _native
 from . import _validate as v
 from ._progress import TileProgress
 from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
@@ -29,14 +29,15 @@ from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
 __all__ = ["render", "render_aovs", "render_with_aovs", "RenderResult", "Renderer", "trace_path", "RenderCancelled",
            "build_core_scene", "image_metadata", "scene_hash"]
 
-RenderCancelled = _core.RenderCancelled
+RenderCancelled = _native.RenderCancelled
 
 
 
 def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
-    """Translate a validated :class:`Scene` into the kernel's ``_core.Scene``."""
+    """Translate a validated :class:`Scene` into the kernel's ``Scene`` (of the
+    kernel module that renders it: ``lentis._native.core_for``)."""
     v.choice(sampler, "sampler", SAMPLERS)
-    cs = _core.Scene()
+    cs = _native.core_for(blobs=any(isinstance(o, Blob) for o in scene.objects)).Scene()
     _set_camera(cs, scene)
     index: dict[str, int] = {}
     for i, o in enumerate(scene.objects):
@@ -49,26 +50,32 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
     if scene.environment is not None:
         _set_environment(cs, scene.environment)
     cs.set_options(max_depth=scene.max_depth, rr_depth=scene.rr_depth,
-                   sampler=_core.SamplerKind.__members__[sampler],
-                   shadows=_core.ShadowMode.__members__[scene.shadows])
+                   sampler=_enum(cs, "SamplerKind")[sampler],
+                   shadows=_enum(cs, "ShadowMode")[scene.shadows])
     return cs
+
+
+def _enum(cs: Any, name: str) -> Any:
+    """The members of enum `name` of the module that made `cs` (each kernel
+    module binds its own enum types)."""
+    return getattr(sys.modules[type(cs).__module__], name).__members__
 
 
 def _set_camera(cs: Any, scene: Scene) -> None:
     cam = scene.camera
     fwd, right, up = cam.frame()
     cs.set_camera(position=cam.position, fwd=fwd, right=right, up=up, width=scene.width, height=scene.height,
-                  projection=_core.Projection.__members__[cam.projection],
+                  projection=_enum(cs, "Projection")[cam.projection],
                   tan_half_fov=math.tan(math.radians(cam.fov) / 2), ortho_width=cam.width or 1.0,
                   aperture=cam.aperture, aperture_ratio=cam.aperture_ratio,
                   focus_distance=scene.focus_distance(),
-                  focus_surface=_core.FocusSurface.__members__[cam.focus_surface],
+                  focus_surface=_enum(cs, "FocusSurface")[cam.focus_surface],
                   blades=cam.blades, blade_rotation=math.radians(cam.blade_rotation))
 
 
 def _add_material(cs: Any, m: Material) -> int:
     return cs.add_material(
-        diffuse=m.diffuse, diffuse2=m.diffuse2, texture=_core.TextureKind.__members__[m.texture or "none"],
+        diffuse=m.diffuse, diffuse2=m.diffuse2, texture=_enum(cs, "TextureKind")[m.texture or "none"],
         texture_scale=m.texture_scale, texture_frame=m.texture_frame, bump=m.bump,
         bump_scale=m.bump_scale, specular=m.specular, shininess=m.shininess, reflection=m.reflection,
         transmission=m.transmission, ior=m.ior or 0.0, absorption=m.absorption)
@@ -80,7 +87,7 @@ _ADD_SHAPE: dict[type, Callable[..., None]] = {
     Plane: lambda cs, o, **ids: cs.add_plane(point=o.point, normal=o.normal, **ids),
     Blob: lambda cs, o, **ids: cs.add_blob(
         centers=np.asarray(o.centers, dtype=np.float64), strengths=o.strength_array(), radius=o.radius,
-        threshold=o.threshold, zones=o.zones, method=_core.BlobMethod.__members__[o.method],
+        threshold=o.threshold, zones=o.zones, method=_enum(cs, "BlobMethod")[o.method],
         tolerance=o.tolerance or 0.0, **ids),
 }
 
