@@ -96,7 +96,9 @@ def main(rounds: int = 3) -> dict:
     L += ["", "Speed-ups are baseline time / module time (µs per sample, or per ray for the cloud). \"packet\": "
           "the camera paths traced eight at a time with the closest hits, camera rays, samples and lat-long "
           "lookups in vector lanes (cpp/packet.hpp); \"scalar\": one path at a time, where only the eight-lane "
-          "sums over exact-blob sources are vector code, so the wider modules gain little there."]
+          "sums over exact-blob sources are vector code, so the wider modules gain little there. Each module is "
+          "forced here (LENTIS_ISA); by default a scene with blobs renders in the baseline module "
+          "(lentis._native.core_for), the others in the widest."]
     (OUT / "isa.md").write_text("\n".join(L) + "\n")
     print("\n".join(L))
     return res
