@@ -2,10 +2,12 @@
 
 namespace lentis {
 
-// Packets pay where a vector instruction holds four or more doubles: on
-// scene A (a glass sphere in a lat-long environment) the x86-64-v4 build
-// traces 1.47x as many samples per second with packets as without; the
-// SSE2 build, two doubles per instruction, 0.90-0.99x.
+// Packets need wide vectors. Measured against the baseline module
+// (benchmarks/results/isa.md): the x86-64-v4 module, eight doubles a
+// vector, 1.39x / 1.53x on scenes A / A2 (a glass sphere in a lat-long
+// environment, pinhole / thin lens), 1.11x on dof; the x86-64-v3 one, four,
+// 0.93-1.11x; the SSE2 one would gain nothing (0.90-0.99x with packets), so
+// it traces one path at a time.
 #if defined(LENTIS_VECTOR_EXT) && defined(__AVX2__)
 #define LENTIS_PACKETS 1
 #endif
