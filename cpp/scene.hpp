@@ -71,7 +71,11 @@ struct Scene {
     std::vector<PrimRef> bounded, unbounded;
     SphereTree bvh;
     bool dirty = true;  // objects changed since the hierarchy was built
-    static constexpr int kDirect = 4;  // up to this many bounded objects, no tree walk
+    // Up to this many bounded objects, no tree walk: tested in list order
+    // (the packet tracer's vector test too, so ties resolve alike). 8 rather
+    // than 4: dof (7 spheres) 1.05x faster one path at a time, 1.13x in
+    // packets; glass (5) 1.01x and 1.07x.
+    static constexpr int kDirect = 8;
 
     // Builds the object hierarchy; done by the bindings before any query.
     void prepare() {

@@ -91,8 +91,8 @@ def test_packets_whose_lanes_ask_the_scene(method, monkeypatch):
     monkeypatch.setattr(_native, "core_for", lambda blobs: _native.core)
     blob = _scene(objects=[lt.Blob(centers=[(0, 0, 0), (1, 0, 0)], radius=0.8, method=method, material="glass"),
                            lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="marble")])
-    crowd = _scene(objects=[lt.Sphere(center=(i - 2.5, 0, 0), radius=0.4, material=m)
-                            for i, m in enumerate(["glass", "mirror", "tinted"] * 2)])
+    crowd = _scene(objects=[lt.Sphere(center=(0.6 * i - 3, 0, 0), radius=0.3, material=m)
+                            for i, m in enumerate(["glass", "mirror", "tinted"] * 4)])
     for scene in (blob, crowd):
         a, ae, sa = _pass(scene, True)
         b, be, _ = _pass(scene, False)
