@@ -13,11 +13,12 @@ find_package(Threads REQUIRED)
 
 # One extension module per instruction set, all from the same sources: the
 # baseline `_core` (SSE2 on x86-64, the only one elsewhere) and, on x86-64,
-# `_core_avx2` (x86-64-v3: AVX2, FMA) and `_core_avx512` (x86-64-v4:
-# AVX-512 F/BW/DQ/VL). lentis._native picks the widest the CPU runs at
-# import time, so one build runs on any x86-64 CPU with no -march=native.
-# The wider modules trace eligible scenes in packets (cpp/packet.hpp); the
-# baseline, where packets measured no faster, one path at a time.
+# `_core_avx512` (x86-64-v4: AVX-512 F/BW/DQ/VL). lentis._native picks the
+# widest the CPU runs at import time, so one build runs on any x86-64 CPU
+# with no -march=native. The AVX-512 module traces packets (cpp/packet.hpp);
+# the baseline, one path at a time. An x86-64-v3 (AVX2) module was built and
+# measured (benchmarks/results/isa.md at commit c1b7eca): 0.81-1.04x the
+# baseline's speed with packets, so it is not built.
 # -ffp-contract=off everywhere: no module fuses a*b+c on its own, so all of
 # them compute bit-identical images (tests/test_build.py).
 set(LENTIS_SOURCES cpp/bindings.cpp cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cpp cpp/render.cpp)
@@ -42,7 +43,6 @@ endfunction()
 
 lentis_module(_core baseline)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  lentis_module(_core_avx2 avx2 -march=x86-64-v3 -mtune=generic)
   lentis_module(_core_avx512 avx512 -march=x86-64-v4 -mtune=generic)
 endif()
 

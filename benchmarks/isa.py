@@ -1,6 +1,6 @@
 """The kernel modules per instruction set against each other, in one run.
 
-Each module the CPU runs (lentis._native: baseline SSE2, AVX2, AVX-512)
+Each module the CPU runs (lentis._native: baseline SSE2, AVX-512)
 renders the Mitsuba comparison's scenes A and A2 (a glass sphere in a
 lat-long environment, pinhole and thin lens: packets in the wider modules),
 the bundled scenes (codermind4, dof, glass and blobs: one path at a time, too

@@ -4,11 +4,11 @@ namespace lentis {
 
 // Packets need wide vectors. Measured against the baseline module
 // (benchmarks/results/isa.md): the x86-64-v4 module, eight doubles a
-// vector, 1.39x / 1.53x on scenes A / A2 (a glass sphere in a lat-long
-// environment, pinhole / thin lens), 1.11x on dof; the x86-64-v3 one, four,
-// 0.93-1.11x; the SSE2 one would gain nothing (0.90-0.99x with packets), so
-// it traces one path at a time.
-#if defined(LENTIS_VECTOR_EXT) && defined(__AVX2__)
+// vector, 1.39-1.43x / 1.47-1.49x on scenes A / A2 (a glass sphere in a
+// lat-long environment, pinhole / thin lens), 1.16x on dof, 1.05x on glass; an
+// x86-64-v3 one, four doubles a vector, 0.81-1.04x (so none is built); the
+// SSE2 one would gain nothing (0.90-0.99x), so it traces one path at a time.
+#if defined(LENTIS_VECTOR_EXT) && defined(__AVX512F__)
 #define LENTIS_PACKETS 1
 #endif
 

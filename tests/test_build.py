@@ -1,7 +1,6 @@
 """One build, one kernel module per instruction set (lentis._native).
 
-The modules compile the same sources for SSE2, x86-64-v3 (AVX2) and
-x86-64-v4 (AVX-512) with no fused multiply-add formed by the compiler, so
+The modules compile the same sources for SSE2 and x86-64-v4 (AVX-512) with no fused multiply-add formed by the compiler, so
 each must give the same bits, packets or not; the widest one the CPU runs is
 chosen at import unless LENTIS_ISA forces one.
 """
@@ -50,7 +49,7 @@ def test_build_info_names_the_module_that_runs():
     assert info["kernel"] == ("packet" if info["isa"] != "baseline" else "scalar")
     if platform.machine().lower() in ("x86_64", "amd64"):
         # the build's promise on x86-64: all three, and baseline SSE2 always runs
-        assert info["isas_built"] == ["baseline", "avx2", "avx512"]
+        assert info["isas_built"] == ["baseline", "avx512"]
         assert info["cpu_features"]["sse2"] is True
         assert info["isa"] == info["isas_supported"][-1] or info["forced"]
         assert ("avx512f" in info["vector_extensions"]) == (info["isa"] == "avx512")
@@ -97,4 +96,4 @@ def test_lentis_isa_forces_a_module():
 def test_a_bad_lentis_isa_is_a_clear_error():
     out = _import_with("avx1024")
     assert out.returncode != 0
-    assert "ValueError: LENTIS_ISA='avx1024': must be one of auto, baseline, avx2, avx512" in out.stderr
+    assert "ValueError: LENTIS_ISA='avx1024': must be one of auto, baseline, avx512" in out.stderr

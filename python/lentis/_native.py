@@ -1,11 +1,11 @@
 """The kernel module this CPU runs: one build, one module per instruction set.
 
 The build compiles the same C++ sources into ``_core`` (baseline: SSE2 on
-x86-64, the only module on other architectures), ``_core_avx2`` (x86-64-v3:
-AVX2 and FMA) and ``_core_avx512`` (x86-64-v4: AVX-512 F/BW/DQ/VL). At import
-the widest module that this CPU (and its operating system) supports is
-chosen; ``LENTIS_ISA=baseline|avx2|avx512`` forces one, ``auto`` (or unset)
-chooses. All modules compute bit-identical images (no fused multiply-add is
+x86-64, the only module on other architectures) and ``_core_avx512``
+(x86-64-v4: AVX-512 F/BW/DQ/VL). At import the widest module that this CPU
+(and its operating system) supports is chosen; ``LENTIS_ISA=baseline|avx512``
+forces one, ``auto`` (or unset) chooses. (An AVX2 module measured slower
+than the baseline with packets: docs/knobs.md.) All modules compute bit-identical images (no fused multiply-add is
 formed by the compiler), so the choice changes speed only: the wider modules
 trace the camera paths of eligible scenes in packets of eight
 (cpp/packet.hpp), the baseline one path at a time.
@@ -24,7 +24,6 @@ from . import _core as _baseline
 #: instruction sets, narrowest first: (name, module, CPU features it needs)
 ISAS = (
     ("baseline", "_core", ()),
-    ("avx2", "_core_avx2", ("avx", "avx2", "fma", "bmi2")),
     ("avx512", "_core_avx512", ("avx", "avx2", "fma", "bmi2", "avx512f", "avx512bw", "avx512dq", "avx512vl")),
 )
 ENV_VAR = "LENTIS_ISA"
@@ -110,7 +109,7 @@ def _cpu_name() -> str:
 def build_info() -> Dict[str, Any]:
     """Which kernel runs here, and what it could have been.
 
-    Keys: ``isa`` (the module chosen: "baseline", "avx2" or "avx512";
+    Keys: ``isa`` (the module chosen: "baseline" or "avx512";
     scenes with blobs render in the baseline one unless it is forced, see
     core_for);
     ``kernel`` ("packet": eligible scenes are traced in packets of eight
