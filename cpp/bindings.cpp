@@ -1,5 +1,5 @@
 // bindings.cpp - the pybind11 module lentis._core (and, built from the same
-// sources for wider instruction sets, _core_avx2 and _core_avx512; see
+// sources for a wider instruction set, _core_avx512; see
 // CMakeLists.txt and lentis/_native.py).
 //
 // Python (lentis.scene) validates every field and builds a _core.Scene
@@ -141,8 +141,8 @@ std::string compiler_name() {
 #endif
 }
 
-// What lentis._native needs to pick a module: the x86-64-v3 (AVX2 module)
-// and x86-64-v4 (AVX-512 module) feature sets. GCC's and Clang's
+// What lentis._native needs to pick a module (the x86-64-v4 feature set of
+// the AVX-512 one) and lt.build_info() reports. GCC's and Clang's
 // __builtin_cpu_supports check the OS's XSAVE state for AVX and AVX-512 too.
 py::dict cpu_features() {
     py::dict f;
