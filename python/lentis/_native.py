@@ -5,10 +5,11 @@ x86-64, the only module on other architectures) and ``_core_avx512``
 (x86-64-v4: AVX-512 F/BW/DQ/VL). At import the widest module that this CPU
 (and its operating system) supports is chosen; ``LENTIS_ISA=baseline|avx512``
 forces one, ``auto`` (or unset) chooses. (An AVX2 module measured slower
-than the baseline with packets: docs/knobs.md.) All modules compute bit-identical images (no fused multiply-add is
-formed by the compiler), so the choice changes speed only: the wider modules
-trace the camera paths of eligible scenes in packets of eight
-(cpp/packet.hpp), the baseline one path at a time.
+than the baseline with packets: docs/knobs.md.) All modules compute
+bit-identical images (no fused multiply-add is formed by the compiler), so the
+choice changes speed only: the AVX-512 module traces the camera paths in
+packets of eight (cpp/packet.hpp), the baseline one path at a time, and scenes
+with blobs render in the baseline module (core_for).
 """
 
 from __future__ import annotations
@@ -44,8 +45,11 @@ def isas_supported() -> List[str]:
     return [name for name, _, needs in ISAS if all(have.get(f, False) for f in needs)]
 
 
-def _choose() -> str:
-    want = os.environ.get(ENV_VAR, "auto").strip().lower() or "auto"
+def _wanted() -> str:
+    return os.environ.get(ENV_VAR, "auto").strip().lower() or "auto"
+
+
+def _choose(want: str) -> str:
     names = [n for n, _, _ in ISAS]
     if want not in names + ["auto"]:
         raise ValueError(f"{ENV_VAR}={want!r}: must be one of auto, {', '.join(names)}")
@@ -70,29 +74,21 @@ def load(isa: str) -> Any:
     return module
 
 
-ISA = _choose()
+#: whether LENTIS_ISA chose the module (read once, at import, like the choice)
+FORCED = _wanted() != "auto"
+ISA = _choose(_wanted())
 core = load(ISA)
+_baseline._set_cancelled_type(RenderCancelled)
 
 
 def core_for(*, blobs: bool) -> Any:
     """The module that renders a scene: the chosen one, except that a scene
     with blobs renders in the baseline module unless LENTIS_ISA forces one.
-    Blob marches are per-path code, measured 4-7% slower in the wider modules
-    (benchmarks/results/isa.md: codermind4, blobs), where packets speed up
-    only a blob scene's camera rays and samples. Every module gives the same
-    bits, so the choice changes speed only."""
-    if blobs and ISA != "baseline" and not _forced():
-        return _baseline_loaded()
-    return core
-
-
-def _forced() -> bool:
-    return os.environ.get(ENV_VAR, "auto").strip().lower() not in ("", "auto")
-
-
-def _baseline_loaded() -> Any:
-    _baseline._set_cancelled_type(RenderCancelled)
-    return _baseline
+    Blob marches are per-path code, measured about 6% slower in the AVX-512
+    module (benchmarks/results/isa.md: codermind4, blobs), where packets speed
+    up only a blob scene's camera rays and samples. Every module gives the
+    same bits, so the choice changes speed only."""
+    return _baseline if blobs and not FORCED else core
 
 
 def _cpu_name() -> str:
@@ -128,7 +124,7 @@ def build_info() -> Dict[str, Any]:
         "precision": ["double"],
         "isas_built": isas_built(),
         "isas_supported": isas_supported(),
-        "forced": _forced(),
+        "forced": FORCED,
         "vector_extensions": list(core.VECTOR_EXTENSIONS),
         "cpu": _cpu_name(),
         "machine": platform.machine(),
