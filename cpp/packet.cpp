@@ -36,16 +36,14 @@ public:
         }
         const uint32_t group = dim >> 2, comp = dim & 3;
         if (group != group_) enter_group(group);
-        const uint32_t scramble = key_.scramble[comp];
-        for (int l = 0; l < kLanes; ++l)
-            out[l] = to_unit32(reverse_bits(owen_hash_reversed(sobol_reversed(shuffled_[l], int(comp)), scramble)));
+        for (int l = 0; l < kLanes; ++l) out[l] = sobol_value(shuffled_[l], comp, key_);
         return out;
     }
     void skip(uint32_t n) { dim_ += n; }
 
 private:
     void enter_group(uint32_t group) {
-        key_ = group < PixelKeys::kGroups ? keys_.get(group) : sobol_group_key(seed_, pixel_, group);
+        key_ = keys_.get(group);
         for (int l = 0; l < kLanes; ++l) shuffled_[l] = owen_scramble(index_[l], key_.shuffle);
         group_ = group;
     }
@@ -61,6 +59,10 @@ private:
 // The rays of the lanes, one component per vector.
 struct LaneRays {
     v8d ox, oy, oz, dx, dy, dz;
+    void set(int l, const Ray& r) {
+        ox[l] = r.o.x; oy[l] = r.o.y; oz[l] = r.o.z;
+        dx[l] = r.d.x; dy[l] = r.d.y; dz[l] = r.d.z;
+    }
 };
 
 // Sphere::intersect(r, 0, tmax) in every lane.
@@ -124,11 +126,7 @@ LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sa
     const v8d px = double(x) + fx, py = double(y) + fy;
     LaneRays r;
     if (cam.projection == Projection::Orthographic || cam.blades >= 3) {
-        for (int l = 0; l < kLanes; ++l) {
-            Ray ray = cam.generate(px[l], py[l], lu[l], lv[l]);
-            r.ox[l] = ray.o.x; r.oy[l] = ray.o.y; r.oz[l] = ray.o.z;
-            r.dx[l] = ray.d.x; r.dy[l] = ray.d.y; r.dz[l] = ray.d.z;
-        }
+        for (int l = 0; l < kLanes; ++l) r.set(l, cam.generate(px[l], py[l], lu[l], lv[l]));
         return r;
     }
     v8d dx, dy, dz;
@@ -147,12 +145,6 @@ LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sa
     return r;
 }
 
-}  // namespace
-
-bool packets_built() { return true; }
-
-namespace {
-
 // Whether closest_hits() answers the scene's closest-hit query: spheres and
 // planes, with the bounded ones few enough that Scene::intersect tests them
 // in list order (so that ties resolve alike). Otherwise each lane asks
@@ -162,6 +154,8 @@ bool lanes_testable(const Scene& scene) {
 }
 
 }  // namespace
+
+bool packets_built() { return true; }
 
 void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t seed, PixelKeys& keys,
                   ThreadScratch& scratch, const MediumStack& start, Color* out) {
@@ -180,13 +174,8 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
         // two sample dimensions per vertex, drawn for every lane (a lane's
         // dimensions depend only on the depth)
         const v8d ub = sampler.get(), ur = sampler.get();
-        if (depth > 0) {
-            for (int l = 0; l < kLanes; ++l) {
-                const Ray& ray = st[l].r;
-                r.ox[l] = ray.o.x; r.oy[l] = ray.o.y; r.oz[l] = ray.o.z;
-                r.dx[l] = ray.d.x; r.dy[l] = ray.d.y; r.dz[l] = ray.d.z;
-            }
-        }
+        if (depth > 0)
+            for (int l = 0; l < kLanes; ++l) r.set(l, st[l].r);
         v8d best = splat8(kInf);
         v8l found = v8l{} - 1;
         Hit hits[kLanes];

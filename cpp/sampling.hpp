@@ -138,7 +138,9 @@ class PixelKeys {
 public:
     static constexpr uint32_t kGroups = 16;  // dimensions 0..63 (30 path vertices)
     void reset(uint64_t seed, uint64_t pixel) { seed_ = seed; pixel_ = pixel; valid_ = 0; }
-    const SobolGroupKey& get(uint32_t group) {
+    // the key of any group (those past kGroups computed, not cached)
+    SobolGroupKey get(uint32_t group) {
+        if (group >= kGroups) return sobol_group_key(seed_, pixel_, group);
         if (!((valid_ >> group) & 1u)) { keys_[group] = sobol_group_key(seed_, pixel_, group); valid_ |= 1u << group; }
         return keys_[group];
     }
@@ -147,6 +149,12 @@ private:
     uint32_t valid_ = 0;
     SobolGroupKey keys_[kGroups];
 };
+
+// Component comp (0-3) of a Sobol group's point for the sample whose index
+// the group's key has shuffled: in [0, 1) (32 bits fit in a double exactly).
+inline double sobol_value(uint32_t shuffled, uint32_t comp, const SobolGroupKey& key) {
+    return to_unit32(reverse_bits(owen_hash_reversed(sobol_reversed(shuffled, int(comp)), key.scramble[comp])));
+}
 
 // Per-(pixel, sample) view of the sample stream. Dimensions are consumed in a
 // fixed order: 0-1 film position, 2-3 lens, then 2 per path vertex (branch
@@ -167,8 +175,7 @@ public:
         if (kind_ == SamplerKind::Random) return to_unit(hash4(seed_, pixel_, index_, dim));
         uint32_t group = dim >> 2, comp = dim & 3;
         if (group != cached_group_) enter_group(group);
-        uint32_t x = owen_hash_reversed(sobol_reversed(shuffled_, int(comp)), key_.scramble[comp]);
-        return to_unit32(reverse_bits(x));  // < 1: 32 bits fit in a double exactly
+        return sobol_value(shuffled_, comp, key_);
     }
 
     // Skips n dimensions (a sample the caller does not need, such as the lens
@@ -177,7 +184,7 @@ public:
 
 private:
     __attribute__((noinline)) void enter_group(uint32_t group) {
-        key_ = (keys_ && group < PixelKeys::kGroups) ? keys_->get(group) : sobol_group_key(seed_, pixel_, group);
+        key_ = keys_ ? keys_->get(group) : sobol_group_key(seed_, pixel_, group);
         shuffled_ = owen_scramble(index_, key_.shuffle);
         cached_group_ = group;
     }
