@@ -42,9 +42,7 @@ struct Environment {
             for (int k = 0; k < 4; ++k) { t[k][0][l] = c[k].x; t[k][1][l] = c[k].y; t[k][2][l] = c[k].z; }
         }
         v8d* out[3] = {&r, &g, &b};
-        for (int ch = 0; ch < 3; ++ch)
-            *out[ch] = scale * ((1.0 - ay) * ((1.0 - ax) * t[0][ch] + ax * t[1][ch]) +
-                                ay * ((1.0 - ax) * t[2][ch] + ax * t[3][ch]));
+        for (int ch = 0; ch < 3; ++ch) *out[ch] = scale * bilerp(ax, ay, t[0][ch], t[1][ch], t[2][ch], t[3][ch]);
     }
 #endif
 
@@ -77,6 +75,11 @@ private:
         fx = u * double(width) - 0.5; fy = v * double(height - 1);
         x0f = floor_small(fx); y0f = floor_small(fy);
     }
+    // Bilinear blend of one channel of the four texels. T is double or v8d.
+    template <class T>
+    static T bilerp(T ax, T ay, T t00, T t10, T t01, T t11) {
+        return (1.0 - ay) * ((1.0 - ax) * t00 + ax * t10) + ay * ((1.0 - ax) * t01 + ax * t11);
+    }
     static double floor_small(double x) { return fast_floor(x); }
 #ifdef LENTIS_VECTOR_EXT
     static v8d floor_small(v8d x) { return floor8_small(x); }  // |x| <= width here
@@ -98,7 +101,8 @@ private:
         double ax = fx - x0f, ay = fy - y0f;
         Color t00, t10, t01, t11;
         latlong_texels(int(x0f), int(y0f), t00, t10, t01, t11);
-        return (1 - ay) * ((1 - ax) * t00 + ax * t10) + ay * ((1 - ax) * t01 + ax * t11);
+        return {bilerp(ax, ay, t00.x, t10.x, t01.x, t11.x), bilerp(ax, ay, t00.y, t10.y, t01.y, t11.y),
+                bilerp(ax, ay, t00.z, t10.z, t01.z, t11.z)};
     }
 
     Color cubemap(Vec3 d) const {
