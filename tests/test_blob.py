@@ -382,6 +382,29 @@ def test_exact_first_hit_matches_brute_force_with_signed_sources(seed):
         _check_against_brute_force(blob, o, target - o, 14 * scale, 2e-4 * scale)
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_exact_first_hit_matches_brute_force_in_a_deep_source_tree(seed):
+    # 200 signed sources (a 13-leaf tree): the segment bounds of the march are
+    # re-bounded lists of nodes and sources, settled and opened as the
+    # segments halve; rays cross the cloud, four start inside it
+    rng = np.random.default_rng(200 + seed)
+    n = 200
+    c = rng.normal(size=(n, 3))
+    c *= rng.uniform(0, 1, size=(n, 1)) ** (1 / 3) / np.linalg.norm(c, axis=1, keepdims=True)
+    s = rng.uniform(0.5, 2.0, size=n)
+    neg = rng.uniform(size=n) < 0.2
+    s[neg] *= -rng.uniform(0.2, 1.0, size=neg.sum())
+    blob = lt.Blob(centers=c, radius=0.6 / math.sqrt(n), strengths=s, method="exact")  # far field ~0.5
+    m = 12
+    u = rng.normal(size=(m, 3))
+    o = 1.3 * u / np.linalg.norm(u, axis=1, keepdims=True)
+    target = c[rng.integers(0, n, size=m)] + rng.normal(size=(m, 3)) * 0.02
+    inside = np.flatnonzero(s > 0)[:4]
+    o[:4] = c[inside] + rng.normal(size=(4, 3)) * 0.002
+    te = _check_against_brute_force(blob, o, target - o, 2.6, 2.5e-4)
+    assert np.isfinite(te).sum() >= m // 2  # most rays aimed at a source hit
+
+
 def test_exact_finds_a_thin_neck_and_a_negative_dimple():
     # two unit sources just closer than the merging distance: a neck of
     # radius ~ D sqrt(eps) at the midpoint; rays across the waist at offsets

@@ -48,12 +48,21 @@
 //    (w / d_near^2, or w / d_far^2 for the other sign), and of the nodes
 //    bounded whole those with the largest remainder g S2 / D^4 are opened
 //    first, up to 48 openings, until the bound proves the segment free or
-//    opening cannot (the bound without any remainder still fails). The
-//    cost depends on how close the segment passes to sources, not on N.
-//  * The march tries the whole span first (most misses end there), then
-//    segments that double when proved free and shrink 4x when not, down to
-//    2 r_min (r_min the smallest source radius R sqrt(|s|/T), floored at
-//    1e-6 of the largest: see prepare()).
+//    opening cannot (the bound without any remainder still fails). Its
+//    cost is the number of nodes and sources near the segment: on a cloud
+//    of constant shape (radius ~ 1/sqrt(N)) that grows like N^(1/3), and
+//    at small N it is the whole tree.
+//  * The march bounds the whole span first (most misses end there), then
+//    halves what is not proved free, down to 2 r_min (r_min the smallest
+//    source radius R sqrt(|s|/T), floored at 1e-6 of the largest: see
+//    prepare()). The whole span's bound is kept as a list of its nodes and
+//    sources (BlobSegmentBound), and each half is bounded from its parent's
+//    list instead of from the tree root: a share over a sub-segment is at
+//    most the share over the segment, so re-bounding the parent's entries
+//    is a bound. Entries whose share can still tighten by little, |w|
+//    (1/d_near^2 - 1/d_far^2) summing to at most 1/8 per halving, are
+//    settled into a constant at their current share, so the lists shrink to
+//    what is near the segment.
 //  * There a window of length 4 r_min takes over. The sources within 8
 //    window lengths of it (at most 64; the window shrinks where they crowd)
 //    are summed exactly at every evaluation; the rest, the far field, enters
@@ -78,11 +87,11 @@
 //  by explicit margins (node moments and radii inflated, the residual
 //  dipole of the rounded centroid bounded, sums compared with a relative
 //  margin, the O(N) sums with an N eps allowance), not interval arithmetic.
-//  Cost (benchmarks/blob_scaling.py, a jittered sheet, where the summed far
-//  field is ~0.4 of the threshold): a miss costs 1-3 segment bounds of
-//  O(100) nodes; a hit ~15 segment bounds, one window with 1-2 O(N) passes,
-//  and the O(N) normal. No step can fail to make progress (every iteration
-//  advances by at least `feature` or shrinks a step that has a floor); a
+//  Cost (benchmarks/blob_scaling.py): a miss costs one tree bound of the
+//  whole span and about one re-bound list; a hit ~15 re-bound lists, one
+//  window with 1-2 O(N) passes, and the O(N) normal. No step can fail to
+//  make progress (every iteration advances by at least `feature` or halves
+//  a segment that has a floor); a
 //  cap of 1e6 iterations remains, and a ray that reaches it is returned as
 //  a miss and counted in BlobScratch::unresolved.
 //
@@ -109,7 +118,7 @@
 // where the tree visits about every source: the plain loop is cheaper.
 //
 // Thread safety: intersect() is const; the per-ray lists (zone events, the
-// exact method's node heap and near list) live in a caller-owned BlobScratch
+// exact method's bound lists and near list) live in a caller-owned BlobScratch
 // whose capacity is reused between rays: no allocation per ray after warm-up.
 #pragma once
 
@@ -173,6 +182,8 @@ struct Blob {
     static constexpr double kOpen = 0.7;     // a node is bounded whole if rho < kOpen * distance
     static constexpr int kBudget = 48;       // node openings per segment bound
     static constexpr double kSettle = 2e-5;  // nodes with smaller remainders are never opened
+    static constexpr double kSettleBudget = 1.0 / 8;  // tightening given up per segment halving
+    static constexpr int kMaxSplit = 60;     // segment halvings before the window march takes whatever is left
     static constexpr double kLocal = 2.0;    // window march below segments of kLocal * r_min
     static constexpr double kWindow = 2.0;   // window length, in units of kLocal * r_min
     static constexpr double kNear = 8.0;     // near list radius, in window lengths
@@ -411,6 +422,43 @@ private:
     // w/d_near^2 for the sign sought, w/d_far^2 for the other.
     bool tree_proves(const Ray& r, double ta, double tb, int sg, BlobScratch& sc) const;
 
+    // The same bound kept as a list for the march (BlobSegmentBound): on the
+    // whole span from the tree (parent null), on a sub-segment from its
+    // parent's entries re-bounded there, then the entries that can still
+    // tighten by at most kSettleBudget in all settled into a constant, then
+    // the largest remainders opened as in tree_proves. Every share of a sub-segment is
+    // at most its share of the parent segment, so the list stays a bound.
+    BlobSegmentBound bound_segment(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound* parent,
+                                   BlobScratch& sc) const;
+    // sg * w / d^2 at the nearest (the sign sought) or farthest point of the segment
+    static double source_share(const Ray& r, double ta, double tb, const BlobSource& s);
+    // nodes under `root` bounded whole (on_node) or, in opened leaves, sources (on_source)
+    template <class OnSource, class OnNode>
+    void walk_bound(const Ray& r, double ta, double tb, int root, int P, int sg, OnSource&& on_source,
+                    OnNode&& on_node) const;
+    // a leaf's sources (tree order), as bound entries
+    template <class OnSource>
+    void leaf_sources(const BlobNodeSide& leaf, int sg, OnSource&& on_source) const;
+    // How much an entry's share can still tighten on sub-segments of [ta, tb]:
+    // |w| (1/d_near^2 - 1/d_far^2), for a node at its centroids. It only
+    // chooses what to settle: an entry settled at its share stays a bound.
+    static double tightening(const Ray& r, double ta, double tb, Vec3 c, double w);
+    // the largest of a few cuts under which the entries' tightenings sum to
+    // at most kSettleBudget (the tightenings left in BlobScratch::bound_gain)
+    double settle_cut(const Ray& r, double ta, double tb, int P, BlobScratch& sc) const;
+    // a bound's running sum, its magnitude (for the rounding margin) and its nodes' remainders
+    struct BoundSums {
+        double h = 0, mag = 0, err = 0;
+        void add(double v);
+        void add(const BlobBoundItem& it);
+        bool proves(int sg) const;
+        bool hopeless(int sg) const;
+    };
+    // entries under the cut into out.settled, the rest compacted in place; their sums
+    BoundSums settle(const Ray& r, double ta, double tb, int P, BlobSegmentBound& out, BlobScratch& sc) const;
+    // the nodes with the largest remainders opened while that can prove the segment; sums re-summed
+    void open_remainders(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound& out, BoundSums& sums,
+                         BlobScratch& sc) const;
 
     // The exact field and its first two derivatives along direction d at p,
     // summed over the sources [lo, hi) (tree order): a branch-free loop over
@@ -458,6 +506,13 @@ private:
     double window_bound(const Window& L, const BlobScratch& sc, double a, double b, int sg) const;
 
     struct LocalResult { int state; double t, step; };  // state 1: hit at t; 0: free up to t; -1: gave up
+
+    // [a, b] bounded from `parent`: free, else marched in halves
+    LocalResult march_segment(const Ray& r, double a, double b, double t_end, int sg, const BlobSegmentBound& parent,
+                              BlobScratch& sc, long& iters, int depth) const;
+    // [a, b], which `here` does not prove free: its halves, or below l_loc the window march
+    LocalResult march_unproved(const Ray& r, double a, double b, double t_end, int sg, const BlobSegmentBound& here,
+                               BlobScratch& sc, long& iters, int depth) const;
 
     // The march through one window that starts at t (free) after the tree
     // bound failed on [t, t + l_fail].

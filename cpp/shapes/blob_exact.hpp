@@ -440,27 +440,219 @@ inline double Blob::refine(const Ray& r, Window& L, const BlobScratch& sc, doubl
     return b;
 }
 
-inline double Blob::intersect_exact(const Ray& r, double t, double t_end, bool outside_known, BlobScratch& sc) const {
-    int sg;
-    // most misses: F < 1 is proved on the whole span at once
-    if (!outside_known && tree_proves(r, t, t_end, +1, sc)) return kInf;
-    if (outside_known || tree_proves(r, t, t, +1, sc)) sg = +1;
-    else if (tree_proves(r, t, t, -1, sc)) sg = -1;
-    else sg = exact_field(r.at(t)) > 1.0 ? -1 : +1;
-    double step = t_end - t;  // misses are often proved free in one segment
-    long iters = 0;
-    while (t < t_end) {
-        if (++iters >= kMaxIter) break;
-        double tb = std::min(t + step, t_end);
-        if (tree_proves(r, t, tb, sg, sc)) { t = tb; step *= 2; continue; }
-        if (tb - t > l_loc()) { step = 0.25 * (tb - t); continue; }
-        LocalResult res = local_march(r, t, tb - t, t_end, sg, sc, iters);
-        if (res.state == 1) return res.t;
-        if (res.state < 0) break;
-        t = res.t;
-        step = std::max(res.step, l_loc());
+inline double Blob::source_share(const Ray& r, double ta, double tb, const BlobSource& s) {
+    const Vec3 c{s.x, s.y, s.z};
+    double d2 = s.ws > 0 ? near_dist2(r, ta, tb, c) : far_dist2(r, ta, tb, c);
+    if (!(d2 > 0)) return s.ws > 0 ? kInf : 0.0;  // on the segment: unbounded, or (other sign) at most 0
+    return s.ws / d2;
+}
+
+template <class OnSource, class OnNode>
+inline void Blob::walk_bound(const Ray& r, double ta, double tb, int root, int P, int sg, OnSource&& on_source,
+                             OnNode&& on_node) const {
+    const std::vector<BlobNodeSide>& S = side[P];
+    int stack[SphereTree::kMaxDepth + 4];
+    int sp = 0;
+    stack[sp++] = root;
+    while (sp > 0) {
+        const int k = stack[--sp];
+        BlobBoundItem it;
+        if (node_bound(r, ta, tb, k, P, it)) { on_node(it); continue; }
+        const BlobNodeSide& nd = S[k];
+        if (nd.count == 0) { stack[sp++] = nd.link; stack[sp++] = k + 1; continue; }
+        leaf_sources(nd, sg, on_source);
     }
-    if (t < t_end) ++sc.unresolved;  // the iteration cap: a miss, but counted
+}
+
+template <class OnSource>
+inline void Blob::leaf_sources(const BlobNodeSide& leaf, int sg, OnSource&& on_source) const {
+    for (int q = leaf.link; q < leaf.link + leaf.count; ++q)
+        if (ew[q] != 0) on_source(BlobSource{ex[q], ey[q], ez[q], sg * ew[q]});
+}
+
+inline double Blob::tightening(const Ray& r, double ta, double tb, Vec3 c, double w) {
+    double dn = near_dist2(r, ta, tb, c), df = far_dist2(r, ta, tb, c);
+    if (!(dn > 0)) return kInf;
+    return std::fabs(w) * (1 / dn - 1 / df);
+}
+
+inline double Blob::settle_cut(const Ray& r, double ta, double tb, int P, BlobScratch& sc) const {
+    static constexpr double kCuts[] = {1e-2, 1e-3, 1e-4, 1e-5, 1e-6};
+    constexpr int n = int(sizeof(kCuts) / sizeof(kCuts[0]));
+    double below[n] = {};
+    auto& gain = sc.bound_gain;
+    gain.clear();
+    auto tally = [&](double g) {
+        gain.push_back(g);
+        for (int j = 0; j < n; ++j)
+            if (g < kCuts[j]) below[j] += g;
+    };
+    const size_t src0 = sc.bound_src.size() - sc.bound_val.size();
+    for (size_t i = src0; i < sc.bound_src.size(); ++i) {
+        const BlobSource& s = sc.bound_src[i];
+        tally(tightening(r, ta, tb, Vec3{s.x, s.y, s.z}, s.ws));
+    }
+    // a node's: that of its weights at its centroid (its remainder shrinks too, and is opened if in the way)
+    for (const auto& it : sc.bound_items) {
+        const BlobNodeSide& M = side[P][it.node];
+        const BlobNodeSide& O = side[1 - P][it.node];
+        tally(tightening(r, ta, tb, M.m, M.W) + (M.other ? tightening(r, ta, tb, O.m, O.W) : 0.0));
+    }
+    for (int j = 0; j < n; ++j)
+        if (below[j] <= kSettleBudget) return kCuts[j];
+    return 0;
+}
+
+inline void Blob::BoundSums::add(double v) { h += v; mag += std::fabs(v); }
+inline void Blob::BoundSums::add(const BlobBoundItem& it) { add(it.hi); err += it.err; }
+inline bool Blob::BoundSums::proves(int sg) const { return h + 1e-13 * mag < sg; }
+// opening cannot prove it: the bound without any remainder still fails
+inline bool Blob::BoundSums::hopeless(int sg) const { return h - err >= sg; }
+
+inline Blob::BoundSums Blob::settle(const Ray& r, double ta, double tb, int P, BlobSegmentBound& out,
+                                     BlobScratch& sc) const {
+    const double cut = settle_cut(r, ta, tb, P, sc);
+    const auto& gain = sc.bound_gain;
+    BoundSums kept;
+    auto& src = sc.bound_src;
+    auto& val = sc.bound_val;
+    size_t j = 0;
+    for (size_t i = 0; i < val.size(); ++i) {
+        if (gain[i] < cut) { out.settled += val[i]; out.settled_abs += std::fabs(val[i]); continue; }
+        src[out.src0 + j] = src[out.src0 + i];
+        kept.add(val[j++] = val[i]);
+    }
+    const size_t n_src = val.size();
+    src.resize(out.src0 + j);
+    val.resize(j);
+    auto& items = sc.bound_items;
+    j = 0;
+    for (size_t i = 0; i < items.size(); ++i) {
+        if (gain[n_src + i] < cut) { out.settled += items[i].hi; out.settled_abs += std::fabs(items[i].hi); continue; }
+        kept.add(items[j++] = items[i]);
+    }
+    items.resize(j);
+    kept.h += out.settled;
+    kept.mag += out.settled_abs;
+    return kept;
+}
+
+inline void Blob::open_remainders(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound& out,
+                                  BoundSums& sums, BlobScratch& sc) const {
+    const int P = sg > 0 ? 0 : 1;
+    auto& items = sc.bound_items;
+    auto by_err = [](const BlobBoundItem& x, const BlobBoundItem& y) { return x.err < y.err; };
+    auto on_source = [&](const BlobSource& s) {
+        double v = source_share(r, ta, tb, s);
+        sc.bound_src.push_back(s); sc.bound_val.push_back(v); sums.add(v);
+    };
+    auto on_node = [&](const BlobBoundItem& it) {
+        items.push_back(it); std::push_heap(items.begin(), items.end(), by_err);
+        sums.add(it);
+    };
+    std::make_heap(items.begin(), items.end(), by_err);
+    for (int opened = 0; opened < kBudget && !items.empty(); ++opened) {
+        if (sums.proves(sg) || sums.hopeless(sg) || items.front().err < kSettle) break;  // (or not worth it)
+        std::pop_heap(items.begin(), items.end(), by_err);
+        const BlobBoundItem it = items.back();
+        items.pop_back();
+        sums.h -= it.hi; sums.err -= it.err;
+        const BlobNodeSide& nd = side[P][it.node];
+        if (nd.count > 0) {
+            leaf_sources(nd, sg, on_source);
+        } else {
+            walk_bound(r, ta, tb, it.node + 1, P, sg, on_source, on_node);
+            walk_bound(r, ta, tb, nd.link, P, sg, on_source, on_node);
+        }
+    }
+    // re-sum (the running sums have seen subtractions)
+    sums = BoundSums{out.settled, out.settled_abs, 0};
+    for (double v : sc.bound_val) sums.add(v);
+    for (const auto& it : items) sums.add(it);
+}
+
+inline BlobSegmentBound Blob::bound_segment(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound* parent,
+                                            BlobScratch& sc) const {
+    const int P = sg > 0 ? 0 : 1;
+    BlobSegmentBound out;
+    BoundSums sums;
+    auto& src = sc.bound_src;
+    sc.bound_val.clear();
+    sc.bound_items.clear();
+    out.src0 = src.size();
+    auto on_source = [&](const BlobSource& s) {
+        double v = source_share(r, ta, tb, s);
+        src.push_back(s); sc.bound_val.push_back(v); sums.add(v);
+    };
+    auto on_node = [&](const BlobBoundItem& it) { sc.bound_items.push_back(it); sums.add(it); };
+    if (parent == nullptr) {
+        walk_bound(r, ta, tb, 0, P, sg, on_source, on_node);
+    } else {  // the parent's entries, re-bounded on [ta, tb] (a sub-segment: every share only tightens)
+        out.settled = parent->settled; out.settled_abs = parent->settled_abs;
+        for (size_t i = parent->src0; i < parent->src1; ++i) on_source(BlobSource(src[i]));  // a copy: src may grow
+        for (size_t i = parent->node0; i < parent->node1; ++i) {
+            BlobBoundItem it;
+            const int k = sc.bound_node[i];
+            if (node_bound(r, ta, tb, k, P, it)) on_node(it);
+            else walk_bound(r, ta, tb, k, P, sg, on_source, on_node);
+        }
+        sums = settle(r, ta, tb, P, out, sc);
+    }
+    if (!sums.proves(sg) && !sums.hopeless(sg)) open_remainders(r, ta, tb, sg, out, sums, sc);
+    out.src1 = src.size();
+    out.node0 = sc.bound_node.size();
+    for (const auto& it : sc.bound_items) sc.bound_node.push_back(it.node);
+    out.node1 = sc.bound_node.size();
+    out.proved = sums.proves(sg);
+    return out;
+}
+
+inline Blob::LocalResult Blob::march_segment(const Ray& r, double a, double b, double t_end, int sg,
+                                             const BlobSegmentBound& parent, BlobScratch& sc, long& iters, int depth) const {
+    if (++iters >= kMaxIter) return {-1, a, 0};
+    const size_t src_mark = sc.bound_src.size(), node_mark = sc.bound_node.size();
+    const BlobSegmentBound here = bound_segment(r, a, b, sg, &parent, sc);
+    LocalResult res = here.proved ? LocalResult{0, b, 0} : march_unproved(r, a, b, t_end, sg, here, sc, iters, depth);
+    sc.bound_src.resize(src_mark);
+    sc.bound_node.resize(node_mark);
+    return res;
+}
+
+inline Blob::LocalResult Blob::march_unproved(const Ray& r, double a, double b, double t_end, int sg,
+                                              const BlobSegmentBound& here, BlobScratch& sc, long& iters, int depth) const {
+    if (b - a <= l_loc() || depth >= kMaxSplit) {  // short enough for the window march
+        LocalResult res = local_march(r, a, b - a, t_end, sg, sc, iters);
+        while (res.state == 0 && res.t < b) {  // (a window shortened where sources crowd)
+            if (++iters >= kMaxIter) return {-1, res.t, 0};
+            res = local_march(r, res.t, std::max(res.step, l_loc()), t_end, sg, sc, iters);
+        }
+        return res;
+    }
+    const double m = 0.5 * (a + b);
+    LocalResult res = march_segment(r, a, m, t_end, sg, here, sc, iters, depth + 1);
+    if (res.state != 0 || res.t >= b) return res;
+    return march_segment(r, res.t, b, t_end, sg, here, sc, iters, depth + 1);
+}
+
+inline double Blob::intersect_exact(const Ray& r, double t, double t_end, bool outside_known, BlobScratch& sc) const {
+    sc.bound_src.clear();
+    sc.bound_node.clear();
+    // most misses: F < 1 is proved on the whole span at once
+    BlobSegmentBound whole = bound_segment(r, t, t_end, +1, nullptr, sc);
+    if (whole.proved) return kInf;
+    int sg = +1;
+    if (!outside_known && !tree_proves(r, t, t, +1, sc))
+        sg = tree_proves(r, t, t, -1, sc) || exact_field(r.at(t)) > 1.0 ? -1 : +1;
+    if (sg < 0) {  // inside: the bounds of -F
+        sc.bound_src.clear();
+        sc.bound_node.clear();
+        whole = bound_segment(r, t, t_end, -1, nullptr, sc);
+        if (whole.proved) return kInf;
+    }
+    long iters = 0;
+    LocalResult res = march_unproved(r, t, t_end, t_end, sg, whole, sc, iters, 0);
+    if (res.state == 1) return res.t;
+    if (res.state < 0) ++sc.unresolved;  // the iteration cap: a miss, but counted
     return kInf;
 }
 

@@ -21,6 +21,22 @@ struct BlobBoundItem {
     int node;
 };
 
+// exact: a source of a segment bound, copied out of the tree so that the
+// bounds of the segment's halves read one contiguous list
+struct BlobSource {
+    double x, y, z;
+    double ws;  // sg * w: positive for the sign sought
+};
+
+// exact: a segment bound kept as a list (see Blob::bound_segment): its
+// entries are ranges of BlobScratch::bound_src / bound_node, and `settled`
+// the shares of entries too small to be worth re-bounding on sub-segments
+struct BlobSegmentBound {
+    size_t src0 = 0, src1 = 0, node0 = 0, node1 = 0;
+    double settled = 0, settled_abs = 0;
+    bool proved = false;
+};
+
 // exact: a source summed exactly in a window, as seen along the ray
 struct BlobNear {
     double w;   // normalised weight
@@ -35,6 +51,11 @@ struct BlobScratch {
     std::vector<size_t> blocks;        // zones: where each source's sorted crossings start
     std::vector<BlobBoundItem> heap;   // exact: nodes of the segment bound
     std::vector<BlobNear> near;        // exact: the near list of a window
+    std::vector<BlobSource> bound_src; // exact: the sources of the nested segment bounds, level after level
+    std::vector<int> bound_node;       // exact: their nodes bounded whole
+    std::vector<double> bound_val;     // exact: one bound's source shares (parallel to its sources)
+    std::vector<double> bound_gain;    // exact: how much each of its entries can still tighten
+    std::vector<BlobBoundItem> bound_items;  // exact: one bound's nodes, a heap by remainder
     long long unresolved = 0;          // exact: rays given up at the iteration cap (returned as misses)
 };
 
