@@ -431,14 +431,14 @@ private:
     BlobSegmentBound bound_segment(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound* parent,
                                    BlobScratch& sc) const;
     // sg * w / d^2 at the nearest (the sign sought) or farthest point of the segment
-    static double source_share(const Ray& r, double ta, double tb, const BlobSource& s);
+    double source_share(const Ray& r, double ta, double tb, int q, int sg) const;
     // nodes under `root` bounded whole (on_node) or, in opened leaves, sources (on_source)
     template <class OnSource, class OnNode>
-    void walk_bound(const Ray& r, double ta, double tb, int root, int P, int sg, OnSource&& on_source,
+    void walk_bound(const Ray& r, double ta, double tb, int root, int P, OnSource&& on_source,
                     OnNode&& on_node) const;
     // a leaf's sources (tree order), as bound entries
     template <class OnSource>
-    void leaf_sources(const BlobNodeSide& leaf, int sg, OnSource&& on_source) const;
+    void leaf_sources(const BlobNodeSide& leaf, OnSource&& on_source) const;
     // How much an entry's share can still tighten on sub-segments of [ta, tb]:
     // |w| (1/d_near^2 - 1/d_far^2), for a node at its centroids. It only
     // chooses what to settle: an entry settled at its share stays a bound.

@@ -440,15 +440,16 @@ inline double Blob::refine(const Ray& r, Window& L, const BlobScratch& sc, doubl
     return b;
 }
 
-inline double Blob::source_share(const Ray& r, double ta, double tb, const BlobSource& s) {
-    const Vec3 c{s.x, s.y, s.z};
-    double d2 = s.ws > 0 ? near_dist2(r, ta, tb, c) : far_dist2(r, ta, tb, c);
-    if (!(d2 > 0)) return s.ws > 0 ? kInf : 0.0;  // on the segment: unbounded, or (other sign) at most 0
-    return s.ws / d2;
+inline double Blob::source_share(const Ray& r, double ta, double tb, int q, int sg) const {
+    const Vec3 c{ex[q], ey[q], ez[q]};
+    const double ws = sg * ew[q];
+    double d2 = ws > 0 ? near_dist2(r, ta, tb, c) : far_dist2(r, ta, tb, c);
+    if (!(d2 > 0)) return ws > 0 ? kInf : 0.0;  // on the segment: unbounded, or (other sign) at most 0
+    return ws / d2;
 }
 
 template <class OnSource, class OnNode>
-inline void Blob::walk_bound(const Ray& r, double ta, double tb, int root, int P, int sg, OnSource&& on_source,
+inline void Blob::walk_bound(const Ray& r, double ta, double tb, int root, int P, OnSource&& on_source,
                              OnNode&& on_node) const {
     const std::vector<BlobNodeSide>& S = side[P];
     int stack[SphereTree::kMaxDepth + 4];
@@ -460,14 +461,14 @@ inline void Blob::walk_bound(const Ray& r, double ta, double tb, int root, int P
         if (node_bound(r, ta, tb, k, P, it)) { on_node(it); continue; }
         const BlobNodeSide& nd = S[k];
         if (nd.count == 0) { stack[sp++] = nd.link; stack[sp++] = k + 1; continue; }
-        leaf_sources(nd, sg, on_source);
+        leaf_sources(nd, on_source);
     }
 }
 
 template <class OnSource>
-inline void Blob::leaf_sources(const BlobNodeSide& leaf, int sg, OnSource&& on_source) const {
+inline void Blob::leaf_sources(const BlobNodeSide& leaf, OnSource&& on_source) const {
     for (int q = leaf.link; q < leaf.link + leaf.count; ++q)
-        if (ew[q] != 0) on_source(BlobSource{ex[q], ey[q], ez[q], sg * ew[q]});
+        if (ew[q] != 0) on_source(q);
 }
 
 inline double Blob::tightening(const Ray& r, double ta, double tb, Vec3 c, double w) {
@@ -489,8 +490,8 @@ inline double Blob::settle_cut(const Ray& r, double ta, double tb, int P, BlobSc
     };
     const size_t src0 = sc.bound_src.size() - sc.bound_val.size();
     for (size_t i = src0; i < sc.bound_src.size(); ++i) {
-        const BlobSource& s = sc.bound_src[i];
-        tally(tightening(r, ta, tb, Vec3{s.x, s.y, s.z}, s.ws));
+        const int q = sc.bound_src[i];
+        tally(tightening(r, ta, tb, Vec3{ex[q], ey[q], ez[q]}, ew[q]));
     }
     // a node's: that of its weights at its centroid (its remainder shrinks too, and is opened if in the way)
     for (const auto& it : sc.bound_items) {
@@ -542,9 +543,9 @@ inline void Blob::open_remainders(const Ray& r, double ta, double tb, int sg, co
     const int P = sg > 0 ? 0 : 1;
     auto& items = sc.bound_items;
     auto by_err = [](const BlobBoundItem& x, const BlobBoundItem& y) { return x.err < y.err; };
-    auto on_source = [&](const BlobSource& s) {
-        double v = source_share(r, ta, tb, s);
-        sc.bound_src.push_back(s); sc.bound_val.push_back(v); sums.add(v);
+    auto on_source = [&](int q) {
+        double v = source_share(r, ta, tb, q, sg);
+        sc.bound_src.push_back(q); sc.bound_val.push_back(v); sums.add(v);
     };
     auto on_node = [&](const BlobBoundItem& it) {
         items.push_back(it); std::push_heap(items.begin(), items.end(), by_err);
@@ -559,10 +560,10 @@ inline void Blob::open_remainders(const Ray& r, double ta, double tb, int sg, co
         sums.h -= it.hi; sums.err -= it.err;
         const BlobNodeSide& nd = side[P][it.node];
         if (nd.count > 0) {
-            leaf_sources(nd, sg, on_source);
+            leaf_sources(nd, on_source);
         } else {
-            walk_bound(r, ta, tb, it.node + 1, P, sg, on_source, on_node);
-            walk_bound(r, ta, tb, nd.link, P, sg, on_source, on_node);
+            walk_bound(r, ta, tb, it.node + 1, P, on_source, on_node);
+            walk_bound(r, ta, tb, nd.link, P, on_source, on_node);
         }
     }
     // re-sum (the running sums have seen subtractions)
@@ -580,21 +581,21 @@ inline BlobSegmentBound Blob::bound_segment(const Ray& r, double ta, double tb, 
     sc.bound_val.clear();
     sc.bound_items.clear();
     out.src0 = src.size();
-    auto on_source = [&](const BlobSource& s) {
-        double v = source_share(r, ta, tb, s);
-        src.push_back(s); sc.bound_val.push_back(v); sums.add(v);
+    auto on_source = [&](int q) {
+        double v = source_share(r, ta, tb, q, sg);
+        src.push_back(q); sc.bound_val.push_back(v); sums.add(v);
     };
     auto on_node = [&](const BlobBoundItem& it) { sc.bound_items.push_back(it); sums.add(it); };
     if (parent == nullptr) {
-        walk_bound(r, ta, tb, 0, P, sg, on_source, on_node);
+        walk_bound(r, ta, tb, 0, P, on_source, on_node);
     } else {  // the parent's entries, re-bounded on [ta, tb] (a sub-segment: every share only tightens)
         out.settled = parent->settled; out.settled_abs = parent->settled_abs;
-        for (size_t i = parent->src0; i < parent->src1; ++i) on_source(BlobSource(src[i]));  // a copy: src may grow
+        for (size_t i = parent->src0; i < parent->src1; ++i) on_source(int(src[i]));  // a copy: src may grow
         for (size_t i = parent->node0; i < parent->node1; ++i) {
             BlobBoundItem it;
             const int k = sc.bound_node[i];
             if (node_bound(r, ta, tb, k, P, it)) on_node(it);
-            else walk_bound(r, ta, tb, k, P, sg, on_source, on_node);
+            else walk_bound(r, ta, tb, k, P, on_source, on_node);
         }
         sums = settle(r, ta, tb, P, out, sc);
     }

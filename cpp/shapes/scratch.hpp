@@ -21,13 +21,6 @@ struct BlobBoundItem {
     int node;
 };
 
-// exact: a source of a segment bound, copied out of the tree so that the
-// bounds of the segment's halves read one contiguous list
-struct BlobSource {
-    double x, y, z;
-    double ws;  // sg * w: positive for the sign sought
-};
-
 // exact: a segment bound kept as a list (see Blob::bound_segment): its
 // entries are ranges of BlobScratch::bound_src / bound_node, and `settled`
 // the shares of entries too small to be worth re-bounding on sub-segments
@@ -51,7 +44,7 @@ struct BlobScratch {
     std::vector<size_t> blocks;        // zones: where each source's sorted crossings start
     std::vector<BlobBoundItem> heap;   // exact: nodes of the segment bound
     std::vector<BlobNear> near;        // exact: the near list of a window
-    std::vector<BlobSource> bound_src; // exact: the sources of the nested segment bounds, level after level
+    std::vector<int> bound_src;        // exact: the sources (tree order) of the nested segment bounds, level after level
     std::vector<int> bound_node;       // exact: their nodes bounded whole
     std::vector<double> bound_val;     // exact: one bound's source shares (parallel to its sources)
     std::vector<double> bound_gain;    // exact: how much each of its entries can still tighten
