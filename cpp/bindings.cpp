@@ -245,6 +245,17 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
         return out;
     }, py::arg("points"), "Perlin's improved noise at each (x, y, z) row, as textures evaluate it.");
 
+    m.def("turbulence", [](py::array_t<double, py::array::c_style | py::array::forcecast> p, double freq) {
+        if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("points must have shape (N, 3)");
+        const py::ssize_t n = p.shape(0);
+        py::array_t<double> out(n);
+        const double* a = p.data();
+        double* o = out.mutable_data();
+        for (py::ssize_t i = 0; i < n; ++i) o[i] = turbulence({a[3 * i], a[3 * i + 1], a[3 * i + 2]}, freq);
+        return out;
+    }, py::arg("points"), py::arg("freq"),
+       "The tutorial's turbulence sum (levels 1-9 of |noise(level freq q)| / level) at each texture-space row.");
+
     m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 
     py::enum_<Projection>(m, "Projection", py::module_local())

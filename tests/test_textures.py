@@ -69,6 +69,24 @@ def test_noise_equals_perlins_reference_at_10000_points():
     assert np.all(perlin_noise(lattice) == 0.0)
 
 
+def test_turbulence_is_the_tutorial_sum_in_every_kernel_module():
+    """Levels 1-9 of |noise(level f q)| / level; the AVX-512 module takes eight levels in
+    vector lanes, and must give the baseline module's bits (coordinates past 2^51, where the
+    lattice index leaves the integer path, go through the scalar sum in both)."""
+    from lentis import _native
+    rng = np.random.default_rng(12)
+    pts = np.concatenate([rng.uniform(-40, 40, size=(3000, 3)), rng.uniform(-1, 1, size=(500, 3)),
+                          [[3e14, -2.0, 1.0], [1e17, 5.0, -7.0]]])
+    freq = 1.7
+    want = sum(np.abs(reference_noise(level * freq * pts)) / level for level in range(1, 10))
+    got = {isa: _native.load(isa).turbulence(pts, freq)
+           for isa in _native.isas_built() if isa in _native.isas_supported()}
+    for isa, g in got.items():
+        np.testing.assert_allclose(g[:-1], want[:-1], rtol=0, atol=1e-12, err_msg=isa)
+        assert g.tobytes() == got["baseline"].tobytes(), isa
+    assert want.max() > 1.0  # the sum passes 1 (the tutorial extrapolates)
+
+
 def test_noise_rejects_bad_points():
     with pytest.raises(ValueError, match="points"):
         perlin_noise(np.zeros((4, 2)))
