@@ -62,7 +62,8 @@
 //    is a bound. Entries whose share can still tighten by little, |w|
 //    (1/d_near^2 - 1/d_far^2) summing to at most 1/8 per halving, are
 //    settled into a constant at their current share, so the lists shrink to
-//    what is near the segment.
+//    what is near the segment (lists of at most 32 entries are re-bounded
+//    whole: there the settling cost more than it saved).
 //  * There a window of length 4 r_min takes over. The sources within 8
 //    window lengths of it (at most 64; the window shrinks where they crowd)
 //    are summed exactly at every evaluation; the rest, the far field, enters
@@ -183,6 +184,7 @@ struct Blob {
     static constexpr int kBudget = 48;       // node openings per segment bound
     static constexpr double kSettle = 2e-5;  // nodes with smaller remainders are never opened
     static constexpr double kSettleBudget = 1.0 / 8;  // tightening given up per segment halving
+    static constexpr size_t kSettleMin = 32;          // lists this short are re-bounded whole
     static constexpr int kMaxSplit = 60;     // segment halvings before the window march takes whatever is left
     static constexpr double kLocal = 2.0;    // window march below segments of kLocal * r_min
     static constexpr double kWindow = 2.0;   // window length, in units of kLocal * r_min

@@ -597,7 +597,12 @@ inline BlobSegmentBound Blob::bound_segment(const Ray& r, double ta, double tb, 
             if (node_bound(r, ta, tb, k, P, it)) on_node(it);
             else walk_bound(r, ta, tb, k, P, on_source, on_node);
         }
-        sums = settle(r, ta, tb, P, out, sc);
+        if (sc.bound_val.size() + sc.bound_items.size() > kSettleMin) {
+            sums = settle(r, ta, tb, P, out, sc);
+        } else {  // too few entries for settling to pay
+            sums.h += out.settled;
+            sums.mag += out.settled_abs;
+        }
     }
     if (!sums.proves(sg) && !sums.hopeless(sg)) open_remainders(r, ta, tb, sg, out, sums, sc);
     out.src1 = src.size();
