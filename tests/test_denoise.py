@@ -97,7 +97,8 @@ def test_denoised_16_spp_is_closer_to_the_converged_render(runs, name):
     "spp 1.12e-2 against raw 64 7.75e-3, dof 5.52e-3 against 1.87e-3. 93-100 % of the squared error lies "
     "on the 30 % of pixels at silhouettes and texture or normal edges, where 16 samples cannot give the "
     "sub-pixel coverage that Owen-scrambled Sobol resolves at 64; noise-free feature passes (2048 spp, "
-    "cleanAux) only reach 1.08e-2 / 5.2e-3. Strict: the test fails once the bound holds"))
+    "cleanAux) only reach 1.08e-2 / 5.2e-3, and on dof even denoised 64 spp (2.1e-3) is worse than raw 64 "
+    "(1.8e-3). Strict: the test fails once the bound holds"))
 @pytest.mark.parametrize("name", ["codermind4", "dof"])
 def test_the_issue_bound_denoised_16_spp_beats_raw_64(runs, name):
     scene, ref = runs[name]
