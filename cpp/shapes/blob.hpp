@@ -416,22 +416,21 @@ private:
     // Derivation in the header.
     bool node_bound(const Ray& r, double ta, double tb, int k, int P, BlobBoundItem& it) const;
 
-    // Is sg*F < sg (F < 1 for sg = +1, F > 1 for sg = -1) at every point of
-    // the ray segment [ta, tb]? Nodes enter through their centroid bounds;
-    // those with the largest remainders are opened first, up to a budget,
-    // until the bound proves it or opening cannot help (the bound without
-    // any remainder still fails). Sources in opened leaves enter exactly:
-    // w/d_near^2 for the sign sought, w/d_far^2 for the other.
-    bool tree_proves(const Ray& r, double ta, double tb, int sg, BlobScratch& sc) const;
-
-    // The same bound kept as a list for the march (BlobSegmentBound): on the
-    // whole span from the tree (parent null), on a sub-segment from its
-    // parent's entries re-bounded there, then the entries that can still
-    // tighten by at most kSettleBudget in all settled into a constant, then
-    // the largest remainders opened as in tree_proves. Every share of a sub-segment is
-    // at most its share of the parent segment, so the list stays a bound.
+    // An upper bound of sg*F (F for sg = +1, -F for sg = -1) over the ray
+    // segment [ta, tb], kept as a list for the march (BlobSegmentBound): on
+    // the whole span from the tree (parent null), on a sub-segment from its
+    // parent's entries re-bounded there. Nodes enter through their centroid
+    // bounds, sources in opened leaves exactly (w/d_near^2 for the sign
+    // sought, w/d_far^2 for the other); entries that can still tighten by at
+    // most kSettleBudget in all are settled into a constant; then the nodes
+    // with the largest remainders are opened, up to a budget, until the bound
+    // proves sg*F < sg or opening cannot help (the bound without any
+    // remainder still fails). Every share of a sub-segment is at most its
+    // share of the parent segment, so the list stays a bound.
     BlobSegmentBound bound_segment(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound* parent,
                                    BlobScratch& sc) const;
+    // the bound at the single point r(t) (the side a ray starts on): proved or not, nothing kept
+    bool proves_point(const Ray& r, double t, int sg, BlobScratch& sc) const;
     // sg * w / d^2 at the nearest (the sign sought) or farthest point of the segment
     double source_share(const Ray& r, double ta, double tb, int q, int sg) const;
     // nodes under `root` bounded whole (on_node) or, in opened leaves, sources (on_source)
@@ -447,7 +446,7 @@ private:
     static double tightening(const Ray& r, double ta, double tb, Vec3 c, double w);
     // the largest of a few cuts under which the entries' tightenings sum to
     // at most kSettleBudget (the tightenings left in BlobScratch::bound_gain)
-    double settle_cut(const Ray& r, double ta, double tb, int P, BlobScratch& sc) const;
+    double settle_cut(const Ray& r, double ta, double tb, int P, size_t src0, BlobScratch& sc) const;
     // a bound's running sum, its magnitude (for the rounding margin) and its nodes' remainders
     struct BoundSums {
         double h = 0, mag = 0, err = 0;
@@ -456,7 +455,7 @@ private:
         bool proves(int sg) const;
         bool hopeless(int sg) const;
     };
-    // entries under the cut into out.settled, the rest compacted in place; their sums
+    // entries under the cut into out.settled, the rest compacted in place; the sums of the rest
     BoundSums settle(const Ray& r, double ta, double tb, int P, BlobSegmentBound& out, BlobScratch& sc) const;
     // the nodes with the largest remainders opened while that can prove the segment; sums re-summed
     void open_remainders(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound& out, BoundSums& sums,

@@ -108,63 +108,6 @@ inline bool Blob::node_bound(const Ray& r, double ta, double tb, int k, int P, B
     return true;
 }
 
-inline bool Blob::tree_proves(const Ray& r, double ta, double tb, int sg, BlobScratch& sc) const {
-    const int P = sg > 0 ? 0 : 1;
-    const std::vector<BlobNodeSide>& S = side[P];
-    auto& heap = sc.heap;
-    heap.clear();
-    auto by_err = [](const BlobBoundItem& x, const BlobBoundItem& y) { return x.err < y.err; };
-    double H = 0, E = 0, exact = 0, exact_abs = 0;
-    double settled = 0, settled_abs = 0;  // nodes whose remainder is too small to be worth opening
-    bool blocked = false;
-    auto add_leaf = [&](int first, int count) {
-        for (int q = first; q < first + count; ++q) {
-            double ws = sg * ew[q];
-            if (ws == 0) continue;
-            Vec3 c{ex[q], ey[q], ez[q]};
-            double d2 = ws > 0 ? near_dist2(r, ta, tb, c) : far_dist2(r, ta, tb, c);
-            if (!(d2 > 0)) { blocked = true; return; }  // a source on the segment
-            exact += ws / d2; exact_abs += std::fabs(ws) / d2;
-        }
-    };
-    auto expand = [&](int root) {
-        int stack[SphereTree::kMaxDepth + 4];
-        int sp = 0;
-        stack[sp++] = root;
-        while (sp > 0 && !blocked) {
-            const int k = stack[--sp];
-            BlobBoundItem it;
-            if (node_bound(r, ta, tb, k, P, it)) {
-                E += it.err;
-                if (it.err < kSettle) { settled += it.hi; settled_abs += std::fabs(it.hi); continue; }
-                heap.push_back(it);
-                std::push_heap(heap.begin(), heap.end(), by_err);
-                H += it.hi;
-                continue;
-            }
-            const BlobNodeSide& nd = S[k];
-            if (nd.count > 0) add_leaf(nd.link, nd.count);
-            else { stack[sp++] = nd.link; stack[sp++] = k + 1; }
-        }
-    };
-    expand(0);
-    for (int opened = 0; !blocked && !(exact + settled + H < sg) && !heap.empty() && opened < kBudget; ++opened) {
-        if (exact + settled + H - E >= sg) break;  // remainders are not what is in the way
-        std::pop_heap(heap.begin(), heap.end(), by_err);
-        const BlobBoundItem it = heap.back();
-        heap.pop_back();
-        H -= it.hi; E -= it.err;
-        const BlobNodeSide& nd = S[it.node];
-        if (nd.count > 0) add_leaf(nd.link, nd.count);
-        else { expand(it.node + 1); expand(nd.link); }
-    }
-    if (blocked) return false;
-    // re-sum (the running sum has seen subtractions), with a rounding margin
-    double h = exact + settled, mag = exact_abs + settled_abs;
-    for (const auto& it : heap) { h += it.hi; mag += std::fabs(it.hi); }
-    return h + 1e-13 * mag < sg;
-}
-
 inline void Blob::taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out) const {
     size_t i = lo;
 #ifdef LENTIS_VECTOR_EXT
@@ -477,7 +420,7 @@ inline double Blob::tightening(const Ray& r, double ta, double tb, Vec3 c, doubl
     return std::fabs(w) * (1 / dn - 1 / df);
 }
 
-inline double Blob::settle_cut(const Ray& r, double ta, double tb, int P, BlobScratch& sc) const {
+inline double Blob::settle_cut(const Ray& r, double ta, double tb, int P, size_t src0, BlobScratch& sc) const {
     static constexpr double kCuts[] = {1e-2, 1e-3, 1e-4, 1e-5, 1e-6};
     constexpr int n = int(sizeof(kCuts) / sizeof(kCuts[0]));
     double below[n] = {};
@@ -488,7 +431,6 @@ inline double Blob::settle_cut(const Ray& r, double ta, double tb, int P, BlobSc
         for (int j = 0; j < n; ++j)
             if (g < kCuts[j]) below[j] += g;
     };
-    const size_t src0 = sc.bound_src.size() - sc.bound_val.size();
     for (size_t i = src0; i < sc.bound_src.size(); ++i) {
         const int q = sc.bound_src[i];
         tally(tightening(r, ta, tb, Vec3{ex[q], ey[q], ez[q]}, ew[q]));
@@ -512,7 +454,7 @@ inline bool Blob::BoundSums::hopeless(int sg) const { return h - err >= sg; }
 
 inline Blob::BoundSums Blob::settle(const Ray& r, double ta, double tb, int P, BlobSegmentBound& out,
                                      BlobScratch& sc) const {
-    const double cut = settle_cut(r, ta, tb, P, sc);
+    const double cut = settle_cut(r, ta, tb, P, out.src0, sc);
     const auto& gain = sc.bound_gain;
     BoundSums kept;
     auto& src = sc.bound_src;
@@ -533,8 +475,6 @@ inline Blob::BoundSums Blob::settle(const Ray& r, double ta, double tb, int P, B
         kept.add(items[j++] = items[i]);
     }
     items.resize(j);
-    kept.h += out.settled;
-    kept.mag += out.settled_abs;
     return kept;
 }
 
@@ -597,12 +537,10 @@ inline BlobSegmentBound Blob::bound_segment(const Ray& r, double ta, double tb, 
             if (node_bound(r, ta, tb, k, P, it)) on_node(it);
             else walk_bound(r, ta, tb, k, P, on_source, on_node);
         }
-        if (sc.bound_val.size() + sc.bound_items.size() > kSettleMin) {
-            sums = settle(r, ta, tb, P, out, sc);
-        } else {  // too few entries for settling to pay
-            sums.h += out.settled;
-            sums.mag += out.settled_abs;
-        }
+        // (lists this short cost more to settle than settling saves)
+        if (sc.bound_val.size() + sc.bound_items.size() > kSettleMin) sums = settle(r, ta, tb, P, out, sc);
+        sums.h += out.settled;
+        sums.mag += out.settled_abs;
     }
     if (!sums.proves(sg) && !sums.hopeless(sg)) open_remainders(r, ta, tb, sg, out, sums, sc);
     out.src1 = src.size();
@@ -640,6 +578,14 @@ inline Blob::LocalResult Blob::march_unproved(const Ray& r, double a, double b, 
     return march_segment(r, res.t, b, t_end, sg, here, sc, iters, depth + 1);
 }
 
+inline bool Blob::proves_point(const Ray& r, double t, int sg, BlobScratch& sc) const {
+    const size_t src_mark = sc.bound_src.size(), node_mark = sc.bound_node.size();
+    const bool proved = bound_segment(r, t, t, sg, nullptr, sc).proved;
+    sc.bound_src.resize(src_mark);
+    sc.bound_node.resize(node_mark);
+    return proved;
+}
+
 inline double Blob::intersect_exact(const Ray& r, double t, double t_end, bool outside_known, BlobScratch& sc) const {
     sc.bound_src.clear();
     sc.bound_node.clear();
@@ -647,8 +593,8 @@ inline double Blob::intersect_exact(const Ray& r, double t, double t_end, bool o
     BlobSegmentBound whole = bound_segment(r, t, t_end, +1, nullptr, sc);
     if (whole.proved) return kInf;
     int sg = +1;
-    if (!outside_known && !tree_proves(r, t, t, +1, sc))
-        sg = tree_proves(r, t, t, -1, sc) || exact_field(r.at(t)) > 1.0 ? -1 : +1;
+    if (!outside_known && !proves_point(r, t, +1, sc))
+        sg = proves_point(r, t, -1, sc) || exact_field(r.at(t)) > 1.0 ? -1 : +1;
     if (sg < 0) {  // inside: the bounds of -F
         sc.bound_src.clear();
         sc.bound_node.clear();

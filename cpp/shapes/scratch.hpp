@@ -42,7 +42,6 @@ struct BlobScratch {
     std::vector<BlobEvent> events;     // zones: shell crossings
     std::vector<BlobEvent> exits;      // zones: one source's exit crossings
     std::vector<size_t> blocks;        // zones: where each source's sorted crossings start
-    std::vector<BlobBoundItem> heap;   // exact: nodes of the segment bound
     std::vector<BlobNear> near;        // exact: the near list of a window
     std::vector<int> bound_src;        // exact: the sources (tree order) of the nested segment bounds, level after level
     std::vector<int> bound_node;       // exact: their nodes bounded whole
