@@ -51,6 +51,18 @@ void check_material(const Scene& s, int m, const char* field) {
 
 py::tuple to_tuple(Vec3 v) { return py::make_tuple(v.x, v.y, v.z); }
 
+// f at every (x, y, z) row of an (N, 3) array, as a float64 array of N
+template <class F>
+py::array_t<double> map_points(const py::array_t<double, py::array::c_style | py::array::forcecast>& p, F&& f) {
+    if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("points must have shape (N, 3)");
+    const py::ssize_t n = p.shape(0);
+    py::array_t<double> out(n);
+    const double* a = p.data();
+    double* o = out.mutable_data();
+    for (py::ssize_t i = 0; i < n; ++i) o[i] = f(Vec3{a[3 * i], a[3 * i + 1], a[3 * i + 2]});
+    return out;
+}
+
 // The buffers of a render pass checked against the film: the accumulation
 // buffer and sample range, and the optional adaptive mask and even-sample
 // buffer (the arrays keep their data alive for the pass).
@@ -236,23 +248,11 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
        "slope and intercept of the piecewise-linear approximation of 1/y inside each.");
 
     m.def("perlin_noise", [](py::array_t<double, py::array::c_style | py::array::forcecast> p) {
-        if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("points must have shape (N, 3)");
-        const py::ssize_t n = p.shape(0);
-        py::array_t<double> out(n);
-        const double* a = p.data();
-        double* o = out.mutable_data();
-        for (py::ssize_t i = 0; i < n; ++i) o[i] = perlin_noise(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
-        return out;
+        return map_points(p, [](Vec3 q) { return perlin_noise(q.x, q.y, q.z); });
     }, py::arg("points"), "Perlin's improved noise at each (x, y, z) row, as textures evaluate it.");
 
     m.def("turbulence", [](py::array_t<double, py::array::c_style | py::array::forcecast> p, double freq) {
-        if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("points must have shape (N, 3)");
-        const py::ssize_t n = p.shape(0);
-        py::array_t<double> out(n);
-        const double* a = p.data();
-        double* o = out.mutable_data();
-        for (py::ssize_t i = 0; i < n; ++i) o[i] = turbulence({a[3 * i], a[3 * i + 1], a[3 * i + 2]}, freq);
-        return out;
+        return map_points(p, [freq](Vec3 q) { return turbulence(q, freq); });
     }, py::arg("points"), py::arg("freq"),
        "The tutorial's turbulence sum (levels 1-9 of |noise(level freq q)| / level) at each texture-space row.");
 
