@@ -3,7 +3,7 @@
 namespace lentis {
 
 // Packets need wide vectors. Measured against the baseline module
-// (benchmarks/results/isa.md): the x86-64-v4 module, eight doubles a
+// (benchmarks/results/isa.md at commit c1b7eca): the x86-64-v4 module, eight doubles a
 // vector, 1.39-1.43x / 1.47-1.49x on scenes A / A2 (a glass sphere in a
 // lat-long environment, pinhole / thin lens), 1.16x on dof, 1.05x on glass; an
 // x86-64-v3 one, four doubles a vector, 0.81-1.04x (so none is built); the
