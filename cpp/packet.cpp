@@ -193,13 +193,7 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
             if (!alive[l]) continue;
             Hit& h = hits[l];
             const bool hit = found[l] >= 0;
-            if (hit && testable) {
-                const PrimRef p = prim_at(scene, found[l]);
-                h.t = best[l];
-                h.kind = p.kind;
-                h.prim = p.index;
-                scene.shapes.visit(p, [&](const auto& shape) { shape.fill(st[l].r, h.t, h); });
-            }
+            if (hit && testable) scene.fill_hit(st[l].r, best[l], prim_at(scene, found[l]), h);
             const Color env{er[l], eg[l], eb[l]};
             alive[l] = advance(scene, st[l], hit, h, {depth, ub[l], ur[l]}, scratch, nullptr,
                                (latlong && !hit) ? &env : nullptr);

@@ -115,11 +115,16 @@ struct Scene {
         for_bounded(r, &best, [&](int i) { test(bounded[i]); });
         for (PrimRef p : unbounded) test(p);
         if (found.index < 0) return false;
-        h.t = best;
-        h.kind = found.kind;
-        h.prim = found.index;
-        shapes.visit(found, [&](const auto& shape) { shape.fill(r, best, h); });
+        fill_hit(r, best, found, h);
         return true;
+    }
+
+    // The hit of r at t on primitive p, with its surface data.
+    void fill_hit(const Ray& r, double t, PrimRef p, Hit& h) const {
+        h.t = t;
+        h.kind = p.kind;
+        h.prim = p.index;
+        shapes.visit(p, [&](const auto& shape) { shape.fill(r, t, h); });
     }
 
     // Whether anything lies on the ray within t in (0, tmax): the shadow
