@@ -89,7 +89,9 @@ fi
 # (located by path: importing an ASan build without libasan preloaded aborts)
 core=$(find_core)
 for so in $(find "$venv/lib" -path '*site-packages/lentis/_core*.so' 2>/dev/null); do
-  if ! ldd "$so" | grep -q libasan; then
+  # (ldd's output taken whole: under pipefail, grep -q quitting at the first
+  # match can leave ldd killed by SIGPIPE and fail the pipe on a good build)
+  if ! grep -q libasan <<<"$(ldd "$so")"; then
     echo "sanitize: $so is not linked against libasan; is LENTIS_SANITIZE honoured?" >&2
     exit 2
   fi
