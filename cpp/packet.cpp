@@ -165,11 +165,13 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     PathState st[kLanes];
     bool alive[kLanes] = {};
     for (int l = 0; l < kLanes; ++l) {
-        st[l] = PathState{{{r.ox[l], r.oy[l], r.oz[l]}, {r.dx[l], r.dy[l], r.dz[l]}}, start};
+        st[l].r = {{r.ox[l], r.oy[l], r.oz[l]}, {r.dx[l], r.dy[l], r.dz[l]}};  // (in place: a PathState is 0.9 KB)
+        st[l].media = start;
         alive[l] = l < n;
     }
     const bool latlong = scene.env.kind == EnvKind::LatLong, testable = lanes_testable(scene);
     int n_alive = n;
+    Hit hits[kLanes];  // (filled whole by Scene::fill_hit: one initialisation, not one a vertex)
     for (int depth = 0; depth < scene.options.max_depth && n_alive > 0; ++depth) {
         // two sample dimensions per vertex, drawn for every lane (a lane's
         // dimensions depend only on the depth)
@@ -178,7 +180,6 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
             for (int l = 0; l < kLanes; ++l) r.set(l, st[l].r);
         v8d best = splat8(kInf);
         v8l found = v8l{} - 1;
-        Hit hits[kLanes];
         if (testable) {
             closest_hits(scene, r, best, found);
         } else {

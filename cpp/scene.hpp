@@ -119,11 +119,14 @@ struct Scene {
         return true;
     }
 
-    // The hit of r at t on primitive p, with its surface data.
+    // The hit of r at t on primitive p, with its surface data: every field
+    // set (the shapes leave err at 0 unless they are iterative), so a Hit can
+    // be reused between queries.
     void fill_hit(const Ray& r, double t, PrimRef p, Hit& h) const {
         h.t = t;
         h.kind = p.kind;
         h.prim = p.index;
+        h.err = 0;
         shapes.visit(p, [&](const auto& shape) { shape.fill(r, t, h); });
     }
 
