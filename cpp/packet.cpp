@@ -27,16 +27,27 @@ public:
         for (int l = 0; l < kLanes; ++l) index_[l] = s0 + uint32_t(l);
     }
 
-    v8d get() {
+    // Sample dimension `dim_` of every lane, or of the `alive` lanes only (the
+    // others are 0). Glass paths end at very different depths, so past the
+    // first few vertices a packet has few live lanes: those are drawn one by
+    // one, and a packet that is mostly alive takes the full lane loop, which
+    // the compiler vectorises (the random sampler's hash always skips).
+    v8d get(const bool* alive = nullptr, int n_alive = kLanes) {
         const uint32_t dim = dim_++;
-        v8d out;
+        v8d out = {};
         if (kind_ == SamplerKind::Random) {
-            for (int l = 0; l < kLanes; ++l) out[l] = to_unit(hash4(seed_, pixel_, index_[l], dim));
+            for (int l = 0; l < kLanes; ++l)
+                if (!alive || alive[l]) out[l] = to_unit(hash4(seed_, pixel_, index_[l], dim));
             return out;
         }
         const uint32_t group = dim >> 2, comp = dim & 3;
         if (group != group_) enter_group(group);
-        for (int l = 0; l < kLanes; ++l) out[l] = sobol_value(shuffled_[l], comp, key_);
+        if (!alive || 2 * n_alive > kLanes) {
+            for (int l = 0; l < kLanes; ++l) out[l] = sobol_value(shuffled_[l], comp, key_);
+        } else {
+            for (int l = 0; l < kLanes; ++l)
+                if (alive[l]) out[l] = sobol_value(shuffled_[l], comp, key_);
+        }
         return out;
     }
     void skip(uint32_t n) { dim_ += n; }
@@ -173,9 +184,9 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     int n_alive = n;
     Hit hits[kLanes];  // (filled whole by Scene::fill_hit: one initialisation, not one a vertex)
     for (int depth = 0; depth < scene.options.max_depth && n_alive > 0; ++depth) {
-        // two sample dimensions per vertex, drawn for every lane (a lane's
-        // dimensions depend only on the depth)
-        const v8d ub = sampler.get(), ur = sampler.get();
+        // two sample dimensions per vertex, consumed by every lane and drawn
+        // for the live ones (a lane's dimensions depend only on the depth)
+        const v8d ub = sampler.get(alive, n_alive), ur = sampler.get(alive, n_alive);
         if (depth > 0)
             for (int l = 0; l < kLanes; ++l) r.set(l, st[l].r);
         v8d best = splat8(kInf);
