@@ -106,8 +106,19 @@ struct SobolTables {
 };
 inline constexpr SobolTables kSobolTables{};
 
-// Sobol point `index` of dimension `dim`, bit-reversed.
+constexpr bool sobol_dim0_is_identity() {
+    for (int k = 0; k < 4; ++k)
+        for (uint32_t v = 0; v < 256; ++v)
+            if (kSobolTables.t[0][k][v] != v << (8 * k)) return false;
+    return true;
+}
+static_assert(sobol_dim0_is_identity(), "sobol_reversed() skips the lookups of dimension 0");
+
+// Sobol point `index` of dimension `dim`, bit-reversed. Dimension 0 is van
+// der Corput's radical inverse, the index bit-reversed, so reversed it is the
+// index itself (its table rows are v << 8k): no lookups.
 inline uint32_t sobol_reversed(uint32_t index, int dim) {
+    if (dim == 0) return index;
     const auto& t = kSobolTables.t[dim];
     return t[0][index & 255] ^ t[1][(index >> 8) & 255] ^ t[2][(index >> 16) & 255] ^ t[3][index >> 24];
 }
