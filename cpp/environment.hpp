@@ -1,10 +1,14 @@
 // environment.hpp - radiance arriving from infinity along a direction.
 //
 // Kinds: none (black), constant, lat-long image, cube map, procedural sky.
+// Each lookup is written once over T = double and v8d (simd.hpp), branches
+// as selects: eval() is the scalar instance, eval8() (the packet tracer's)
+// the eight-lane one with eval()'s bits in every lane.
 // Lat-long (docs/conventions.md): u = atan2(d.x, -d.z) / 2pi wrapped to [0, 1),
 // v = acos(d.y) / pi; texel x = u W - 0.5 (periodic), y = v (H - 1) (row 0 at
 // +y, clamped), bilinear. Cube map: OpenGL face layout and (s, t) rules, faces
-// +x, -x, +y, -y, +z, -z, each S x S with row 0 at t = 0, bilinear, clamped.
+// +x, -x, +y, -y, +z, -z (the major axis; ties to x, then y), each S x S with
+// row 0 at t = 0, bilinear, clamped.
 #pragma once
 
 #include <vector>
@@ -29,20 +33,19 @@ struct Environment {
     double scale = 1.0;        // radiance multiplier for images
 
 #ifdef LENTIS_VECTOR_EXT
-    // eval() of eight directions at once, for the lat-long environment
-    // (which vectorises: the rest of the lookup is per-lane texel loads).
-    void eval_latlong8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
-        v8d fx, fy, x0f, y0f;
-        latlong_coords(dx, dy, dz, fx, fy, x0f, y0f);
-        v8d ax = fx - x0f, ay = fy - y0f;
-        v8d t[4][3];
-        for (int l = 0; l < kLanes; ++l) {
-            Color c[4];
-            latlong_texels(int(x0f[l]), int(y0f[l]), c[0], c[1], c[2], c[3]);
-            for (int k = 0; k < 4; ++k) { t[k][0][l] = c[k].x; t[k][1][l] = c[k].y; t[k][2][l] = c[k].z; }
+    // eval() of eight directions at once, every kind: the coordinates,
+    // blends and selects run in lanes through the templates below (the same
+    // source as eval(), so each lane gets eval()'s bits); only the images'
+    // texel loads are per lane.
+    void eval8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
+        switch (kind) {
+            case EnvKind::None: r = g = b = splat8(0); return;
+            case EnvKind::Constant: r = splat8(color.x); g = splat8(color.y); b = splat8(color.z); return;
+            case EnvKind::LatLong: latlong8(dx, dy, dz, r, g, b); return;
+            case EnvKind::CubeMap: cubemap8(dx, dy, dz, r, g, b); return;
+            case EnvKind::Sky: sky_rgb(dx, dy, dz, r, g, b); return;
         }
-        v8d* out[3] = {&r, &g, &b};
-        for (int ch = 0; ch < 3; ++ch) *out[ch] = scale * bilerp(ax, ay, t[0][ch], t[1][ch], t[2][ch], t[3][ch]);
+        r = g = b = splat8(0);
     }
 #endif
 
@@ -95,46 +98,125 @@ private:
         t00 = texel(0, xa, ya); t10 = texel(0, xb, ya); t01 = texel(0, xa, yb); t11 = texel(0, xb, yb);
     }
 
+    // Bilinear blend of the four texels t00, t10, t01, t11, each channel.
+    static Color bilerp(double ax, double ay, const Color t[4]) {
+        return {bilerp(ax, ay, t[0].x, t[1].x, t[2].x, t[3].x), bilerp(ax, ay, t[0].y, t[1].y, t[2].y, t[3].y),
+                bilerp(ax, ay, t[0].z, t[1].z, t[2].z, t[3].z)};
+    }
+
     Color latlong(Vec3 d) const {
         double fx, fy, x0f, y0f;
         latlong_coords(d.x, d.y, d.z, fx, fy, x0f, y0f);
-        double ax = fx - x0f, ay = fy - y0f;
-        Color t00, t10, t01, t11;
-        latlong_texels(int(x0f), int(y0f), t00, t10, t01, t11);
-        return {bilerp(ax, ay, t00.x, t10.x, t01.x, t11.x), bilerp(ax, ay, t00.y, t10.y, t01.y, t11.y),
-                bilerp(ax, ay, t00.z, t10.z, t01.z, t11.z)};
+        Color t[4];
+        latlong_texels(int(x0f), int(y0f), t[0], t[1], t[2], t[3]);
+        return bilerp(fx - x0f, fy - y0f, t);
+    }
+
+    // A mask of T's lanes: bool for double, v8l for v8d.
+    template <class T> using Mask = decltype(T{} < T{});
+
+    // The cube-map face of direction d (0-5: +x, -x, +y, -y, +z, -z) and
+    // its texel coordinates fx, fy clamped to the face, by OpenGL's rules:
+    // the major axis, ties going to x, then y; s = (sc / ma + 1) / 2 with the
+    // table's sc, tc for that face; texel centres at (i + 0.5) / S. Every
+    // branch is a select (both sides computed, the same values), so T is
+    // double or v8d with each lane's bits the same. Returns where d has a
+    // face: not where it is zero (ma = 0: black) nor where a coordinate is
+    // NaN (a lane whose ray does not escape may hold anything); fx = fy = 0
+    // there, so that every lane's texel loads stay in the image.
+    template <class T>
+    Mask<T> cube_coords(T dx, T dy, T dz, T& face, T& fx, T& fy) const {
+        const T zero = bc<T>(0);
+        T ax = vfabs(dx), ay = vfabs(dy), az = vfabs(dz);
+        Mask<T> on_x = (ax >= ay) & (ax >= az), on_y = ay >= az;  // on_y counts where !on_x
+        Mask<T> px = dx > zero, py = dy > zero, pz = dz > zero;
+        T ma = vsel(on_x, ax, vsel(on_y, ay, az));
+        T sc = vsel(on_x, vsel(px, -dz, dz), vsel(on_y, dx, vsel(pz, dx, -dx)));
+        T tc = vsel(on_x, -dy, vsel(on_y, vsel(py, dz, -dz), -dy));
+        face = vsel(on_x, vsel(px, bc<T>(0), bc<T>(1)),
+                    vsel(on_y, vsel(py, bc<T>(2), bc<T>(3)), vsel(pz, bc<T>(4), bc<T>(5))));
+        T s = 0.5 * (sc / ma + 1.0), t = 0.5 * (tc / ma + 1.0);
+        fx = vmin(vmax(s * double(width) - 0.5, zero), bc<T>(double(width - 1)));
+        fy = vmin(vmax(t * double(height) - 0.5, zero), bc<T>(double(height - 1)));
+        // (the clamps keep a NaN: std::max(NaN, 0) is NaN)
+        Mask<T> ok = (ma > zero) & (fx == fx) & (fy == fy);
+        fx = vsel(ok, fx, zero); fy = vsel(ok, fy, zero);
+        return ok;
+    }
+    // The four texels of `face` around texel (x0, y0) (both >= 0 from the
+    // clamp above), the far ones clamped at the face's edge.
+    void cube_texels(int face, int x0, int y0, Color t[4]) const {
+        int x1 = std::min(x0 + 1, width - 1), y1 = std::min(y0 + 1, height - 1);
+        t[0] = texel(face, x0, y0); t[1] = texel(face, x1, y0); t[2] = texel(face, x0, y1); t[3] = texel(face, x1, y1);
     }
 
     Color cubemap(Vec3 d) const {
-        double ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
-        int face; double sc, tc, ma;
-        if (ax >= ay && ax >= az) { ma = ax; if (d.x > 0) { face = 0; sc = -d.z; tc = -d.y; } else { face = 1; sc = d.z; tc = -d.y; } }
-        else if (ay >= az) { ma = ay; if (d.y > 0) { face = 2; sc = d.x; tc = d.z; } else { face = 3; sc = d.x; tc = -d.z; } }
-        else { ma = az; if (d.z > 0) { face = 4; sc = d.x; tc = -d.y; } else { face = 5; sc = -d.x; tc = -d.y; } }
-        if (ma == 0) return {0, 0, 0};
-        double s = 0.5 * (sc / ma + 1), t = 0.5 * (tc / ma + 1);
-        double fx = s * width - 0.5, fy = t * height - 0.5;
-        fx = std::min(std::max(fx, 0.0), double(width - 1));
-        fy = std::min(std::max(fy, 0.0), double(height - 1));
-        int x0 = int(fx), y0 = int(fy);
-        int x1 = std::min(x0 + 1, width - 1), y1 = std::min(y0 + 1, height - 1);
-        double bx = fx - x0, by = fy - y0;
-        return (1 - by) * ((1 - bx) * texel(face, x0, y0) + bx * texel(face, x1, y0)) +
-               by * ((1 - bx) * texel(face, x0, y1) + bx * texel(face, x1, y1));
+        double face, fx, fy;
+        if (!cube_coords(d.x, d.y, d.z, face, fx, fy)) return {0, 0, 0};
+        // fx, fy >= 0: the floor is the truncation to the texel index
+        double x0f = floor_small(fx), y0f = floor_small(fy);
+        Color t[4];
+        cube_texels(int(face), int(x0f), int(y0f), t);
+        return bilerp(fx - x0f, fy - y0f, t);
+    }
+
+    // The procedural sky along d, one channel per output: the horizon
+    // colour blended towards the zenith by sqrt(d.y) above the horizon and
+    // towards the ground by min(1, -8 d.y) below it (a short blend), plus the
+    // sun's colour where the angle to sun_dir is within the disc (cos >=
+    // sun_cos). T is double or v8d: both blends are computed and selected;
+    // the square root takes max(d.y, 0), d.y itself where it is selected and
+    // never a negative (NaN) in the other lanes.
+    template <class T>
+    void sky_rgb(T dx, T dy, T dz, T& r, T& g, T& b) const {
+        const Mask<T> up = dy >= bc<T>(0);
+        const T a = vsel(up, vsqrt(vmax(dy, bc<T>(0))), vmin(bc<T>(1), -dy * 8.0));
+        const Mask<T> sun = dx * sun_dir.x + dy * sun_dir.y + dz * sun_dir.z >= bc<T>(sun_cos);
+        T* out[3] = {&r, &g, &b};
+        for (int ch = 0; ch < 3; ++ch) {
+            T c = (1.0 - a) * horizon[ch] + a * vsel(up, bc<T>(zenith[ch]), bc<T>(ground[ch]));
+            *out[ch] = vsel(sun, c + sun_color[ch], c);
+        }
     }
 
     Color sky(Vec3 d) const {
         Color c;
-        if (d.y >= 0) {
-            double a = std::sqrt(d.y);
-            c = (1 - a) * horizon + a * zenith;
-        } else {
-            double a = std::min(1.0, -d.y * 8);  // short blend below the horizon
-            c = (1 - a) * horizon + a * ground;
-        }
-        if (dot(d, sun_dir) >= sun_cos) c += sun_color;
+        sky_rgb(d.x, d.y, d.z, c.x, c.y, c.z);
         return c;
     }
+
+#ifdef LENTIS_VECTOR_EXT
+    // Each lane's four texels, channel by channel into t[corner][channel]:
+    // corners(l, c) loads lane l's texels c[0..3] (00, 10, 01, 11).
+    template <class Corners>
+    static void gather8(Corners corners, v8d t[4][3]) {
+        for (int l = 0; l < kLanes; ++l) {
+            Color c[4];
+            corners(l, c);
+            for (int k = 0; k < 4; ++k) { t[k][0][l] = c[k].x; t[k][1][l] = c[k].y; t[k][2][l] = c[k].z; }
+        }
+    }
+    // scale times the bilinear blend of the gathered texels in the lanes
+    // `ok`, eval()'s scale * {0, 0, 0} in the others.
+    void blend8(v8d ax, v8d ay, const v8d t[4][3], v8l ok, v8d& r, v8d& g, v8d& b) const {
+        v8d* out[3] = {&r, &g, &b};
+        for (int ch = 0; ch < 3; ++ch)
+            *out[ch] = scale * vsel(ok, bilerp(ax, ay, t[0][ch], t[1][ch], t[2][ch], t[3][ch]), splat8(0));
+    }
+    void latlong8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
+        v8d fx, fy, x0f, y0f, t[4][3];
+        latlong_coords(dx, dy, dz, fx, fy, x0f, y0f);
+        gather8([&](int l, Color* c) { latlong_texels(int(x0f[l]), int(y0f[l]), c[0], c[1], c[2], c[3]); }, t);
+        blend8(fx - x0f, fy - y0f, t, v8l{} == 0, r, g, b);
+    }
+    void cubemap8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
+        v8d face, fx, fy, t[4][3];
+        const v8l ok = cube_coords(dx, dy, dz, face, fx, fy);
+        const v8d x0f = floor_small(fx), y0f = floor_small(fy);
+        gather8([&](int l, Color* c) { cube_texels(int(face[l]), int(x0f[l]), int(y0f[l]), c); }, t);
+        blend8(fx - x0f, fy - y0f, t, ok, r, g, b);
+    }
+#endif
 };
 
 }  // namespace lentis

@@ -168,7 +168,7 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
         st[l] = PathState{{{r.ox[l], r.oy[l], r.oz[l]}, {r.dx[l], r.dy[l], r.dz[l]}}, start};
         alive[l] = l < n;
     }
-    const bool latlong = scene.env.kind == EnvKind::LatLong, testable = lanes_testable(scene);
+    const bool testable = lanes_testable(scene);
     int n_alive = n;
     for (int depth = 0; depth < scene.options.max_depth && n_alive > 0; ++depth) {
         // two sample dimensions per vertex, drawn for every lane (a lane's
@@ -187,8 +187,10 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
         }
         bool escapes = false;
         for (int l = 0; l < kLanes; ++l) escapes |= alive[l] && found[l] < 0;
+        // the environment along every lane's ray (in lanes, whatever its
+        // kind), used by the lanes that escape
         v8d er = {}, eg = {}, eb = {};
-        if (latlong && escapes) scene.env.eval_latlong8(r.dx, r.dy, r.dz, er, eg, eb);
+        if (escapes) scene.env.eval8(r.dx, r.dy, r.dz, er, eg, eb);
         for (int l = 0; l < kLanes; ++l) {
             if (!alive[l]) continue;
             Hit& h = hits[l];
@@ -196,7 +198,7 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
             if (hit && testable) scene.fill_hit(st[l].r, best[l], prim_at(scene, found[l]), h);
             const Color env{er[l], eg[l], eb[l]};
             alive[l] = advance(scene, st[l], hit, h, {depth, ub[l], ur[l]}, scratch, nullptr,
-                               (latlong && !hit) ? &env : nullptr);
+                               hit ? nullptr : &env);
             n_alive -= !alive[l];
         }
     }

@@ -10,7 +10,8 @@
 //     those and few enough bounded ones that Scene::intersect tests them in
 //     list order (so ties resolve alike); otherwise each lane asks
 //     Scene::intersect (the object tree, blobs);
-//   * the lat-long lookups of the paths that escape.
+//   * the environment lookups of the paths that escape (every kind:
+//     environment.hpp's eval8).
 // The rest of a vertex (absorption, the surface roulette, local shading,
 // Russian roulette) is advance() of integrator.hpp, lane by lane. Every
 // lane computes what trace() computes, operation for operation, so a

@@ -27,8 +27,12 @@ def _scenes():
     blob = lt.Scene(width=24, height=16, objects=[random_blob(40, seed=3, method="exact", spacing=1.5),
                                                   lt.Plane(point=(0, -3, 0), normal=(0, 1, 0))],
                     environment=lt.Environment.constant(0.3))
-    # glass without its fifth sphere: few enough objects for packets
-    return {"codermind4": cm4, "exact blob": blob, "glass": glass.replace(objects=glass.objects[:5])}
+    # glass without its fifth sphere: few enough objects for packets (in its
+    # sky with a sun, and in a cube map: both looked up in vector lanes)
+    glass = glass.replace(objects=glass.objects[:5])
+    faces = [np.random.default_rng(k).random((8, 8, 3)).astype(np.float32) for k in range(6)]
+    return {"codermind4": cm4, "exact blob": blob, "glass": glass,
+            "glass, cube map": glass.replace(environment=lt.Environment.cubemap(faces))}
 
 
 @pytest.mark.parametrize("isa", RUNNABLE)

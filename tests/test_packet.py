@@ -37,6 +37,16 @@ def _scene(**kw):
     return lt.Scene(**base)
 
 
+def _cube_faces(size=16, seed=4):
+    """Six faces of random texels: every bilinear weight and every face shows."""
+    rng = np.random.default_rng(seed)
+    return [(0.05 + rng.random((size, size, 3))).astype(np.float32) for _ in range(6)]
+
+
+CUBE = lt.Environment.cubemap(_cube_faces(), scale=1.5)
+# a sun low over the horizon, large enough to cover many pixels
+SUNNY = lt.Environment.sky(sun_direction=(0.3, 0.25, 1.0), sun_color=(4.0, 3.0, 2.0), sun_size=12.0)
+
 CASES = {
     "pinhole, lat-long": _scene(),
     "thin lens": _scene(camera=CAM.replace(aperture=0.3, focus_distance=6)),
@@ -44,6 +54,10 @@ CASES = {
     "orthographic": _scene(camera=CAM.replace(projection="orthographic", width=6.0)),
     "sky, transmissive shadows": _scene(environment=lt.Environment.sky(), shadows="transmissive"),
     "constant, no lights": _scene(environment=lt.Environment.constant(0.4), lights=[]),
+    "no environment": _scene(environment=None),
+    "cube map": _scene(environment=CUBE),
+    "cube map, thin lens": _scene(environment=CUBE, camera=CAM.replace(aperture=0.3, focus_distance=6)),
+    "sky with a sun": _scene(environment=SUNNY, camera=CAM.replace(look_at=(0, 0.5, 0), fov=90)),
     "camera inside glass": _scene(camera=CAM.replace(position=(-1.2, 0, 0.2), look_at=(2, 0, 3))),
     "nested media": _scene(objects=[lt.Sphere(center=(0, 0, 0), radius=1.5, material="glass"),
                                     lt.Sphere(center=(0, 0, 0), radius=0.7, material="tinted")]),
@@ -97,3 +111,71 @@ def test_packets_whose_lanes_ask_the_scene(method, monkeypatch):
         a, ae, sa = _pass(scene, True)
         b, be, _ = _pass(scene, False)
         assert sa["packets"] and a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes() and a.max() > 0
+
+
+# Environments seen directly: no objects, so every camera ray escapes at
+# once. Wide-angle pinholes at the origin towards opposite cube corners see
+# three faces each, with their edges and the corner; orthographic cameras
+# send every ray along one exact direction: the axes (face centres), the
+# edges (|d.x| = |d.y| and the like: the ties of the face choice) and the
+# corners, and for the sky the horizon (d.y = 0) and the poles.
+ORIGIN = (0.0, 0.0, 0.0)
+TIES = [(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)]
+SUN_LOW = (0.3, 0.25, 1.0)
+
+
+def _wide(look_at, fov=150):
+    return lt.Camera(position=ORIGIN, look_at=look_at, fov=fov)
+
+
+def _along(d):
+    up = (1, 0, 0) if d[0] == 0 and d[2] == 0 else (0, 1, 0)
+    return lt.Camera(position=ORIGIN, look_at=d, up=up, projection="orthographic", width=1.0)
+
+
+def _seen_directly(env, cam, size=(16, 12)):
+    return lt.Scene(width=size[0], height=size[1], camera=cam, objects=[], lights=[], environment=env)
+
+
+def _centre_directions(scene):
+    """Unit directions of the pinhole rays through the pixel centres (camera.hpp's film_direction)."""
+    fwd, right, up = (np.array(v) for v in scene.camera.frame())
+    t = np.tan(np.radians(scene.camera.fov) / 2)
+    py, px = np.mgrid[0:scene.height, 0:scene.width] + 0.5
+    sx = (2 * px / scene.width - 1) * t
+    sy = (1 - 2 * py / scene.height) * t * scene.height / scene.width
+    d = sx[..., None] * right + sy[..., None] * up + fwd
+    return (d / np.linalg.norm(d, axis=-1, keepdims=True)).reshape(-1, 3)
+
+
+def _assert_packets_match(scene):
+    a, ae, sa = _pass(scene, True, begin=0, end=9)
+    b, be, _ = _pass(scene, False, begin=0, end=9)
+    assert sa["packets"] and a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes()
+    assert a.min() > 0 and np.isfinite(a).all()
+    return a
+
+
+def test_cube_map_lanes_give_the_bits_of_one_path_at_a_time_on_every_face():
+    wide = [_seen_directly(CUBE, _wide(c)) for c in ((1, 1, 1), (-1, -1, -1))]
+    d = np.concatenate([_centre_directions(s) for s in wide])
+    major = np.abs(d).argmax(axis=1)
+    faces = 2 * major + (d[np.arange(len(d)), major] < 0)
+    assert set(faces.tolist()) == set(range(6))       # the two views see all six faces
+    for scene in wide:
+        _assert_packets_match(scene)
+    for t in TIES:
+        img = _assert_packets_match(_seen_directly(CUBE, _along(t), size=(4, 3)))
+        assert (img == img[0, 0]).all()               # one direction: one colour
+
+
+def test_sky_lanes_give_the_bits_of_one_path_at_a_time_around_the_horizon_and_sun():
+    wide = _seen_directly(SUNNY, _wide((0, 0, 1), fov=120), size=(32, 24))
+    d = _centre_directions(wide)
+    sun = np.array(SUN_LOW) / np.linalg.norm(SUN_LOW)
+    in_disc = d @ sun >= np.cos(np.radians(SUNNY.sun_size))
+    assert (d[:, 1] > 0).any() and (d[:, 1] < 0).any() and 10 < in_disc.sum() < len(d) - 10
+    img = _assert_packets_match(wide)
+    assert img.max() > SUNNY.sun_color[0]              # the disc is in the image
+    for t in [(0, 0, 1), (1, 0, 0), (0, 1, 0), (0, -1, 0), (1, -1, 0), (0, 1, 1), SUN_LOW]:
+        _assert_packets_match(_seen_directly(SUNNY, _along(t), size=(4, 3)))
