@@ -117,24 +117,28 @@ private:
 
     // The cube-map face of direction d (0-5: +x, -x, +y, -y, +z, -z) and
     // its texel coordinates fx, fy clamped to the face, by OpenGL's rules:
-    // the major axis, ties going to x, then y; s = (sc / ma + 1) / 2 with the
-    // table's sc, tc for that face; texel centres at (i + 0.5) / S. Every
-    // branch is a select (both sides computed, the same values), so T is
-    // double or v8d with each lane's bits the same. Returns where d has a
-    // face: not where it is zero (ma = 0: black) nor where a coordinate is
-    // NaN (a lane whose ray does not escape may hold anything); fx = fy = 0
-    // there, so that every lane's texel loads stay in the image.
+    // the major axis m (ties going to x, then y), face 2 axis + (m <= 0);
+    // s = (sc / |m| + 1) / 2 with the table's sc, tc for that face, which is
+    // the other axis or its negation: a product by +-1, exact; texel centres
+    // at (i + 0.5) / S. Every branch is a select (both sides computed, the
+    // same values), so T is double or v8d with each lane's bits the same (and
+    // the scalar one as fast as branches). Returns where d has a face: not
+    // where it is zero (ma = 0: black) nor where a coordinate is NaN (a lane
+    // whose ray does not escape may hold anything); fx = fy = 0 there, so
+    // that every lane's texel loads stay in the image.
     template <class T>
     Mask<T> cube_coords(T dx, T dy, T dz, T& face, T& fx, T& fy) const {
-        const T zero = bc<T>(0);
+        const T zero = bc<T>(0), one = bc<T>(1), minus = bc<T>(-1);
         T ax = vfabs(dx), ay = vfabs(dy), az = vfabs(dz);
-        Mask<T> on_x = (ax >= ay) & (ax >= az), on_y = ay >= az;  // on_y counts where !on_x
-        Mask<T> px = dx > zero, py = dy > zero, pz = dz > zero;
-        T ma = vsel(on_x, ax, vsel(on_y, ay, az));
-        T sc = vsel(on_x, vsel(px, -dz, dz), vsel(on_y, dx, vsel(pz, dx, -dx)));
-        T tc = vsel(on_x, -dy, vsel(on_y, vsel(py, dz, -dz), -dy));
-        face = vsel(on_x, vsel(px, bc<T>(0), bc<T>(1)),
-                    vsel(on_y, vsel(py, bc<T>(2), bc<T>(3)), vsel(pz, bc<T>(4), bc<T>(5))));
+        // x if it is the largest; else y if it is (then ay > ax); else z
+        Mask<T> on_x = (ax >= ay) & (ax >= az), on_y = (ay > ax) & (ay >= az);
+        T m = vsel(on_x, dx, vsel(on_y, dy, dz)), ma = vfabs(m);
+        Mask<T> pos = m > zero;
+        // the table: sc = -z, z, x, x, x, -x and tc = -y, -y, z, -z, -y, -y
+        T sign_s = vsel(on_x, vsel(pos, minus, one), vsel(on_y | pos, one, minus));
+        T sign_t = vsel(on_y & pos, one, minus);
+        T sc = vsel(on_x, dz, dx) * sign_s, tc = vsel(on_y, dz, dy) * sign_t;
+        face = vsel(on_x, zero, vsel(on_y, bc<T>(2), bc<T>(4))) + vsel(pos, zero, one);
         T s = 0.5 * (sc / ma + 1.0), t = 0.5 * (tc / ma + 1.0);
         fx = vmin(vmax(s * double(width) - 0.5, zero), bc<T>(double(width - 1)));
         fy = vmin(vmax(t * double(height) - 0.5, zero), bc<T>(double(height - 1)));
@@ -153,11 +157,10 @@ private:
     Color cubemap(Vec3 d) const {
         double face, fx, fy;
         if (!cube_coords(d.x, d.y, d.z, face, fx, fy)) return {0, 0, 0};
-        // fx, fy >= 0: the floor is the truncation to the texel index
-        double x0f = floor_small(fx), y0f = floor_small(fy);
+        const int x0 = int(fx), y0 = int(fy);  // fx, fy >= 0: the floors
         Color t[4];
-        cube_texels(int(face), int(x0f), int(y0f), t);
-        return bilerp(fx - x0f, fy - y0f, t);
+        cube_texels(int(face), x0, y0, t);
+        return bilerp(fx - x0, fy - y0, t);
     }
 
     // The procedural sky along d, one channel per output: the horizon
@@ -212,7 +215,7 @@ private:
     void cubemap8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
         v8d face, fx, fy, t[4][3];
         const v8l ok = cube_coords(dx, dy, dz, face, fx, fy);
-        const v8d x0f = floor_small(fx), y0f = floor_small(fy);
+        const v8d x0f = floor_small(fx), y0f = floor_small(fy);  // cubemap()'s int() of fx, fy >= 0
         gather8([&](int l, Color* c) { cube_texels(int(face[l]), int(x0f[l]), int(y0f[l]), c); }, t);
         blend8(fx - x0f, fy - y0f, t, ok, r, g, b);
     }
