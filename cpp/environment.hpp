@@ -34,9 +34,10 @@ struct Environment {
 
 #ifdef LENTIS_VECTOR_EXT
     // eval() of eight directions at once, every kind: the coordinates,
-    // blends and selects run in lanes through the templates below (the same
-    // source as eval(), so each lane gets eval()'s bits); only the images'
-    // texel loads are per lane.
+    // texel addresses, blends and selects run in lanes through the templates
+    // below (the same source as eval(), so each lane gets eval()'s bits), the
+    // texels are gathered (one instruction per corner and channel with
+    // AVX-512).
     void eval8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
         switch (kind) {
             case EnvKind::None: r = g = b = splat8(0); return;
@@ -61,10 +62,13 @@ struct Environment {
     }
 
 private:
-    Color texel(int face, int x, int y) const {
-        size_t i = ((size_t(face) * height + y) * width + x) * 3;
-        return {texels[i], texels[i + 1], texels[i + 2]};
-    }
+    // Texel addresses, in integer arithmetic over I = int64_t (eval()) or v8l
+    // (eval8(), one address per lane): min(a, b), max(a, b) and the index of
+    // texel (x, y) of `face` in `texels` (its first channel).
+    template <class I> static I imin(I a, int b) { return a < b ? a : I{} + b; }
+    template <class I> static I imax(I a, int b) { return a > b ? a : I{} + b; }
+    template <class I> I texel_index(I face, I x, I y) const { return ((face * height + y) * width + x) * 3; }
+    Color texel_at(int64_t i) const { return {texels[i], texels[i + 1], texels[i + 2]}; }
 
     // The lat-long texel coordinates of direction d: fx, fy and their
     // floors x0f, y0f. T is double or v8d (lane by lane the same values).
@@ -88,14 +92,21 @@ private:
     static v8d floor_small(v8d x) { return floor8_small(x); }  // |x| <= width here
 #endif
 
-    // The four texels around texel coordinate (x0, y0): u in [0, 1] puts x0
-    // in [-1, W - 1], wrapped without integer division; rows clamped.
-    void latlong_texels(int x0, int y0, Color& t00, Color& t10, Color& t01, Color& t11) const {
-        int xa = x0 < 0 ? x0 + width : (x0 >= width ? x0 - width : x0);
-        xa = std::min(std::max(xa, 0), width - 1);
-        int xb = xa + 1 < width ? xa + 1 : 0;
-        int ya = std::min(std::max(y0, 0), height - 1), yb = std::min(std::max(y0 + 1, 0), height - 1);
-        t00 = texel(0, xa, ya); t10 = texel(0, xb, ya); t01 = texel(0, xa, yb); t11 = texel(0, xb, yb);
+    // The indices of the four texels 00, 10, 01, 11 around texel coordinate
+    // (x0, y0): u in [0, 1] puts x0 in [-1, W - 1], wrapped without integer
+    // division; rows clamped (and columns, so that any x0 stays in the image).
+    template <class I>
+    void latlong_corners(I x0, I y0, I idx[4]) const {
+        I xa = x0 < 0 ? x0 + width : (x0 >= width ? x0 - width : x0);
+        xa = imin(imax(xa, 0), width - 1);
+        I xb = xa + 1 < width ? xa + 1 : I{};
+        I ya = imin(imax(y0, 0), height - 1), yb = imin(imax(y0 + 1, 0), height - 1);
+        const I f = I{};
+        idx[0] = texel_index(f, xa, ya); idx[1] = texel_index(f, xb, ya);
+        idx[2] = texel_index(f, xa, yb); idx[3] = texel_index(f, xb, yb);
+    }
+    void texels_at(const int64_t idx[4], Color t[4]) const {
+        for (int k = 0; k < 4; ++k) t[k] = texel_at(idx[k]);
     }
 
     // Bilinear blend of the four texels t00, t10, t01, t11, each channel.
@@ -107,8 +118,10 @@ private:
     Color latlong(Vec3 d) const {
         double fx, fy, x0f, y0f;
         latlong_coords(d.x, d.y, d.z, fx, fy, x0f, y0f);
+        int64_t idx[4];
+        latlong_corners(int64_t(x0f), int64_t(y0f), idx);
         Color t[4];
-        latlong_texels(int(x0f), int(y0f), t[0], t[1], t[2], t[3]);
+        texels_at(idx, t);
         return bilerp(fx - x0f, fy - y0f, t);
     }
 
@@ -147,20 +160,25 @@ private:
         fx = vsel(ok, fx, zero); fy = vsel(ok, fy, zero);
         return ok;
     }
-    // The four texels of `face` around texel (x0, y0) (both >= 0 from the
-    // clamp above), the far ones clamped at the face's edge.
-    void cube_texels(int face, int x0, int y0, Color t[4]) const {
-        int x1 = std::min(x0 + 1, width - 1), y1 = std::min(y0 + 1, height - 1);
-        t[0] = texel(face, x0, y0); t[1] = texel(face, x1, y0); t[2] = texel(face, x0, y1); t[3] = texel(face, x1, y1);
+    // The indices of the four texels 00, 10, 01, 11 of `face` around texel
+    // (x0, y0) (both >= 0 from the clamp above), the far ones clamped at the
+    // face's edge.
+    template <class I>
+    void cube_corners(I face, I x0, I y0, I idx[4]) const {
+        I x1 = imin(x0 + 1, width - 1), y1 = imin(y0 + 1, height - 1);
+        idx[0] = texel_index(face, x0, y0); idx[1] = texel_index(face, x1, y0);
+        idx[2] = texel_index(face, x0, y1); idx[3] = texel_index(face, x1, y1);
     }
 
     Color cubemap(Vec3 d) const {
         double face, fx, fy;
         if (!cube_coords(d.x, d.y, d.z, face, fx, fy)) return {0, 0, 0};
-        const int x0 = int(fx), y0 = int(fy);  // fx, fy >= 0: the floors
+        const int64_t x0 = int64_t(fx), y0 = int64_t(fy);  // fx, fy >= 0: the floors
+        int64_t idx[4];
+        cube_corners(int64_t(face), x0, y0, idx);
         Color t[4];
-        cube_texels(int(face), x0, y0, t);
-        return bilerp(fx - x0, fy - y0, t);
+        texels_at(idx, t);
+        return bilerp(fx - double(x0), fy - double(y0), t);
     }
 
     // The procedural sky along d, one channel per output: the horizon
@@ -189,35 +207,42 @@ private:
     }
 
 #ifdef LENTIS_VECTOR_EXT
-    // Each lane's four texels, channel by channel into t[corner][channel]:
-    // corners(l, c) loads lane l's texels c[0..3] (00, 10, 01, 11).
-    template <class Corners>
-    static void gather8(Corners corners, v8d t[4][3]) {
-        for (int l = 0; l < kLanes; ++l) {
-            Color c[4];
-            corners(l, c);
-            for (int k = 0; k < 4; ++k) { t[k][0][l] = c[k].x; t[k][1][l] = c[k].y; t[k][2][l] = c[k].z; }
+    static v8l lanes_int(v8d x) { return __builtin_convertvector(x, v8l); }  // integral x
+    // Channel ch of the texels at indices idx (one per lane), as doubles:
+    // one gather instruction with AVX-512 (exact: float to double).
+    v8d texels8(v8l idx, int ch) const {
+#if defined(__AVX512F__)
+        return (v8d)_mm512_cvtps_pd(_mm512_i64gather_ps((__m512i)idx, texels.data() + ch, 4));
+#else
+        v8d out;
+        for (int l = 0; l < kLanes; ++l) out[l] = texels[idx[l] + ch];
+        return out;
+#endif
+    }
+    // scale times the bilinear blend of the four texels idx[0..3] in the
+    // lanes `ok`, eval()'s scale * {0, 0, 0} in the others.
+    void blend8(v8d ax, v8d ay, const v8l idx[4], v8l ok, v8d& r, v8d& g, v8d& b) const {
+        v8d* out[3] = {&r, &g, &b};
+        for (int ch = 0; ch < 3; ++ch) {
+            v8d t[4];
+            for (int k = 0; k < 4; ++k) t[k] = texels8(idx[k], ch);
+            *out[ch] = scale * vsel(ok, bilerp(ax, ay, t[0], t[1], t[2], t[3]), splat8(0));
         }
     }
-    // scale times the bilinear blend of the gathered texels in the lanes
-    // `ok`, eval()'s scale * {0, 0, 0} in the others.
-    void blend8(v8d ax, v8d ay, const v8d t[4][3], v8l ok, v8d& r, v8d& g, v8d& b) const {
-        v8d* out[3] = {&r, &g, &b};
-        for (int ch = 0; ch < 3; ++ch)
-            *out[ch] = scale * vsel(ok, bilerp(ax, ay, t[0][ch], t[1][ch], t[2][ch], t[3][ch]), splat8(0));
-    }
     void latlong8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
-        v8d fx, fy, x0f, y0f, t[4][3];
+        v8d fx, fy, x0f, y0f;
         latlong_coords(dx, dy, dz, fx, fy, x0f, y0f);
-        gather8([&](int l, Color* c) { latlong_texels(int(x0f[l]), int(y0f[l]), c[0], c[1], c[2], c[3]); }, t);
-        blend8(fx - x0f, fy - y0f, t, v8l{} == 0, r, g, b);
+        v8l idx[4];
+        latlong_corners(lanes_int(x0f), lanes_int(y0f), idx);
+        blend8(fx - x0f, fy - y0f, idx, v8l{} == 0, r, g, b);
     }
     void cubemap8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
-        v8d face, fx, fy, t[4][3];
+        v8d face, fx, fy;
         const v8l ok = cube_coords(dx, dy, dz, face, fx, fy);
-        const v8d x0f = floor_small(fx), y0f = floor_small(fy);  // cubemap()'s int() of fx, fy >= 0
-        gather8([&](int l, Color* c) { cube_texels(int(face[l]), int(x0f[l]), int(y0f[l]), c); }, t);
-        blend8(fx - x0f, fy - y0f, t, ok, r, g, b);
+        const v8d x0f = floor_small(fx), y0f = floor_small(fy);  // cubemap()'s int64_t() of fx, fy >= 0
+        v8l idx[4];
+        cube_corners(lanes_int(face), lanes_int(x0f), lanes_int(y0f), idx);
+        blend8(fx - x0f, fy - y0f, idx, ok, r, g, b);
     }
 #endif
 };
