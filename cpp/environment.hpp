@@ -1,10 +1,14 @@
 // environment.hpp - radiance arriving from infinity along a direction.
 //
 // Kinds: none (black), constant, lat-long image, cube map, procedural sky.
+// Each lookup is written once over T = double and v8d (simd.hpp), branches
+// as selects: eval() is the scalar instance, eval8() (the packet tracer's)
+// the eight-lane one with eval()'s bits in every lane.
 // Lat-long (docs/conventions.md): u = atan2(d.x, -d.z) / 2pi wrapped to [0, 1),
 // v = acos(d.y) / pi; texel x = u W - 0.5 (periodic), y = v (H - 1) (row 0 at
 // +y, clamped), bilinear. Cube map: OpenGL face layout and (s, t) rules, faces
-// +x, -x, +y, -y, +z, -z, each S x S with row 0 at t = 0, bilinear, clamped.
+// +x, -x, +y, -y, +z, -z (the major axis; ties to x, then y), each S x S with
+// row 0 at t = 0, bilinear, clamped.
 #pragma once
 
 #include <vector>
@@ -29,20 +33,20 @@ struct Environment {
     double scale = 1.0;        // radiance multiplier for images
 
 #ifdef LENTIS_VECTOR_EXT
-    // eval() of eight directions at once, for the lat-long environment
-    // (which vectorises: the rest of the lookup is per-lane texel loads).
-    void eval_latlong8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
-        v8d fx, fy, x0f, y0f;
-        latlong_coords(dx, dy, dz, fx, fy, x0f, y0f);
-        v8d ax = fx - x0f, ay = fy - y0f;
-        v8d t[4][3];
-        for (int l = 0; l < kLanes; ++l) {
-            Color c[4];
-            latlong_texels(int(x0f[l]), int(y0f[l]), c[0], c[1], c[2], c[3]);
-            for (int k = 0; k < 4; ++k) { t[k][0][l] = c[k].x; t[k][1][l] = c[k].y; t[k][2][l] = c[k].z; }
+    // eval() of eight directions at once, every kind: the coordinates,
+    // texel addresses, blends and selects run in lanes through the templates
+    // below (the same source as eval(), so each lane gets eval()'s bits), the
+    // texels are gathered (one instruction per corner and channel with
+    // AVX-512).
+    void eval8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
+        switch (kind) {
+            case EnvKind::None: r = g = b = splat8(0); return;
+            case EnvKind::Constant: r = splat8(color.x); g = splat8(color.y); b = splat8(color.z); return;
+            case EnvKind::LatLong: latlong8(dx, dy, dz, r, g, b); return;
+            case EnvKind::CubeMap: cubemap8(dx, dy, dz, r, g, b); return;
+            case EnvKind::Sky: sky_rgb(dx, dy, dz, r, g, b); return;
         }
-        v8d* out[3] = {&r, &g, &b};
-        for (int ch = 0; ch < 3; ++ch) *out[ch] = scale * bilerp(ax, ay, t[0][ch], t[1][ch], t[2][ch], t[3][ch]);
+        r = g = b = splat8(0);
     }
 #endif
 
@@ -58,10 +62,13 @@ struct Environment {
     }
 
 private:
-    Color texel(int face, int x, int y) const {
-        size_t i = ((size_t(face) * height + y) * width + x) * 3;
-        return {texels[i], texels[i + 1], texels[i + 2]};
-    }
+    // Texel addresses, in integer arithmetic over I = int64_t (eval()) or v8l
+    // (eval8(), one address per lane): min(a, b), max(a, b) and the index of
+    // texel (x, y) of `face` in `texels` (its first channel).
+    template <class I> static I imin(I a, int b) { return a < b ? a : I{} + b; }
+    template <class I> static I imax(I a, int b) { return a > b ? a : I{} + b; }
+    template <class I> I texel_index(I face, I x, I y) const { return ((face * height + y) * width + x) * 3; }
+    Color texel_at(int64_t i) const { return {texels[i], texels[i + 1], texels[i + 2]}; }
 
     // The lat-long texel coordinates of direction d: fx, fy and their
     // floors x0f, y0f. T is double or v8d (lane by lane the same values).
@@ -85,56 +92,159 @@ private:
     static v8d floor_small(v8d x) { return floor8_small(x); }  // |x| <= width here
 #endif
 
-    // The four texels around texel coordinate (x0, y0): u in [0, 1] puts x0
-    // in [-1, W - 1], wrapped without integer division; rows clamped.
-    void latlong_texels(int x0, int y0, Color& t00, Color& t10, Color& t01, Color& t11) const {
-        int xa = x0 < 0 ? x0 + width : (x0 >= width ? x0 - width : x0);
-        xa = std::min(std::max(xa, 0), width - 1);
-        int xb = xa + 1 < width ? xa + 1 : 0;
-        int ya = std::min(std::max(y0, 0), height - 1), yb = std::min(std::max(y0 + 1, 0), height - 1);
-        t00 = texel(0, xa, ya); t10 = texel(0, xb, ya); t01 = texel(0, xa, yb); t11 = texel(0, xb, yb);
+    // The indices of the four texels 00, 10, 01, 11 around texel coordinate
+    // (x0, y0): u in [0, 1] puts x0 in [-1, W - 1], wrapped without integer
+    // division; rows clamped (and columns, so that any x0 stays in the image).
+    template <class I>
+    void latlong_corners(I x0, I y0, I idx[4]) const {
+        I xa = x0 < 0 ? x0 + width : (x0 >= width ? x0 - width : x0);
+        xa = imin(imax(xa, 0), width - 1);
+        I xb = xa + 1 < width ? xa + 1 : I{};
+        I ya = imin(imax(y0, 0), height - 1), yb = imin(imax(y0 + 1, 0), height - 1);
+        const I f = I{};
+        idx[0] = texel_index(f, xa, ya); idx[1] = texel_index(f, xb, ya);
+        idx[2] = texel_index(f, xa, yb); idx[3] = texel_index(f, xb, yb);
+    }
+    void texels_at(const int64_t idx[4], Color t[4]) const {
+        for (int k = 0; k < 4; ++k) t[k] = texel_at(idx[k]);
+    }
+
+    // Bilinear blend of the four texels t00, t10, t01, t11, each channel.
+    static Color bilerp(double ax, double ay, const Color t[4]) {
+        return {bilerp(ax, ay, t[0].x, t[1].x, t[2].x, t[3].x), bilerp(ax, ay, t[0].y, t[1].y, t[2].y, t[3].y),
+                bilerp(ax, ay, t[0].z, t[1].z, t[2].z, t[3].z)};
     }
 
     Color latlong(Vec3 d) const {
         double fx, fy, x0f, y0f;
         latlong_coords(d.x, d.y, d.z, fx, fy, x0f, y0f);
-        double ax = fx - x0f, ay = fy - y0f;
-        Color t00, t10, t01, t11;
-        latlong_texels(int(x0f), int(y0f), t00, t10, t01, t11);
-        return {bilerp(ax, ay, t00.x, t10.x, t01.x, t11.x), bilerp(ax, ay, t00.y, t10.y, t01.y, t11.y),
-                bilerp(ax, ay, t00.z, t10.z, t01.z, t11.z)};
+        int64_t idx[4];
+        latlong_corners(int64_t(x0f), int64_t(y0f), idx);
+        Color t[4];
+        texels_at(idx, t);
+        return bilerp(fx - x0f, fy - y0f, t);
+    }
+
+    // A mask of T's lanes: bool for double, v8l for v8d.
+    template <class T> using Mask = decltype(T{} < T{});
+
+    // The cube-map face of direction d (0-5: +x, -x, +y, -y, +z, -z) and
+    // its texel coordinates fx, fy clamped to the face, by OpenGL's rules:
+    // the major axis m (ties going to x, then y), face 2 axis + (m <= 0);
+    // s = (sc / |m| + 1) / 2 with the table's sc, tc for that face, which is
+    // the other axis or its negation: a product by +-1, exact; texel centres
+    // at (i + 0.5) / S. Every branch is a select (both sides computed, the
+    // same values), so T is double or v8d with each lane's bits the same (and
+    // the scalar one as fast as branches). Returns where d has a face: not
+    // where it is zero (ma = 0: black) nor where a coordinate is NaN (a lane
+    // whose ray does not escape may hold anything); fx = fy = 0 there, so
+    // that every lane's texel loads stay in the image.
+    template <class T>
+    Mask<T> cube_coords(T dx, T dy, T dz, T& face, T& fx, T& fy) const {
+        const T zero = bc<T>(0), one = bc<T>(1), minus = bc<T>(-1);
+        T ax = vfabs(dx), ay = vfabs(dy), az = vfabs(dz);
+        // x if it is the largest; else y if it is (then ay > ax); else z
+        Mask<T> on_x = (ax >= ay) & (ax >= az), on_y = (ay > ax) & (ay >= az);
+        T m = vsel(on_x, dx, vsel(on_y, dy, dz)), ma = vfabs(m);
+        Mask<T> pos = m > zero;
+        // the table: sc = -z, z, x, x, x, -x and tc = -y, -y, z, -z, -y, -y
+        T sign_s = vsel(on_x, vsel(pos, minus, one), vsel(on_y | pos, one, minus));
+        T sign_t = vsel(on_y & pos, one, minus);
+        T sc = vsel(on_x, dz, dx) * sign_s, tc = vsel(on_y, dz, dy) * sign_t;
+        face = vsel(on_x, zero, vsel(on_y, bc<T>(2), bc<T>(4))) + vsel(pos, zero, one);
+        T s = 0.5 * (sc / ma + 1.0), t = 0.5 * (tc / ma + 1.0);
+        fx = vmin(vmax(s * double(width) - 0.5, zero), bc<T>(double(width - 1)));
+        fy = vmin(vmax(t * double(height) - 0.5, zero), bc<T>(double(height - 1)));
+        // (the clamps keep a NaN: std::max(NaN, 0) is NaN)
+        Mask<T> ok = (ma > zero) & (fx == fx) & (fy == fy);
+        fx = vsel(ok, fx, zero); fy = vsel(ok, fy, zero);
+        return ok;
+    }
+    // The indices of the four texels 00, 10, 01, 11 of `face` around texel
+    // (x0, y0) (both >= 0 from the clamp above), the far ones clamped at the
+    // face's edge.
+    template <class I>
+    void cube_corners(I face, I x0, I y0, I idx[4]) const {
+        I x1 = imin(x0 + 1, width - 1), y1 = imin(y0 + 1, height - 1);
+        idx[0] = texel_index(face, x0, y0); idx[1] = texel_index(face, x1, y0);
+        idx[2] = texel_index(face, x0, y1); idx[3] = texel_index(face, x1, y1);
     }
 
     Color cubemap(Vec3 d) const {
-        double ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
-        int face; double sc, tc, ma;
-        if (ax >= ay && ax >= az) { ma = ax; if (d.x > 0) { face = 0; sc = -d.z; tc = -d.y; } else { face = 1; sc = d.z; tc = -d.y; } }
-        else if (ay >= az) { ma = ay; if (d.y > 0) { face = 2; sc = d.x; tc = d.z; } else { face = 3; sc = d.x; tc = -d.z; } }
-        else { ma = az; if (d.z > 0) { face = 4; sc = d.x; tc = -d.y; } else { face = 5; sc = -d.x; tc = -d.y; } }
-        if (ma == 0) return {0, 0, 0};
-        double s = 0.5 * (sc / ma + 1), t = 0.5 * (tc / ma + 1);
-        double fx = s * width - 0.5, fy = t * height - 0.5;
-        fx = std::min(std::max(fx, 0.0), double(width - 1));
-        fy = std::min(std::max(fy, 0.0), double(height - 1));
-        int x0 = int(fx), y0 = int(fy);
-        int x1 = std::min(x0 + 1, width - 1), y1 = std::min(y0 + 1, height - 1);
-        double bx = fx - x0, by = fy - y0;
-        return (1 - by) * ((1 - bx) * texel(face, x0, y0) + bx * texel(face, x1, y0)) +
-               by * ((1 - bx) * texel(face, x0, y1) + bx * texel(face, x1, y1));
+        double face, fx, fy;
+        if (!cube_coords(d.x, d.y, d.z, face, fx, fy)) return {0, 0, 0};
+        const int64_t x0 = int64_t(fx), y0 = int64_t(fy);  // fx, fy >= 0: the floors
+        int64_t idx[4];
+        cube_corners(int64_t(face), x0, y0, idx);
+        Color t[4];
+        texels_at(idx, t);
+        return bilerp(fx - double(x0), fy - double(y0), t);
+    }
+
+    // The procedural sky along d, one channel per output: the horizon
+    // colour blended towards the zenith by sqrt(d.y) above the horizon and
+    // towards the ground by min(1, -8 d.y) below it (a short blend), plus the
+    // sun's colour where the angle to sun_dir is within the disc (cos >=
+    // sun_cos). T is double or v8d: both blends are computed and selected;
+    // the square root takes max(d.y, 0), d.y itself where it is selected and
+    // never a negative (NaN) in the other lanes.
+    template <class T>
+    void sky_rgb(T dx, T dy, T dz, T& r, T& g, T& b) const {
+        const Mask<T> up = dy >= bc<T>(0);
+        const T a = vsel(up, vsqrt(vmax(dy, bc<T>(0))), vmin(bc<T>(1), -dy * 8.0));
+        const Mask<T> sun = dx * sun_dir.x + dy * sun_dir.y + dz * sun_dir.z >= bc<T>(sun_cos);
+        T* out[3] = {&r, &g, &b};
+        for (int ch = 0; ch < 3; ++ch) {
+            T c = (1.0 - a) * horizon[ch] + a * vsel(up, bc<T>(zenith[ch]), bc<T>(ground[ch]));
+            *out[ch] = vsel(sun, c + sun_color[ch], c);
+        }
     }
 
     Color sky(Vec3 d) const {
         Color c;
-        if (d.y >= 0) {
-            double a = std::sqrt(d.y);
-            c = (1 - a) * horizon + a * zenith;
-        } else {
-            double a = std::min(1.0, -d.y * 8);  // short blend below the horizon
-            c = (1 - a) * horizon + a * ground;
-        }
-        if (dot(d, sun_dir) >= sun_cos) c += sun_color;
+        sky_rgb(d.x, d.y, d.z, c.x, c.y, c.z);
         return c;
     }
+
+#ifdef LENTIS_VECTOR_EXT
+    static v8l lanes_int(v8d x) { return __builtin_convertvector(x, v8l); }  // integral x
+    // Channel ch of the texels at indices idx (one per lane), as doubles:
+    // one gather instruction with AVX-512 (exact: float to double).
+    v8d texels8(v8l idx, int ch) const {
+#if defined(__AVX512F__)
+        return (v8d)_mm512_cvtps_pd(_mm512_i64gather_ps((__m512i)idx, texels.data() + ch, 4));
+#else
+        v8d out;
+        for (int l = 0; l < kLanes; ++l) out[l] = texels[idx[l] + ch];
+        return out;
+#endif
+    }
+    // scale times the bilinear blend of the four texels idx[0..3] in the
+    // lanes `ok`, eval()'s scale * {0, 0, 0} in the others.
+    void blend8(v8d ax, v8d ay, const v8l idx[4], v8l ok, v8d& r, v8d& g, v8d& b) const {
+        v8d* out[3] = {&r, &g, &b};
+        for (int ch = 0; ch < 3; ++ch) {
+            v8d t[4];
+            for (int k = 0; k < 4; ++k) t[k] = texels8(idx[k], ch);
+            *out[ch] = scale * vsel(ok, bilerp(ax, ay, t[0], t[1], t[2], t[3]), splat8(0));
+        }
+    }
+    void latlong8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
+        v8d fx, fy, x0f, y0f;
+        latlong_coords(dx, dy, dz, fx, fy, x0f, y0f);
+        v8l idx[4];
+        latlong_corners(lanes_int(x0f), lanes_int(y0f), idx);
+        blend8(fx - x0f, fy - y0f, idx, v8l{} == 0, r, g, b);
+    }
+    void cubemap8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
+        v8d face, fx, fy;
+        const v8l ok = cube_coords(dx, dy, dz, face, fx, fy);
+        const v8d x0f = floor_small(fx), y0f = floor_small(fy);  // cubemap()'s int64_t() of fx, fy >= 0
+        v8l idx[4];
+        cube_corners(lanes_int(face), lanes_int(x0f), lanes_int(y0f), idx);
+        blend8(fx - x0f, fy - y0f, idx, ok, r, g, b);
+    }
+#endif
 };
 
 }  // namespace lentis
