@@ -3,9 +3,10 @@
 Each module the CPU runs (lentis._native: baseline SSE2, AVX-512)
 renders the Mitsuba comparison's scenes A and A2 (a glass sphere in a
 lat-long environment, pinhole and thin lens: packets in the wider modules),
-the bundled scenes (codermind4, dof, glass and blobs: one path at a time, too
-many objects or blobs for packets) and casts rays at the same-shape
-exact-blob cloud of blob_scaling, in its own Python process (LENTIS_ISA),
+the bundled scenes (codermind4, dof, glass and blobs: also in packets there,
+each lane asking the scene for its closest hit where it has blobs or more
+than eight bounded objects) and casts rays at the same-shape exact-blob cloud
+of blob_scaling, in its own Python process (LENTIS_ISA),
 alternating modules for `--rounds` rounds and keeping the least CPU time of
 each (one thread, so the other core's load matters little). Images are
 hashed: all modules must give the same bits.
@@ -94,7 +95,7 @@ def main(rounds: int = 3) -> dict:
                  + " | ".join(f"{t[0] / x:.2f}x" for x in t[1:]) + " | "
                  + ", ".join(best[i][n]["kernel"] for i in isas) + f" | {'yes' if same else 'NO'} |")
     L += ["", "Speed-ups are baseline time / module time (µs per sample, or per ray for the cloud). \"packet\": "
-          "the camera paths traced eight at a time with the closest hits, camera rays, samples and lat-long "
+          "the camera paths traced eight at a time with the closest hits, camera rays, samples and environment "
           "lookups in vector lanes (cpp/packet.hpp); \"scalar\": one path at a time, where only the eight-lane "
           "sums over exact-blob sources are vector code, so the wider modules gain little there. Each module is "
           "forced here (LENTIS_ISA); by default a scene with blobs renders in the baseline module "

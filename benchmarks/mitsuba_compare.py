@@ -1060,16 +1060,17 @@ def why_missed(res: dict) -> list[str]:
           "kernel for this CPU's widest vectors; the column `llvm / scalar` is what that vectorisation buys "
           f"Mitsuba's own integrator on this machine. lentis ran {_kernel_phrase()}, in double precision, so per "
           f"sample it is compared with a renderer whose inner loop does {lanes} float32 samples per instruction "
-          "through the whole path; lentis's packets put the camera rays, samples, closest hits and lat-long "
+          "through the whole path; lentis's packets put the camera rays, samples, closest hits and environment "
           "lookups in vector lanes and leave the rest of each vertex lane by lane (cpp/packet.hpp).",
           "- **Against `scalar_rgb`**, lentis is faster per sample by the `lentis / scalar` column, in double "
           "precision against Mitsuba's float32. The packet tracer's profile on A (perf, x86-64-v4 module, 1 "
-          "thread, 2026-12-16): the packet loop 37 % (gathering lane rays, fills, texel loads), the per-lane "
-          "vertex (advance: materials, media, Fresnel, refraction, offsets) 23 %, the Sobol samples 21 %, the "
-          "vector sphere test 4 %. What is left is per-lane scalar work and the gathers around it: a vector "
-          "roulette stage (Fresnel, reflection, refraction and offsets in lanes) measured only 2 % faster, "
-          "because each lane's 20 inputs are gathered from its path state; paths kept in structure-of-arrays "
-          "queues, float lanes and compaction are the next steps."]
+          "thread, 64 spp, shares of the kernel's time, 2026-12-16): the per-lane vertex (advance: materials, "
+          "media, Fresnel, refraction, offsets) 30 %, the Sobol samples 30 % (their Owen hash is four dependent "
+          "32-bit multiplies a value), the packet loop 27 % (camera rays, lane gathers, the environment lookups), "
+          "the hit fills 5 %, the vector sphere test 5 %. What is left is per-lane scalar work and the gathers "
+          "around it: a vector roulette stage (Fresnel, reflection, refraction and offsets in lanes) measured "
+          "only 2 % faster, because each lane's 20 inputs are gathered from its path state; paths kept in "
+          "structure-of-arrays queues, float lanes and compaction are the next steps."]
     tte, counts = [], []
     for name, c in curves.items():
         b = c["best_mitsuba"]["llvm_ad_rgb"]
