@@ -25,8 +25,9 @@ struct Environment {
     std::vector<float> texels; // lat-long H*W*3, cube map 6*S*S*3
     int width = 0, height = 0; // lat-long W, H; cube map S, S
     // procedural sky: a zenith-horizon gradient over a ground colour, plus an
-    // optional sun disc of angular radius sun_size (radians)
-    Color zenith{0.1, 0.3, 0.8}, horizon{0.7, 0.8, 1.0}, ground{0.25, 0.22, 0.2};
+    // optional sun disc of angular radius sun_size (radians); set from
+    // lentis.Environment.sky, whose defaults are the only ones
+    Color zenith{0, 0, 0}, horizon{0, 0, 0}, ground{0, 0, 0};
     Vec3 sun_dir{0, 1, 0};
     Color sun_color{0, 0, 0};
     double sun_cos = 1.0;

@@ -15,15 +15,17 @@
 
 namespace lentis {
 
+// Every field is set from lentis.Material (python/lentis/scene.py, where the
+// defaults live): the initialisers here are neutral values, not defaults.
 struct Material {
-    Color diffuse{0.8, 0.8, 0.8};
+    Color diffuse{0, 0, 0};
     Color diffuse2{0, 0, 0};  // second colour of a procedural texture
     TextureKind texture = TextureKind::None;
     double texture_scale = 1.0;  // noise frequency, 1 / scene units
     double bump = 0.0;           // 0..1, tutorial-style noise bump
     double bump_scale = 1.0;     // bump noise frequency, 1 / scene units
     Color specular{0, 0, 0};
-    double shininess = 32;
+    double shininess = 1;
     double reflection = 0;
     double transmission = 0;
     double ior = 0;              // 0: opaque

@@ -22,9 +22,11 @@ struct PointLight {
 
 enum class ShadowMode : int { Opaque = 0, Transmissive = 1 };
 
+// Set by set_options from lentis.Scene, whose defaults are the only ones;
+// until then nothing is traced.
 struct Options {
-    int max_depth = 1024;    // hard cap on path vertices (see integrator.hpp)
-    int rr_depth = 8;        // Russian roulette on throughput from this depth on
+    int max_depth = 0;       // hard cap on path vertices (see integrator.hpp)
+    int rr_depth = 1;        // Russian roulette on throughput from this depth on
     SamplerKind sampler = SamplerKind::Sobol;
     ShadowMode shadows = ShadowMode::Opaque;
     // trace camera paths in packets where the build has them (packet.hpp);

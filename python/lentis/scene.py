@@ -638,11 +638,14 @@ class Environment(_Fields):
         return cls(kind="cubemap", image=faces, path=path, scale=scale)
 
     @classmethod
-    def sky(cls, zenith: Sequence[float] = (0.1, 0.3, 0.8), horizon: Sequence[float] = (0.7, 0.8, 1.0),
-            ground: Sequence[float] = (0.25, 0.22, 0.2), sun_direction: Optional[Sequence[float]] = None,
-            sun_color: Union[float, Sequence[float]] = 0.0, sun_size: float = 0.5) -> "Environment":
-        return cls(kind="sky", zenith=zenith, horizon=horizon, ground=ground,  # type: ignore[arg-type]
-                   sun_direction=sun_direction, sun_color=sun_color, sun_size=sun_size)  # type: ignore[arg-type]
+    def sky(cls, zenith: Optional[Sequence[float]] = None, horizon: Optional[Sequence[float]] = None,
+            ground: Optional[Sequence[float]] = None, sun_direction: Optional[Sequence[float]] = None,
+            sun_color: Union[float, Sequence[float], None] = None, sun_size: Optional[float] = None) -> "Environment":
+        """The procedural sky; a field left as None takes its default, the
+        Environment field's (the one place it is written)."""
+        given = dict(zenith=zenith, horizon=horizon, ground=ground, sun_direction=sun_direction,
+                     sun_color=sun_color, sun_size=sun_size)
+        return cls(kind="sky", **{k: x for k, x in given.items() if x is not None})  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------
