@@ -22,6 +22,7 @@ import json
 import os
 import subprocess
 import sys
+import sysconfig
 import tempfile
 from datetime import date
 from pathlib import Path
@@ -43,7 +44,7 @@ for threads in (1, 2):
     r = lt.Renderer(scene, threads=threads)
     t0 = time.perf_counter(); r.step(spp); dt = time.perf_counter() - t0
     out[threads] = scene.width * scene.height * spp / dt
-print(json.dumps(out))
+print(json.dumps({"rates": out, "module": lt.__file__}))
 """
 
 
@@ -76,12 +77,22 @@ def build_commit(commit: str, work: Path) -> tuple[Path, Path]:
 
 
 def probe(python_path: str | None, scene_file: Path) -> dict:
-    env = dict(os.environ)
+    """Samples/s at 1 and 2 threads of the lentis in `python_path` (None: this
+    environment's). The earlier kernel runs with `-S` and the environment's
+    site directories on PYTHONPATH: an editable install's import hook (a .pth
+    file) would otherwise shadow PYTHONPATH and run this kernel twice."""
+    env, flags = dict(os.environ), []
     if python_path:
-        env["PYTHONPATH"] = python_path
-    res = subprocess.run([sys.executable, "-c", PROBE, str(scene_file), str(SIZE[0]), str(SIZE[1]), str(SPP)],
-                         env=env, check=True, capture_output=True, text=True, cwd=tempfile.gettempdir())
-    return {int(k): v for k, v in json.loads(res.stdout.strip().splitlines()[-1]).items()}
+        sites = {sysconfig.get_paths()[k] for k in ("purelib", "platlib")}
+        env["PYTHONPATH"] = os.pathsep.join([python_path, *sorted(sites)])
+        flags = ["-S"]
+    res = subprocess.run([sys.executable, *flags, "-c", PROBE, str(scene_file), str(SIZE[0]), str(SIZE[1]),
+                          str(SPP)], env=env, check=True, capture_output=True, text=True, cwd=tempfile.gettempdir())
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    ran = Path(out["module"]).resolve()
+    if (python_path is not None) != ran.is_relative_to(Path(python_path or "/nonexistent").resolve()):
+        raise RuntimeError(f"benchmark imported the wrong lentis: {ran} (wanted {python_path or 'this one'})")
+    return {int(k): v for k, v in out["rates"].items()}
 
 
 def main(commit: str, rounds: int) -> dict:
