@@ -90,8 +90,8 @@ def probe(python_path: str | None, scene_file: Path) -> dict:
                           str(SPP)], env=env, check=True, capture_output=True, text=True, cwd=tempfile.gettempdir())
     out = json.loads(res.stdout.strip().splitlines()[-1])
     ran = Path(out["module"]).resolve()
-    if (python_path is not None) != ran.is_relative_to(Path(python_path or "/nonexistent").resolve()):
-        raise RuntimeError(f"benchmark imported the wrong lentis: {ran} (wanted {python_path or 'this one'})")
+    if python_path and not ran.is_relative_to(Path(python_path).resolve()):
+        raise RuntimeError(f"the earlier kernel's probe imported {ran}, not the lentis in {python_path}")
     return {int(k): v for k, v in out["rates"].items()}
 
 

@@ -455,6 +455,8 @@ private:
         bool proves(int sg) const;
         bool hopeless(int sg) const;
     };
+    // source q as an entry of the bound being built: its share, index and sum
+    void add_source(const Ray& r, double ta, double tb, int q, int sg, BoundSums& sums, BlobScratch& sc) const;
     // entries under the cut into out.settled, the rest compacted in place; the sums of the rest
     BoundSums settle(const Ray& r, double ta, double tb, int P, BlobSegmentBound& out, BlobScratch& sc) const;
     // the nodes with the largest remainders opened while that can prove the segment; sums re-summed

@@ -391,6 +391,12 @@ inline double Blob::source_share(const Ray& r, double ta, double tb, int q, int 
     return ws / d2;
 }
 
+inline void Blob::add_source(const Ray& r, double ta, double tb, int q, int sg, BoundSums& sums,
+                             BlobScratch& sc) const {
+    const double v = source_share(r, ta, tb, q, sg);
+    sc.bound_src.push_back(q); sc.bound_val.push_back(v); sums.add(v);
+}
+
 template <class OnSource, class OnNode>
 inline void Blob::walk_bound(const Ray& r, double ta, double tb, int root, int P, OnSource&& on_source,
                              OnNode&& on_node) const {
@@ -483,10 +489,7 @@ inline void Blob::open_remainders(const Ray& r, double ta, double tb, int sg, co
     const int P = sg > 0 ? 0 : 1;
     auto& items = sc.bound_items;
     auto by_err = [](const BlobBoundItem& x, const BlobBoundItem& y) { return x.err < y.err; };
-    auto on_source = [&](int q) {
-        double v = source_share(r, ta, tb, q, sg);
-        sc.bound_src.push_back(q); sc.bound_val.push_back(v); sums.add(v);
-    };
+    auto on_source = [&](int q) { add_source(r, ta, tb, q, sg, sums, sc); };
     auto on_node = [&](const BlobBoundItem& it) {
         items.push_back(it); std::push_heap(items.begin(), items.end(), by_err);
         sums.add(it);
@@ -521,10 +524,7 @@ inline BlobSegmentBound Blob::bound_segment(const Ray& r, double ta, double tb, 
     sc.bound_val.clear();
     sc.bound_items.clear();
     out.src0 = src.size();
-    auto on_source = [&](int q) {
-        double v = source_share(r, ta, tb, q, sg);
-        src.push_back(q); sc.bound_val.push_back(v); sums.add(v);
-    };
+    auto on_source = [&](int q) { add_source(r, ta, tb, q, sg, sums, sc); };
     auto on_node = [&](const BlobBoundItem& it) { sc.bound_items.push_back(it); sums.add(it); };
     if (parent == nullptr) {
         walk_bound(r, ta, tb, 0, P, on_source, on_node);

@@ -45,10 +45,6 @@ def isas_supported() -> List[str]:
     return [name for name, _, needs in ISAS if all(have.get(f, False) for f in needs)]
 
 
-def _wanted() -> str:
-    return os.environ.get(ENV_VAR, "auto").strip().lower() or "auto"
-
-
 def _choose(want: str) -> str:
     names = [n for n, _, _ in ISAS]
     if want not in names + ["auto"]:
@@ -74,9 +70,10 @@ def load(isa: str) -> Any:
     return module
 
 
-#: whether LENTIS_ISA chose the module (read once, at import, like the choice)
-FORCED = _wanted() != "auto"
-ISA = _choose(_wanted())
+_WANT = os.environ.get(ENV_VAR, "auto").strip().lower() or "auto"  # read once, at import
+#: whether LENTIS_ISA chose the module
+FORCED = _WANT != "auto"
+ISA = _choose(_WANT)
 core = load(ISA)
 _baseline._set_cancelled_type(RenderCancelled)
 
