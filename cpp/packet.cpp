@@ -183,6 +183,8 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     const bool testable = lanes_testable(scene);
     int n_alive = n;
     Hit hits[kLanes];  // (filled whole by Scene::fill_hit: one initialisation, not one a vertex)
+    v8d edx = {}, edy = {}, edz = {};  // the escaped lanes' directions
+    bool escaped[kLanes] = {};
     for (int depth = 0; depth < scene.options.max_depth && n_alive > 0; ++depth) {
         // two sample dimensions per vertex, consumed by every lane and drawn
         // for the live ones (a lane's dimensions depend only on the depth)
@@ -197,21 +199,38 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
             for (int l = 0; l < kLanes; ++l)
                 if (alive[l] && scene.intersect(st[l].r, kInf, hits[l], scratch)) found[l] = 0;
         }
-        bool escapes = false;
-        for (int l = 0; l < kLanes; ++l) escapes |= alive[l] && found[l] < 0;
-        // the environment along every lane's ray (in lanes, whatever its
-        // kind), used by the lanes that escape
-        v8d er = {}, eg = {}, eb = {};
-        if (escapes) scene.env.eval8(r.dx, r.dy, r.dz, er, eg, eb);
         for (int l = 0; l < kLanes; ++l) {
             if (!alive[l]) continue;
+            if (found[l] < 0) {
+                // escaped: its direction waits in its lane for the one
+                // environment lookup of the packet (below)
+                edx[l] = r.dx[l]; edy[l] = r.dy[l]; edz[l] = r.dz[l];
+                escaped[l] = true;
+                alive[l] = false;
+                --n_alive;
+                continue;
+            }
             Hit& h = hits[l];
-            const bool hit = found[l] >= 0;
-            if (hit && testable) scene.fill_hit(st[l].r, best[l], prim_at(scene, found[l]), h);
-            const Color env{er[l], eg[l], eb[l]};
-            alive[l] = advance(scene, st[l], hit, h, {depth, ub[l], ur[l]}, scratch, nullptr,
-                               hit ? nullptr : &env);
+            if (testable) scene.fill_hit(st[l].r, best[l], prim_at(scene, found[l]), h);
+            alive[l] = advance(scene, st[l], true, h, {depth, ub[l], ur[l]}, scratch);
             n_alive -= !alive[l];
+        }
+    }
+    // The environment along every escaped path's last ray, in lanes, once a
+    // packet: a path escapes at most once and its escape only adds to its
+    // radiance, so the escape can wait for the others. Looked up at each
+    // depth where some lane escaped, it cost one lookup of eight lanes per
+    // depth for the one or two lanes that used it.
+    bool any = false;
+    for (int l = 0; l < kLanes; ++l) any |= escaped[l];
+    if (any) {
+        v8d er, eg, eb;
+        scene.env.eval8(edx, edy, edz, er, eg, eb);
+        const VertexSamples unused{0, 0, 0};  // an escape draws nothing
+        for (int l = 0; l < kLanes; ++l) {
+            if (!escaped[l]) continue;
+            const Color env{er[l], eg[l], eb[l]};
+            advance(scene, st[l], false, hits[l], unused, scratch, nullptr, &env);
         }
     }
     for (int l = 0; l < n; ++l) out[l] = st[l].L;

@@ -11,7 +11,8 @@
 //     list order (so ties resolve alike); otherwise each lane asks
 //     Scene::intersect (the object tree, blobs);
 //   * the environment lookups of the paths that escape (every kind:
-//     environment.hpp's eval8).
+//     environment.hpp's eval8), one for the whole packet once its paths
+//     have ended.
 // The rest of a vertex (absorption, the surface roulette, local shading,
 // Russian roulette) is advance() of integrator.hpp, lane by lane. Every
 // lane computes what trace() computes, operation for operation, so a
