@@ -1,5 +1,7 @@
 #include "packet.hpp"
 
+#include "lanes.hpp"
+
 namespace lentis {
 
 // Packets need wide vectors. Measured against the baseline module
@@ -74,6 +76,9 @@ struct LaneRays {
         ox[l] = r.o.x; oy[l] = r.o.y; oz[l] = r.o.z;
         dx[l] = r.d.x; dy[l] = r.d.y; dz[l] = r.d.z;
     }
+    Ray get(int l) const { return {{ox[l], oy[l], oz[l]}, {dx[l], dy[l], dz[l]}}; }
+    V8 origin() const { return {ox, oy, oz}; }
+    V8 direction() const { return {dx, dy, dz}; }
 };
 
 // Sphere::intersect(r, 0, tmax) in every lane.
@@ -164,6 +169,102 @@ bool lanes_testable(const Scene& scene) {
     return scene.shapes.blobs.empty() && int(scene.bounded.size()) <= Scene::kDirect;
 }
 
+// The lanes' paths between vertices: rays and throughputs in lanes, the
+// rest (media, radiance) in each lane's PathState, which the lanes that
+// take advance() (below) read and write through get() and put().
+struct LanePaths {
+    LaneRays r;
+    V8 beta{splat8(1), splat8(1), splat8(1)};
+    void get(int l, PathState& st) const {
+        st.r = r.get(l);
+        st.beta = {beta.x[l], beta.y[l], beta.z[l]};
+    }
+    void put(int l, const PathState& st) {
+        r.set(l, st.r);
+        beta.x[l] = st.beta.x; beta.y[l] = st.beta.y; beta.z[l] = st.beta.z;
+    }
+};
+
+// What the specular vertex (below) reads of each lane's hit: its point,
+// geometric normal and error scale, its material's roulette and the
+// indices of refraction of its interface.
+struct SpecularHits {
+    V8 p, ng;
+    v8d scale = {}, n1 = splat8(1), n2 = splat8(1), reflection = {}, transmission = {};
+    v8l dielectric = {};
+    bool on[kLanes] = {};
+    bool entering[kLanes];
+    int object[kLanes];
+    const Material* mat[kLanes];
+};
+
+// Whether lane l's hit h takes the specular vertex, and if so its entry in
+// `s`: a sphere or plane (shading normal = geometric normal, no error
+// beyond rounding), no bump, a medium that does not absorb, not tangent,
+// and a material that can reflect or refract. The others take advance().
+bool take_specular(const Scene& scene, const PathState& st, const Vec3& d, const Hit& h, int l,
+                   SpecularHits& s) {
+    if (h.kind == ShapeKind::Blob || st.media.absorbing()) return false;
+    const Material& m = scene.materials[scene.material_of(h)];
+    const double cos_g = dot(d, h.ng);
+    if (m.bump > 0 || cos_g == 0 || !(m.dielectric() || m.reflection > 0)) return false;
+    const int obj = scene.object_of(h);
+    s.on[l] = true;
+    s.entering[l] = cos_g < 0;
+    s.object[l] = obj;
+    s.mat[l] = &m;
+    s.p.x[l] = h.p.x; s.p.y[l] = h.p.y; s.p.z[l] = h.p.z;
+    s.ng.x[l] = h.ng.x; s.ng.y[l] = h.ng.y; s.ng.z[l] = h.ng.z;
+    s.scale[l] = h.scale;
+    s.reflection[l] = m.reflection;
+    s.transmission[l] = m.transmission;
+    if (m.dielectric()) {
+        s.dielectric[l] = -1;
+        double n1, n2;
+        interface_iors(st.media, m, obj, s.entering[l], n1, n2);
+        s.n1[l] = n1; s.n2[l] = n2;
+    }
+    return true;
+}
+
+// advance() in lanes at a specular vertex (take_specular), for the lanes
+// where the roulette follows the mirror or the refracted ray: their new
+// rays and throughputs are set, `transmit` marks the refractions (whose
+// media the caller updates) and `alive` the paths that go on. The lanes
+// where it chooses local shading are left as they were, marked in `shade`.
+// scatter() and advance() step by step: with ns = ng, the fallbacks to the
+// geometric normal give the same directions, so they are left out.
+void specular_vertex(const SpecularHits& s, LanePaths& lanes, v8d ub, v8d ur, bool roulette, v8l& shade,
+                     v8l& transmit, v8l& alive) {
+    const V8 d = lanes.r.direction();
+    const v8l entering = dot(d, s.ng) < 0.0;
+    const V8 n = select(entering, s.ng, -s.ng);  // ng_f = ns_f
+    v8d cos_t;
+    const v8d F = fresnel_dielectric(min8(splat8(1), max8(splat8(0), -dot(d, n))), s.n1, s.n2, cos_t);
+    const v8d pr = s.dielectric ? s.reflection * F : s.reflection;
+    const v8d pt = s.dielectric ? s.transmission * (1.0 - F) : splat8(0);
+    const v8l reflect_m = ub < pr;
+    transmit = ~reflect_m & (ub < pr + pt);
+    v8l on = {};
+    for (int l = 0; l < kLanes; ++l) on[l] = s.on[l] ? -1 : 0;
+    shade = on & ~reflect_m & ~transmit;
+    const v8l go = on & ~shade;
+    const V8 dir = select(reflect_m, reflect(d, n), refract(d, n, s.n1 / s.n2, cos_t));
+    const V8 o = offset_ray_origin(s.p, s.ng, dir, s.scale);
+    lanes.r.ox = go ? o.x : lanes.r.ox; lanes.r.oy = go ? o.y : lanes.r.oy; lanes.r.oz = go ? o.z : lanes.r.oz;
+    lanes.r.dx = go ? dir.x : lanes.r.dx; lanes.r.dy = go ? dir.y : lanes.r.dy; lanes.r.dz = go ? dir.z : lanes.r.dz;
+    V8 beta = lanes.beta;
+    v8l ends = {};
+    if (roulette) {
+        const v8d q = min8(splat8(1), max_comp(beta));
+        const v8l rr = q < 1.0;
+        ends = rr & (ur >= q);
+        beta = select(rr & ~ends, (1.0 / q) * beta, beta);
+    }
+    lanes.beta = select(go, beta, lanes.beta);
+    alive = go & ~ends & (max_comp(beta) > 0.0);
+}
+
 }  // namespace
 
 bool packets_built() { return true; }
@@ -172,12 +273,12 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
                   ThreadScratch& scratch, const MediumStack& start, Color* out) {
     const uint64_t pixel = uint64_t(y) * scene.camera.width + x;
     LaneSampler sampler(scene.options.sampler, seed, pixel, s0, keys);
-    LaneRays r = camera_rays(scene.camera, scene.camera.uses_lens(), x, y, sampler);
+    LanePaths lanes;
+    lanes.r = camera_rays(scene.camera, scene.camera.uses_lens(), x, y, sampler);
     PathState st[kLanes];
     bool alive[kLanes] = {};
     for (int l = 0; l < kLanes; ++l) {
-        st[l].r = {{r.ox[l], r.oy[l], r.oz[l]}, {r.dx[l], r.dy[l], r.dz[l]}};  // (in place: a PathState is 0.9 KB)
-        st[l].media = start;
+        st[l].media = start;  // (in place: a PathState is 0.9 KB)
         alive[l] = l < n;
     }
     const bool testable = lanes_testable(scene);
@@ -189,30 +290,55 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
         // two sample dimensions per vertex, consumed by every lane and drawn
         // for the live ones (a lane's dimensions depend only on the depth)
         const v8d ub = sampler.get(alive, n_alive), ur = sampler.get(alive, n_alive);
-        if (depth > 0)
-            for (int l = 0; l < kLanes; ++l) r.set(l, st[l].r);
+        const LaneRays& r = lanes.r;
         v8d best = splat8(kInf);
         v8l found = v8l{} - 1;
         if (testable) {
             closest_hits(scene, r, best, found);
         } else {
             for (int l = 0; l < kLanes; ++l)
-                if (alive[l] && scene.intersect(st[l].r, kInf, hits[l], scratch)) found[l] = 0;
+                if (alive[l] && scene.intersect(r.get(l), kInf, hits[l], scratch)) found[l] = 0;
         }
+        SpecularHits spec;
+        bool any_spec = false, general[kLanes] = {};
         for (int l = 0; l < kLanes; ++l) {
             if (!alive[l]) continue;
             if (found[l] < 0) {
                 // escaped: its direction waits in its lane for the one
                 // environment lookup of the packet (below)
                 edx[l] = r.dx[l]; edy[l] = r.dy[l]; edz[l] = r.dz[l];
+                lanes.get(l, st[l]);
                 escaped[l] = true;
                 alive[l] = false;
                 --n_alive;
                 continue;
             }
-            Hit& h = hits[l];
-            if (testable) scene.fill_hit(st[l].r, best[l], prim_at(scene, found[l]), h);
-            alive[l] = advance(scene, st[l], true, h, {depth, ub[l], ur[l]}, scratch);
+            const Ray ray = r.get(l);
+            if (testable) scene.fill_hit(ray, best[l], prim_at(scene, found[l]), hits[l]);
+            const bool sp = take_specular(scene, st[l], ray.d, hits[l], l, spec);
+            any_spec |= sp;
+            general[l] = !sp;
+        }
+        if (any_spec) {
+            v8l shade, transmit, next;
+            specular_vertex(spec, lanes, ub, ur, depth + 1 >= scene.options.rr_depth, shade, transmit, next);
+            for (int l = 0; l < kLanes; ++l) {
+                if (!spec.on[l]) continue;
+                if (shade[l]) { general[l] = true; continue; }
+                if (transmit[l]) {
+                    const Material& m = *spec.mat[l];
+                    if (spec.entering[l]) st[l].media.push({spec.object[l], m.ior, m.absorption});
+                    else st[l].media.remove(spec.object[l]);
+                }
+                alive[l] = next[l] != 0;
+                n_alive -= !alive[l];
+            }
+        }
+        for (int l = 0; l < kLanes; ++l) {
+            if (!general[l]) continue;
+            lanes.get(l, st[l]);
+            alive[l] = advance(scene, st[l], true, hits[l], {depth, ub[l], ur[l]}, scratch);
+            lanes.put(l, st[l]);
             n_alive -= !alive[l];
         }
     }

@@ -61,6 +61,22 @@ CASES = {
     "camera inside glass": _scene(camera=CAM.replace(position=(-1.2, 0, 0.2), look_at=(2, 0, 3))),
     "nested media": _scene(objects=[lt.Sphere(center=(0, 0, 0), radius=1.5, material="glass"),
                                     lt.Sphere(center=(0, 0, 0), radius=0.7, material="tinted")]),
+    # the specular vertex in lanes: index-matched and denser glass, a glass
+    # plane, perfect and partial mirrors, roulette from the first vertex on
+    # throughputs that absorption lowered in every channel
+    "specular lanes": _scene(
+        materials={"glass": GLASS, "tinted": TINTED, "mirror": MIRROR, "marble": MARBLE,
+                   "matched": lt.Material(ior=1.0, reflection=1.0, transmission=1.0),
+                   "dense": lt.Material(ior=2.4, reflection=0.8, transmission=0.9, diffuse=(0.2, 0.2, 0.2)),
+                   "perfect": lt.Material(reflection=1.0),
+                   "smoky": lt.Material(ior=1.4, reflection=1.0, transmission=1.0, absorption=(0.5, 0.8, 1.2))},
+        objects=[lt.Sphere(center=(-1.2, 0, 0), radius=1.0, material="dense"),
+                 lt.Sphere(center=(1.2, 0, 0.5), radius=0.9, material="perfect"),
+                 lt.Sphere(center=(0, 0.2, -1), radius=0.5, material="matched"),
+                 lt.Sphere(center=(0, -0.4, 0.5), radius=0.4, material="smoky"),
+                 lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="glass"),
+                 lt.Plane(point=(0, 0, 4), normal=(0, 0, -1), material="mirror")],
+        rr_depth=1),
 }
 
 
