@@ -25,6 +25,8 @@ inline V8 operator+(const V8& a, const V8& b) { return {a.x + b.x, a.y + b.y, a.
 inline V8 operator-(const V8& a, const V8& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 inline V8 operator-(const V8& a) { return {-a.x, -a.y, -a.z}; }
 inline V8 operator*(v8d s, const V8& a) { return {s * a.x, s * a.y, s * a.z}; }
+inline V8 operator*(const V8& a, const V8& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
+inline V8 operator/(const V8& a, v8d s) { return {a.x / s, a.y / s, a.z / s}; }
 inline v8d dot(const V8& a, const V8& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline V8 select(v8l m, const V8& a, const V8& b) { return {m ? a.x : b.x, m ? a.y : b.y, m ? a.z : b.z}; }
 // std::max({a, b, c}) keeps the first of equals: max8(max8(a, b), c)

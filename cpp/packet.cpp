@@ -185,37 +185,50 @@ struct LanePaths {
     }
 };
 
-// What the specular vertex (below) reads of each lane's hit: its point,
-// geometric normal and error scale, its material's roulette and the
-// indices of refraction of its interface.
-struct SpecularHits {
+// How a lane's vertex is computed: the specular vertex or local shading in
+// lanes (below), or advance() lane by lane.
+enum class LaneVertex { General, Specular, Shade };
+
+// The lanes' hits at one vertex as the vector stages read them: point,
+// geometric normal and error scale (Scene::fill_hit's), the material and
+// its roulette, and the indices of refraction of the interface.
+struct LaneHits {
     V8 p, ng;
     v8d scale = {}, n1 = splat8(1), n2 = splat8(1), reflection = {}, transmission = {};
     v8l dielectric = {};
-    bool on[kLanes] = {};
+    LaneVertex kind[kLanes] = {};
     bool entering[kLanes];
     int object[kLanes];
     const Material* mat[kLanes];
+
+    v8l mask(LaneVertex k) const {
+        v8l m = {};
+        for (int l = 0; l < kLanes; ++l) m[l] = kind[l] == k ? -1 : 0;
+        return m;
+    }
 };
 
-// Whether lane l's hit h takes the specular vertex, and if so its entry in
-// `s`: a sphere or plane (shading normal = geometric normal, no error
-// beyond rounding), no bump, a medium that does not absorb, not tangent,
-// and a material that can reflect or refract. The others take advance().
-bool take_specular(const Scene& scene, const PathState& st, const Vec3& d, const Hit& h, int l,
-                   SpecularHits& s) {
-    if (h.kind == ShapeKind::Blob || st.media.absorbing()) return false;
+// How lane l's hit h is computed, with its entry in `s`. In lanes: a sphere
+// or plane (shading normal = geometric normal, no error beyond rounding),
+// no bump, a medium that does not absorb, not tangent; the specular vertex
+// for a material that can reflect or refract, else local shading when
+// `shade_in_lanes` (opaque shadows among spheres and planes in list order).
+LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, const Hit& h, bool shade_in_lanes,
+                    int l, LaneHits& s) {
+    if (h.kind == ShapeKind::Blob || st.media.absorbing()) return LaneVertex::General;
     const Material& m = scene.materials[scene.material_of(h)];
     const double cos_g = dot(d, h.ng);
-    if (m.bump > 0 || cos_g == 0 || !(m.dielectric() || m.reflection > 0)) return false;
+    if (m.bump > 0 || cos_g == 0) return LaneVertex::General;
+    const bool specular = m.dielectric() || m.reflection > 0;
+    if (!specular && !shade_in_lanes) return LaneVertex::General;
     const int obj = scene.object_of(h);
-    s.on[l] = true;
     s.entering[l] = cos_g < 0;
     s.object[l] = obj;
     s.mat[l] = &m;
     s.p.x[l] = h.p.x; s.p.y[l] = h.p.y; s.p.z[l] = h.p.z;
     s.ng.x[l] = h.ng.x; s.ng.y[l] = h.ng.y; s.ng.z[l] = h.ng.z;
     s.scale[l] = h.scale;
+    if (!specular) return LaneVertex::Shade;
     s.reflection[l] = m.reflection;
     s.transmission[l] = m.transmission;
     if (m.dielectric()) {
@@ -224,17 +237,17 @@ bool take_specular(const Scene& scene, const PathState& st, const Vec3& d, const
         interface_iors(st.media, m, obj, s.entering[l], n1, n2);
         s.n1[l] = n1; s.n2[l] = n2;
     }
-    return true;
+    return LaneVertex::Specular;
 }
 
-// advance() in lanes at a specular vertex (take_specular), for the lanes
-// where the roulette follows the mirror or the refracted ray: their new
-// rays and throughputs are set, `transmit` marks the refractions (whose
-// media the caller updates) and `alive` the paths that go on. The lanes
-// where it chooses local shading are left as they were, marked in `shade`.
-// scatter() and advance() step by step: with ns = ng, the fallbacks to the
-// geometric normal give the same directions, so they are left out.
-void specular_vertex(const SpecularHits& s, LanePaths& lanes, v8d ub, v8d ur, bool roulette, v8l& shade,
+// advance() in lanes at a specular vertex, for the lanes where the roulette
+// follows the mirror or the refracted ray: their new rays and throughputs
+// are set, `transmit` marks the refractions (whose media the caller
+// updates) and `alive` the paths that go on. The lanes where it chooses
+// local shading are left as they were, marked in `shade`. scatter() and
+// advance() step by step: with ns = ng, the fallbacks to the geometric
+// normal give the same directions, so they are left out.
+void specular_vertex(const LaneHits& s, LanePaths& lanes, v8d ub, v8d ur, bool roulette, v8l& shade,
                      v8l& transmit, v8l& alive) {
     const V8 d = lanes.r.direction();
     const v8l entering = dot(d, s.ng) < 0.0;
@@ -245,8 +258,7 @@ void specular_vertex(const SpecularHits& s, LanePaths& lanes, v8d ub, v8d ur, bo
     const v8d pt = s.dielectric ? s.transmission * (1.0 - F) : splat8(0);
     const v8l reflect_m = ub < pr;
     transmit = ~reflect_m & (ub < pr + pt);
-    v8l on = {};
-    for (int l = 0; l < kLanes; ++l) on[l] = s.on[l] ? -1 : 0;
+    const v8l on = s.mask(LaneVertex::Specular);
     shade = on & ~reflect_m & ~transmit;
     const v8l go = on & ~shade;
     const V8 dir = select(reflect_m, reflect(d, n), refract(d, n, s.n1 / s.n2, cos_t));
@@ -265,6 +277,164 @@ void specular_vertex(const SpecularHits& s, LanePaths& lanes, v8d ub, v8d ur, bo
     alive = go & ~ends & (max_comp(beta) > 0.0);
 }
 
+// Scene::occluded(o + t dir, t < tmax) in the lanes `on`, for the scenes
+// closest_hits() answers: whether any primitive lies on the ray (any hit in
+// list order is any hit).
+v8l occluded(const Scene& scene, const V8& o, const V8& dir, v8d tmax, v8l on) {
+    const LaneRays r{o.x, o.y, o.z, dir.x, dir.y, dir.z};
+    v8l hit = {};
+    auto test = [&](PrimRef p) {
+        const v8d t = p.kind == ShapeKind::Sphere ? sphere_distance(scene.shapes.spheres[p.index], r, tmax)
+                                                  : plane_distance(scene.shapes.planes[p.index], r, tmax);
+        hit |= t < tmax;
+        return !any8(on & ~hit);  // every lane answered
+    };
+    for (PrimRef p : scene.unbounded)
+        if (test(p)) return hit;
+    for (PrimRef p : scene.bounded)
+        if (test(p)) return hit;
+    return hit;
+}
+
+// local_shading() of integrator.cpp in the lanes `on` (Shade lanes of
+// classify(): ns_f = ng_f, no error beyond rounding, opaque shadows), with
+// the shadow rays in lanes; the albedo (textures) and Blinn-Phong's power
+// are computed lane by lane.
+V8 local_shading(const Scene& scene, const V8& d, const LaneHits& s, v8l on) {
+    const v8d zero = splat8(0);
+    V8 out{zero, zero, zero};
+    if (scene.lights.empty()) return out;
+    const V8 n = select(dot(d, s.ng) < 0.0, s.ng, -s.ng);  // ng_f = ns_f
+    V8 albedo{zero, zero, zero}, specular{zero, zero, zero};
+    v8d shininess = zero;
+    v8l has_spec = {};
+    for (int l = 0; l < kLanes; ++l) {
+        if (!on[l]) continue;
+        const Material& m = *s.mat[l];
+        const Color a = m.albedo({s.p.x[l], s.p.y[l], s.p.z[l]});
+        albedo.x[l] = a.x; albedo.y[l] = a.y; albedo.z[l] = a.z;
+        specular.x[l] = m.specular.x; specular.y[l] = m.specular.y; specular.z[l] = m.specular.z;
+        shininess[l] = m.shininess;
+        has_spec[l] = max_comp(m.specular) > 0 ? -1 : 0;
+    }
+    const V8 o = offset_ray_origin(s.p, n, n, s.scale);
+    auto splat3 = [](Vec3 v) { return V8{splat8(v.x), splat8(v.y), splat8(v.z)}; };
+    for (const PointLight& L : scene.lights) {
+        const V8 lp = splat3(L.position), power = splat3(L.power);
+        const V8 lv = lp - s.p;
+        const v8d dist2 = dot(lv, lv);
+        const v8d dist = sqrt8(dist2);
+        const V8 l = lv / dist;
+        const v8d cos_s = dot(n, l);
+        v8l lit = on & (dist2 > 0.0) & ~(cos_s <= 0.0);  // (dot(ng_f, l) is cos_s)
+        if (!any8(lit)) continue;
+        const V8 to_light = lp - o;
+        const v8d sdist = sqrt8(dot(to_light, to_light));
+        lit &= ~occluded(scene, o, to_light / sdist, sdist, lit);
+        if (!any8(lit)) continue;
+        const v8d g = L.inverse_square ? 1.0 / dist2 : splat8(1);
+        V8 c = (cos_s * g) * (albedo * power);
+        const v8l spec = lit & has_spec;
+        if (any8(spec)) {
+            const V8 h = normalize(l - d);
+            const v8d nh = max8(zero, dot(n, h));
+            v8d pw = zero;
+            for (int i = 0; i < kLanes; ++i)
+                if (spec[i]) pw[i] = std::pow(nh[i], shininess[i]);
+            c = select(spec, c + (pw * g) * (specular * power), c);
+        }
+        out = select(lit, out + c, out);  // (tr * c with tr = 1)
+    }
+    return out;
+}
+
+// The path state of lane l after its vertex was computed in lanes: the
+// media of a refraction, whether it goes on.
+void finish_specular(const LaneHits& s, int l, bool transmit, PathState& st) {
+    if (!transmit) return;
+    const Material& m = *s.mat[l];
+    if (s.entering[l]) st.media.push({s.object[l], m.ior, m.absorption});
+    else st.media.remove(s.object[l]);
+}
+
+// One packet of paths in flight: their lanes, states and hits.
+struct Packet {
+    LanePaths lanes;
+    PathState st[kLanes];
+    bool alive[kLanes] = {};
+    int n_alive = 0;
+    Hit hits[kLanes];  // (filled whole by Scene::fill_hit: one initialisation, not one a vertex)
+    v8d edx = {}, edy = {}, edz = {};  // the escaped lanes' directions
+    bool escaped[kLanes] = {};
+
+    void end(int l) { alive[l] = false; --n_alive; }
+};
+
+// The closest hits of the live lanes, and how each vertex is computed
+// (escaped lanes are ended, their directions kept for the environment).
+void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packet& pk, ThreadScratch& scratch,
+                   LaneHits& s) {
+    const LaneRays& r = pk.lanes.r;
+    v8d best = splat8(kInf);
+    v8l found = v8l{} - 1;
+    if (testable) {
+        closest_hits(scene, r, best, found);
+    } else {
+        for (int l = 0; l < kLanes; ++l)
+            if (pk.alive[l] && scene.intersect(r.get(l), kInf, pk.hits[l], scratch)) found[l] = 0;
+    }
+    for (int l = 0; l < kLanes; ++l) {
+        if (!pk.alive[l]) continue;
+        if (found[l] < 0) {
+            // escaped: its direction waits in its lane for the one
+            // environment lookup of the packet (trace_packet)
+            pk.edx[l] = r.dx[l]; pk.edy[l] = r.dy[l]; pk.edz[l] = r.dz[l];
+            pk.lanes.get(l, pk.st[l]);
+            pk.escaped[l] = true;
+            pk.end(l);
+            continue;
+        }
+        const Ray ray = r.get(l);
+        if (testable) scene.fill_hit(ray, best[l], prim_at(scene, found[l]), pk.hits[l]);
+        s.kind[l] = classify(scene, pk.st[l], ray.d, pk.hits[l], shade_in_lanes, l, s);
+    }
+}
+
+// One vertex of every live lane: the specular vertex and local shading in
+// lanes where classify() allows, advance() for the rest.
+void packet_vertex(const Scene& scene, bool testable, int depth, v8d ub, v8d ur, Packet& pk, ThreadScratch& scratch) {
+    const bool shade_in_lanes = testable && scene.options.shadows == ShadowMode::Opaque;
+    LaneHits s;
+    find_vertices(scene, testable, shade_in_lanes, pk, scratch, s);
+    const v8l specular = s.mask(LaneVertex::Specular);
+    if (any8(specular)) {
+        v8l shade, transmit, next;
+        specular_vertex(s, pk.lanes, ub, ur, depth + 1 >= scene.options.rr_depth, shade, transmit, next);
+        for (int l = 0; l < kLanes; ++l) {
+            if (!specular[l]) continue;
+            if (shade[l]) { s.kind[l] = shade_in_lanes ? LaneVertex::Shade : LaneVertex::General; continue; }
+            finish_specular(s, l, transmit[l], pk.st[l]);
+            if (!next[l]) pk.end(l);
+        }
+    }
+    const v8l shade = s.mask(LaneVertex::Shade);
+    if (any8(shade)) {
+        const V8 c = local_shading(scene, pk.lanes.r.direction(), s, shade);
+        const V8& beta = pk.lanes.beta;
+        for (int l = 0; l < kLanes; ++l) {
+            if (!shade[l]) continue;
+            pk.st[l].L += Color{beta.x[l], beta.y[l], beta.z[l]} * Color{c.x[l], c.y[l], c.z[l]};
+            pk.end(l);
+        }
+    }
+    for (int l = 0; l < kLanes; ++l) {
+        if (!pk.alive[l] || s.kind[l] != LaneVertex::General) continue;
+        pk.lanes.get(l, pk.st[l]);
+        if (!advance(scene, pk.st[l], true, pk.hits[l], {depth, ub[l], ur[l]}, scratch)) pk.end(l);
+        pk.lanes.put(l, pk.st[l]);
+    }
+}
+
 }  // namespace
 
 bool packets_built() { return true; }
@@ -273,74 +443,19 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
                   ThreadScratch& scratch, const MediumStack& start, Color* out) {
     const uint64_t pixel = uint64_t(y) * scene.camera.width + x;
     LaneSampler sampler(scene.options.sampler, seed, pixel, s0, keys);
-    LanePaths lanes;
-    lanes.r = camera_rays(scene.camera, scene.camera.uses_lens(), x, y, sampler);
-    PathState st[kLanes];
-    bool alive[kLanes] = {};
+    Packet pk;
+    pk.lanes.r = camera_rays(scene.camera, scene.camera.uses_lens(), x, y, sampler);
     for (int l = 0; l < kLanes; ++l) {
-        st[l].media = start;  // (in place: a PathState is 0.9 KB)
-        alive[l] = l < n;
+        pk.st[l].media = start;  // (in place: a PathState is 0.9 KB)
+        pk.alive[l] = l < n;
     }
+    pk.n_alive = n;
     const bool testable = lanes_testable(scene);
-    int n_alive = n;
-    Hit hits[kLanes];  // (filled whole by Scene::fill_hit: one initialisation, not one a vertex)
-    v8d edx = {}, edy = {}, edz = {};  // the escaped lanes' directions
-    bool escaped[kLanes] = {};
-    for (int depth = 0; depth < scene.options.max_depth && n_alive > 0; ++depth) {
+    for (int depth = 0; depth < scene.options.max_depth && pk.n_alive > 0; ++depth) {
         // two sample dimensions per vertex, consumed by every lane and drawn
         // for the live ones (a lane's dimensions depend only on the depth)
-        const v8d ub = sampler.get(alive, n_alive), ur = sampler.get(alive, n_alive);
-        const LaneRays& r = lanes.r;
-        v8d best = splat8(kInf);
-        v8l found = v8l{} - 1;
-        if (testable) {
-            closest_hits(scene, r, best, found);
-        } else {
-            for (int l = 0; l < kLanes; ++l)
-                if (alive[l] && scene.intersect(r.get(l), kInf, hits[l], scratch)) found[l] = 0;
-        }
-        SpecularHits spec;
-        bool any_spec = false, general[kLanes] = {};
-        for (int l = 0; l < kLanes; ++l) {
-            if (!alive[l]) continue;
-            if (found[l] < 0) {
-                // escaped: its direction waits in its lane for the one
-                // environment lookup of the packet (below)
-                edx[l] = r.dx[l]; edy[l] = r.dy[l]; edz[l] = r.dz[l];
-                lanes.get(l, st[l]);
-                escaped[l] = true;
-                alive[l] = false;
-                --n_alive;
-                continue;
-            }
-            const Ray ray = r.get(l);
-            if (testable) scene.fill_hit(ray, best[l], prim_at(scene, found[l]), hits[l]);
-            const bool sp = take_specular(scene, st[l], ray.d, hits[l], l, spec);
-            any_spec |= sp;
-            general[l] = !sp;
-        }
-        if (any_spec) {
-            v8l shade, transmit, next;
-            specular_vertex(spec, lanes, ub, ur, depth + 1 >= scene.options.rr_depth, shade, transmit, next);
-            for (int l = 0; l < kLanes; ++l) {
-                if (!spec.on[l]) continue;
-                if (shade[l]) { general[l] = true; continue; }
-                if (transmit[l]) {
-                    const Material& m = *spec.mat[l];
-                    if (spec.entering[l]) st[l].media.push({spec.object[l], m.ior, m.absorption});
-                    else st[l].media.remove(spec.object[l]);
-                }
-                alive[l] = next[l] != 0;
-                n_alive -= !alive[l];
-            }
-        }
-        for (int l = 0; l < kLanes; ++l) {
-            if (!general[l]) continue;
-            lanes.get(l, st[l]);
-            alive[l] = advance(scene, st[l], true, hits[l], {depth, ub[l], ur[l]}, scratch);
-            lanes.put(l, st[l]);
-            n_alive -= !alive[l];
-        }
+        const v8d ub = sampler.get(pk.alive, pk.n_alive), ur = sampler.get(pk.alive, pk.n_alive);
+        packet_vertex(scene, testable, depth, ub, ur, pk, scratch);
     }
     // The environment along every escaped path's last ray, in lanes, once a
     // packet: a path escapes at most once and its escape only adds to its
@@ -348,18 +463,18 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     // depth where some lane escaped, it cost one lookup of eight lanes per
     // depth for the one or two lanes that used it.
     bool any = false;
-    for (int l = 0; l < kLanes; ++l) any |= escaped[l];
+    for (int l = 0; l < kLanes; ++l) any |= pk.escaped[l];
     if (any) {
         v8d er, eg, eb;
-        scene.env.eval8(edx, edy, edz, er, eg, eb);
+        scene.env.eval8(pk.edx, pk.edy, pk.edz, er, eg, eb);
         const VertexSamples unused{0, 0, 0};  // an escape draws nothing
         for (int l = 0; l < kLanes; ++l) {
-            if (!escaped[l]) continue;
+            if (!pk.escaped[l]) continue;
             const Color env{er[l], eg[l], eb[l]};
-            advance(scene, st[l], false, hits[l], unused, scratch, nullptr, &env);
+            advance(scene, pk.st[l], false, pk.hits[l], unused, scratch, nullptr, &env);
         }
     }
-    for (int l = 0; l < n; ++l) out[l] = st[l].L;
+    for (int l = 0; l < n; ++l) out[l] = pk.st[l].L;
 }
 
 #else

@@ -13,14 +13,14 @@
 //   * the environment lookups of the paths that escape (every kind:
 //     environment.hpp's eval8), one for the whole packet once its paths
 //     have ended;
-//   * the specular vertex: at a mirror or a dielectric sphere or plane
-//     without bump in a medium that does not absorb, the roulette, the
-//     Fresnel reflectance, the mirror and refracted rays, their offsets and
-//     Russian roulette (lanes.hpp), when the roulette does not choose local
-//     shading.
-// The rest of a vertex (absorption, local shading with its shadow rays,
-// blobs, bump, media that absorb) is advance() of integrator.hpp, lane by
-// lane; the rays and throughputs stay in lanes between vertices. Every
+//   * at a sphere or plane without bump, in a medium that does not absorb:
+//     the specular vertex (the roulette, Fresnel reflectance, the mirror
+//     and refracted rays, their offsets, Russian roulette: lanes.hpp), and
+//     local shading with opaque shadows, its shadow rays included (the
+//     albedo and Blinn-Phong's power lane by lane).
+// The rest of a vertex (absorption, transmissive shadows, blobs, bump,
+// tangent rays) is advance() of integrator.hpp, lane by lane; the rays and
+// throughputs stay in lanes between vertices. Every
 // lane computes what trace() computes, operation for operation, so a
 // packet's radiance is trace()'s to the bit (tests/test_packet.py), and the
 // pixel sums its lanes in sample order.

@@ -68,6 +68,12 @@ inline v8d copysign8(v8d x, v8d y) {
 // std::max(a, b) and std::min(a, b) (their order, NaN and signed zeros)
 inline v8d max8(v8d a, v8d b) { return a < b ? b : a; }
 inline v8d min8(v8d a, v8d b) { return b < a ? b : a; }
+// whether any lane of a mask is set
+inline bool any8(v8l m) {
+    long long a = 0;
+    for (int i = 0; i < kLanes; ++i) a |= m[i];
+    return a != 0;
+}
 // fast_floor (math.hpp) for |x| < 2^52
 inline v8d floor8_small(v8d x) {
     v8d t = __builtin_convertvector(__builtin_convertvector(x, v8l), v8d);

@@ -77,6 +77,23 @@ CASES = {
                  lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="glass"),
                  lt.Plane(point=(0, 0, 4), normal=(0, 0, -1), material="mirror")],
         rr_depth=1),
+    # local shading in lanes: Lambert with and without Blinn-Phong, a
+    # texture without bump, lights at either falloff, one under the floor
+    # and one inside a sphere, spheres shadowing the floor and each other
+    "shading lanes": _scene(
+        materials={"glass": GLASS, "mirror": MIRROR,
+                   "matte": lt.Material(diffuse=(0.7, 0.6, 0.5)),
+                   "shiny": lt.Material(diffuse=(0.2, 0.5, 0.8), specular=(0.6, 0.6, 0.6), shininess=20),
+                   "checker": lt.Material(diffuse=(0.9, 0.8, 0.7), diffuse2=(0.2, 0.3, 0.5), texture="marble")},
+        objects=[lt.Sphere(center=(-1.2, 0, 0), radius=1.0, material="matte"),
+                 lt.Sphere(center=(1.2, 0, 0.5), radius=0.9, material="shiny"),
+                 lt.Sphere(center=(0.1, 1.3, -0.4), radius=0.35, material="mirror"),
+                 lt.Sphere(center=(0.2, -0.6, -1.4), radius=0.3, material="glass"),
+                 lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="checker")],
+        lights=[lt.PointLight(position=(3, 4, -3), intensity=30),
+                lt.PointLight(position=(-2, 3, -4), color=(1.0, 0.5, 0.2), intensity=20, falloff="inverse_square"),
+                lt.PointLight(position=(0, -3, 0), intensity=10),
+                lt.PointLight(position=(-1.2, 0, 0), intensity=10)]),
 }
 
 
