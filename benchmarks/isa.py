@@ -95,8 +95,9 @@ def main(rounds: int = 3) -> dict:
                  + " | ".join(f"{t[0] / x:.2f}x" for x in t[1:]) + " | "
                  + ", ".join(best[i][n]["kernel"] for i in isas) + f" | {'yes' if same else 'NO'} |")
     L += ["", "Speed-ups are baseline time / module time (µs per sample, or per ray for the cloud). \"packet\": "
-          "the camera paths traced eight at a time with the closest hits, camera rays, samples and environment "
-          "lookups in vector lanes (cpp/packet.hpp); \"scalar\": one path at a time, where only the eight-lane "
+          "the camera paths traced eight at a time with the camera rays, samples, closest hits, specular "
+          "vertices, local shading with its shadow rays and one environment lookup per packet in vector lanes "
+          "(cpp/packet.hpp); \"scalar\": one path at a time, where only the eight-lane "
           "sums over exact-blob sources are vector code, so the wider modules gain little there. Each module is "
           "forced here (LENTIS_ISA); by default a scene with blobs renders in the baseline module "
           "(lentis._native.core_for), the others in the widest."]

@@ -81,12 +81,11 @@ _baseline._set_cancelled_type(RenderCancelled)
 def core_for(*, blobs: bool) -> Any:
     """The module that renders a scene: the chosen one, except that a scene
     with blobs renders in the baseline module unless LENTIS_ISA forces one.
-    Blob marches are per-path code, measured no faster in the AVX-512 module
-    (benchmarks/results/isa.md: the blobs scene 0.98x; codermind4, whose
-    textures and sky gain from the wide lanes, 1.00x, within noise), where
-    packets speed up only a blob scene's camera rays, samples and environment
-    lookups. Every module gives the same bits, so the choice changes speed
-    only."""
+    Blob marches are per-path code, measured slower in the AVX-512 module
+    (benchmarks/results/isa.md: the blobs scene 0.78x, codermind4 0.84x),
+    where packets speed up only a blob scene's camera rays, samples,
+    environment lookups and its vertices on spheres and planes. Every module
+    gives the same bits, so the choice changes speed only."""
     return _baseline if blobs and not FORCED else core
 
 
