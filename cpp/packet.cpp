@@ -108,6 +108,13 @@ v8d plane_distance(const Plane& p, const LaneRays& r, v8d tmax) {
     return denom == zero ? inf : t;
 }
 
+// Scene::distance(p, r, tmax) in every lane, for the kinds lanes_testable()
+// admits (spheres and planes).
+v8d lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, v8d tmax) {
+    return p.kind == ShapeKind::Sphere ? sphere_distance(scene.shapes.spheres[p.index], r, tmax)
+                                       : plane_distance(scene.shapes.planes[p.index], r, tmax);
+}
+
 // Scene::intersect's choice in every lane (bounded list, then unbounded;
 // a later primitive wins only when strictly nearer): the distance, and the
 // position of the primitive in that order (-1: none).
@@ -115,15 +122,12 @@ void closest_hits(const Scene& scene, const LaneRays& r, v8d& best, v8l& found) 
     best = splat8(kInf);
     found = v8l{} - 1;
     long long order = 0;
-    auto take = [&](v8d t) {
-        v8l nearer = t < best;
+    auto test = [&](PrimRef p) {
+        const v8d t = lane_distance(scene, p, r, best);
+        const v8l nearer = t < best;
         best = nearer ? t : best;
         found = nearer ? v8l{} + order : found;
         ++order;
-    };
-    auto test = [&](PrimRef p) {
-        if (p.kind == ShapeKind::Sphere) take(sphere_distance(scene.shapes.spheres[p.index], r, best));
-        else take(plane_distance(scene.shapes.planes[p.index], r, best));
     };
     for (PrimRef p : scene.bounded) test(p);
     for (PrimRef p : scene.unbounded) test(p);
@@ -284,9 +288,7 @@ v8l occluded(const Scene& scene, const V8& o, const V8& dir, v8d tmax, v8l on) {
     const LaneRays r{o.x, o.y, o.z, dir.x, dir.y, dir.z};
     v8l hit = {};
     auto test = [&](PrimRef p) {
-        const v8d t = p.kind == ShapeKind::Sphere ? sphere_distance(scene.shapes.spheres[p.index], r, tmax)
-                                                  : plane_distance(scene.shapes.planes[p.index], r, tmax);
-        hit |= t < tmax;
+        hit |= lane_distance(scene, p, r, tmax) < tmax;
         return !any8(on & ~hit);  // every lane answered
     };
     for (PrimRef p : scene.unbounded)
@@ -348,8 +350,8 @@ V8 local_shading(const Scene& scene, const V8& d, const LaneHits& s, v8l on) {
     return out;
 }
 
-// The path state of lane l after its vertex was computed in lanes: the
-// media of a refraction, whether it goes on.
+// The media of lane l after its specular vertex was computed in lanes: a
+// refraction enters or leaves the object's medium.
 void finish_specular(const LaneHits& s, int l, bool transmit, PathState& st) {
     if (!transmit) return;
     const Material& m = *s.mat[l];
