@@ -42,7 +42,7 @@ struct Camera {
         film_direction(px, py, d.x, d.y, d.z);
         return d;
     }
-    // The same by components; T is double or v8d (simd.hpp), lane by lane
+    // The same by components; T is double or vreal (simd.hpp), lane by lane
     // the same values (the packet tracer's camera rays, packet.cpp).
     template <class T>
     void film_direction(T px, T py, T& dx, T& dy, T& dz) const {
@@ -59,7 +59,7 @@ struct Camera {
     // met at position + focus_distance * d, the sphere at position +
     // focus_distance * d / |d|). The direction from the lens point is
     // focus_distance * d - off, written scale-free so that a focus at 1e12
-    // or 1e-9 loses no precision. Components; T is double or v8d.
+    // or 1e-9 loses no precision. Components; T is double or vreal.
     template <class T>
     void lens_ray(T lx, T ly, T dx, T dy, T dz, T (&o)[3], T (&w)[3]) const {
         const double ar = aperture * aperture_ratio;

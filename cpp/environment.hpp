@@ -1,8 +1,8 @@
 // environment.hpp - radiance arriving from infinity along a direction.
 //
 // Kinds: none (black), constant, lat-long image, cube map, procedural sky.
-// Each lookup is written once over T = double and v8d (simd.hpp), branches
-// as selects: eval() is the scalar instance, eval8() (the packet tracer's)
+// Each lookup is written once over T = double and vreal (simd.hpp), branches
+// as selects: eval() is the scalar instance, eval_n() (the packet tracer's)
 // the eight-lane one with eval()'s bits in every lane.
 // Lat-long (docs/conventions.md): u = atan2(d.x, -d.z) / 2pi wrapped to [0, 1),
 // v = acos(d.y) / pi; texel x = u W - 0.5 (periodic), y = v (H - 1) (row 0 at
@@ -39,15 +39,15 @@ struct Environment {
     // below (the same source as eval(), so each lane gets eval()'s bits), the
     // texels are gathered (one instruction per corner and channel with
     // AVX-512).
-    void eval8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
+    void eval_n(vreal dx, vreal dy, vreal dz, vreal& r, vreal& g, vreal& b) const {
         switch (kind) {
-            case EnvKind::None: r = g = b = splat8(0); return;
-            case EnvKind::Constant: r = splat8(color.x); g = splat8(color.y); b = splat8(color.z); return;
-            case EnvKind::LatLong: latlong8(dx, dy, dz, r, g, b); return;
-            case EnvKind::CubeMap: cubemap8(dx, dy, dz, r, g, b); return;
+            case EnvKind::None: r = g = b = splat_n(0); return;
+            case EnvKind::Constant: r = splat_n(color.x); g = splat_n(color.y); b = splat_n(color.z); return;
+            case EnvKind::LatLong: latlong_n(dx, dy, dz, r, g, b); return;
+            case EnvKind::CubeMap: cubemap_n(dx, dy, dz, r, g, b); return;
             case EnvKind::Sky: sky_rgb(dx, dy, dz, r, g, b); return;
         }
-        r = g = b = splat8(0);
+        r = g = b = splat_n(0);
     }
 #endif
 
@@ -63,8 +63,8 @@ struct Environment {
     }
 
 private:
-    // Texel addresses, in integer arithmetic over I = int64_t (eval()) or v8l
-    // (eval8(), one address per lane): min(a, b), max(a, b) and the index of
+    // Texel addresses, in integer arithmetic over I = int64_t (eval()) or vmask
+    // (eval_n(), one address per lane): min(a, b), max(a, b) and the index of
     // texel (x, y) of `face` in `texels` (its first channel).
     template <class I> static I imin(I a, int b) { return a < b ? a : I{} + b; }
     template <class I> static I imax(I a, int b) { return a > b ? a : I{} + b; }
@@ -72,7 +72,7 @@ private:
     Color texel_at(int64_t i) const { return {texels[i], texels[i + 1], texels[i + 2]}; }
 
     // The lat-long texel coordinates of direction d: fx, fy and their
-    // floors x0f, y0f. T is double or v8d (lane by lane the same values).
+    // floors x0f, y0f. T is double or vreal (lane by lane the same values).
     template <class T>
     void latlong_coords(T dx, T dy, T dz, T& fx, T& fy, T& x0f, T& y0f) const {
         // polar angle as atan2(|d_xz|, d_y): acos of d.y, but accurate near the
@@ -83,14 +83,14 @@ private:
         fx = u * double(width) - 0.5; fy = v * double(height - 1);
         x0f = floor_small(fx); y0f = floor_small(fy);
     }
-    // Bilinear blend of one channel of the four texels. T is double or v8d.
+    // Bilinear blend of one channel of the four texels. T is double or vreal.
     template <class T>
     static T bilerp(T ax, T ay, T t00, T t10, T t01, T t11) {
         return (1.0 - ay) * ((1.0 - ax) * t00 + ax * t10) + ay * ((1.0 - ax) * t01 + ax * t11);
     }
     static double floor_small(double x) { return fast_floor(x); }
 #ifdef LENTIS_VECTOR_EXT
-    static v8d floor_small(v8d x) { return floor8_small(x); }  // |x| <= width here
+    static vreal floor_small(vreal x) { return floor_n_small(x); }  // |x| <= width here
 #endif
 
     // The indices of the four texels 00, 10, 01, 11 around texel coordinate
@@ -126,7 +126,7 @@ private:
         return bilerp(fx - x0f, fy - y0f, t);
     }
 
-    // A mask of T's lanes: bool for double, v8l for v8d.
+    // A mask of T's lanes: bool for double, vmask for vreal.
     template <class T> using Mask = decltype(T{} < T{});
 
     // The cube-map face of direction d (0-5: +x, -x, +y, -y, +z, -z) and
@@ -135,7 +135,7 @@ private:
     // s = (sc / |m| + 1) / 2 with the table's sc, tc for that face, which is
     // the other axis or its negation: a product by +-1, exact; texel centres
     // at (i + 0.5) / S. Every branch is a select (both sides computed, the
-    // same values), so T is double or v8d with each lane's bits the same (and
+    // same values), so T is double or vreal with each lane's bits the same (and
     // the scalar one as fast as branches). Returns where d has a face: not
     // where it is zero (ma = 0: black) nor where a coordinate is NaN (a lane
     // whose ray does not escape may hold anything); fx = fy = 0 there, so
@@ -186,7 +186,7 @@ private:
     // colour blended towards the zenith by sqrt(d.y) above the horizon and
     // towards the ground by min(1, -8 d.y) below it (a short blend), plus the
     // sun's colour where the angle to sun_dir is within the disc (cos >=
-    // sun_cos). T is double or v8d: both blends are computed and selected;
+    // sun_cos). T is double or vreal: both blends are computed and selected;
     // the square root takes max(d.y, 0), d.y itself where it is selected and
     // never a negative (NaN) in the other lanes.
     template <class T>
@@ -208,42 +208,42 @@ private:
     }
 
 #ifdef LENTIS_VECTOR_EXT
-    static v8l lanes_int(v8d x) { return __builtin_convertvector(x, v8l); }  // integral x
+    static vmask lanes_int(vreal x) { return __builtin_convertvector(x, vmask); }  // integral x
     // Channel ch of the texels at indices idx (one per lane), as doubles:
     // one gather instruction with AVX-512 (exact: float to double).
-    v8d texels8(v8l idx, int ch) const {
+    vreal texels_n(vmask idx, int ch) const {
 #if defined(__AVX512F__)
-        return (v8d)_mm512_cvtps_pd(_mm512_i64gather_ps((__m512i)idx, texels.data() + ch, 4));
+        return (vreal)_mm512_cvtps_pd(_mm512_i64gather_ps((__m512i)idx, texels.data() + ch, 4));
 #else
-        v8d out;
+        vreal out;
         for (int l = 0; l < kLanes; ++l) out[l] = texels[idx[l] + ch];
         return out;
 #endif
     }
     // scale times the bilinear blend of the four texels idx[0..3] in the
     // lanes `ok`, eval()'s scale * {0, 0, 0} in the others.
-    void blend8(v8d ax, v8d ay, const v8l idx[4], v8l ok, v8d& r, v8d& g, v8d& b) const {
-        v8d* out[3] = {&r, &g, &b};
+    void blend_n(vreal ax, vreal ay, const vmask idx[4], vmask ok, vreal& r, vreal& g, vreal& b) const {
+        vreal* out[3] = {&r, &g, &b};
         for (int ch = 0; ch < 3; ++ch) {
-            v8d t[4];
-            for (int k = 0; k < 4; ++k) t[k] = texels8(idx[k], ch);
-            *out[ch] = scale * vsel(ok, bilerp(ax, ay, t[0], t[1], t[2], t[3]), splat8(0));
+            vreal t[4];
+            for (int k = 0; k < 4; ++k) t[k] = texels_n(idx[k], ch);
+            *out[ch] = scale * vsel(ok, bilerp(ax, ay, t[0], t[1], t[2], t[3]), splat_n(0));
         }
     }
-    void latlong8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
-        v8d fx, fy, x0f, y0f;
+    void latlong_n(vreal dx, vreal dy, vreal dz, vreal& r, vreal& g, vreal& b) const {
+        vreal fx, fy, x0f, y0f;
         latlong_coords(dx, dy, dz, fx, fy, x0f, y0f);
-        v8l idx[4];
+        vmask idx[4];
         latlong_corners(lanes_int(x0f), lanes_int(y0f), idx);
-        blend8(fx - x0f, fy - y0f, idx, v8l{} == 0, r, g, b);
+        blend_n(fx - x0f, fy - y0f, idx, vmask{} == 0, r, g, b);
     }
-    void cubemap8(v8d dx, v8d dy, v8d dz, v8d& r, v8d& g, v8d& b) const {
-        v8d face, fx, fy;
-        const v8l ok = cube_coords(dx, dy, dz, face, fx, fy);
-        const v8d x0f = floor_small(fx), y0f = floor_small(fy);  // cubemap()'s int64_t() of fx, fy >= 0
-        v8l idx[4];
+    void cubemap_n(vreal dx, vreal dy, vreal dz, vreal& r, vreal& g, vreal& b) const {
+        vreal face, fx, fy;
+        const vmask ok = cube_coords(dx, dy, dz, face, fx, fy);
+        const vreal x0f = floor_small(fx), y0f = floor_small(fy);  // cubemap()'s int64_t() of fx, fy >= 0
+        vmask idx[4];
         cube_corners(lanes_int(face), lanes_int(x0f), lanes_int(y0f), idx);
-        blend8(fx - x0f, fy - y0f, idx, ok, r, g, b);
+        blend_n(fx - x0f, fy - y0f, idx, ok, r, g, b);
     }
 #endif
 };

@@ -1,6 +1,6 @@
 // lanes.hpp - the optics of a specular path vertex in eight lanes: Vec3,
 // ray offsets (math.hpp), Fresnel, mirror and Snell directions
-// (material.hpp) over v8d (simd.hpp), for the packet tracer (packet.cpp).
+// (material.hpp) over vreal (simd.hpp), for the packet tracer (packet.cpp).
 //
 // Each function computes in every lane exactly what its scalar namesake
 // computes, operation for operation (the same order; no module fuses
@@ -17,65 +17,65 @@
 
 namespace lentis {
 
-struct V8 {
-    v8d x, y, z;
+struct VecN {
+    vreal x, y, z;
 };
 
-inline V8 operator+(const V8& a, const V8& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-inline V8 operator-(const V8& a, const V8& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-inline V8 operator-(const V8& a) { return {-a.x, -a.y, -a.z}; }
-inline V8 operator*(v8d s, const V8& a) { return {s * a.x, s * a.y, s * a.z}; }
-inline V8 operator*(const V8& a, const V8& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
-inline V8 operator/(const V8& a, v8d s) { return {a.x / s, a.y / s, a.z / s}; }
-inline v8d dot(const V8& a, const V8& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline V8 select(v8l m, const V8& a, const V8& b) { return {m ? a.x : b.x, m ? a.y : b.y, m ? a.z : b.z}; }
-// std::max({a, b, c}) keeps the first of equals: max8(max8(a, b), c)
-inline v8d max_abs(const V8& a) { return max8(max8(fabs8(a.x), fabs8(a.y)), fabs8(a.z)); }
-inline v8d max_comp(const V8& a) { return max8(max8(a.x, a.y), a.z); }
+inline VecN operator+(const VecN& a, const VecN& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline VecN operator-(const VecN& a, const VecN& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline VecN operator-(const VecN& a) { return {-a.x, -a.y, -a.z}; }
+inline VecN operator*(vreal s, const VecN& a) { return {s * a.x, s * a.y, s * a.z}; }
+inline VecN operator*(const VecN& a, const VecN& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
+inline VecN operator/(const VecN& a, vreal s) { return {a.x / s, a.y / s, a.z / s}; }
+inline vreal dot(const VecN& a, const VecN& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline VecN select(vmask m, const VecN& a, const VecN& b) { return {m ? a.x : b.x, m ? a.y : b.y, m ? a.z : b.z}; }
+// std::max({a, b, c}) keeps the first of equals: max_n(max_n(a, b), c)
+inline vreal max_abs(const VecN& a) { return max_n(max_n(fabs_n(a.x), fabs_n(a.y)), fabs_n(a.z)); }
+inline vreal max_comp(const VecN& a) { return max_n(max_n(a.x, a.y), a.z); }
 
 // normalize() and renormalize()
-inline V8 normalize(const V8& a) {
-    const v8d l = sqrt8(dot(a, a));
-    const v8l ok = (l > 0.0) & ((l - l) == 0.0);
-    const V8 n = (1.0 / l) * a;
-    const v8d zero = splat8(0);
+inline VecN normalize(const VecN& a) {
+    const vreal l = sqrt_n(dot(a, a));
+    const vmask ok = (l > 0.0) & ((l - l) == 0.0);
+    const VecN n = (1.0 / l) * a;
+    const vreal zero = splat_n(0);
     return {ok ? n.x : zero, ok ? n.y : zero, ok ? n.z : zero};
 }
-inline V8 renormalize(const V8& a) {
-    const v8d l2 = dot(a, a);
-    const v8d e = l2 - 1.0;
-    return select(fabs8(e) < 1e-8, (1.5 - 0.5 * l2) * a, normalize(a));
+inline VecN renormalize(const VecN& a) {
+    const vreal l2 = dot(a, a);
+    const vreal e = l2 - 1.0;
+    return select(fabs_n(e) < 1e-8, (1.5 - 0.5 * l2) * a, normalize(a));
 }
 
 // offset_ray_origin(p, ng, w, scale) (err = 0: spheres and planes)
-inline V8 offset_ray_origin(const V8& p, const V8& ng, const V8& w, v8d scale) {
-    v8d eps = max8(kOffsetRel * max8(scale, max_abs(p)), splat8(4 * 0.0));
-    eps = eps == 0.0 ? splat8(std::numeric_limits<double>::min()) : eps;
+inline VecN offset_ray_origin(const VecN& p, const VecN& ng, const VecN& w, vreal scale) {
+    vreal eps = max_n(kOffsetRel * max_n(scale, max_abs(p)), splat_n(4 * 0.0));
+    eps = eps == 0.0 ? splat_n(std::numeric_limits<double>::min()) : eps;
     return select(dot(w, ng) > 0.0, p + eps * ng, p - eps * ng);
 }
 
 // fresnel_dielectric(cos_i, n1, n2, &cos_t)
-inline v8d fresnel_dielectric(v8d cos_i, v8d n1, v8d n2, v8d& cos_t_out) {
-    const v8d one = splat8(1);
-    cos_i = min8(one, max8(splat8(0), cos_i));
-    const v8d eta = n1 / n2;
-    const v8d cos2_t = (1.0 - eta * eta) + eta * eta * cos_i * cos_i;
-    const v8l tir = (cos2_t < 0.0) | ((cos2_t == 0.0) & (eta != 1.0));
-    const v8d cos_t = sqrt8(cos2_t);
-    cos_t_out = tir ? splat8(0) : cos_t;
-    const v8d ds = eta * cos_i + cos_t;
-    const v8d rs = (eta * cos_i - cos_t) / ds;
-    const v8d rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-    v8d F = 0.5 * (rs * rs + rp * rp);
+inline vreal fresnel_dielectric(vreal cos_i, vreal n1, vreal n2, vreal& cos_t_out) {
+    const vreal one = splat_n(1);
+    cos_i = min_n(one, max_n(splat_n(0), cos_i));
+    const vreal eta = n1 / n2;
+    const vreal cos2_t = (1.0 - eta * eta) + eta * eta * cos_i * cos_i;
+    const vmask tir = (cos2_t < 0.0) | ((cos2_t == 0.0) & (eta != 1.0));
+    const vreal cos_t = sqrt_n(cos2_t);
+    cos_t_out = tir ? splat_n(0) : cos_t;
+    const vreal ds = eta * cos_i + cos_t;
+    const vreal rs = (eta * cos_i - cos_t) / ds;
+    const vreal rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    vreal F = 0.5 * (rs * rs + rp * rp);
     F = ds > 0.0 ? F : one;   // cos_i = cos_t = 0: grazing limit
-    F = eta == 1.0 ? splat8(0) : F;
+    F = eta == 1.0 ? splat_n(0) : F;
     return tir ? one : F;
 }
 
 // reflect(d, n) and refract(d, n, eta, cos_t)
-inline V8 reflect(const V8& d, const V8& n) { return d - (2.0 * dot(d, n)) * n; }
-inline V8 refract(const V8& d, const V8& n, v8d eta, v8d cos_t) {
-    const v8d cos_i = -dot(d, n);
+inline VecN reflect(const VecN& d, const VecN& n) { return d - (2.0 * dot(d, n)) * n; }
+inline VecN refract(const VecN& d, const VecN& n, vreal eta, vreal cos_t) {
+    const vreal cos_i = -dot(d, n);
     return renormalize(eta * d + (eta * cos_i - cos_t) * n);
 }
 

@@ -91,7 +91,7 @@ using Color = Vec3;
 // sin and cos of |x| <= pi/4 by their Taylor series to x^15 and x^16, whose
 // remainders are below 5e-17 there: as accurate as libm, without its range
 // reduction and call (the lens sample needs both for every ray). T is double
-// or v8d (simd.hpp).
+// or vreal (simd.hpp).
 template <class T>
 inline void sincos_quarter(T x, T& s, T& c) {
     T x2 = x * x;
@@ -101,7 +101,7 @@ inline void sincos_quarter(T x, T& s, T& c) {
         x2 * (1.0 / 479001600 + x2 * (-1.0 / 87178291200 + x2 * (1.0 / 20922789888000))))))));
 }
 
-// Lane-generic helpers: the same expressions in double and in v8d
+// Lane-generic helpers: the same expressions in double and in vreal
 // (simd.hpp), so that a vector stage computes in each lane exactly what the
 // scalar code computes.
 template <class T> inline T bc(double x);
@@ -116,16 +116,16 @@ inline bool vsignbit(double x) { return std::signbit(x); }
 inline bool visnan(double x) { return std::isnan(x); }
 inline bool visfinite(double x) { return std::isfinite(x); }
 #ifdef LENTIS_VECTOR_EXT
-template <> inline v8d bc<v8d>(double x) { return splat8(x); }
-inline v8d vsel(v8l m, v8d a, v8d b) { return m ? a : b; }
-inline v8d vfabs(v8d x) { return fabs8(x); }
-inline v8d vsqrt(v8d x) { return sqrt8(x); }
-inline v8d vmax(v8d a, v8d b) { return max8(a, b); }
-inline v8d vmin(v8d a, v8d b) { return min8(a, b); }
-inline v8d vcopysign(v8d x, v8d y) { return copysign8(x, y); }
-inline v8l vsignbit(v8d x) { return (v8l)x < 0; }
-inline v8l visnan(v8d x) { return x != x; }
-inline v8l visfinite(v8d x) { return (x - x) == 0.0; }
+template <> inline vreal bc<vreal>(double x) { return splat_n(x); }
+inline vreal vsel(vmask m, vreal a, vreal b) { return m ? a : b; }
+inline vreal vfabs(vreal x) { return fabs_n(x); }
+inline vreal vsqrt(vreal x) { return sqrt_n(x); }
+inline vreal vmax(vreal a, vreal b) { return max_n(a, b); }
+inline vreal vmin(vreal a, vreal b) { return min_n(a, b); }
+inline vreal vcopysign(vreal x, vreal y) { return copysign_n(x, y); }
+inline vmask vsignbit(vreal x) { return (vmask)x < 0; }
+inline vmask visnan(vreal x) { return x != x; }
+inline vmask visfinite(vreal x) { return (x - x) == 0.0; }
 #endif
 
 // normalize() of a vector given by components, in place.
@@ -143,7 +143,7 @@ inline void normalize3(T& x, T& y, T& z) {
 // iteratively reweighted least squares; max error 2.2e-11 over [0, 1]).
 // Exact at the axes (atan(0) = 0). Same signs as std::atan2, including
 // atan2(+-0, x < 0) = +-pi; NaN in, NaN out. For finite arguments; T is
-// double or v8d (lane by lane the same values).
+// double or vreal (lane by lane the same values).
 template <class T>
 inline T fast_atan2(T y, T x) {
     T ax = vfabs(x), ay = vfabs(y);

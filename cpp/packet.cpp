@@ -34,9 +34,9 @@ public:
     // first few vertices a packet has few live lanes: those are drawn one by
     // one, and a packet that is mostly alive takes the full lane loop, which
     // the compiler vectorises (the random sampler's hash always skips).
-    v8d get(const bool* alive = nullptr, int n_alive = kLanes) {
+    vreal get(const bool* alive = nullptr, int n_alive = kLanes) {
         const uint32_t dim = dim_++;
-        v8d out = {};
+        vreal out = {};
         if (kind_ == SamplerKind::Random) {
             for (int l = 0; l < kLanes; ++l)
                 if (!alive || alive[l]) out[l] = to_unit(hash4(seed_, pixel_, index_[l], dim));
@@ -71,46 +71,46 @@ private:
 
 // The rays of the lanes, one component per vector.
 struct LaneRays {
-    v8d ox, oy, oz, dx, dy, dz;
+    vreal ox, oy, oz, dx, dy, dz;
     void set(int l, const Ray& r) {
         ox[l] = r.o.x; oy[l] = r.o.y; oz[l] = r.o.z;
         dx[l] = r.d.x; dy[l] = r.d.y; dz[l] = r.d.z;
     }
     Ray get(int l) const { return {{ox[l], oy[l], oz[l]}, {dx[l], dy[l], dz[l]}}; }
-    V8 origin() const { return {ox, oy, oz}; }
-    V8 direction() const { return {dx, dy, dz}; }
+    VecN origin() const { return {ox, oy, oz}; }
+    VecN direction() const { return {dx, dy, dz}; }
 };
 
 // Sphere::intersect(r, 0, tmax) in every lane.
-v8d sphere_distance(const Sphere& s, const LaneRays& r, v8d tmax) {
-    const v8d inf = splat8(kInf), zero = splat8(0);
-    v8d ocx = r.ox - s.center.x, ocy = r.oy - s.center.y, ocz = r.oz - s.center.z;
-    v8d b = ocx * r.dx + ocy * r.dy + ocz * r.dz;
-    v8d px = ocx - b * r.dx, py = ocy - b * r.dy, pz = ocz - b * r.dz;
+vreal sphere_distance(const Sphere& s, const LaneRays& r, vreal tmax) {
+    const vreal inf = splat_n(kInf), zero = splat_n(0);
+    vreal ocx = r.ox - s.center.x, ocy = r.oy - s.center.y, ocz = r.oz - s.center.z;
+    vreal b = ocx * r.dx + ocy * r.dy + ocz * r.dz;
+    vreal px = ocx - b * r.dx, py = ocy - b * r.dy, pz = ocz - b * r.dz;
     const double rr = s.radius * s.radius;
-    v8d disc = rr - (px * px + py * py + pz * pz);
-    v8d c = (ocx * ocx + ocy * ocy + ocz * ocz) - rr;
-    v8d q = -b - copysign8(sqrt8(disc), b);
-    v8d t0 = q, t1 = q != zero ? c / q : zero;
-    v8l swap = t0 > t1;
-    v8d lo = swap ? t1 : t0, hi = swap ? t0 : t1;
-    v8d t = (lo > zero) & (lo < tmax) ? lo : ((hi > zero) & (hi < tmax) ? hi : inf);
+    vreal disc = rr - (px * px + py * py + pz * pz);
+    vreal c = (ocx * ocx + ocy * ocy + ocz * ocz) - rr;
+    vreal q = -b - copysign_n(sqrt_n(disc), b);
+    vreal t0 = q, t1 = q != zero ? c / q : zero;
+    vmask swap = t0 > t1;
+    vreal lo = swap ? t1 : t0, hi = swap ? t0 : t1;
+    vreal t = (lo > zero) & (lo < tmax) ? lo : ((hi > zero) & (hi < tmax) ? hi : inf);
     return disc < zero ? inf : t;
 }
 
 // Plane::intersect(r, 0, tmax) in every lane.
-v8d plane_distance(const Plane& p, const LaneRays& r, v8d tmax) {
-    const v8d inf = splat8(kInf), zero = splat8(0);
+vreal plane_distance(const Plane& p, const LaneRays& r, vreal tmax) {
+    const vreal inf = splat_n(kInf), zero = splat_n(0);
     const Vec3 n = p.normal;
-    v8d denom = r.dx * n.x + r.dy * n.y + r.dz * n.z;
-    v8d t = ((p.point.x - r.ox) * n.x + (p.point.y - r.oy) * n.y + (p.point.z - r.oz) * n.z) / denom;
+    vreal denom = r.dx * n.x + r.dy * n.y + r.dz * n.z;
+    vreal t = ((p.point.x - r.ox) * n.x + (p.point.y - r.oy) * n.y + (p.point.z - r.oz) * n.z) / denom;
     t = (t > zero) & (t < tmax) ? t : inf;
     return denom == zero ? inf : t;
 }
 
 // Scene::distance(p, r, tmax) in every lane, for the kinds lanes_testable()
 // admits (spheres and planes).
-v8d lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, v8d tmax) {
+vreal lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, vreal tmax) {
     return p.kind == ShapeKind::Sphere ? sphere_distance(scene.shapes.spheres[p.index], r, tmax)
                                        : plane_distance(scene.shapes.planes[p.index], r, tmax);
 }
@@ -118,15 +118,15 @@ v8d lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, v8d tmax) {
 // Scene::intersect's choice in every lane (bounded list, then unbounded;
 // a later primitive wins only when strictly nearer): the distance, and the
 // position of the primitive in that order (-1: none).
-void closest_hits(const Scene& scene, const LaneRays& r, v8d& best, v8l& found) {
-    best = splat8(kInf);
-    found = v8l{} - 1;
+void closest_hits(const Scene& scene, const LaneRays& r, vreal& best, vmask& found) {
+    best = splat_n(kInf);
+    found = vmask{} - 1;
     long long order = 0;
     auto test = [&](PrimRef p) {
-        const v8d t = lane_distance(scene, p, r, best);
-        const v8l nearer = t < best;
+        const vreal t = lane_distance(scene, p, r, best);
+        const vmask nearer = t < best;
         best = nearer ? t : best;
-        found = nearer ? v8l{} + order : found;
+        found = nearer ? vmask{} + order : found;
         ++order;
     };
     for (PrimRef p : scene.bounded) test(p);
@@ -140,24 +140,24 @@ PrimRef prim_at(const Scene& scene, long long order) {
 
 // camera_ray() of every lane: film dimensions 0-1, lens 2-3.
 LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sampler) {
-    v8d fx = sampler.get(), fy = sampler.get(), lu = {}, lv = {};
+    vreal fx = sampler.get(), fy = sampler.get(), lu = {}, lv = {};
     if (lens) { lu = sampler.get(); lv = sampler.get(); }
     else sampler.skip(2);
-    const v8d px = double(x) + fx, py = double(y) + fy;
+    const vreal px = double(x) + fx, py = double(y) + fy;
     LaneRays r;
     if (cam.projection == Projection::Orthographic || cam.blades >= 3) {
         for (int l = 0; l < kLanes; ++l) r.set(l, cam.generate(px[l], py[l], lu[l], lv[l]));
         return r;
     }
-    v8d dx, dy, dz;
+    vreal dx, dy, dz;
     cam.film_direction(px, py, dx, dy, dz);
     if (!(cam.aperture > 0)) {
         normalize3(dx, dy, dz);
-        r.ox = splat8(cam.position.x); r.oy = splat8(cam.position.y); r.oz = splat8(cam.position.z);
+        r.ox = splat_n(cam.position.x); r.oy = splat_n(cam.position.y); r.oz = splat_n(cam.position.z);
         r.dx = dx; r.dy = dy; r.dz = dz;
         return r;
     }
-    v8d lx, ly, o[3], w[3];
+    vreal lx, ly, o[3], w[3];
     sample_disk(lu, lv, lx, ly);
     cam.lens_ray(lx, ly, dx, dy, dz, o, w);
     r.ox = o[0]; r.oy = o[1]; r.oz = o[2];
@@ -178,7 +178,7 @@ bool lanes_testable(const Scene& scene) {
 // take advance() (below) read and write through get() and put().
 struct LanePaths {
     LaneRays r;
-    V8 beta{splat8(1), splat8(1), splat8(1)};
+    VecN beta{splat_n(1), splat_n(1), splat_n(1)};
     void get(int l, PathState& st) const {
         st.r = r.get(l);
         st.beta = {beta.x[l], beta.y[l], beta.z[l]};
@@ -197,16 +197,16 @@ enum class LaneVertex { General, Specular, Shade };
 // geometric normal and error scale (Scene::fill_hit's), the material and
 // its roulette, and the indices of refraction of the interface.
 struct LaneHits {
-    V8 p, ng;
-    v8d scale = {}, n1 = splat8(1), n2 = splat8(1), reflection = {}, transmission = {};
-    v8l dielectric = {};
+    VecN p, ng;
+    vreal scale = {}, n1 = splat_n(1), n2 = splat_n(1), reflection = {}, transmission = {};
+    vmask dielectric = {};
     LaneVertex kind[kLanes] = {};
     bool entering[kLanes];
     int object[kLanes];
     const Material* mat[kLanes];
 
-    v8l mask(LaneVertex k) const {
-        v8l m = {};
+    vmask mask(LaneVertex k) const {
+        vmask m = {};
         for (int l = 0; l < kLanes; ++l) m[l] = kind[l] == k ? -1 : 0;
         return m;
     }
@@ -251,29 +251,29 @@ LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, cons
 // local shading are left as they were, marked in `shade`. scatter() and
 // advance() step by step: with ns = ng, the fallbacks to the geometric
 // normal give the same directions, so they are left out.
-void specular_vertex(const LaneHits& s, LanePaths& lanes, v8d ub, v8d ur, bool roulette, v8l& shade,
-                     v8l& transmit, v8l& alive) {
-    const V8 d = lanes.r.direction();
-    const v8l entering = dot(d, s.ng) < 0.0;
-    const V8 n = select(entering, s.ng, -s.ng);  // ng_f = ns_f
-    v8d cos_t;
-    const v8d F = fresnel_dielectric(min8(splat8(1), max8(splat8(0), -dot(d, n))), s.n1, s.n2, cos_t);
-    const v8d pr = s.dielectric ? s.reflection * F : s.reflection;
-    const v8d pt = s.dielectric ? s.transmission * (1.0 - F) : splat8(0);
-    const v8l reflect_m = ub < pr;
+void specular_vertex(const LaneHits& s, LanePaths& lanes, vreal ub, vreal ur, bool roulette, vmask& shade,
+                     vmask& transmit, vmask& alive) {
+    const VecN d = lanes.r.direction();
+    const vmask entering = dot(d, s.ng) < 0.0;
+    const VecN n = select(entering, s.ng, -s.ng);  // ng_f = ns_f
+    vreal cos_t;
+    const vreal F = fresnel_dielectric(min_n(splat_n(1), max_n(splat_n(0), -dot(d, n))), s.n1, s.n2, cos_t);
+    const vreal pr = s.dielectric ? s.reflection * F : s.reflection;
+    const vreal pt = s.dielectric ? s.transmission * (1.0 - F) : splat_n(0);
+    const vmask reflect_m = ub < pr;
     transmit = ~reflect_m & (ub < pr + pt);
-    const v8l on = s.mask(LaneVertex::Specular);
+    const vmask on = s.mask(LaneVertex::Specular);
     shade = on & ~reflect_m & ~transmit;
-    const v8l go = on & ~shade;
-    const V8 dir = select(reflect_m, reflect(d, n), refract(d, n, s.n1 / s.n2, cos_t));
-    const V8 o = offset_ray_origin(s.p, s.ng, dir, s.scale);
+    const vmask go = on & ~shade;
+    const VecN dir = select(reflect_m, reflect(d, n), refract(d, n, s.n1 / s.n2, cos_t));
+    const VecN o = offset_ray_origin(s.p, s.ng, dir, s.scale);
     lanes.r.ox = go ? o.x : lanes.r.ox; lanes.r.oy = go ? o.y : lanes.r.oy; lanes.r.oz = go ? o.z : lanes.r.oz;
     lanes.r.dx = go ? dir.x : lanes.r.dx; lanes.r.dy = go ? dir.y : lanes.r.dy; lanes.r.dz = go ? dir.z : lanes.r.dz;
-    V8 beta = lanes.beta;
-    v8l ends = {};
+    VecN beta = lanes.beta;
+    vmask ends = {};
     if (roulette) {
-        const v8d q = min8(splat8(1), max_comp(beta));
-        const v8l rr = q < 1.0;
+        const vreal q = min_n(splat_n(1), max_comp(beta));
+        const vmask rr = q < 1.0;
         ends = rr & (ur >= q);
         beta = select(rr & ~ends, (1.0 / q) * beta, beta);
     }
@@ -284,12 +284,12 @@ void specular_vertex(const LaneHits& s, LanePaths& lanes, v8d ub, v8d ur, bool r
 // Scene::occluded(o + t dir, t < tmax) in the lanes `on`, for the scenes
 // closest_hits() answers: whether any primitive lies on the ray (any hit in
 // list order is any hit).
-v8l occluded(const Scene& scene, const V8& o, const V8& dir, v8d tmax, v8l on) {
+vmask occluded(const Scene& scene, const VecN& o, const VecN& dir, vreal tmax, vmask on) {
     const LaneRays r{o.x, o.y, o.z, dir.x, dir.y, dir.z};
-    v8l hit = {};
+    vmask hit = {};
     auto test = [&](PrimRef p) {
         hit |= lane_distance(scene, p, r, tmax) < tmax;
-        return !any8(on & ~hit);  // every lane answered
+        return !any_n(on & ~hit);  // every lane answered
     };
     for (PrimRef p : scene.unbounded)
         if (test(p)) return hit;
@@ -302,14 +302,14 @@ v8l occluded(const Scene& scene, const V8& o, const V8& dir, v8d tmax, v8l on) {
 // classify(): ns_f = ng_f, no error beyond rounding, opaque shadows), with
 // the shadow rays in lanes; the albedo (textures) and Blinn-Phong's power
 // are computed lane by lane.
-V8 local_shading(const Scene& scene, const V8& d, const LaneHits& s, v8l on) {
-    const v8d zero = splat8(0);
-    V8 out{zero, zero, zero};
+VecN local_shading(const Scene& scene, const VecN& d, const LaneHits& s, vmask on) {
+    const vreal zero = splat_n(0);
+    VecN out{zero, zero, zero};
     if (scene.lights.empty()) return out;
-    const V8 n = select(dot(d, s.ng) < 0.0, s.ng, -s.ng);  // ng_f = ns_f
-    V8 albedo{zero, zero, zero}, specular{zero, zero, zero};
-    v8d shininess = zero;
-    v8l has_spec = {};
+    const VecN n = select(dot(d, s.ng) < 0.0, s.ng, -s.ng);  // ng_f = ns_f
+    VecN albedo{zero, zero, zero}, specular{zero, zero, zero};
+    vreal shininess = zero;
+    vmask has_spec = {};
     for (int l = 0; l < kLanes; ++l) {
         if (!on[l]) continue;
         const Material& m = *s.mat[l];
@@ -319,28 +319,28 @@ V8 local_shading(const Scene& scene, const V8& d, const LaneHits& s, v8l on) {
         shininess[l] = m.shininess;
         has_spec[l] = max_comp(m.specular) > 0 ? -1 : 0;
     }
-    const V8 o = offset_ray_origin(s.p, n, n, s.scale);
-    auto splat3 = [](Vec3 v) { return V8{splat8(v.x), splat8(v.y), splat8(v.z)}; };
+    const VecN o = offset_ray_origin(s.p, n, n, s.scale);
+    auto splat3 = [](Vec3 v) { return VecN{splat_n(v.x), splat_n(v.y), splat_n(v.z)}; };
     for (const PointLight& L : scene.lights) {
-        const V8 lp = splat3(L.position), power = splat3(L.power);
-        const V8 lv = lp - s.p;
-        const v8d dist2 = dot(lv, lv);
-        const v8d dist = sqrt8(dist2);
-        const V8 l = lv / dist;
-        const v8d cos_s = dot(n, l);
-        v8l lit = on & (dist2 > 0.0) & ~(cos_s <= 0.0);  // (dot(ng_f, l) is cos_s)
-        if (!any8(lit)) continue;
-        const V8 to_light = lp - o;
-        const v8d sdist = sqrt8(dot(to_light, to_light));
+        const VecN lp = splat3(L.position), power = splat3(L.power);
+        const VecN lv = lp - s.p;
+        const vreal dist2 = dot(lv, lv);
+        const vreal dist = sqrt_n(dist2);
+        const VecN l = lv / dist;
+        const vreal cos_s = dot(n, l);
+        vmask lit = on & (dist2 > 0.0) & ~(cos_s <= 0.0);  // (dot(ng_f, l) is cos_s)
+        if (!any_n(lit)) continue;
+        const VecN to_light = lp - o;
+        const vreal sdist = sqrt_n(dot(to_light, to_light));
         lit &= ~occluded(scene, o, to_light / sdist, sdist, lit);
-        if (!any8(lit)) continue;
-        const v8d g = L.inverse_square ? 1.0 / dist2 : splat8(1);
-        V8 c = (cos_s * g) * (albedo * power);
-        const v8l spec = lit & has_spec;
-        if (any8(spec)) {
-            const V8 h = normalize(l - d);
-            const v8d nh = max8(zero, dot(n, h));
-            v8d pw = zero;
+        if (!any_n(lit)) continue;
+        const vreal g = L.inverse_square ? 1.0 / dist2 : splat_n(1);
+        VecN c = (cos_s * g) * (albedo * power);
+        const vmask spec = lit & has_spec;
+        if (any_n(spec)) {
+            const VecN h = normalize(l - d);
+            const vreal nh = max_n(zero, dot(n, h));
+            vreal pw = zero;
             for (int i = 0; i < kLanes; ++i)
                 if (spec[i]) pw[i] = std::pow(nh[i], shininess[i]);
             c = select(spec, c + (pw * g) * (specular * power), c);
@@ -366,7 +366,7 @@ struct Packet {
     bool alive[kLanes] = {};
     int n_alive = 0;
     Hit hits[kLanes];  // (filled whole by Scene::fill_hit: one initialisation, not one a vertex)
-    v8d edx = {}, edy = {}, edz = {};  // the escaped lanes' directions
+    vreal edx = {}, edy = {}, edz = {};  // the escaped lanes' directions
     bool escaped[kLanes] = {};
 
     void end(int l) { alive[l] = false; --n_alive; }
@@ -377,8 +377,8 @@ struct Packet {
 void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packet& pk, ThreadScratch& scratch,
                    LaneHits& s) {
     const LaneRays& r = pk.lanes.r;
-    v8d best = splat8(kInf);
-    v8l found = v8l{} - 1;
+    vreal best = splat_n(kInf);
+    vmask found = vmask{} - 1;
     if (testable) {
         closest_hits(scene, r, best, found);
     } else {
@@ -404,13 +404,13 @@ void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packe
 
 // One vertex of every live lane: the specular vertex and local shading in
 // lanes where classify() allows, advance() for the rest.
-void packet_vertex(const Scene& scene, bool testable, int depth, v8d ub, v8d ur, Packet& pk, ThreadScratch& scratch) {
+void packet_vertex(const Scene& scene, bool testable, int depth, vreal ub, vreal ur, Packet& pk, ThreadScratch& scratch) {
     const bool shade_in_lanes = testable && scene.options.shadows == ShadowMode::Opaque;
     LaneHits s;
     find_vertices(scene, testable, shade_in_lanes, pk, scratch, s);
-    const v8l specular = s.mask(LaneVertex::Specular);
-    if (any8(specular)) {
-        v8l shade, transmit, next;
+    const vmask specular = s.mask(LaneVertex::Specular);
+    if (any_n(specular)) {
+        vmask shade, transmit, next;
         specular_vertex(s, pk.lanes, ub, ur, depth + 1 >= scene.options.rr_depth, shade, transmit, next);
         for (int l = 0; l < kLanes; ++l) {
             if (!specular[l]) continue;
@@ -419,10 +419,10 @@ void packet_vertex(const Scene& scene, bool testable, int depth, v8d ub, v8d ur,
             if (!next[l]) pk.end(l);
         }
     }
-    const v8l shade = s.mask(LaneVertex::Shade);
-    if (any8(shade)) {
-        const V8 c = local_shading(scene, pk.lanes.r.direction(), s, shade);
-        const V8& beta = pk.lanes.beta;
+    const vmask shade = s.mask(LaneVertex::Shade);
+    if (any_n(shade)) {
+        const VecN c = local_shading(scene, pk.lanes.r.direction(), s, shade);
+        const VecN& beta = pk.lanes.beta;
         for (int l = 0; l < kLanes; ++l) {
             if (!shade[l]) continue;
             pk.st[l].L += Color{beta.x[l], beta.y[l], beta.z[l]} * Color{c.x[l], c.y[l], c.z[l]};
@@ -456,7 +456,7 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     for (int depth = 0; depth < scene.options.max_depth && pk.n_alive > 0; ++depth) {
         // two sample dimensions per vertex, consumed by every lane and drawn
         // for the live ones (a lane's dimensions depend only on the depth)
-        const v8d ub = sampler.get(pk.alive, pk.n_alive), ur = sampler.get(pk.alive, pk.n_alive);
+        const vreal ub = sampler.get(pk.alive, pk.n_alive), ur = sampler.get(pk.alive, pk.n_alive);
         packet_vertex(scene, testable, depth, ub, ur, pk, scratch);
     }
     // The environment along every escaped path's last ray, in lanes, once a
@@ -467,8 +467,8 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     bool any = false;
     for (int l = 0; l < kLanes; ++l) any |= pk.escaped[l];
     if (any) {
-        v8d er, eg, eb;
-        scene.env.eval8(pk.edx, pk.edy, pk.edz, er, eg, eb);
+        vreal er, eg, eb;
+        scene.env.eval_n(pk.edx, pk.edy, pk.edz, er, eg, eb);
         const VertexSamples unused{0, 0, 0};  // an escape draws nothing
         for (int l = 0; l < kLanes; ++l) {
             if (!pk.escaped[l]) continue;

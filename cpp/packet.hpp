@@ -11,7 +11,7 @@
 //     list order (so ties resolve alike); otherwise each lane asks
 //     Scene::intersect (the object tree, blobs);
 //   * the environment lookups of the paths that escape (every kind:
-//     environment.hpp's eval8), one for the whole packet once its paths
+//     environment.hpp's eval_n), one for the whole packet once its paths
 //     have ended;
 //   * at a sphere or plane without bump, in a medium that does not absorb:
 //     the specular vertex (the roulette, Fresnel reflectance, the mirror

@@ -211,7 +211,7 @@ private:
 };
 
 // Uniform point on the unit disk, concentric map (Shirley and Chiu). T is
-// double or v8d (simd.hpp): lane by lane the same values.
+// double or vreal (simd.hpp): lane by lane the same values.
 template <class T>
 inline void sample_disk(T u0, T u1, T& x, T& y) {
     T a = 2.0 * u0 - 1.0, b = 2.0 * u1 - 1.0;

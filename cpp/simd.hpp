@@ -3,7 +3,7 @@
 // true-field gradient).
 //
 // The width is fixed at eight whatever the instruction set: the compiler
-// lowers one v8d operation to four SSE2, two AVX2 or one AVX-512 instruction,
+// lowers one vreal operation to four SSE2, two AVX2 or one AVX-512 instruction,
 // so each per-ISA module (CMakeLists.txt) runs the same loop at its own speed
 // and, summing lane j over the elements j, j + 8, ... in the same order and
 // the lanes in the same tree (hsum), gets the same bits. Without the
@@ -21,27 +21,27 @@ namespace lentis {
 #if defined(__GNUC__) || defined(__clang__)
 #define LENTIS_VECTOR_EXT 1
 constexpr int kLanes = 8;
-typedef double v8d __attribute__((vector_size(8 * sizeof(double))));
+typedef double vreal __attribute__((vector_size(8 * sizeof(double))));
 // eight adjacent (unaligned) doubles
-inline v8d load8(const double* a) {
-    v8d v;
+inline vreal load_n(const double* a) {
+    vreal v;
     __builtin_memcpy(&v, a, sizeof v);
     return v;
 }
-inline v8d splat8(double x) { return v8d{x, x, x, x, x, x, x, x}; }
+inline vreal splat_n(double x) { return vreal{x, x, x, x, x, x, x, x}; }
 // the lanes' sum, in a fixed tree
-inline double hsum(v8d v) {
+inline double hsum(vreal v) {
     return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]));
 }
 
-// Lane masks: a comparison of two v8d gives all ones (true) or zero per
+// Lane masks: a comparison of two vreal gives all ones (true) or zero per
 // lane, and m ? a : b selects lane by lane. Each helper below gives in every
 // lane exactly what its scalar namesake gives.
-typedef decltype(v8d{} < v8d{}) v8l;  // 64-bit integer lanes (GCC's choice of type)
+typedef decltype(vreal{} < vreal{}) vmask;  // 64-bit integer lanes (GCC's choice of type)
 
-inline v8d sqrt8(v8d x) {
+inline vreal sqrt_n(vreal x) {
 #if defined(__AVX512F__)
-    return (v8d)_mm512_sqrt_pd((__m512d)x);
+    return (vreal)_mm512_sqrt_pd((__m512d)x);
 #elif defined(__AVX__)
     __m256d h[2];
     std::memcpy(h, &x, sizeof x);
@@ -59,24 +59,24 @@ inline v8d sqrt8(v8d x) {
     return x;
 #endif
 }
-inline v8d fabs8(v8d x) { return (v8d)((v8l)x & ~(v8l)splat8(-0.0)); }
+inline vreal fabs_n(vreal x) { return (vreal)((vmask)x & ~(vmask)splat_n(-0.0)); }
 // std::copysign(x, y)
-inline v8d copysign8(v8d x, v8d y) {
-    const v8l sign = (v8l)splat8(-0.0);
-    return (v8d)(((v8l)x & ~sign) | ((v8l)y & sign));
+inline vreal copysign_n(vreal x, vreal y) {
+    const vmask sign = (vmask)splat_n(-0.0);
+    return (vreal)(((vmask)x & ~sign) | ((vmask)y & sign));
 }
 // std::max(a, b) and std::min(a, b) (their order, NaN and signed zeros)
-inline v8d max8(v8d a, v8d b) { return a < b ? b : a; }
-inline v8d min8(v8d a, v8d b) { return b < a ? b : a; }
+inline vreal max_n(vreal a, vreal b) { return a < b ? b : a; }
+inline vreal min_n(vreal a, vreal b) { return b < a ? b : a; }
 // whether any lane of a mask is set
-inline bool any8(v8l m) {
+inline bool any_n(vmask m) {
     long long a = 0;
     for (int i = 0; i < kLanes; ++i) a |= m[i];
     return a != 0;
 }
 // fast_floor (math.hpp) for |x| < 2^52
-inline v8d floor8_small(v8d x) {
-    v8d t = __builtin_convertvector(__builtin_convertvector(x, v8l), v8d);
+inline vreal floor_n_small(vreal x) {
+    vreal t = __builtin_convertvector(__builtin_convertvector(x, vmask), vreal);
     return t > x ? t - 1.0 : t;
 }
 #endif

@@ -32,7 +32,7 @@ struct PerlinTable {
 };
 inline constexpr PerlinTable kPerlin{};
 
-// (templates over double and v8d: the same operations in every lane)
+// (templates over double and vreal: the same operations in every lane)
 template <class T> inline T noise_fade(T t) { return t * t * t * (t * (t * 6.0 - 15.0) + 10.0); }
 template <class T> inline T noise_lerp(T t, T a, T b) { return a + t * (b - a); }
 // The gradient of hash h = hash & 15, as in the 2002 paper's listing (and the
@@ -95,39 +95,39 @@ struct PerlinTable64 {
 };
 inline constexpr PerlinTable64 kPerlin64{};
 
-inline v8l perm8(v8l index) { return (v8l)_mm512_i64gather_epi64((__m512i)index, kPerlin64.p, 8); }
+inline vmask perm_n(vmask index) { return (vmask)_mm512_i64gather_epi64((__m512i)index, kPerlin64.p, 8); }
 
 // The gradient term of noise_grad in eight lanes for hashes p[index]: the
 // table's coefficients rebuilt from the hash bits by selects (the same
 // values, 0 or +-1), so only the permutation is gathered.
-inline v8d noise_grad8(v8l index, v8d x, v8d y, v8d z) {
-    const v8l h = perm8(index) & 15;
-    const v8l pair = (h == 12) | (h == 13);
-    const v8l u_is_x = (h < 8) | pair, v_is_y = (h < 4) | pair;  // else u is y, v is z
-    const v8d one = splat8(1.0), zero = splat8(0.0);
-    const v8d su = vsel((h & 1) != 0, -one, one), sv = vsel((h & 2) != 0, -one, one);
-    const v8d c0 = vsel(u_is_x, su, zero);
-    const v8d c1 = vsel(u_is_x, vsel(v_is_y, sv, zero), su);
-    const v8d c2 = vsel(v_is_y, zero, sv);
+inline vreal noise_grad_n(vmask index, vreal x, vreal y, vreal z) {
+    const vmask h = perm_n(index) & 15;
+    const vmask pair = (h == 12) | (h == 13);
+    const vmask u_is_x = (h < 8) | pair, v_is_y = (h < 4) | pair;  // else u is y, v is z
+    const vreal one = splat_n(1.0), zero = splat_n(0.0);
+    const vreal su = vsel((h & 1) != 0, -one, one), sv = vsel((h & 2) != 0, -one, one);
+    const vreal c0 = vsel(u_is_x, su, zero);
+    const vreal c1 = vsel(u_is_x, vsel(v_is_y, sv, zero), su);
+    const vreal c2 = vsel(v_is_y, zero, sv);
     return c0 * x + c1 * y + c2 * z;
 }
 
 // perlin_noise at eight points, bit for bit, for coordinates below 2^51 in
 // magnitude (where fast_floor and lattice_wrap take their integer paths).
-inline v8d perlin_noise8(v8d x, v8d y, v8d z) {
-    const v8d fx = floor8_small(x), fy = floor8_small(y), fz = floor8_small(z);
-    const v8l X = __builtin_convertvector(fx, v8l) & 255, Y = __builtin_convertvector(fy, v8l) & 255,
-              Z = __builtin_convertvector(fz, v8l) & 255;
+inline vreal perlin_noise_n(vreal x, vreal y, vreal z) {
+    const vreal fx = floor_n_small(x), fy = floor_n_small(y), fz = floor_n_small(z);
+    const vmask X = __builtin_convertvector(fx, vmask) & 255, Y = __builtin_convertvector(fy, vmask) & 255,
+              Z = __builtin_convertvector(fz, vmask) & 255;
     x -= fx; y -= fy; z -= fz;
-    const v8d u = noise_fade(x), v = noise_fade(y), w = noise_fade(z);
-    const v8l A = perm8(X) + Y, B = perm8(X + 1) + Y;
-    const v8l AA = perm8(A) + Z, AB = perm8(A + 1) + Z, BA = perm8(B) + Z, BB = perm8(B + 1) + Z;
-    const v8d x1 = x - 1.0, y1 = y - 1.0, z1 = z - 1.0;
+    const vreal u = noise_fade(x), v = noise_fade(y), w = noise_fade(z);
+    const vmask A = perm_n(X) + Y, B = perm_n(X + 1) + Y;
+    const vmask AA = perm_n(A) + Z, AB = perm_n(A + 1) + Z, BA = perm_n(B) + Z, BB = perm_n(B + 1) + Z;
+    const vreal x1 = x - 1.0, y1 = y - 1.0, z1 = z - 1.0;
     return noise_lerp(w,
-        noise_lerp(v, noise_lerp(u, noise_grad8(AA, x, y, z), noise_grad8(BA, x1, y, z)),
-                      noise_lerp(u, noise_grad8(AB, x, y1, z), noise_grad8(BB, x1, y1, z))),
-        noise_lerp(v, noise_lerp(u, noise_grad8(AA + 1, x, y, z1), noise_grad8(BA + 1, x1, y, z1)),
-                      noise_lerp(u, noise_grad8(AB + 1, x, y1, z1), noise_grad8(BB + 1, x1, y1, z1))));
+        noise_lerp(v, noise_lerp(u, noise_grad_n(AA, x, y, z), noise_grad_n(BA, x1, y, z)),
+                      noise_lerp(u, noise_grad_n(AB, x, y1, z), noise_grad_n(BB, x1, y1, z))),
+        noise_lerp(v, noise_lerp(u, noise_grad_n(AA + 1, x, y, z1), noise_grad_n(BA + 1, x1, y, z1)),
+                      noise_lerp(u, noise_grad_n(AB + 1, x, y1, z1), noise_grad_n(BB + 1, x1, y1, z1))));
 }
 #endif
 
@@ -152,14 +152,14 @@ inline double turbulence(Vec3 q, double freq) {
 #if defined(__AVX512F__)
     // levels 1-8 in eight lanes (the same noise, bit for bit), level 9 alone,
     // summed in the same order: the same value
-    const v8d s = v8d{1, 2, 3, 4, 5, 6, 7, 8} * freq;
-    const v8d x = s * q.x, y = s * q.y, z = s * q.z;
-    const v8d big = splat8(0x1p51);
-    const v8l small = (fabs8(x) < big) & (fabs8(y) < big) & (fabs8(z) < big);  // (false for NaN)
+    const vreal s = vreal{1, 2, 3, 4, 5, 6, 7, 8} * freq;
+    const vreal x = s * q.x, y = s * q.y, z = s * q.z;
+    const vreal big = splat_n(0x1p51);
+    const vmask small = (fabs_n(x) < big) & (fabs_n(y) < big) & (fabs_n(z) < big);  // (false for NaN)
     bool all_small = true;
     for (int l = 0; l < kLanes; ++l) all_small = all_small && small[l];
     if (all_small) {
-        const v8d n = fabs8(perlin_noise8(x, y, z));
+        const vreal n = fabs_n(perlin_noise_n(x, y, z));
         double c = 0;
         for (int level = 1; level < 9; ++level) c += n[level - 1] / level;
         const double s9 = 9 * freq;

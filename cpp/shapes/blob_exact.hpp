@@ -111,18 +111,18 @@ inline bool Blob::node_bound(const Ray& r, double ta, double tb, int k, int P, B
 inline void Blob::taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out) const {
     size_t i = lo;
 #ifdef LENTIS_VECTOR_EXT
-    const v8d px = splat8(p.x), py = splat8(p.y), pz = splat8(p.z);
-    const v8d dx = splat8(d.x), dy = splat8(d.y), dz = splat8(d.z);
-    v8d f = {}, f1 = {}, f2 = {}, ab = {};
+    const vreal px = splat_n(p.x), py = splat_n(p.y), pz = splat_n(p.z);
+    const vreal dx = splat_n(d.x), dy = splat_n(d.y), dz = splat_n(d.z);
+    vreal f = {}, f1 = {}, f2 = {}, ab = {};
     for (; i + kLanes <= hi; i += kLanes) {
-        v8d qx = px - load8(&ex[i]), qy = py - load8(&ey[i]), qz = pz - load8(&ez[i]);
-        v8d inv = 1.0 / (qx * qx + qy * qy + qz * qz);
-        v8d tau = qx * dx + qy * dy + qz * dz;
-        v8d wi = load8(&ew[i]) * inv;
+        vreal qx = px - load_n(&ex[i]), qy = py - load_n(&ey[i]), qz = pz - load_n(&ez[i]);
+        vreal inv = 1.0 / (qx * qx + qy * qy + qz * qz);
+        vreal tau = qx * dx + qy * dy + qz * dz;
+        vreal wi = load_n(&ew[i]) * inv;
         f += wi;
         f1 -= 2.0 * wi * tau * inv;
         f2 += wi * inv * (8.0 * tau * tau * inv - 2.0);
-        ab += load8(&eaw[i]) * inv;
+        ab += load_n(&eaw[i]) * inv;
     }
     out.f += hsum(f);
     out.f1 += hsum(f1);
@@ -146,11 +146,11 @@ inline double Blob::exact_field(Vec3 p) const {
     size_t i = 0;
     double f = 0;
 #ifdef LENTIS_VECTOR_EXT
-    const v8d px = splat8(p.x), py = splat8(p.y), pz = splat8(p.z);
-    v8d acc = {};
+    const vreal px = splat_n(p.x), py = splat_n(p.y), pz = splat_n(p.z);
+    vreal acc = {};
     for (; i + kLanes <= n; i += kLanes) {
-        v8d qx = px - load8(&ex[i]), qy = py - load8(&ey[i]), qz = pz - load8(&ez[i]);
-        acc += load8(&ew[i]) / (qx * qx + qy * qy + qz * qz);
+        vreal qx = px - load_n(&ex[i]), qy = py - load_n(&ey[i]), qz = pz - load_n(&ez[i]);
+        acc += load_n(&ew[i]) / (qx * qx + qy * qy + qz * qz);
     }
     f = hsum(acc);
 #endif
@@ -166,12 +166,12 @@ inline Vec3 Blob::exact_gradient(Vec3 p) const {
     size_t i = 0;
     Vec3 g;
 #ifdef LENTIS_VECTOR_EXT
-    const v8d px = splat8(p.x), py = splat8(p.y), pz = splat8(p.z);
-    v8d gx = {}, gy = {}, gz = {};
+    const vreal px = splat_n(p.x), py = splat_n(p.y), pz = splat_n(p.z);
+    vreal gx = {}, gy = {}, gz = {};
     for (; i + kLanes <= n; i += kLanes) {
-        v8d qx = px - load8(&ex[i]), qy = py - load8(&ey[i]), qz = pz - load8(&ez[i]);
-        v8d d2 = qx * qx + qy * qy + qz * qz;
-        v8d c = -2.0 * load8(&ew[i]) / (d2 * d2);
+        vreal qx = px - load_n(&ex[i]), qy = py - load_n(&ey[i]), qz = pz - load_n(&ez[i]);
+        vreal d2 = qx * qx + qy * qy + qz * qz;
+        vreal c = -2.0 * load_n(&ew[i]) / (d2 * d2);
         gx += c * qx; gy += c * qy; gz += c * qz;
     }
     g = Vec3{hsum(gx), hsum(gy), hsum(gz)};
