@@ -11,7 +11,11 @@ find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 
-# One extension module per instruction set, all from the same sources: the
+# One extension module per instruction set and precision, all from the same
+# sources. Precision (cpp/real.hpp): `_core*` compute in double, the
+# reference; `_core*_f32` in float, the fast path (sixteen lanes a vector
+# instead of eight); Scene(precision=...) chooses (python/lentis/precision.py).
+# Instruction sets: the
 # baseline `_core` (SSE2 on x86-64, the only one elsewhere) and, on x86-64,
 # `_core_avx512` (x86-64-v4: AVX-512 F/BW/DQ/VL). lentis._native picks the
 # widest the CPU runs at import time, so one build runs on any x86-64 CPU
@@ -23,11 +27,11 @@ find_package(Threads REQUIRED)
 # them compute bit-identical images (tests/test_build.py).
 set(LENTIS_SOURCES cpp/bindings.cpp cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cpp cpp/render.cpp)
 option(LENTIS_SANITIZE "Build with address and undefined-behaviour sanitisers" OFF)
-function(lentis_module name isa)
+function(lentis_module name isa real)
   pybind11_add_module(${name} ${LENTIS_SOURCES})
   target_include_directories(${name} PRIVATE cpp)
   target_link_libraries(${name} PRIVATE Threads::Threads)
-  target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name} LENTIS_ISA="${isa}")
+  target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name} LENTIS_ISA="${isa}" LENTIS_REAL=${real})
   if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
     # -O3 for the kernel; no -ffast-math: the optics tests need IEEE semantics
     # (inf distances, exact Fresnel at ior 1, NaN checks). -Wno-psabi: the
@@ -41,9 +45,11 @@ function(lentis_module name isa)
   install(TARGETS ${name} LIBRARY DESTINATION lentis)
 endfunction()
 
-lentis_module(_core baseline)
+lentis_module(_core baseline double)
+lentis_module(_core_f32 baseline float)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  lentis_module(_core_avx512 avx512 -march=x86-64-v4 -mtune=generic)
+  lentis_module(_core_avx512 avx512 double -march=x86-64-v4 -mtune=generic)
+  lentis_module(_core_avx512_f32 avx512 float -march=x86-64-v4 -mtune=generic)
 endif()
 
 # the bundled scenes, so that `lentis render` works from any directory

@@ -8,8 +8,8 @@ namespace lentis {
 namespace {
 
 Color clamp01(Color c) {
-    return {std::min(1.0, std::max(0.0, c.x)), std::min(1.0, std::max(0.0, c.y)),
-            std::min(1.0, std::max(0.0, c.z))};
+    return {std::min(Real(1.0), std::max(Real(0.0), c.x)), std::min(Real(1.0), std::max(Real(0.0), c.y)),
+            std::min(Real(1.0), std::max(Real(0.0), c.z))};
 }
 
 std::vector<int> materials_by_object(const Scene& s) {
@@ -30,7 +30,7 @@ struct Features {
     bool hit = false;        // the first segment hit a surface
     Vec3 first_normal{0, 0, 0};  // outward shading normal there
     Vec3 first_point{0, 0, 0};
-    double first_t = 0;
+    Real first_t = 0;
 };
 
 // The specular-chain walk of the feature passes (aovs.hpp). At each vertex
@@ -53,23 +53,23 @@ public:
     }
 
 private:
-    void walk(Ray r, MediumStack media, double w, int depth, bool may_split) {
+    void walk(Ray r, MediumStack media, Real w, int depth, bool may_split) {
         const int cap = std::min(s_.options.max_depth, 64);
-        for (; depth < cap && w > 1e-4; ++depth) {
+        for (; depth < cap && w > Real(1e-4); ++depth) {
             Hit h;
             if (!s_.intersect(r, kInf, h, scratch_)) { f_.albedo += w * clamp01(s_.env.eval(r.d)); return; }
             if (depth == 0) { f_.hit = true; f_.first_point = h.p; f_.first_t = h.t; f_.first_normal = h.ns; }
-            const double cos_g = dot(r.d, h.ng);
+            const Real cos_g = dot(r.d, h.ng);
             if (cos_g == 0) { r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d; continue; }
             const int obj = s_.object_of(h);
             const Material& m = s_.materials[size_t(mat_of_[size_t(obj)])];
             const SurfaceSide side = surface_side(h, r.d, m);
-            double n1 = media.ior(), n2 = media.ior(), F = 0, cos_t = 0;
+            Real n1 = media.ior(), n2 = media.ior(), F = 0, cos_t = 0;
             if (m.dielectric()) {
                 interface_iors(media, m, obj, side.entering, n1, n2);
-                F = fresnel_dielectric(std::min(1.0, std::max(0.0, -dot(r.d, side.ns_f))), n1, n2, &cos_t);
+                F = fresnel_dielectric(std::min(Real(1.0), std::max(Real(0.0), -dot(r.d, side.ns_f))), n1, n2, &cos_t);
             }
-            const double pr = m.p_reflect(F), pt = m.p_transmit(F), local = std::max(0.0, 1 - pr - pt);
+            const Real pr = m.p_reflect(F), pt = m.p_transmit(F), local = std::max(Real(0.0), 1 - pr - pt);
             f_.albedo += (w * local) * clamp01(m.albedo(h.p));
             f_.normal += (w * local) * side.ns_f;
             if (pr + pt <= 0) return;
@@ -102,7 +102,7 @@ void add3(double* a, Vec3 v) { a[0] += v.x; a[1] += v.y; a[2] += v.z; }
 void put3(float* a, Vec3 v) { a[0] = float(v.x); a[1] = float(v.y); a[2] = float(v.z); }
 
 // Distance from the camera position to a first hit at p, t along the ray (the depth AOV).
-double hit_depth(const Camera& c, Vec3 p, double t) {
+Real hit_depth(const Camera& c, Vec3 p, Real t) {
     return c.projection == Projection::Orthographic ? t : length(p - c.position);
 }
 

@@ -40,10 +40,17 @@ using A3 = std::array<double, 3>;
 void check_finite(double v, const char* field) {
     if (!std::isfinite(v)) throw py::value_error(std::string(field) + " must be finite");
 }
-Vec3 vec(const A3& a, const char* field) {
-    for (double v : a) check_finite(v, field);
-    return {a[0], a[1], a[2]};
+// v in the kernel's precision: finite, and not a non-zero that float flushes
+// to zero (precision="auto" keeps such scenes in double: python/lentis/precision.py)
+Real real(double v, const char* field) {
+    check_finite(v, field);
+    const Real r = Real(v);
+    if (!std::isfinite(r) || (v != 0 && r == 0))
+        throw py::value_error(std::string(field) + " = " + std::to_string(v) + " is outside the range of " +
+                              kPrecisionName + " (use precision=\"double\")");
+    return r;
 }
+Vec3 vec(const A3& a, const char* field) { return {real(a[0], field), real(a[1], field), real(a[2], field)}; }
 void check_material(const Scene& s, int m, const char* field) {
     if (m < 0 || m >= int(s.materials.size()))
         throw py::value_error(std::string(field) + ": material index out of range");
@@ -59,7 +66,7 @@ py::array_t<double> map_points(const py::array_t<double, py::array::c_style | py
     py::array_t<double> out(n);
     const double* a = p.data();
     double* o = out.mutable_data();
-    for (py::ssize_t i = 0; i < n; ++i) o[i] = f(Vec3{a[3 * i], a[3 * i + 1], a[3 * i + 2]});
+    for (py::ssize_t i = 0; i < n; ++i) o[i] = f(Vec3{Real(a[3 * i]), Real(a[3 * i + 1]), Real(a[3 * i + 2])});
     return out;
 }
 
@@ -222,6 +229,7 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
         }
     });
     m.attr("ISA") = LENTIS_ISA;
+    m.attr("PRECISION") = kPrecisionName;
     m.attr("PACKETS") = packets_built();
     m.attr("COMPILER") = compiler_name();
     m.attr("VECTOR_EXTENSIONS") = compiled_extensions();
@@ -233,8 +241,8 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
         if (!(n1 > 0) || !(n2 > 0) || !std::isfinite(n1) || !std::isfinite(n2))
             throw py::value_error("ior must be positive and finite");
         if (cos_i < 0 || cos_i > 1) throw py::value_error("cos_i must be in [0, 1]");
-        double ct;
-        double F = fresnel_dielectric(cos_i, n1, n2, &ct);
+        Real ct;
+        Real F = fresnel_dielectric(Real(cos_i), Real(n1), Real(n2), &ct);
         return py::make_tuple(F, ct);
     }, py::arg("cos_i"), py::arg("n1"), py::arg("n2"),
        "Unpolarised Fresnel reflectance and transmitted cosine (0 under total internal reflection).");
@@ -329,7 +337,8 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
             check_material(s, mat, "sphere.material");
             check_finite(r, "sphere.radius");
             if (!(r > 0)) throw py::value_error("sphere.radius must be > 0");
-            s.shapes.spheres.push_back({vec(c, "sphere.center"), r, mat, id, 1.0 / r});
+            const Real radius = real(r, "sphere.radius");
+            s.shapes.spheres.push_back({vec(c, "sphere.center"), radius, mat, id, Real(1) / radius});
             s.dirty = true;
         }, py::kw_only(), py::arg("center"), py::arg("radius"), py::arg("material"), py::arg("object_id"))
         .def("add_plane", [](Scene& s, A3 p, A3 n, int mat, int id) {
@@ -356,11 +365,10 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
             auto st = strengths.unchecked<1>();
             for (py::ssize_t i = 0; i < centers.shape(0); ++i) {
                 b.centers.push_back(vec({c(i, 0), c(i, 1), c(i, 2)}, "blob.centers"));
-                check_finite(st(i), "blob.strengths");
-                b.strengths.push_back(st(i));
+                b.strengths.push_back(real(st(i), "blob.strengths"));
             }
-            b.radius = radius; b.threshold = threshold; b.zones = zones;
-            b.method = method; b.tolerance = tolerance;
+            b.radius = real(radius, "blob.radius"); b.threshold = real(threshold, "blob.threshold"); b.zones = zones;
+            b.method = method; b.tolerance = real(tolerance, "blob.tolerance");
             b.material = mat; b.object_id = id;
             b.prepare();
             s.shapes.blobs.push_back(std::move(b));
@@ -462,7 +470,7 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
             py::array_t<double> out({n, py::ssize_t(3)});
             double* o = out.mutable_data();
             for (py::ssize_t i = 0; i < n; ++i) {
-                Vec3 u = normalize(Vec3{dp[3 * i], dp[3 * i + 1], dp[3 * i + 2]});
+                Vec3 u = normalize(Vec3{Real(dp[3 * i]), Real(dp[3 * i + 1]), Real(dp[3 * i + 2])});
                 if (length_sq(u) == 0) throw py::value_error("directions must be non-zero");
                 Color c = s.env.eval(u);
                 o[3 * i] = c.x; o[3 * i + 1] = c.y; o[3 * i + 2] = c.z;

@@ -21,11 +21,11 @@ namespace lentis {
 
 struct TreeNode {
     Vec3 c;          // sphere around the items' spheres
-    double r = 0;
+    Real r = 0;
     Vec3 pc;         // sphere around the item centres
-    double pr = 0;
-    double wpos = 0; // sum of positive weights
-    double wneg = 0; // sum of |negative weights|
+    Real pr = 0;
+    Real wpos = 0; // sum of positive weights
+    Real wneg = 0; // sum of |negative weights|
     int first = 0;   // leaf: items order[first, first + count)
     int count = 0;   // 0 for an inner node
     int right = 0;   // inner node: index of the right child (left is this + 1)
@@ -40,8 +40,8 @@ public:
     std::vector<int> order;  // item indices in leaf order
 
     // `leaf`: the most items a leaf holds
-    void build(const std::vector<Vec3>& centers, const std::vector<double>& radii,
-               const std::vector<double>& weights, int leaf = kLeaf) {
+    void build(const std::vector<Vec3>& centers, const std::vector<Real>& radii,
+               const std::vector<Real>& weights, int leaf = kLeaf) {
         leaf_ = std::max(1, leaf);
         nodes.clear();
         order.resize(centers.size());
@@ -77,14 +77,14 @@ public:
     // Calls leaf(item) for every item whose sphere the ray segment
     // (tmin, tmax) may meet (node spheres tested; items are the caller's).
     template <class F>
-    void traverse(const Ray& ray, double tmin, double tmax, F&& leaf) const {
+    void traverse(const Ray& ray, Real tmin, Real tmax, F&& leaf) const {
         traverse_shrinking(ray, tmin, &tmax, leaf);
     }
 
     // As traverse(), but reads *tmax afresh at every node, so a closest-hit
     // query that lowers it as it finds hits skips the subtrees behind them.
     template <class F>
-    void traverse_shrinking(const Ray& ray, double tmin, const double* tmax, F&& leaf) const {
+    void traverse_shrinking(const Ray& ray, Real tmin, const Real* tmax, F&& leaf) const {
         visit([&](const TreeNode& n) { return ray_meets_sphere(ray, n.c, n.r, tmin, *tmax); }, leaf);
     }
 
@@ -94,26 +94,26 @@ public:
         visit([&](const TreeNode& n) { return length_sq(p - n.c) <= n.r * n.r; }, leaf);
     }
 
-    static bool ray_meets_sphere(const Ray& r, Vec3 c, double rad, double tmin, double tmax) {
+    static bool ray_meets_sphere(const Ray& r, Vec3 c, Real rad, Real tmin, Real tmax) {
         Vec3 oc = r.o - c;
-        double b = dot(oc, r.d);
-        double disc = rad * rad - length_sq(oc - b * r.d);
+        Real b = dot(oc, r.d);
+        Real disc = rad * rad - length_sq(oc - b * r.d);
         if (disc < 0) return false;
-        double sq = std::sqrt(disc);
+        Real sq = std::sqrt(disc);
         return -b + sq > tmin && -b - sq < tmax;
     }
 
 private:
     int leaf_ = kLeaf;
 
-    int build_node(int lo, int hi, const std::vector<Vec3>& centers, const std::vector<double>& radii,
-                   const std::vector<double>& weights, int depth) {
+    int build_node(int lo, int hi, const std::vector<Vec3>& centers, const std::vector<Real>& radii,
+                   const std::vector<Real>& weights, int depth) {
         int index = int(nodes.size());
         nodes.emplace_back();
         // bounding boxes of centres and of spheres
         Vec3 blo{kInf, kInf, kInf}, bhi{-kInf, -kInf, -kInf};
         Vec3 plo = blo, phi = bhi;
-        double wpos = 0, wneg = 0;
+        Real wpos = 0, wneg = 0;
         for (int k = lo; k < hi; ++k) {
             int i = order[k];
             for (int a = 0; a < 3; ++a) {
@@ -133,7 +133,7 @@ private:
             n.pr = std::max(n.pr, length(centers[i] - n.pc));
         }
         // a hair of slack so that rounding never excludes a point on the boundary
-        n.r *= 1 + 1e-12; n.pr *= 1 + 1e-12;
+        n.r *= 1 + ulps_of(1e-12); n.pr *= 1 + ulps_of(1e-12);
         n.wpos = wpos; n.wneg = wneg;
         if (hi - lo <= leaf_ || depth >= kMaxDepth - 1) {
             n.first = lo; n.count = hi - lo;

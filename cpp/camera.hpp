@@ -24,30 +24,30 @@ struct Camera {
     Vec3 fwd{0, 0, 1}, right{1, 0, 0}, up{0, 1, 0};  // orthonormal frame
     int width = 1, height = 1;
     Projection projection = Projection::Perspective;
-    double tan_half_fov = 1.0;   // perspective: tan(fov/2), horizontal
-    double ortho_width = 1.0;    // orthographic: film width in scene units
-    double aperture = 0.0;       // lens radius, scene units; 0 = pinhole
-    double aperture_ratio = 1.0; // anamorphic squeeze: lens radius along up' = aperture*ratio
-    double focus_distance = 1.0; // distance of the focus plane along fwd (or the sphere's radius)
+    Real tan_half_fov = 1.0;   // perspective: tan(fov/2), horizontal
+    Real ortho_width = 1.0;    // orthographic: film width in scene units
+    Real aperture = 0.0;       // lens radius, scene units; 0 = pinhole
+    Real aperture_ratio = 1.0; // anamorphic squeeze: lens radius along up' = aperture*ratio
+    Real focus_distance = 1.0; // distance of the focus plane along fwd (or the sphere's radius)
     FocusSurface focus_surface = FocusSurface::Plane;
     int blades = 0;              // 0 = round, >= 3 = regular polygon
-    double blade_rotation = 0.0; // radians
+    Real blade_rotation = 0.0; // radians
 
     // Whether generate() reads its lens sample (a thin lens with an aperture).
     bool uses_lens() const { return projection == Projection::Perspective && aperture > 0; }
 
     // Direction (not normalised) of the pinhole ray through film point (px, py).
-    Vec3 film_direction(double px, double py) const {
+    Vec3 film_direction(Real px, Real py) const {
         Vec3 d;
         film_direction(px, py, d.x, d.y, d.z);
         return d;
     }
-    // The same by components; T is double or vreal (simd.hpp), lane by lane
+    // The same by components; T is Real or vreal (simd.hpp), lane by lane
     // the same values (the packet tracer's camera rays, packet.cpp).
     template <class T>
     void film_direction(T px, T py, T& dx, T& dy, T& dz) const {
-        T sx = (2.0 * px / double(width) - 1.0) * tan_half_fov;
-        T sy = (1.0 - 2.0 * py / double(height)) * tan_half_fov * (double(height) / width);
+        T sx = (Real(2.0) * px / Real(width) - Real(1.0)) * tan_half_fov;
+        T sy = (Real(1.0) - Real(2.0) * py / Real(height)) * tan_half_fov * (Real(height) / width);
         dx = sx * right.x + sy * up.x + fwd.x;
         dy = sx * right.y + sy * up.y + fwd.y;
         dz = sx * right.z + sy * up.z + fwd.z;
@@ -59,10 +59,10 @@ struct Camera {
     // met at position + focus_distance * d, the sphere at position +
     // focus_distance * d / |d|). The direction from the lens point is
     // focus_distance * d - off, written scale-free so that a focus at 1e12
-    // or 1e-9 loses no precision. Components; T is double or vreal.
+    // or 1e-9 loses no precision. Components; T is Real or vreal.
     template <class T>
     void lens_ray(T lx, T ly, T dx, T dy, T dz, T (&o)[3], T (&w)[3]) const {
-        const double ar = aperture * aperture_ratio;
+        const Real ar = aperture * aperture_ratio;
         T offx = (aperture * lx) * right.x + (ar * ly) * up.x;
         T offy = (aperture * lx) * right.y + (ar * ly) * up.y;
         T offz = (aperture * lx) * right.z + (ar * ly) * up.z;
@@ -73,19 +73,19 @@ struct Camera {
     }
 
     // The primary ray through film point (px, py) with lens sample (u0, u1).
-    Ray generate(double px, double py, double u0, double u1) const {
+    Ray generate(Real px, Real py, Real u0, Real u1) const {
         if (projection == Projection::Orthographic) {
-            double h = ortho_width * (double(height) / width);
-            Vec3 o = position + ((px / width - 0.5) * ortho_width) * right +
-                     ((0.5 - py / height) * h) * up;
+            Real h = ortho_width * (Real(height) / width);
+            Vec3 o = position + ((px / width - Real(0.5)) * ortho_width) * right +
+                     ((Real(0.5) - py / height) * h) * up;
             return {o, fwd};
         }
         Vec3 d = film_direction(px, py);
         if (aperture <= 0) return {position, normalize(d)};
-        double lx, ly;
+        Real lx, ly;
         if (blades >= 3) sample_polygon(u0, u1, blades, blade_rotation, lx, ly);
         else sample_disk(u0, u1, lx, ly);
-        double o[3], w[3];
+        Real o[3], w[3];
         lens_ray(lx, ly, d.x, d.y, d.z, o, w);
         return {{o[0], o[1], o[2]}, {w[0], w[1], w[2]}};
     }

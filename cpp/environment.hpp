@@ -1,7 +1,7 @@
 // environment.hpp - radiance arriving from infinity along a direction.
 //
 // Kinds: none (black), constant, lat-long image, cube map, procedural sky.
-// Each lookup is written once over T = double and vreal (simd.hpp), branches
+// Each lookup is written once over T = Real and vreal (simd.hpp), branches
 // as selects: eval() is the scalar instance, eval_n() (the packet tracer's)
 // the eight-lane one with eval()'s bits in every lane.
 // Lat-long (docs/conventions.md): u = atan2(d.x, -d.z) / 2pi wrapped to [0, 1),
@@ -30,8 +30,8 @@ struct Environment {
     Color zenith{0, 0, 0}, horizon{0, 0, 0}, ground{0, 0, 0};
     Vec3 sun_dir{0, 1, 0};
     Color sun_color{0, 0, 0};
-    double sun_cos = 1.0;
-    double scale = 1.0;        // radiance multiplier for images
+    Real sun_cos = 1.0;
+    Real scale = 1.0;        // radiance multiplier for images
 
 #ifdef LENTIS_VECTOR_EXT
     // eval() of eight directions at once, every kind: the coordinates,
@@ -72,23 +72,23 @@ private:
     Color texel_at(int64_t i) const { return {texels[i], texels[i + 1], texels[i + 2]}; }
 
     // The lat-long texel coordinates of direction d: fx, fy and their
-    // floors x0f, y0f. T is double or vreal (lane by lane the same values).
+    // floors x0f, y0f. T is Real or vreal (lane by lane the same values).
     template <class T>
     void latlong_coords(T dx, T dy, T dz, T& fx, T& fy, T& x0f, T& y0f) const {
         // polar angle as atan2(|d_xz|, d_y): acos of d.y, but accurate near the
         // poles and with the fast atan2 (within 3e-11 rad)
-        T u = fast_atan2(dx, -dz) * (0.5 / kPi);  // in [-1/2, 1/2]
-        u = vsel(u < bc<T>(0), u + 1.0, u);  // = u - floor(u) here
+        T u = fast_atan2(dx, -dz) * (Real(0.5) / kPi);  // in [-1/2, 1/2]
+        u = vsel(u < bc<T>(0), u + Real(1.0), u);  // = u - floor(u) here
         T v = fast_atan2(vsqrt(dx * dx + dz * dz), dy) * (1 / kPi);
-        fx = u * double(width) - 0.5; fy = v * double(height - 1);
+        fx = u * Real(width) - Real(0.5); fy = v * Real(height - 1);
         x0f = floor_small(fx); y0f = floor_small(fy);
     }
-    // Bilinear blend of one channel of the four texels. T is double or vreal.
+    // Bilinear blend of one channel of the four texels. T is Real or vreal.
     template <class T>
     static T bilerp(T ax, T ay, T t00, T t10, T t01, T t11) {
-        return (1.0 - ay) * ((1.0 - ax) * t00 + ax * t10) + ay * ((1.0 - ax) * t01 + ax * t11);
+        return (Real(1.0) - ay) * ((Real(1.0) - ax) * t00 + ax * t10) + ay * ((Real(1.0) - ax) * t01 + ax * t11);
     }
-    static double floor_small(double x) { return fast_floor(x); }
+    static Real floor_small(Real x) { return fast_floor(x); }
 #ifdef LENTIS_VECTOR_EXT
     static vreal floor_small(vreal x) { return floor_n_small(x); }  // |x| <= width here
 #endif
@@ -111,13 +111,13 @@ private:
     }
 
     // Bilinear blend of the four texels t00, t10, t01, t11, each channel.
-    static Color bilerp(double ax, double ay, const Color t[4]) {
+    static Color bilerp(Real ax, Real ay, const Color t[4]) {
         return {bilerp(ax, ay, t[0].x, t[1].x, t[2].x, t[3].x), bilerp(ax, ay, t[0].y, t[1].y, t[2].y, t[3].y),
                 bilerp(ax, ay, t[0].z, t[1].z, t[2].z, t[3].z)};
     }
 
     Color latlong(Vec3 d) const {
-        double fx, fy, x0f, y0f;
+        Real fx, fy, x0f, y0f;
         latlong_coords(d.x, d.y, d.z, fx, fy, x0f, y0f);
         int64_t idx[4];
         latlong_corners(int64_t(x0f), int64_t(y0f), idx);
@@ -126,7 +126,7 @@ private:
         return bilerp(fx - x0f, fy - y0f, t);
     }
 
-    // A mask of T's lanes: bool for double, vmask for vreal.
+    // A mask of T's lanes: bool for Real, vmask for vreal.
     template <class T> using Mask = decltype(T{} < T{});
 
     // The cube-map face of direction d (0-5: +x, -x, +y, -y, +z, -z) and
@@ -135,7 +135,7 @@ private:
     // s = (sc / |m| + 1) / 2 with the table's sc, tc for that face, which is
     // the other axis or its negation: a product by +-1, exact; texel centres
     // at (i + 0.5) / S. Every branch is a select (both sides computed, the
-    // same values), so T is double or vreal with each lane's bits the same (and
+    // same values), so T is Real or vreal with each lane's bits the same (and
     // the scalar one as fast as branches). Returns where d has a face: not
     // where it is zero (ma = 0: black) nor where a coordinate is NaN (a lane
     // whose ray does not escape may hold anything); fx = fy = 0 there, so
@@ -153,9 +153,9 @@ private:
         T sign_t = vsel(on_y & pos, one, minus);
         T sc = vsel(on_x, dz, dx) * sign_s, tc = vsel(on_y, dz, dy) * sign_t;
         face = vsel(on_x, zero, vsel(on_y, bc<T>(2), bc<T>(4))) + vsel(pos, zero, one);
-        T s = 0.5 * (sc / ma + 1.0), t = 0.5 * (tc / ma + 1.0);
-        fx = vmin(vmax(s * double(width) - 0.5, zero), bc<T>(double(width - 1)));
-        fy = vmin(vmax(t * double(height) - 0.5, zero), bc<T>(double(height - 1)));
+        T s = Real(0.5) * (sc / ma + Real(1.0)), t = Real(0.5) * (tc / ma + Real(1.0));
+        fx = vmin(vmax(s * Real(width) - Real(0.5), zero), bc<T>(Real(width - 1)));
+        fy = vmin(vmax(t * Real(height) - Real(0.5), zero), bc<T>(Real(height - 1)));
         // (the clamps keep a NaN: std::max(NaN, 0) is NaN)
         Mask<T> ok = (ma > zero) & (fx == fx) & (fy == fy);
         fx = vsel(ok, fx, zero); fy = vsel(ok, fy, zero);
@@ -172,31 +172,31 @@ private:
     }
 
     Color cubemap(Vec3 d) const {
-        double face, fx, fy;
+        Real face, fx, fy;
         if (!cube_coords(d.x, d.y, d.z, face, fx, fy)) return {0, 0, 0};
         const int64_t x0 = int64_t(fx), y0 = int64_t(fy);  // fx, fy >= 0: the floors
         int64_t idx[4];
         cube_corners(int64_t(face), x0, y0, idx);
         Color t[4];
         texels_at(idx, t);
-        return bilerp(fx - double(x0), fy - double(y0), t);
+        return bilerp(fx - Real(x0), fy - Real(y0), t);
     }
 
     // The procedural sky along d, one channel per output: the horizon
     // colour blended towards the zenith by sqrt(d.y) above the horizon and
     // towards the ground by min(1, -8 d.y) below it (a short blend), plus the
     // sun's colour where the angle to sun_dir is within the disc (cos >=
-    // sun_cos). T is double or vreal: both blends are computed and selected;
+    // sun_cos). T is Real or vreal: both blends are computed and selected;
     // the square root takes max(d.y, 0), d.y itself where it is selected and
     // never a negative (NaN) in the other lanes.
     template <class T>
     void sky_rgb(T dx, T dy, T dz, T& r, T& g, T& b) const {
         const Mask<T> up = dy >= bc<T>(0);
-        const T a = vsel(up, vsqrt(vmax(dy, bc<T>(0))), vmin(bc<T>(1), -dy * 8.0));
+        const T a = vsel(up, vsqrt(vmax(dy, bc<T>(0))), vmin(bc<T>(1), -dy * Real(8.0)));
         const Mask<T> sun = dx * sun_dir.x + dy * sun_dir.y + dz * sun_dir.z >= bc<T>(sun_cos);
         T* out[3] = {&r, &g, &b};
         for (int ch = 0; ch < 3; ++ch) {
-            T c = (1.0 - a) * horizon[ch] + a * vsel(up, bc<T>(zenith[ch]), bc<T>(ground[ch]));
+            T c = (Real(1.0) - a) * horizon[ch] + a * vsel(up, bc<T>(zenith[ch]), bc<T>(ground[ch]));
             *out[ch] = vsel(sun, c + sun_color[ch], c);
         }
     }
@@ -209,11 +209,14 @@ private:
 
 #ifdef LENTIS_VECTOR_EXT
     static vmask lanes_int(vreal x) { return __builtin_convertvector(x, vmask); }  // integral x
-    // Channel ch of the texels at indices idx (one per lane), as doubles:
-    // one gather instruction with AVX-512 (exact: float to double).
+    // Channel ch of the texels at indices idx (one per lane), as Reals: one
+    // gather instruction with AVX-512.
     vreal texels_n(vmask idx, int ch) const {
 #if defined(__AVX512F__)
-        return (vreal)_mm512_cvtps_pd(_mm512_i64gather_ps((__m512i)idx, texels.data() + ch, 4));
+        if constexpr (kDouble)  // (exact: float to double)
+            return (vreal)_mm512_cvtps_pd(_mm512_i64gather_ps((__m512i)idx, texels.data() + ch, 4));
+        else
+            return (vreal)_mm512_i32gather_ps((__m512i)idx, texels.data() + ch, 4);
 #else
         vreal out;
         for (int l = 0; l < kLanes; ++l) out[l] = texels[idx[l] + ch];

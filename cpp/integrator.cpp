@@ -7,7 +7,7 @@ namespace lentis {
 namespace {
 
 struct Closed {
-    double size;
+    Real size;
     Medium m;
 };
 
@@ -16,18 +16,18 @@ struct Closed {
 // multiplies by its transmission, and Beer-Lambert attenuates every segment
 // by the medium it crosses (tracked on a copy of the shading point's medium
 // stack, up to the light), with no refraction of the shadow ray (no caustics).
-Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, double dist, const MediumStack& start,
+Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, Real dist, const MediumStack& start,
                            ThreadScratch& s) {
     Ray r{o, dir};
     if (scene.options.shadows != ShadowMode::Transmissive)
         return scene.occluded(r, dist, s) ? Color{0, 0, 0} : Color{1, 1, 1};
     MediumStack media = start;
     Color tr{1, 1, 1};
-    double remaining = dist;
+    Real remaining = dist;
     for (int guard = 0; guard < 256; ++guard) {
         Hit h;
         bool hit = scene.intersect(r, remaining, h, s);
-        double seg = hit ? h.t : remaining;
+        Real seg = hit ? h.t : remaining;
         if (media.absorbing()) tr *= vexp(-seg * media.sigma());
         if (!hit) return tr;
         const Material& m = scene.materials[scene.material_of(h)];
@@ -68,7 +68,7 @@ MediumStack media_at(const Scene& scene, Vec3 p) {
 }
 
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
-                    Vec3 d, double scale, double err, const MediumStack& media, ThreadScratch& scratch) {
+                    Vec3 d, Real scale, Real err, const MediumStack& media, ThreadScratch& scratch) {
     Color out{0, 0, 0};
     if (scene.lights.empty()) return out;
     Color albedo = mat.albedo(p);
@@ -76,21 +76,21 @@ Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, 
     Vec3 o = offset_ray_origin(p, ng_f, ng_f, scale, err);
     for (const PointLight& L : scene.lights) {
         Vec3 lv = L.position - p;
-        double dist2 = length_sq(lv);
+        Real dist2 = length_sq(lv);
         if (!(dist2 > 0)) continue;
-        double dist = std::sqrt(dist2);
+        Real dist = std::sqrt(dist2);
         Vec3 l = lv / dist;
-        double cos_s = dot(ns_f, l);
+        Real cos_s = dot(ns_f, l);
         if (cos_s <= 0 || dot(ng_f, l) <= 0) continue;
         Vec3 to_light = L.position - o;
-        double sdist = length(to_light);
+        Real sdist = length(to_light);
         Color tr = shadow_transmittance(scene, o, to_light / sdist, sdist, media, scratch);
         if (max_comp(tr) <= 0) continue;
-        double g = L.inverse_square ? 1.0 / dist2 : 1.0;
+        Real g = L.inverse_square ? Real(1.0) / dist2 : Real(1.0);
         Color c = (cos_s * g) * (albedo * L.power);
         if (has_spec) {
             Vec3 h = normalize(l - d);
-            double nh = std::max(0.0, dot(ns_f, h));
+            Real nh = std::max(Real(0.0), dot(ns_f, h));
             c += (std::pow(nh, mat.shininess) * g) * (mat.specular * L.power);
         }
         out += tr * c;
@@ -105,23 +105,23 @@ namespace {
 struct Scatter {
     PathEvent event;
     Ray next;
-    double n1 = 1, n2 = 1, fresnel = 0;
+    Real n1 = 1, n2 = 1, fresnel = 0;
 };
 
 // The page-4 roulette at hit h (material.hpp): follow the mirror with
 // probability P_r, refract with P_t, shade locally with the rest.
-Scatter scatter(const Material& mat, const Hit& h, const Ray& r, const SurfaceSide& side, int obj, double u,
+Scatter scatter(const Material& mat, const Hit& h, const Ray& r, const SurfaceSide& side, int obj, Real u,
                 MediumStack& media) {
     Scatter out{PathEvent::Shade, r};
-    double cos_t = 0;
+    Real cos_t = 0;
     if (mat.dielectric()) {
         interface_iors(media, mat, obj, side.entering, out.n1, out.n2);
-        double cos_i = std::min(1.0, std::max(0.0, -dot(r.d, side.ns_f)));
+        Real cos_i = std::min(Real(1.0), std::max(Real(0.0), -dot(r.d, side.ns_f)));
         out.fresnel = fresnel_dielectric(cos_i, out.n1, out.n2, &cos_t);
     } else {
         out.n1 = out.n2 = media.ior();
     }
-    const double pr = mat.p_reflect(out.fresnel), pt = mat.p_transmit(out.fresnel);
+    const Real pr = mat.p_reflect(out.fresnel), pt = mat.p_transmit(out.fresnel);
     if (u < pr) {
         out.next = reflected_ray(h, r.d, side);
         out.event = mat.dielectric() ? PathEvent::Reflect : PathEvent::Mirror;
@@ -152,7 +152,7 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
     }
     const Material& mat = scene.materials[scene.material_of(h)];
     const int obj = scene.object_of(h);
-    const double cos_g = dot(r.d, h.ng);
+    const Real cos_g = dot(r.d, h.ng);
     if (cos_g == 0) {
         // exactly tangent: the ray touches the surface without crossing
         // it; continue past the touching point unchanged
@@ -177,10 +177,10 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
     }
     r = sc.next;
     if (u.depth + 1 >= opt.rr_depth) {
-        double q = std::min(1.0, max_comp(beta));
+        Real q = std::min(Real(1.0), max_comp(beta));
         if (q < 1) {
             if (u.rr >= q) { log(vertex(PathEvent::Terminate, {0, 0, 0})); return false; }
-            beta *= 1.0 / q;
+            beta *= Real(1.0) / q;
         }
     }
     log(vertex(sc.event, beta));

@@ -29,7 +29,7 @@ namespace lentis {
 
 struct Medium {
     int object = -1;
-    double ior = 1.0;
+    Real ior = 1.0;
     Color sigma{0, 0, 0};
 };
 
@@ -48,7 +48,7 @@ public:
         return *this;
     }
 
-    double ior() const { return n_ > 0 ? s_[n_ - 1].ior : 1.0; }
+    Real ior() const { return n_ > 0 ? s_[n_ - 1].ior : Real(1.0); }
     // Beer-Lambert coefficient of the innermost medium, and whether it is non-zero
     bool absorbing() const { return n_ > 0 && s_[n_ - 1].absorbing; }
     Color sigma() const { const Slot& t = s_[n_ - 1]; return {t.sigma[0], t.sigma[1], t.sigma[2]}; }
@@ -58,11 +58,11 @@ public:
     }
     // index of refraction the ray is in once it has left `object`: the
     // innermost remaining medium (the object removed from the stack)
-    double ior_without(int object) const {
+    Real ior_without(int object) const {
         int i = find(object);
         if (i < 0) return ior();
         if (i < n_ - 1) return s_[n_ - 1].ior;   // not the innermost: no change
-        return i > 0 ? s_[i - 1].ior : 1.0;
+        return i > 0 ? s_[i - 1].ior : Real(1.0);
     }
     // Past kMax nested media the outermost is forgotten.
     void push(const Medium& x) {
@@ -80,8 +80,8 @@ public:
 private:
     struct Slot {  // trivial: an array of them is not zero-filled
         int object;
-        double ior;
-        double sigma[3];
+        Real ior;
+        Real sigma[3];
         bool absorbing;
     };
     Slot s_[kMax];
@@ -98,12 +98,12 @@ inline const char* event_name(PathEvent e) {
 // One vertex of a traced path, for lt.trace_path (debugging and optics tests).
 struct PathVertex {
     Vec3 origin, direction;  // the ray that reached this vertex
-    double t = kInf;         // distance to the hit (inf: escaped)
+    Real t = kInf;         // distance to the hit (inf: escaped)
     Vec3 p, n;               // hit point, face-forwarded shading normal
     int object = -1;
     PathEvent event = PathEvent::Escape;
-    double n1 = 1, n2 = 1;   // indices of refraction on the incoming and far side
-    double fresnel = 0;
+    Real n1 = 1, n2 = 1;   // indices of refraction on the incoming and far side
+    Real fresnel = 0;
     Color throughput;        // after this vertex
 };
 
@@ -128,7 +128,7 @@ inline SurfaceSide surface_side(const Hit& h, Vec3 d, const Material& mat) {
 // is in, n2 the one it is in after crossing (for overlapping volumes,
 // leaving an object that is not the innermost medium changes nothing).
 inline void interface_iors(const MediumStack& media, const Material& mat, int obj, bool entering,
-                           double& n1, double& n2) {
+                           Real& n1, Real& n2) {
     const bool listed = media.find(obj) >= 0;
     n1 = (entering || listed) ? media.ior() : mat.ior;
     n2 = entering ? mat.ior : (listed ? media.ior_without(obj) : media.ior());
@@ -142,12 +142,12 @@ inline Ray reflected_ray(const Hit& h, Vec3 d, const SurfaceSide& side) {
     if (dot(dir, side.ng_f) <= 0) dir = reflect(d, side.ng_f);
     return {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
 }
-inline Ray refracted_ray(const Hit& h, Vec3 d, const SurfaceSide& side, double n1, double n2, double cos_t) {
-    const double eta = n1 / n2;
+inline Ray refracted_ray(const Hit& h, Vec3 d, const SurfaceSide& side, Real n1, Real n2, Real cos_t) {
+    const Real eta = n1 / n2;
     Vec3 dir = refract(d, side.ns_f, eta, cos_t);
     if (dot(dir, side.ng_f) >= 0) {
-        double ct;
-        fresnel_dielectric(std::max(0.0, -dot(d, side.ng_f)), n1, n2, &ct);
+        Real ct;
+        fresnel_dielectric(std::max(Real(0.0), -dot(d, side.ng_f)), n1, n2, &ct);
         dir = refract(d, side.ng_f, eta, ct);
     }
     return {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
@@ -168,7 +168,7 @@ struct PathState {
 // and its depth (vertices before it).
 struct VertexSamples {
     int depth;
-    double branch, rr;
+    Real branch, rr;
 };
 
 // One vertex of a path given the closest-hit query's answer (h is read only
@@ -186,6 +186,6 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
 // Local shading at a hit: Lambert + Blinn-Phong from every unshadowed light.
 // `media` are the media at the shading point (for transmissive shadows).
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
-                    Vec3 d, double scale, double err, const MediumStack& media, ThreadScratch& scratch);
+                    Vec3 d, Real scale, Real err, const MediumStack& media, ThreadScratch& scratch);
 
 }  // namespace lentis

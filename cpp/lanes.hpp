@@ -44,13 +44,13 @@ inline VecN normalize(const VecN& a) {
 inline VecN renormalize(const VecN& a) {
     const vreal l2 = dot(a, a);
     const vreal e = l2 - 1.0;
-    return select(fabs_n(e) < 1e-8, (1.5 - 0.5 * l2) * a, normalize(a));
+    return select(fabs_n(e) < kRenormalizeTol, (Real(1.5) - Real(0.5) * l2) * a, normalize(a));
 }
 
 // offset_ray_origin(p, ng, w, scale) (err = 0: spheres and planes)
 inline VecN offset_ray_origin(const VecN& p, const VecN& ng, const VecN& w, vreal scale) {
     vreal eps = max_n(kOffsetRel * max_n(scale, max_abs(p)), splat_n(4 * 0.0));
-    eps = eps == 0.0 ? splat_n(std::numeric_limits<double>::min()) : eps;
+    eps = eps == 0.0 ? splat_n(std::numeric_limits<Real>::min()) : eps;
     return select(dot(w, ng) > 0.0, p + eps * ng, p - eps * ng);
 }
 

@@ -21,14 +21,14 @@ struct Material {
     Color diffuse{0, 0, 0};
     Color diffuse2{0, 0, 0};  // second colour of a procedural texture
     TextureKind texture = TextureKind::None;
-    double texture_scale = 1.0;  // noise frequency, 1 / scene units
-    double bump = 0.0;           // 0..1, tutorial-style noise bump
-    double bump_scale = 1.0;     // bump noise frequency, 1 / scene units
+    Real texture_scale = 1.0;  // noise frequency, 1 / scene units
+    Real bump = 0.0;           // 0..1, tutorial-style noise bump
+    Real bump_scale = 1.0;     // bump noise frequency, 1 / scene units
     Color specular{0, 0, 0};
-    double shininess = 1;
-    double reflection = 0;
-    double transmission = 0;
-    double ior = 0;              // 0: opaque
+    Real shininess = 1;
+    Real reflection = 0;
+    Real transmission = 0;
+    Real ior = 0;              // 0: opaque
     Color absorption{0, 0, 0};   // Beer-Lambert sigma_a, 1 / scene units (dielectrics)
     TextureFrame texture_frame;  // where texture and bump noise are evaluated
 
@@ -36,8 +36,8 @@ struct Material {
 
     // Probabilities of the mirror and the refracted branch at a hit whose
     // Fresnel reflectance is F (unused for opaque materials).
-    double p_reflect(double F) const { return dielectric() ? reflection * F : reflection; }
-    double p_transmit(double F) const { return dielectric() ? transmission * (1 - F) : 0.0; }
+    Real p_reflect(Real F) const { return dielectric() ? reflection * F : reflection; }
+    Real p_transmit(Real F) const { return dielectric() ? transmission * (1 - F) : Real(0.0); }
 
     // The tutorial's blend w d1 + (1 - w) d2 with its unclamped turbulence
     // weight (w up to 2.83). Where that extrapolation turns a channel
@@ -45,9 +45,9 @@ struct Material {
     // guard kept, since a negative albedo would emit negative light.
     Color albedo(Vec3 p) const {
         if (texture == TextureKind::None) return diffuse;
-        double w = texture_weight(texture, texture_frame.to_texture(p), texture_scale);
+        Real w = texture_weight(texture, texture_frame.to_texture(p), texture_scale);
         Color c = w * diffuse + (1 - w) * diffuse2;
-        return {std::max(0.0, c.x), std::max(0.0, c.y), std::max(0.0, c.z)};
+        return {std::max(Real(0.0), c.x), std::max(Real(0.0), c.y), std::max(Real(0.0), c.z)};
     }
 };
 
@@ -55,21 +55,21 @@ struct Material {
 // n1 into medium n2 at incidence cosine cos_i in [0, 1] (exact, both
 // polarisations averaged). Returns 1 past the critical angle. At n1 == n2 the
 // result is exactly 0 (cos_t == cos_i), with no special case.
-inline double fresnel_dielectric(double cos_i, double n1, double n2, double* cos_t_out = nullptr) {
-    cos_i = std::min(1.0, std::max(0.0, cos_i));
-    double eta = n1 / n2;
+inline Real fresnel_dielectric(Real cos_i, Real n1, Real n2, Real* cos_t_out = nullptr) {
+    cos_i = std::min(Real(1.0), std::max(Real(0.0), cos_i));
+    Real eta = n1 / n2;
     // cos_t^2 = 1 - eta^2 sin_i^2 written as (1 - eta^2) + eta^2 cos_i^2: exact
     // (= cos_i^2) at eta = 1, so index-matched interfaces never report TIR,
     // even at grazing incidence
-    double cos2_t = (1 - eta * eta) + eta * eta * cos_i * cos_i;
+    Real cos2_t = (1 - eta * eta) + eta * eta * cos_i * cos_i;
     if (cos2_t < 0 || (cos2_t == 0 && eta != 1)) { if (cos_t_out) *cos_t_out = 0; return 1.0; }
-    double cos_t = std::sqrt(cos2_t);
+    Real cos_t = std::sqrt(cos2_t);
     if (cos_t_out) *cos_t_out = cos_t;
     if (eta == 1) return 0.0;
     if (!(eta * cos_i + cos_t > 0)) return 1.0;  // cos_i = cos_t = 0: grazing limit
-    double rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
-    double rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-    return 0.5 * (rs * rs + rp * rp);
+    Real rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    Real rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    return Real(0.5) * (rs * rs + rp * rp);
 }
 
 // Mirror direction of unit d about unit n.
@@ -77,8 +77,8 @@ inline Vec3 reflect(Vec3 d, Vec3 n) { return d - (2 * dot(d, n)) * n; }
 
 // Snell refraction of unit d through unit normal n facing the incoming side
 // (dot(d, n) < 0), eta = n1 / n2, given cos_t from fresnel_dielectric.
-inline Vec3 refract(Vec3 d, Vec3 n, double eta, double cos_t) {
-    double cos_i = -dot(d, n);
+inline Vec3 refract(Vec3 d, Vec3 n, Real eta, Real cos_t) {
+    Real cos_i = -dot(d, n);
     // unit in exact arithmetic (Snell), so only rounding is left to remove
     return renormalize(eta * d + (eta * cos_i - cos_t) * n);
 }

@@ -1,11 +1,12 @@
 // math.hpp - vectors, rays and robust ray offsets.
 //
-// Geometry is computed in double. lentis promises the same image for a scene
-// scaled by 1e-4 or 1e5 and stable hits at grazing angles; in a scalar kernel
-// double costs little over float and keeps the quadratic solves (sphere, blob
-// shells) and the self-intersection offsets well conditioned at any scale.
-// Colours and sample weights are double too: they are summed per pixel over
-// thousands of samples before being written to float32.
+// Geometry is computed in Real (real.hpp): double in the reference modules,
+// float in the fast ones. lentis promises the same image for a scene scaled
+// by 1e-4 or 1e5 and stable hits at grazing angles in both: the quadratic
+// solves (sphere, blob shells) are written to stay well conditioned at any
+// scale, and the self-intersection offsets below scale with the scene and
+// with Real's rounding. Colours and sample weights are Real along a path; a
+// pixel sums its samples in double before the image is written to float32.
 #pragma once
 
 #include <algorithm>
@@ -29,60 +30,63 @@
 
 namespace lentis {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr Real kPi = 3.14159265358979323846;
+constexpr Real kInf = std::numeric_limits<Real>::infinity();
 
 struct Vec3 {
-    double x = 0, y = 0, z = 0;
+    Real x = 0, y = 0, z = 0;
     Vec3() = default;
-    constexpr Vec3(double x_, double y_, double z_) : x(x_), y(y_), z(z_) {}
-    double operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
-    double& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
+    constexpr Vec3(Real x_, Real y_, Real z_) : x(x_), y(y_), z(z_) {}
+    Real operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
+    Real& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
 };
 
 inline Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 inline Vec3 operator-(Vec3 a, Vec3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 inline Vec3 operator-(Vec3 a) { return {-a.x, -a.y, -a.z}; }
-inline Vec3 operator*(double s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
-inline Vec3 operator*(Vec3 a, double s) { return {s * a.x, s * a.y, s * a.z}; }
+inline Vec3 operator*(Real s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
+inline Vec3 operator*(Vec3 a, Real s) { return {s * a.x, s * a.y, s * a.z}; }
 inline Vec3 operator*(Vec3 a, Vec3 b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
-inline Vec3 operator/(Vec3 a, double s) { return {a.x / s, a.y / s, a.z / s}; }
+inline Vec3 operator/(Vec3 a, Real s) { return {a.x / s, a.y / s, a.z / s}; }
 inline Vec3& operator+=(Vec3& a, Vec3 b) { a.x += b.x; a.y += b.y; a.z += b.z; return a; }
 inline Vec3& operator*=(Vec3& a, Vec3 b) { a.x *= b.x; a.y *= b.y; a.z *= b.z; return a; }
-inline Vec3& operator*=(Vec3& a, double s) { a.x *= s; a.y *= s; a.z *= s; return a; }
-inline double dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline Vec3& operator*=(Vec3& a, Real s) { a.x *= s; a.y *= s; a.z *= s; return a; }
+inline Real dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline Vec3 cross(Vec3 a, Vec3 b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-inline double length_sq(Vec3 a) { return dot(a, a); }
-inline double length(Vec3 a) { return std::sqrt(dot(a, a)); }
+inline Real length_sq(Vec3 a) { return dot(a, a); }
+inline Real length(Vec3 a) { return std::sqrt(dot(a, a)); }
 // Returns a unit vector, or the zero vector for a zero (or non-finite) input.
 // (One division and three products: within an ulp of dividing each component.)
 inline Vec3 normalize(Vec3 a) {
-    double l = length(a);
-    return (l > 0 && std::isfinite(l)) ? (1.0 / l) * a : Vec3{};
+    Real l = length(a);
+    return (l > 0 && std::isfinite(l)) ? (Real(1.0) / l) * a : Vec3{};
 }
 // floor(x) by integer truncation below 2^52 (without SSE4.1, std::floor is a
 // libm call); larger and non-finite x go through std::floor.
-inline double fast_floor(double x) {
-    if (std::fabs(x) < 0x1p52) {
-        double t = double(int64_t(x));
+inline Real fast_floor(Real x) {
+    if (std::fabs(x) < Real(0x1p52)) {
+        Real t = Real(int64_t(x));
         return t > x ? t - 1 : t;
     }
     return std::floor(x);
 }
 
 // A vector that is unit up to rounding or a small relative error e (|a|^2 =
-// 1 + e, |e| < 1e-8), made unit by one Newton step for 1/sqrt (the result's
-// length is 1 + O(e^2), below an ulp): no square root or division on the
-// path's critical chain. Anything farther from unit is normalised exactly.
+// 1 + e, |e| < kRenormalizeTol), made unit by one Newton step for 1/sqrt (the
+// result's length is 1 + O(e^2), below an ulp): no square root or division
+// on the path's critical chain. Anything farther from unit is normalised
+// exactly. The bound is below sqrt(u) so that e^2 stays under the unit
+// roundoff: 1e-8 in double (sqrt(u) = 1.1e-8), 2^-13 in float (2.4e-4).
+constexpr Real kRenormalizeTol = kDouble ? Real(1e-8) : Real(0x1p-13);
 inline Vec3 renormalize(Vec3 a) {
-    double l2 = length_sq(a);
-    double e = l2 - 1;
-    return std::fabs(e) < 1e-8 ? (1.5 - 0.5 * l2) * a : normalize(a);
+    Real l2 = length_sq(a);
+    Real e = l2 - 1;
+    return std::fabs(e) < kRenormalizeTol ? (Real(1.5) - Real(0.5) * l2) * a : normalize(a);
 }
-inline double max_abs(Vec3 a) { return std::max({std::fabs(a.x), std::fabs(a.y), std::fabs(a.z)}); }
-inline double max_comp(Vec3 a) { return std::max({a.x, a.y, a.z}); }
+inline Real max_abs(Vec3 a) { return std::max({std::fabs(a.x), std::fabs(a.y), std::fabs(a.z)}); }
+inline Real max_comp(Vec3 a) { return std::max({a.x, a.y, a.z}); }
 inline bool is_finite(Vec3 a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); }
 inline Vec3 vexp(Vec3 a) { return {std::exp(a.x), std::exp(a.y), std::exp(a.z)}; }
 
@@ -90,33 +94,33 @@ using Color = Vec3;
 
 // sin and cos of |x| <= pi/4 by their Taylor series to x^15 and x^16, whose
 // remainders are below 5e-17 there: as accurate as libm, without its range
-// reduction and call (the lens sample needs both for every ray). T is double
+// reduction and call (the lens sample needs both for every ray). T is Real
 // or vreal (simd.hpp).
 template <class T>
 inline void sincos_quarter(T x, T& s, T& c) {
     T x2 = x * x;
-    s = x * (1.0 + x2 * (-1.0 / 6 + x2 * (1.0 / 120 + x2 * (-1.0 / 5040 + x2 * (1.0 / 362880 +
-        x2 * (-1.0 / 39916800 + x2 * (1.0 / 6227020800 + x2 * (-1.0 / 1307674368000))))))));
-    c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24 + x2 * (-1.0 / 720 + x2 * (1.0 / 40320 + x2 * (-1.0 / 3628800 +
-        x2 * (1.0 / 479001600 + x2 * (-1.0 / 87178291200 + x2 * (1.0 / 20922789888000))))))));
+    s = x * (Real(1.0) + x2 * (-Real(1.0) / 6 + x2 * (Real(1.0) / 120 + x2 * (-Real(1.0) / 5040 + x2 * (Real(1.0) / 362880 +
+        x2 * (-Real(1.0) / 39916800 + x2 * (Real(1.0) / 6227020800 + x2 * (-Real(1.0) / 1307674368000))))))));
+    c = Real(1.0) + x2 * (-Real(0.5) + x2 * (Real(1.0) / 24 + x2 * (-Real(1.0) / 720 + x2 * (Real(1.0) / 40320 + x2 * (-Real(1.0) / 3628800 +
+        x2 * (Real(1.0) / 479001600 + x2 * (-Real(1.0) / 87178291200 + x2 * (Real(1.0) / 20922789888000))))))));
 }
 
-// Lane-generic helpers: the same expressions in double and in vreal
+// Lane-generic helpers: the same expressions in Real and in vreal
 // (simd.hpp), so that a vector stage computes in each lane exactly what the
 // scalar code computes.
-template <class T> inline T bc(double x);
-template <> inline double bc<double>(double x) { return x; }
-inline double vsel(bool m, double a, double b) { return m ? a : b; }
-inline double vfabs(double x) { return std::fabs(x); }
-inline double vsqrt(double x) { return std::sqrt(x); }
-inline double vmax(double a, double b) { return std::max(a, b); }
-inline double vmin(double a, double b) { return std::min(a, b); }
-inline double vcopysign(double x, double y) { return std::copysign(x, y); }
-inline bool vsignbit(double x) { return std::signbit(x); }
-inline bool visnan(double x) { return std::isnan(x); }
-inline bool visfinite(double x) { return std::isfinite(x); }
+template <class T> inline T bc(Real x);
+template <> inline Real bc<Real>(Real x) { return x; }
+inline Real vsel(bool m, Real a, Real b) { return m ? a : b; }
+inline Real vfabs(Real x) { return std::fabs(x); }
+inline Real vsqrt(Real x) { return std::sqrt(x); }
+inline Real vmax(Real a, Real b) { return std::max(a, b); }
+inline Real vmin(Real a, Real b) { return std::min(a, b); }
+inline Real vcopysign(Real x, Real y) { return std::copysign(x, y); }
+inline bool vsignbit(Real x) { return std::signbit(x); }
+inline bool visnan(Real x) { return std::isnan(x); }
+inline bool visfinite(Real x) { return std::isfinite(x); }
 #ifdef LENTIS_VECTOR_EXT
-template <> inline vreal bc<vreal>(double x) { return splat_n(x); }
+template <> inline vreal bc<vreal>(Real x) { return splat_n(x); }
 inline vreal vsel(vmask m, vreal a, vreal b) { return m ? a : b; }
 inline vreal vfabs(vreal x) { return fabs_n(x); }
 inline vreal vsqrt(vreal x) { return sqrt_n(x); }
@@ -133,7 +137,7 @@ template <class T>
 inline void normalize3(T& x, T& y, T& z) {
     T l = vsqrt(x * x + y * y + z * z);
     auto ok = (l > bc<T>(0)) & visfinite(l);
-    T inv = 1.0 / l;
+    T inv = Real(1.0) / l;
     x = vsel(ok, inv * x, bc<T>(0)); y = vsel(ok, inv * y, bc<T>(0)); z = vsel(ok, inv * z, bc<T>(0));
 }
 
@@ -143,7 +147,7 @@ inline void normalize3(T& x, T& y, T& z) {
 // iteratively reweighted least squares; max error 2.2e-11 over [0, 1]).
 // Exact at the axes (atan(0) = 0). Same signs as std::atan2, including
 // atan2(+-0, x < 0) = +-pi; NaN in, NaN out. For finite arguments; T is
-// double or vreal (lane by lane the same values).
+// Real or vreal (lane by lane the same values).
 template <class T>
 inline T fast_atan2(T y, T x) {
     T ax = vfabs(x), ay = vfabs(y);
@@ -151,15 +155,15 @@ inline T fast_atan2(T y, T x) {
     T a = vsel(mx > bc<T>(0), mn / mx, bc<T>(0));
     T s = a * a, s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
     // Estrin's scheme, for instruction-level parallelism
-    T p01 = 0.9999999994271076 + -0.33333327022293785 * s;
-    T p23 = 0.19999793165829977 + -0.14282547613269969 * s;
-    T p45 = 0.11083648964910041 + -0.089410368819020231 * s;
-    T p67 = 0.071428778230106196 + -0.052511398989455824 * s;
-    T p89 = 0.032229227149516967 + -0.014718980360368443 * s;
-    T pab = 0.004292787542162578 + -0.00058755575646245867 * s;
+    T p01 = Real(0.9999999994271076) + -Real(0.33333327022293785) * s;
+    T p23 = Real(0.19999793165829977) + -Real(0.14282547613269969) * s;
+    T p45 = Real(0.11083648964910041) + -Real(0.089410368819020231) * s;
+    T p67 = Real(0.071428778230106196) + -Real(0.052511398989455824) * s;
+    T p89 = Real(0.032229227149516967) + -Real(0.014718980360368443) * s;
+    T pab = Real(0.004292787542162578) + -Real(0.00058755575646245867) * s;
     T q0 = p01 + p23 * s2, q1 = p45 + p67 * s2, q2 = p89 + pab * s2;
     T r = a * ((q0 + q1 * s4) + q2 * s8);
-    r = vsel(ay > ax, 0.5 * kPi - r, r);
+    r = vsel(ay > ax, Real(0.5) * kPi - r, r);
     r = vsel(vsignbit(x), kPi - r, r);
     return vsel(visnan(x) | visnan(y), x + y, vcopysign(r, y));
 }
@@ -167,34 +171,42 @@ inline T fast_atan2(T y, T x) {
 struct Ray {
     Vec3 o;  // origin
     Vec3 d;  // unit direction
-    Vec3 at(double t) const { return o + t * d; }
+    Vec3 at(Real t) const { return o + t * d; }
 };
 
 // Relative size of the offset that moves a spawned ray off the surface it
-// starts on. Hit points are computed (and, for spheres, re-projected) in
-// double, with absolute error a few ulps of the largest coordinate involved;
-// 2^-32 of that magnitude is ~1e6 ulps of margin yet far below any feature a
-// scene can resolve, and it scales with the scene, so the same scene at 1e-4
-// or 1e5 offsets by the same fraction of its size.
-constexpr double kOffsetRel = 2.3283064365386963e-10;  // 2^-32
+// starts on. Hit points are computed (and, for spheres and planes,
+// re-projected) in Real, with absolute error a few ulps of the largest
+// coordinate involved: the re-projected point c + r n is within gamma(5)
+// of max(|c|, r) (pbrt-v4's bound for the same step), and the next ray's
+// first operation (o - c) adds one rounding. The offset is that bound times
+// a margin, relative, so that it scales with the scene and the same scene at
+// 1e-4 or 1e5 offsets by the same fraction of its size:
+//   * double: 2^-32, about 2^20 ulps (the reference's historical margin, far
+//     below any feature a scene resolves);
+//   * float: 2^-18, 32 ulps, six times gamma(5): small against features of
+//     2^-10 of the scene's magnitude (256 offsets), the smallest that
+//     precision="auto" gives to float (python/lentis/precision.py).
+constexpr Real kOffsetRel = kDouble ? Real(0x1p-32) : Real(0x1p-18);
+static_assert(kOffsetRel > 6 * gamma_bound(5), "the offset must cover the re-projected hit's error");
 
 // Offsets p along the geometric normal ng to the side that direction w leaves
 // to. `scale` is the magnitude that bounds the hit point's rounding error
 // (max |coordinate| of the point and of the primitive it lies on); `err` is
 // an absolute error bound of the hit point beyond rounding (the distance
 // tolerance of an iteratively found surface), offset past fourfold.
-inline Vec3 offset_ray_origin(Vec3 p, Vec3 ng, Vec3 w, double scale, double err = 0) {
-    double eps = std::max(kOffsetRel * std::max(scale, max_abs(p)), 4 * err);
-    if (eps == 0) eps = std::numeric_limits<double>::min();
+inline Vec3 offset_ray_origin(Vec3 p, Vec3 ng, Vec3 w, Real scale, Real err = 0) {
+    Real eps = std::max(kOffsetRel * std::max(scale, max_abs(p)), 4 * err);
+    if (eps == 0) eps = std::numeric_limits<Real>::min();
     return dot(w, ng) > 0 ? p + eps * ng : p - eps * ng;
 }
 
 // An orthonormal basis around a unit vector n (Duff et al. 2017).
 inline void onb(Vec3 n, Vec3& t, Vec3& b) {
-    double s = std::copysign(1.0, n.z);
-    double a = -1.0 / (s + n.z);
-    double c = n.x * n.y * a;
-    t = {1.0 + s * n.x * n.x * a, s * c, -s * n.x};
+    Real s = std::copysign(Real(1), n.z);
+    Real a = Real(-1) / (s + n.z);
+    Real c = n.x * n.y * a;
+    t = {Real(1) + s * n.x * n.x * a, s * c, -s * n.x};
     b = {c, s + n.y * n.y * a, -n.y};
 }
 

@@ -87,7 +87,7 @@ vreal sphere_distance(const Sphere& s, const LaneRays& r, vreal tmax) {
     vreal ocx = r.ox - s.center.x, ocy = r.oy - s.center.y, ocz = r.oz - s.center.z;
     vreal b = ocx * r.dx + ocy * r.dy + ocz * r.dz;
     vreal px = ocx - b * r.dx, py = ocy - b * r.dy, pz = ocz - b * r.dz;
-    const double rr = s.radius * s.radius;
+    const Real rr = s.radius * s.radius;
     vreal disc = rr - (px * px + py * py + pz * pz);
     vreal c = (ocx * ocx + ocy * ocy + ocz * ocz) - rr;
     vreal q = -b - copysign_n(sqrt_n(disc), b);
@@ -121,12 +121,12 @@ vreal lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, vreal tmax
 void closest_hits(const Scene& scene, const LaneRays& r, vreal& best, vmask& found) {
     best = splat_n(kInf);
     found = vmask{} - 1;
-    long long order = 0;
+    int order = 0;
     auto test = [&](PrimRef p) {
         const vreal t = lane_distance(scene, p, r, best);
         const vmask nearer = t < best;
         best = nearer ? t : best;
-        found = nearer ? vmask{} + order : found;
+        found = nearer ? vmask{} + int(order) : found;
         ++order;
     };
     for (PrimRef p : scene.bounded) test(p);
@@ -143,7 +143,7 @@ LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sa
     vreal fx = sampler.get(), fy = sampler.get(), lu = {}, lv = {};
     if (lens) { lu = sampler.get(); lv = sampler.get(); }
     else sampler.skip(2);
-    const vreal px = double(x) + fx, py = double(y) + fy;
+    const vreal px = Real(x) + fx, py = Real(y) + fy;
     LaneRays r;
     if (cam.projection == Projection::Orthographic || cam.blades >= 3) {
         for (int l = 0; l < kLanes; ++l) r.set(l, cam.generate(px[l], py[l], lu[l], lv[l]));
@@ -221,7 +221,7 @@ LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, cons
                     int l, LaneHits& s) {
     if (h.kind == ShapeKind::Blob || st.media.absorbing()) return LaneVertex::General;
     const Material& m = scene.materials[scene.material_of(h)];
-    const double cos_g = dot(d, h.ng);
+    const Real cos_g = dot(d, h.ng);
     if (m.bump > 0 || cos_g == 0) return LaneVertex::General;
     const bool specular = m.dielectric() || m.reflection > 0;
     if (!specular && !shade_in_lanes) return LaneVertex::General;
@@ -237,7 +237,7 @@ LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, cons
     s.transmission[l] = m.transmission;
     if (m.dielectric()) {
         s.dielectric[l] = -1;
-        double n1, n2;
+        Real n1, n2;
         interface_iors(st.media, m, obj, s.entering[l], n1, n2);
         s.n1[l] = n1; s.n2[l] = n2;
     }

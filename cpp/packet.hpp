@@ -2,7 +2,8 @@
 //
 // The first stage of the batched kernel: the paths of a pixel's consecutive
 // samples share every stage of a vertex, so the stages whose arithmetic is
-// the same for every lane run in vector lanes (simd.hpp: eight doubles, as
+// the same for every lane run in vector lanes (simd.hpp: kLanes = eight
+// doubles or sixteen floats, as
 // wide as the instruction set allows):
 //   * the camera rays (pinhole, round thin lens) and every sample dimension
 //     (the Sobol sampler's group key is the pixel's: one per packet);

@@ -6,7 +6,8 @@ long long intersect_rays(const Scene& scene, const double* o, const double* d, s
                          int32_t* object) {
     ThreadScratch scratch;
     for (size_t i = 0; i < n; ++i) {
-        Ray r{{o[3 * i], o[3 * i + 1], o[3 * i + 2]}, normalize(Vec3{d[3 * i], d[3 * i + 1], d[3 * i + 2]})};
+        auto at = [](const double* a) { return Vec3{Real(a[0]), Real(a[1]), Real(a[2])}; };
+        Ray r{at(o + 3 * i), normalize(at(d + 3 * i))};
         Hit h;
         bool hit = length_sq(r.d) > 0 && scene.intersect(r, kInf, h, scratch);
         t[i] = hit ? h.t : kInf;
@@ -15,13 +16,13 @@ long long intersect_rays(const Scene& scene, const double* o, const double* d, s
     return scratch.blob.unresolved;
 }
 
-Color trace_camera_path(const Scene& scene, double px, double py, uint64_t seed, uint32_t sample,
+Color trace_camera_path(const Scene& scene, Real px, Real py, uint64_t seed, uint32_t sample,
                         std::vector<PathVertex>& record) {
     const Camera& c = scene.camera;
     const uint64_t pixel = uint64_t(py) * uint64_t(c.width) + uint64_t(px);
     Sampler sampler(scene.options.sampler, seed, pixel, sample);
     sampler.skip(2);  // the film jitter: the film point is given
-    double lu = sampler.get(), lv = sampler.get();
+    Real lu = sampler.get(), lv = sampler.get();
     Ray r = c.generate(px, py, lu, lv);
     ThreadScratch scratch;
     return trace(scene, r, sampler, scratch, media_at(scene, c.position), &record);

@@ -21,7 +21,7 @@ long long intersect_rays(const Scene& scene, const double* o, const double* d, s
 // The camera path through film point (px, py) for (seed, sample): the same
 // sample dimensions as a render (film jitter skipped, lens 2-3), its
 // radiance, and its vertices appended to `record`.
-Color trace_camera_path(const Scene& scene, double px, double py, uint64_t seed, uint32_t sample,
+Color trace_camera_path(const Scene& scene, Real px, Real py, uint64_t seed, uint32_t sample,
                         std::vector<PathVertex>& record);
 
 }  // namespace lentis

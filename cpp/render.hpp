@@ -38,7 +38,7 @@ constexpr int kTile = 8;
 // path's dimensions do not depend on the lens). Every pass uses this one
 // sequence, so their samples are the same.
 inline Ray camera_ray(const Camera& cam, bool lens, int x, int y, Sampler& sampler, bool jitter = true) {
-    double fx = sampler.get(), fy = sampler.get(), lu = 0, lv = 0;
+    Real fx = sampler.get(), fy = sampler.get(), lu = 0, lv = 0;
     if (lens) { lu = sampler.get(); lv = sampler.get(); }
     else sampler.skip(2);
     if (!jitter) fx = fy = 0.5;
@@ -94,7 +94,7 @@ public:
     // whether the pass traces packets of samples (packet.hpp) or one path at a time
     bool packets() const { return packets_; }
     // a pixel's samples are traced this many at a time (a packet's lanes)
-    static constexpr int kBatch = 8;
+    static constexpr int kBatch = kLanes;
 
 private:
     void work(ThreadScratch& scratch) override;

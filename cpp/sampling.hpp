@@ -29,9 +29,13 @@ inline uint64_t hash4(uint64_t a, uint64_t b, uint64_t c, uint64_t d) {
     return mix64(h ^ (d + 0xd6e8feb86659fd93ULL));
 }
 
-// Uniform double in [0, 1) from the top 53 bits.
-inline double to_unit(uint64_t h) { return double(h >> 11) * 0x1.0p-53; }
-inline double to_unit32(uint32_t h) { return double(h) * 0x1.0p-32; }
+// Uniform Real in [0, 1) from the top bits that the precision holds exactly
+// (53 in double, 24 in float: a wider integer would round up to 1).
+inline Real to_unit(uint64_t h) { return Real(h >> (64 - kMantissa)) * Real(0x1.0p-1 / (uint64_t(1) << (kMantissa - 1))); }
+inline Real to_unit32(uint32_t h) {
+    if constexpr (kMantissa >= 32) return Real(h) * Real(0x1.0p-32);
+    else return Real(h >> (32 - kMantissa)) * Real(0x1.0p-1 / (uint32_t(1) << (kMantissa - 1)));
+}
 
 // Bit reversal: a byte swap, then the bits within each byte (three steps).
 inline uint32_t reverse_bits(uint32_t x) {
@@ -162,8 +166,8 @@ private:
 };
 
 // Component comp (0-3) of a Sobol group's point for the sample whose index
-// the group's key has shuffled: in [0, 1) (32 bits fit in a double exactly).
-inline double sobol_value(uint32_t shuffled, uint32_t comp, const SobolGroupKey& key) {
+// the group's key has shuffled: in [0, 1) (to_unit32: its top bits that a Real holds).
+inline Real sobol_value(uint32_t shuffled, uint32_t comp, const SobolGroupKey& key) {
     return to_unit32(reverse_bits(owen_hash_reversed(sobol_reversed(shuffled, int(comp)), key.scramble[comp])));
 }
 
@@ -181,7 +185,7 @@ public:
     Sampler(SamplerKind kind, uint64_t seed, uint64_t pixel, uint32_t index, PixelKeys* keys = nullptr)
         : kind_(kind), seed_(seed), pixel_(pixel), index_(index), keys_(keys) {}
 
-    inline __attribute__((always_inline)) double get() {
+    inline __attribute__((always_inline)) Real get() {
         uint32_t dim = dim_++;
         if (kind_ == SamplerKind::Random) return to_unit(hash4(seed_, pixel_, index_, dim));
         uint32_t group = dim >> 2, comp = dim & 3;
@@ -211,10 +215,10 @@ private:
 };
 
 // Uniform point on the unit disk, concentric map (Shirley and Chiu). T is
-// double or vreal (simd.hpp): lane by lane the same values.
+// Real or vreal (simd.hpp): lane by lane the same values.
 template <class T>
 inline void sample_disk(T u0, T u1, T& x, T& y) {
-    T a = 2.0 * u0 - 1.0, b = 2.0 * u1 - 1.0;
+    T a = Real(2.0) * u0 - Real(1.0), b = Real(2.0) * u1 - Real(1.0);
     // angle phi = (pi/4)(b/a), or pi/2 - (pi/4)(a/b) with cos and sin swapped
     auto wide = vfabs(a) > vfabs(b);
     T s, c;
@@ -226,14 +230,14 @@ inline void sample_disk(T u0, T u1, T& x, T& y) {
 
 // Uniform point in the regular polygon with `blades` vertices on the unit
 // circle, the first at angle `rotation` (radians) from the +right axis.
-inline void sample_polygon(double u0, double u1, int blades, double rotation, double& x, double& y) {
-    double fk = u0 * blades;
+inline void sample_polygon(Real u0, Real u1, int blades, Real rotation, Real& x, Real& y) {
+    Real fk = u0 * blades;
     int k = std::min(int(fk), blades - 1);
-    double v = fk - k;  // remapped to [0, 1)
-    double a0 = rotation + 2 * kPi * k / blades, a1 = rotation + 2 * kPi * (k + 1) / blades;
+    Real v = fk - k;  // remapped to [0, 1)
+    Real a0 = rotation + 2 * kPi * k / blades, a1 = rotation + 2 * kPi * (k + 1) / blades;
     // uniform in the triangle (0, p0, p1)
-    double su = std::sqrt(v);
-    double b0 = su * (1 - u1), b1 = su * u1;
+    Real su = std::sqrt(v);
+    Real b0 = su * (1 - u1), b1 = su * u1;
     x = b0 * std::cos(a0) + b1 * std::cos(a1);
     y = b0 * std::sin(a0) + b1 * std::sin(a1);
 }

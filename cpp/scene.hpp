@@ -85,11 +85,11 @@ struct Scene {
         bounded.clear();
         unbounded.clear();
         std::vector<Vec3> c;
-        std::vector<double> r;
+        std::vector<Real> r;
         shapes.each([&](ShapeKind kind, const auto& list) {
             for (int i = 0; i < int(list.size()); ++i) {
                 Vec3 bc;
-                double br;
+                Real br;
                 if (list[i].bounding_sphere(bc, br)) {
                     bounded.push_back({kind, i});
                     c.push_back(bc);
@@ -99,19 +99,19 @@ struct Scene {
                 }
             }
         });
-        bvh.build(c, r, std::vector<double>(c.size(), 0.0));
+        bvh.build(c, r, std::vector<Real>(c.size(), 0.0));
     }
 
-    double distance(PrimRef p, const Ray& r, double tmax, ThreadScratch& s) const {
+    Real distance(PrimRef p, const Ray& r, Real tmax, ThreadScratch& s) const {
         return shapes.visit(p, [&](const auto& shape) { return shape.intersect(r, 0.0, tmax, s); });
     }
 
     // Closest hit with t in (0, tmax); false when nothing is hit.
-    bool intersect(const Ray& r, double tmax, Hit& h, ThreadScratch& s) const {
-        double best = tmax;
+    bool intersect(const Ray& r, Real tmax, Hit& h, ThreadScratch& s) const {
+        Real best = tmax;
         PrimRef found{ShapeKind::Sphere, -1};
         auto test = [&](PrimRef p) {
-            double t = distance(p, r, best, s);
+            Real t = distance(p, r, best, s);
             if (t < best) { best = t; found = p; }
         };
         for_bounded(r, &best, [&](int i) { test(bounded[i]); });
@@ -124,7 +124,7 @@ struct Scene {
     // The hit of r at t on primitive p, with its surface data: every field
     // set (the shapes leave err at 0 unless they are iterative), so a Hit can
     // be reused between queries.
-    void fill_hit(const Ray& r, double t, PrimRef p, Hit& h) const {
+    void fill_hit(const Ray& r, Real t, PrimRef p, Hit& h) const {
         h.t = t;
         h.kind = p.kind;
         h.prim = p.index;
@@ -135,11 +135,11 @@ struct Scene {
     // Whether anything lies on the ray within t in (0, tmax): the shadow
     // query of opaque shadows, which needs neither the closest hit nor its
     // surface data, so it stops at the first hit found.
-    bool occluded(const Ray& r, double tmax, ThreadScratch& s) const {
+    bool occluded(const Ray& r, Real tmax, ThreadScratch& s) const {
         for (PrimRef p : unbounded)
             if (distance(p, r, tmax, s) < tmax) return true;
         bool found = false;
-        double limit = tmax;  // -inf once something is found: then no object or node passes
+        Real limit = tmax;  // -inf once something is found: then no object or node passes
         for_bounded(r, &limit, [&](int i) {
             if (!found && distance(bounded[i], r, tmax, s) < tmax) {
                 found = true;
@@ -153,7 +153,7 @@ struct Scene {
     // (0, *tmax), reading *tmax afresh as f lowers it. A handful of objects
     // costs less tested in turn than through the tree.
     template <class F>
-    void for_bounded(const Ray& r, const double* tmax, F&& f) const {
+    void for_bounded(const Ray& r, const Real* tmax, F&& f) const {
         const int n = int(bounded.size());
         if (n <= kDirect) {
             for (int i = 0; i < n && *tmax > 0; ++i) f(i);

@@ -1,16 +1,19 @@
-// simd.hpp - eight doubles as one value, through GCC/Clang vector
-// extensions, for the O(N) loops over SoA source copies (exact blobs and the
-// true-field gradient).
+// simd.hpp - 64 bytes of Reals as one value (eight doubles or sixteen
+// floats: kLanes), through GCC/Clang vector extensions, for the packet
+// tracer's lanes and the O(N) loops over SoA source copies (exact blobs and
+// the true-field gradient).
 //
-// The width is fixed at eight whatever the instruction set: the compiler
-// lowers one vreal operation to four SSE2, two AVX2 or one AVX-512 instruction,
-// so each per-ISA module (CMakeLists.txt) runs the same loop at its own speed
-// and, summing lane j over the elements j, j + 8, ... in the same order and
-// the lanes in the same tree (hsum), gets the same bits. Without the
-// extensions those loops run scalar.
+// The width is fixed at 64 bytes whatever the instruction set: the compiler
+// lowers one vreal operation to four SSE2, two AVX2 or one AVX-512
+// instruction, so each per-ISA module (CMakeLists.txt) of one precision runs
+// the same loop at its own speed and, summing lane j over the elements j,
+// j + kLanes, ... in the same order and the lanes in the same tree (hsum),
+// gets the same bits. Without the extensions those loops run scalar.
 #pragma once
 
 #include <cstring>
+
+#include "real.hpp"
 
 #if defined(__SSE2__)
 #include <immintrin.h>
@@ -20,49 +23,62 @@ namespace lentis {
 
 #if defined(__GNUC__) || defined(__clang__)
 #define LENTIS_VECTOR_EXT 1
-constexpr int kLanes = 8;
-typedef double vreal __attribute__((vector_size(8 * sizeof(double))));
-// eight adjacent (unaligned) doubles
-inline vreal load_n(const double* a) {
+constexpr int kLanes = 64 / sizeof(Real);
+typedef Real vreal __attribute__((vector_size(64)));
+// kLanes adjacent (unaligned) Reals
+inline vreal load_n(const Real* a) {
     vreal v;
     __builtin_memcpy(&v, a, sizeof v);
     return v;
 }
-inline vreal splat_n(double x) { return vreal{x, x, x, x, x, x, x, x}; }
-// the lanes' sum, in a fixed tree
-inline double hsum(vreal v) {
-    return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]));
+inline vreal splat_n(Real x) {
+    vreal v;
+    for (int i = 0; i < kLanes; ++i) v[i] = x;  // (one broadcast; x + {} would turn -0 into +0)
+    return v;
+}
+// the lanes' sum, in a fixed tree: adjacent pairs, then pairs of pairs
+// (for eight lanes ((v0 + v1) + (v2 + v3)) + ((v4 + v5) + (v6 + v7)))
+inline Real hsum(vreal v) {
+    Real s[kLanes];
+    for (int i = 0; i < kLanes; ++i) s[i] = v[i];
+    for (int w = kLanes / 2; w >= 1; w /= 2)
+        for (int i = 0; i < w; ++i) s[i] = s[2 * i] + s[2 * i + 1];
+    return s[0];
 }
 
 // Lane masks: a comparison of two vreal gives all ones (true) or zero per
 // lane, and m ? a : b selects lane by lane. Each helper below gives in every
 // lane exactly what its scalar namesake gives.
-typedef decltype(vreal{} < vreal{}) vmask;  // 64-bit integer lanes (GCC's choice of type)
+typedef decltype(vreal{} < vreal{}) vmask;  // integer lanes as wide as Real's (GCC's choice of type)
 
+// the square root in the widest instruction (correctly rounded, as std::sqrt)
+template <class V, class F>
+inline vreal sqrt_parts(vreal x, F f) {
+    V h[sizeof(vreal) / sizeof(V)];
+    std::memcpy(h, &x, sizeof x);
+    for (auto& q : h) q = f(q);
+    std::memcpy(&x, h, sizeof x);
+    return x;
+}
 inline vreal sqrt_n(vreal x) {
 #if defined(__AVX512F__)
-    return (vreal)_mm512_sqrt_pd((__m512d)x);
+    if constexpr (kDouble) return (vreal)_mm512_sqrt_pd((__m512d)x);
+    else return (vreal)_mm512_sqrt_ps((__m512)x);
 #elif defined(__AVX__)
-    __m256d h[2];
-    std::memcpy(h, &x, sizeof x);
-    h[0] = _mm256_sqrt_pd(h[0]); h[1] = _mm256_sqrt_pd(h[1]);
-    std::memcpy(&x, h, sizeof x);
-    return x;
+    if constexpr (kDouble) return sqrt_parts<__m256d>(x, [](__m256d q) { return _mm256_sqrt_pd(q); });
+    else return sqrt_parts<__m256>(x, [](__m256 q) { return _mm256_sqrt_ps(q); });
 #elif defined(__SSE2__)
-    __m128d h[4];
-    std::memcpy(h, &x, sizeof x);
-    for (auto& q : h) q = _mm_sqrt_pd(q);
-    std::memcpy(&x, h, sizeof x);
-    return x;
+    if constexpr (kDouble) return sqrt_parts<__m128d>(x, [](__m128d q) { return _mm_sqrt_pd(q); });
+    else return sqrt_parts<__m128>(x, [](__m128 q) { return _mm_sqrt_ps(q); });
 #else
     for (int i = 0; i < kLanes; ++i) x[i] = __builtin_sqrt(x[i]);
     return x;
 #endif
 }
-inline vreal fabs_n(vreal x) { return (vreal)((vmask)x & ~(vmask)splat_n(-0.0)); }
+inline vreal fabs_n(vreal x) { return (vreal)((vmask)x & ~(vmask)splat_n(Real(-0.0))); }
 // std::copysign(x, y)
 inline vreal copysign_n(vreal x, vreal y) {
-    const vmask sign = (vmask)splat_n(-0.0);
+    const vmask sign = (vmask)splat_n(Real(-0.0));
     return (vreal)(((vmask)x & ~sign) | ((vmask)y & sign));
 }
 // std::max(a, b) and std::min(a, b) (their order, NaN and signed zeros)
@@ -74,7 +90,8 @@ inline bool any_n(vmask m) {
     for (int i = 0; i < kLanes; ++i) a |= m[i];
     return a != 0;
 }
-// fast_floor (math.hpp) for |x| < 2^52
+// fast_floor (math.hpp) for |x| below 2^52 (double) or 2^31 (float: the
+// integer lanes are 32 bits)
 inline vreal floor_n_small(vreal x) {
     vreal t = __builtin_convertvector(__builtin_convertvector(x, vmask), vreal);
     return t > x ? t - 1.0 : t;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <type_traits>
 #include <cstdint>
 
 #include "math.hpp"
@@ -32,8 +33,8 @@ struct PerlinTable {
 };
 inline constexpr PerlinTable kPerlin{};
 
-// (templates over double and vreal: the same operations in every lane)
-template <class T> inline T noise_fade(T t) { return t * t * t * (t * (t * 6.0 - 15.0) + 10.0); }
+// (templates over Real and vreal: the same operations in every lane)
+template <class T> inline T noise_fade(T t) { return t * t * t * (t * (t * Real(6.0) - Real(15.0)) + Real(10.0)); }
 template <class T> inline T noise_lerp(T t, T a, T b) { return a + t * (b - a); }
 // The gradient of hash h = hash & 15, as in the 2002 paper's listing (and the
 // tutorial's copy of it): u = (h < 8 || h == 12 || h == 13) ? x : y,
@@ -43,7 +44,7 @@ template <class T> inline T noise_lerp(T t, T a, T b) { return a + t * (b - a); 
 // products are exact and adding 0 changes nothing but a zero's sign) without
 // data-dependent branches, which mispredicted on every other call.
 struct NoiseGradients {
-    double g[16][3];
+    Real g[16][3];
     constexpr NoiseGradients() : g() {
         for (int h = 0; h < 16; ++h) {
             const bool pair = h == 12 || h == 13;
@@ -55,8 +56,8 @@ struct NoiseGradients {
 };
 inline constexpr NoiseGradients kNoiseGradients{};
 
-inline double noise_grad(int hash, double x, double y, double z) {
-    const double* c = kNoiseGradients.g[hash & 15];
+inline Real noise_grad(int hash, Real x, Real y, Real z) {
+    const Real* c = kNoiseGradients.g[hash & 15];
     return c[0] * x + c[1] * y + c[2] * z;
 }
 
@@ -64,17 +65,17 @@ inline double noise_grad(int hash, double x, double y, double z) {
 // Below 2^52 by integer truncation (without SSE4.1, floor and fmod are libm
 // calls, and a turbulence texture makes 36 of each per shading point);
 // beyond, and for non-finite f, through fmod, which stays well defined.
-inline int lattice_wrap(double f) {
-    if (std::fabs(f) < 0x1p52) return int(int64_t(f) & 255);  // two's complement: mod 256
+inline int lattice_wrap(Real f) {
+    if (std::fabs(f) < Real(0x1p52)) return int(int64_t(f) & 255);  // two's complement: mod 256
     return int(int64_t(std::fmod(f, 256.0) + 256.0) & 255);
 }
 
 // Improved noise (Perlin 2002), values in about [-1, 1], zero on the lattice.
-inline double perlin_noise(double x, double y, double z) {
-    double fx = fast_floor(x), fy = fast_floor(y), fz = fast_floor(z);
+inline Real perlin_noise(Real x, Real y, Real z) {
+    Real fx = fast_floor(x), fy = fast_floor(y), fz = fast_floor(z);
     int X = lattice_wrap(fx), Y = lattice_wrap(fy), Z = lattice_wrap(fz);
     x -= fx; y -= fy; z -= fz;
-    double u = noise_fade(x), v = noise_fade(y), w = noise_fade(z);
+    Real u = noise_fade(x), v = noise_fade(y), w = noise_fade(z);
     const uint8_t* p = kPerlin.p;
     int A = p[X] + Y, AA = p[A] + Z, AB = p[A + 1] + Z;
     int B = p[X + 1] + Y, BA = p[B] + Z, BB = p[B + 1] + Z;
@@ -86,18 +87,22 @@ inline double perlin_noise(double x, double y, double z) {
 }
 
 #if defined(__AVX512F__)
-// The permutation widened to 64 bits, for the AVX-512 gather.
-struct PerlinTable64 {
-    int64_t p[512];
-    constexpr PerlinTable64() : p() {
+// The permutation widened to the integer lanes (64 or 32 bits), for the
+// AVX-512 gather.
+struct PerlinTableWide {
+    std::conditional_t<kDouble, int64_t, int32_t> p[512];
+    constexpr PerlinTableWide() : p() {
         for (int i = 0; i < 512; ++i) p[i] = kPerlin.p[i];
     }
 };
-inline constexpr PerlinTable64 kPerlin64{};
+inline constexpr PerlinTableWide kPerlinWide{};
 
-inline vmask perm_n(vmask index) { return (vmask)_mm512_i64gather_epi64((__m512i)index, kPerlin64.p, 8); }
+inline vmask perm_n(vmask index) {
+    if constexpr (kDouble) return (vmask)_mm512_i64gather_epi64((__m512i)index, kPerlinWide.p, 8);
+    else return (vmask)_mm512_i32gather_epi32((__m512i)index, kPerlinWide.p, 4);
+}
 
-// The gradient term of noise_grad in eight lanes for hashes p[index]: the
+// The gradient term of noise_grad in every lane for hashes p[index]: the
 // table's coefficients rebuilt from the hash bits by selects (the same
 // values, 0 or +-1), so only the permutation is gathered.
 inline vreal noise_grad_n(vmask index, vreal x, vreal y, vreal z) {
@@ -112,8 +117,10 @@ inline vreal noise_grad_n(vmask index, vreal x, vreal y, vreal z) {
     return c0 * x + c1 * y + c2 * z;
 }
 
-// perlin_noise at eight points, bit for bit, for coordinates below 2^51 in
-// magnitude (where fast_floor and lattice_wrap take their integer paths).
+// perlin_noise at kLanes points, bit for bit, for coordinates below
+// kNoiseLanesMax in magnitude (where fast_floor and lattice_wrap take their
+// integer paths, and floor_n_small's integer lanes hold the floor).
+constexpr Real kNoiseLanesMax = kDouble ? Real(0x1p51) : Real(0x1p30);
 inline vreal perlin_noise_n(vreal x, vreal y, vreal z) {
     const vreal fx = floor_n_small(x), fy = floor_n_small(y), fz = floor_n_small(z);
     const vmask X = __builtin_convertvector(fx, vmask) & 255, Y = __builtin_convertvector(fy, vmask) & 255,
@@ -148,27 +155,27 @@ struct TextureFrame {
 // |noise(level f q)| / level. It lies in [0, H_9 max|noise|] (H_9 = 2.83), so
 // it is not a blend weight in [0, 1]: the tutorial extrapolates past it, and
 // so does lentis (see Material::albedo for the guard on the colour).
-inline double turbulence(Vec3 q, double freq) {
+inline Real turbulence(Vec3 q, Real freq) {
 #if defined(__AVX512F__)
     // levels 1-8 in eight lanes (the same noise, bit for bit), level 9 alone,
     // summed in the same order: the same value
     const vreal s = vreal{1, 2, 3, 4, 5, 6, 7, 8} * freq;
     const vreal x = s * q.x, y = s * q.y, z = s * q.z;
-    const vreal big = splat_n(0x1p51);
+    const vreal big = splat_n(kNoiseLanesMax);
     const vmask small = (fabs_n(x) < big) & (fabs_n(y) < big) & (fabs_n(z) < big);  // (false for NaN)
     bool all_small = true;
     for (int l = 0; l < kLanes; ++l) all_small = all_small && small[l];
     if (all_small) {
         const vreal n = fabs_n(perlin_noise_n(x, y, z));
-        double c = 0;
+        Real c = 0;
         for (int level = 1; level < 9; ++level) c += n[level - 1] / level;
-        const double s9 = 9 * freq;
+        const Real s9 = 9 * freq;
         return c + std::fabs(perlin_noise(s9 * q.x, s9 * q.y, s9 * q.z)) / 9;
     }
 #endif
-    double c = 0;
+    Real c = 0;
     for (int level = 1; level < 10; ++level) {
-        double s = level * freq;
+        Real s = level * freq;
         c += std::fabs(perlin_noise(s * q.x, s * q.y, s * q.z)) / level;
     }
     return c;
@@ -177,15 +184,15 @@ inline double turbulence(Vec3 q, double freq) {
 // Weight of the first colour at texture point q, as the tutorial computes
 // it: the turbulence sum, or marble's 0.5 sin((q.x + q.y) f + turbulence) +
 // 0.5, in [0, 1]. Not clamped.
-inline double texture_weight(TextureKind kind, Vec3 q, double freq) {
-    double c = turbulence(q, freq);
-    if (kind == TextureKind::Marble) c = 0.5 * std::sin((q.x + q.y) * freq + c) + 0.5;
+inline Real texture_weight(TextureKind kind, Vec3 q, Real freq) {
+    Real c = turbulence(q, freq);
+    if (kind == TextureKind::Marble) c = Real(0.5) * std::sin((q.x + q.y) * freq + c) + Real(0.5);
     return c;
 }
 
 // The tutorial's bump: n' = normalize((1 - b) n + b noise3(f q)), with the
 // noise vector taken in the texture frame and brought back to the world.
-inline Vec3 bump_normal(Vec3 n, Vec3 p, double bump, double freq, const TextureFrame& frame) {
+inline Vec3 bump_normal(Vec3 n, Vec3 p, Real bump, Real freq, const TextureFrame& frame) {
     Vec3 q = freq * frame.to_texture(p);
     Vec3 nv = frame.to_world({perlin_noise(q.x, q.y, q.z), perlin_noise(q.y, q.z, q.x), perlin_noise(q.z, q.x, q.y)});
     Vec3 b = normalize((1 - bump) * n + bump * nv);

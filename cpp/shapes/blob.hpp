@@ -138,10 +138,10 @@ enum class BlobMethod : int { Zones = 0, Exact = 1 };
 // tree node, with what a traversal needs on one cache line
 struct alignas(64) BlobNodeSide {
     Vec3 m;             // weight centroid
-    double W = 0;       // weight sum
-    double S2 = 0;      // sum |w| |c - m|^2
-    double rho = 0;     // bound of |c - m|
-    double dip = 0;     // bound of the dipole moment about the rounded centroid
+    Real W = 0;       // weight sum
+    Real S2 = 0;      // sum |w| |c - m|^2
+    Real rho = 0;     // bound of |c - m|
+    Real dip = 0;     // bound of the dipole moment about the rounded centroid
     int link = 0;       // inner node: right child; leaf: first source (tree order)
     int count = 0;      // leaf: number of sources; 0 for an inner node
     bool other = false; // the node has weights of the other sign too
@@ -149,28 +149,28 @@ struct alignas(64) BlobNodeSide {
 
 struct Blob {
     std::vector<Vec3> centers;
-    std::vector<double> strengths;  // s_i
-    double radius = 1;              // R
-    double threshold = 1;           // T
+    std::vector<Real> strengths;  // s_i
+    Real radius = 1;              // R
+    Real threshold = 1;           // T
     int zones = 10;                 // N
     BlobMethod method = BlobMethod::Zones;
-    double tolerance = 0;           // exact: absolute distance tolerance
+    Real tolerance = 0;           // exact: absolute distance tolerance
     int material = 0;
     int object_id = 0;
 
     // derived by prepare()
-    std::vector<double> knot_y;     // y at sphere j, j = 0..N-2 (N/(j+1))
-    std::vector<double> slope, icept;  // g_N = slope_j y + icept_j inside sphere j
-    std::vector<double> inv_k;      // per source T/(|s_i| R^2): y = inv_k |p-c|^2
-    std::vector<double> w;          // per source s_i R^2 / T (normalised weight)
+    std::vector<Real> knot_y;     // y at sphere j, j = 0..N-2 (N/(j+1))
+    std::vector<Real> slope, icept;  // g_N = slope_j y + icept_j inside sphere j
+    std::vector<Real> inv_k;      // per source T/(|s_i| R^2): y = inv_k |p-c|^2
+    std::vector<Real> w;          // per source s_i R^2 / T (normalised weight)
     SphereTree tree;                // over sources: outer zone spheres (zones) or points (exact)
     Vec3 bound_center;
-    double bound_radius = 0;        // sphere containing every zone / bracket sphere
-    double scale = 0;
-    double r_min = kInf;            // smallest source sphere radius R sqrt(|s|/T)
+    Real bound_radius = 0;        // sphere containing every zone / bracket sphere
+    Real scale = 0;
+    Real r_min = kInf;            // smallest source sphere radius R sqrt(|s|/T)
     int n_pos = 0;
     std::vector<BlobNodeSide> side[2];          // exact: per sign, per tree node
-    std::vector<double> ex, ey, ez, ew, eaw;    // exact: centres, w, |w| in tree order (SoA)
+    std::vector<Real> ex, ey, ez, ew, eaw;    // exact: centres, w, |w| in tree order (SoA)
 
     // zones: up to this many sources' crossings are merged on the fly, more are sorted
     static constexpr size_t kMergeBlocks = 8;
@@ -180,19 +180,23 @@ struct Blob {
     // 32 is slower at 100 and on the sheet.
     static constexpr int kExactLeaf = 16;
     // exact: tuning of the march (see the header); none affects rigour
-    static constexpr double kOpen = 0.7;     // a node is bounded whole if rho < kOpen * distance
+    static constexpr Real kOpen = 0.7;     // a node is bounded whole if rho < kOpen * distance
     static constexpr int kBudget = 48;       // node openings per segment bound
-    static constexpr double kSettle = 2e-5;  // nodes with smaller remainders are never opened
-    static constexpr double kSettleBudget = 1.0 / 8;  // tightening given up per segment halving
+    static constexpr Real kSettle = 2e-5;  // nodes with smaller remainders are never opened
+    static constexpr Real kSettleBudget = 1.0 / 8;  // tightening given up per segment halving
     static constexpr size_t kSettleMin = 32;          // lists this short are re-bounded whole
     static constexpr int kMaxSplit = 60;     // segment halvings before the window march takes whatever is left
-    static constexpr double kLocal = 2.0;    // window march below segments of kLocal * r_min
-    static constexpr double kWindow = 2.0;   // window length, in units of kLocal * r_min
-    static constexpr double kNear = 8.0;     // near list radius, in window lengths
+    static constexpr Real kLocal = 2.0;    // window march below segments of kLocal * r_min
+    static constexpr Real kWindow = 2.0;   // window length, in units of kLocal * r_min
+    static constexpr Real kNear = 8.0;     // near list radius, in window lengths
     static constexpr int kMaxNear = 64;      // longest near list before the window is shortened
     static constexpr int kMaxAnchors = 6;    // Taylor anchors per window before falling to feature steps
     static constexpr long kMaxIter = 1000000;
-    static constexpr double kResolve = 1e-6; // floor of r_min, relative to the largest source radius
+    static constexpr Real kResolve = 1e-6; // floor of r_min, relative to the largest source radius
+    // the exact march's distance tolerance when none is given, relative to
+    // r_min: 1e-8 in double; in float 2^-19 (8 ulps of r_min: a float hit
+    // point cannot be nearer the surface than its own rounding)
+    static constexpr Real kDefaultTolerance = kDouble ? Real(1e-8) : Real(0x1p-19);
 
     // Derives everything the queries read from the sources and the knobs.
     void prepare() {
@@ -204,18 +208,18 @@ struct Blob {
         // positive sources is zero). Exact: F >= T needs some positive
         // source with s_i R^2/d^2 >= T / n_pos.
         const size_t n = centers.size();
-        std::vector<double> reach(n, 0.0), tree_r(n, 0.0);
+        std::vector<Real> reach(n, 0.0), tree_r(n, 0.0);
         for (size_t i = 0; i < n; ++i) {
             if (method == BlobMethod::Zones) tree_r[i] = std::sqrt(zones / inv_k[i]);
             if (strengths[i] > 0)
-                reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(double(n_pos) / inv_k[i]);
+                reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(Real(n_pos) / inv_k[i]);
         }
         tree.build(centers, tree_r, w, method == BlobMethod::Exact ? kExactLeaf : SphereTree::kLeaf);
         prepare_moments();  // both methods: shading normals use the true field
         prepare_step_scale();
         if (n_pos == 0) { bound_radius = -1; return; }
         prepare_bound(reach);
-        if (tolerance <= 0) tolerance = 1e-8 * (std::isfinite(r_min) ? r_min : radius);
+        if (tolerance <= 0) tolerance = kDefaultTolerance * (std::isfinite(r_min) ? r_min : radius);
     }
 
     // The zone table: knots y_0 = N, y_j = N/(j+1), values v(y_0) = 0 and
@@ -225,11 +229,11 @@ struct Blob {
         knot_y.assign(N - 1, 0);
         slope.assign(N - 1, 0);
         icept.assign(N - 1, 0);
-        auto ky = [N](int j) { return double(N) / (j + 1); };
-        auto kv = [N](int j) { return j == 0 ? 0.0 : double(j + 1) / N; };
+        auto ky = [N](int j) { return Real(N) / (j + 1); };
+        auto kv = [N](int j) { return j == 0 ? Real(0.0) : Real(j + 1) / N; };
         for (int j = 0; j < N - 1; ++j) {
             knot_y[j] = ky(j);
-            double y0 = ky(j), y1 = ky(j + 1), v0 = kv(j), v1 = kv(j + 1);
+            Real y0 = ky(j), y1 = ky(j + 1), v0 = kv(j), v1 = kv(j + 1);
             slope[j] = (v1 - v0) / (y1 - y0);
             icept[j] = v0 - slope[j] * y0;
         }
@@ -241,7 +245,7 @@ struct Blob {
         inv_k.resize(n);
         w.resize(n);
         n_pos = 0;
-        const double rr = radius * radius;
+        const Real rr = radius * radius;
         for (size_t i = 0; i < n; ++i) {
             inv_k[i] = threshold / (std::fabs(strengths[i]) * rr);
             w[i] = strengths[i] * rr / threshold;
@@ -257,18 +261,18 @@ struct Blob {
     // pieces thinner than the feature size are not resolved (as stated there).
     void prepare_step_scale() {
         r_min = kInf;
-        double r_max = 0;
-        for (double k : inv_k)
+        Real r_max = 0;
+        for (Real k : inv_k)
             if (std::isfinite(k)) {
-                r_min = std::min(r_min, 1.0 / std::sqrt(k));
-                r_max = std::max(r_max, 1.0 / std::sqrt(k));
+                r_min = std::min(r_min, Real(1.0) / std::sqrt(k));
+                r_max = std::max(r_max, Real(1.0) / std::sqrt(k));
             }
         if (r_max > 0) r_min = std::max(r_min, kResolve * r_max);
     }
 
     // A sphere around every positive source's reach, and the scale of the
     // hit points' rounding.
-    void prepare_bound(const std::vector<double>& reach) {
+    void prepare_bound(const std::vector<Real>& reach) {
         Vec3 lo{kInf, kInf, kInf}, hi{-kInf, -kInf, -kInf};
         for (size_t i = 0; i < centers.size(); ++i) {
             if (strengths[i] <= 0) continue;
@@ -282,14 +286,14 @@ struct Blob {
         for (size_t i = 0; i < centers.size(); ++i)
             if (strengths[i] > 0)
                 bound_radius = std::max(bound_radius, length(centers[i] - bound_center) + reach[i]);
-        bound_radius *= 1 + 1e-9;  // margin over the rounding of the entry point
+        bound_radius *= 1 + ulps_of(1e-9);  // margin over the rounding of the entry point
         scale = max_abs(bound_center) + bound_radius;
     }
 
     // Approximate (zones) or exact field divided by the threshold, at p.
-    double field(Vec3 p) const {
+    Real field(Vec3 p) const {
         if (method == BlobMethod::Exact) return exact_field(p);
-        double f = 0;
+        Real f = 0;
         tree.query_point(p, [&](int i) { f += zone_value(i, p); });
         return f;
     }
@@ -305,8 +309,8 @@ struct Blob {
         strengths.resize(k);
     }
 
-    bool contains(Vec3 p) const { return field(p) > 1.0; }
-    double size() const { return std::max(bound_radius, 0.0); }
+    bool contains(Vec3 p) const { return field(p) > Real(1.0); }
+    Real size() const { return std::max(bound_radius, Real(0.0)); }
 
     // Outward geometric normal: minus the gradient of the field being
     // intersected (the zone approximation for "zones"), the normal of the
@@ -315,12 +319,12 @@ struct Blob {
         Vec3 g;
         auto add = [&](int i) {
             Vec3 r = p - centers[i];
-            double y = inv_k[i] * length_sq(r);
+            Real y = inv_k[i] * length_sq(r);
             if (y == 0) return;
-            double sg = strengths[i] > 0 ? 1.0 : -1.0;
+            Real sg = strengths[i] > 0 ? 1.0 : -1.0;
             int j = zone_of(y);
             if (j < 0) return;
-            double dfdy = sg * slope[j];     // d(contribution)/dy
+            Real dfdy = sg * slope[j];     // d(contribution)/dy
             g += (dfdy * 2 * inv_k[i]) * r;  // dy/dp = 2 inv_k r
         };
         tree.query_point(p, add);
@@ -333,78 +337,78 @@ struct Blob {
     // the true gradient to rounding; see the header for why not a tree sum.
     Vec3 shading_normal(Vec3 p) const { return normalize(-exact_gradient(p)); }
 
-    bool bounding_sphere(Vec3& c, double& r) const {
+    bool bounding_sphere(Vec3& c, Real& r) const {
         c = bound_center;
-        r = std::max(bound_radius, 0.0);
+        r = std::max(bound_radius, Real(0.0));
         return true;
     }
 
     // out of line: see LENTIS_NOINLINE (math.hpp)
-    LENTIS_NOINLINE double intersect(const Ray& r, double tmin, double tmax, ThreadScratch& thread) const {
+    LENTIS_NOINLINE Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
         if (bound_radius < 0) return kInf;
         BlobScratch& scratch = thread.blob;
         // reject rays that miss the bounding sphere
         Vec3 oc = r.o - bound_center;
-        double b = dot(oc, r.d);
-        double disc = bound_radius * bound_radius - length_sq(oc - b * r.d);
+        Real b = dot(oc, r.d);
+        Real disc = bound_radius * bound_radius - length_sq(oc - b * r.d);
         if (disc < 0) return kInf;
-        double sq = std::sqrt(disc);
-        double t_in = std::max(tmin, -b - sq), t_out = std::min(tmax, -b + sq);
+        Real sq = std::sqrt(disc);
+        Real t_in = std::max(tmin, -b - sq), t_out = std::min(tmax, -b + sq);
         if (t_in >= t_out) return kInf;
         // Re-origin the ray at the bounding sphere when it starts outside:
         // the shell quadratics are then built from distances of the order of
         // the blob, not of the camera distance (whose square would swamp them).
-        double shift = std::max(0.0, -b - sq);
+        Real shift = std::max(Real(0.0), -b - sq);
         Ray rr{shift > 0 ? r.at(shift) : r.o, r.d};
-        double t = method == BlobMethod::Zones ? intersect_zones(rr, tmin - shift, tmax - shift, scratch)
+        Real t = method == BlobMethod::Zones ? intersect_zones(rr, tmin - shift, tmax - shift, scratch)
                                                : intersect_exact(rr, t_in - shift, t_out - shift, shift > 0 && tmin <= shift, scratch);
         return t < kInf ? t + shift : kInf;
     }
 
     // The hit at t: the geometric normal of the surface intersected, and the
     // shading normal of the true field (the same vector for "exact").
-    void fill(const Ray& r, double t, Hit& h) const {
+    void fill(const Ray& r, Real t, Hit& h) const {
         h.p = r.at(t);
         Vec3 ns = shading_normal(h.p);
         Vec3 ng = method == BlobMethod::Exact ? ns : zone_normal(h.p);
         h.ng = length_sq(ng) > 0 ? ng : -r.d;
         h.ns = length_sq(ns) > 0 ? ns : h.ng;
         h.scale = scale;
-        h.err = method == BlobMethod::Exact ? tolerance : 0.0;
+        h.err = method == BlobMethod::Exact ? tolerance : Real(0.0);
     }
 
 private:
     // innermost zone sphere containing normalised radius y, or -1 outside all
-    int zone_of(double y) const;
+    int zone_of(Real y) const;
 
-    double zone_value(int i, Vec3 p) const;
+    Real zone_value(int i, Vec3 p) const;
 
     // Crossings of one source's shells come out sorted: entries move inwards
     // (t0 grows from shell to shell), exits outwards. So each source adds a
     // sorted block, and the walk takes the blocks' heads in t order as it
     // goes (a tenth of codermind4's time went to a sort, then a fifth of the
     // march to merging and copying events past the first root).
-    double intersect_zones(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const;
+    Real intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratch& scratch) const;
 
     // The walk over the crossings in t order: the field's quadratic between
     // neighbouring crossings, its smallest root in (tmin, tmax) or kInf.
     // `next()` yields the index of the next crossing in scratch.events, or
     // SIZE_MAX when none is left.
     template <class Next>
-    static double walk_zones(const std::vector<BlobEvent>& ev, double tmin, double tmax, Next&& next);
+    static Real walk_zones(const std::vector<BlobEvent>& ev, Real tmin, Real tmax, Next&& next);
 
     // Smallest root of A t^2 + B t + C in [lo, hi] and > tmin, or kInf. The
     // quadratic is re-centred at lo to keep the coefficients well scaled.
-    static double smallest_root_in(double A, double B, double C, double lo, double hi, double tmin);
+    static Real smallest_root_in(Real A, Real B, Real C, Real lo, Real hi, Real tmin);
 
     // ---------------------------------------------------------------- exact
 
-    static double sq(double x) { return x * x; }
+    static Real sq(Real x) { return x * x; }
 
     // squared distances from c to the nearest and to the farthest point of
     // the ray segment r(t), t in [ta, tb]
-    static double near_dist2(const Ray& r, double ta, double tb, Vec3 c);
-    static double far_dist2(const Ray& r, double ta, double tb, Vec3 c);
+    static Real near_dist2(const Ray& r, Real ta, Real tb, Vec3 c);
+    static Real far_dist2(const Ray& r, Real ta, Real tb, Vec3 c);
 
     // Sources in tree (leaf) order, SoA, and per node and sign the moments,
     // bottom-up (children have larger indices than their parent).
@@ -414,7 +418,7 @@ private:
     // [ta, tb] (P: the side of the sign sought); false if the node is too
     // close to the segment to be bounded as a whole, and must be opened.
     // Derivation in the header.
-    bool node_bound(const Ray& r, double ta, double tb, int k, int P, BlobBoundItem& it) const;
+    bool node_bound(const Ray& r, Real ta, Real tb, int k, int P, BlobBoundItem& it) const;
 
     // An upper bound of sg*F (F for sg = +1, -F for sg = -1) over the ray
     // segment [ta, tb], kept as a list for the march (BlobSegmentBound): on
@@ -427,15 +431,15 @@ private:
     // proves sg*F < sg or opening cannot help (the bound without any
     // remainder still fails). Every share of a sub-segment is at most its
     // share of the parent segment, so the list stays a bound.
-    BlobSegmentBound bound_segment(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound* parent,
+    BlobSegmentBound bound_segment(const Ray& r, Real ta, Real tb, int sg, const BlobSegmentBound* parent,
                                    BlobScratch& sc) const;
     // the bound at the single point r(t) (the side a ray starts on): proved or not, nothing kept
-    bool proves_point(const Ray& r, double t, int sg, BlobScratch& sc) const;
+    bool proves_point(const Ray& r, Real t, int sg, BlobScratch& sc) const;
     // sg * w / d^2 at the nearest (the sign sought) or farthest point of the segment
-    double source_share(const Ray& r, double ta, double tb, int q, int sg) const;
+    Real source_share(const Ray& r, Real ta, Real tb, int q, int sg) const;
     // nodes under `root` bounded whole (on_node) or, in opened leaves, sources (on_source)
     template <class OnSource, class OnNode>
-    void walk_bound(const Ray& r, double ta, double tb, int root, int P, OnSource&& on_source,
+    void walk_bound(const Ray& r, Real ta, Real tb, int root, int P, OnSource&& on_source,
                     OnNode&& on_node) const;
     // a leaf's sources (tree order), as bound entries
     template <class OnSource>
@@ -443,34 +447,34 @@ private:
     // How much an entry's share can still tighten on sub-segments of [ta, tb]:
     // |w| (1/d_near^2 - 1/d_far^2), for a node at its centroids. It only
     // chooses what to settle: an entry settled at its share stays a bound.
-    static double tightening(const Ray& r, double ta, double tb, Vec3 c, double w);
+    static Real tightening(const Ray& r, Real ta, Real tb, Vec3 c, Real w);
     // the largest of a few cuts under which the entries' tightenings sum to
     // at most kSettleBudget (the tightenings left in BlobScratch::bound_gain)
-    double settle_cut(const Ray& r, double ta, double tb, int P, size_t src0, BlobScratch& sc) const;
+    Real settle_cut(const Ray& r, Real ta, Real tb, int P, size_t src0, BlobScratch& sc) const;
     // a bound's running sum, its magnitude (for the rounding margin) and its nodes' remainders
     struct BoundSums {
-        double h = 0, mag = 0, err = 0;
-        void add(double v);
+        Real h = 0, mag = 0, err = 0;
+        void add(Real v);
         void add(const BlobBoundItem& it);
         bool proves(int sg) const;
         bool hopeless(int sg) const;
     };
     // source q as an entry of the bound being built: its share, index and sum
-    void add_source(const Ray& r, double ta, double tb, int q, int sg, BoundSums& sums, BlobScratch& sc) const;
+    void add_source(const Ray& r, Real ta, Real tb, int q, int sg, BoundSums& sums, BlobScratch& sc) const;
     // entries under the cut into out.settled, the rest compacted in place; the sums of the rest
-    BoundSums settle(const Ray& r, double ta, double tb, int P, BlobSegmentBound& out, BlobScratch& sc) const;
+    BoundSums settle(const Ray& r, Real ta, Real tb, int P, BlobSegmentBound& out, BlobScratch& sc) const;
     // the nodes with the largest remainders opened while that can prove the segment; sums re-summed
-    void open_remainders(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound& out, BoundSums& sums,
+    void open_remainders(const Ray& r, Real ta, Real tb, int sg, const BlobSegmentBound& out, BoundSums& sums,
                          BlobScratch& sc) const;
 
     // The exact field and its first two derivatives along direction d at p,
     // summed over the sources [lo, hi) (tree order): a branch-free loop over
     // the SoA copies, two sources per SSE2 vector with vector extensions.
-    struct Taylor { double f = 0, f1 = 0, f2 = 0, abs = 0; };
+    struct Taylor { Real f = 0, f1 = 0, f2 = 0, abs = 0; };
     void taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out) const;
 
     // the exact normalised field at p
-    double exact_field(Vec3 p) const;
+    Real exact_field(Vec3 p) const;
 
     // the gradient of the exact normalised field at p
     Vec3 exact_gradient(Vec3 p) const;
@@ -482,56 +486,56 @@ private:
     // per anchor, with remainder K3 |t - t0|^3 / 6 (K3 bounds |far'''| on the
     // window) plus a rounding allowance E0.
     struct Window {
-        double wa = 0, wb = 0;
-        double t0 = 0, A = 0, B = 0, C = 0, K3 = 0, E0 = 0;
-        double far_estimate = 0;  // rough far field at wa, to place the first anchor
+        Real wa = 0, wb = 0;
+        Real t0 = 0, A = 0, B = 0, C = 0, K3 = 0, E0 = 0;
+        Real far_estimate = 0;  // rough far field at wa, to place the first anchor
     };
 
     bool collect_near(const Ray& r, Window& L, BlobScratch& sc, size_t max_near) const;
 
     // the far field's Taylor coefficients about t0: every source not near
-    void anchor(const Ray& r, Window& L, double t0, const BlobScratch& sc) const;
+    void anchor(const Ray& r, Window& L, Real t0, const BlobScratch& sc) const;
 
     // Where the window's crossing is expected: Newton on the near sum plus
     // the far field's estimate at wa (a guide for placing the anchor)
-    double expected_crossing(const Window& L, const BlobScratch& sc) const;
+    Real expected_crossing(const Window& L, const BlobScratch& sc) const;
 
     // the near sum at t, its derivative, and the sum of |terms|
-    static void near_value(const BlobScratch& sc, double t, double& f, double& df, double& mag);
+    static void near_value(const BlobScratch& sc, Real t, Real& f, Real& df, Real& mag);
 
     // F(t) lies within m +- err; dm is the model's derivative
-    void model_at(const Window& L, const BlobScratch& sc, double t, double& m, double& dm, double& err) const;
+    void model_at(const Window& L, const BlobScratch& sc, Real t, Real& m, Real& dm, Real& err) const;
 
     // +1: past the surface for sure (sg (F - 1) >= 0), -1: before it, 0: undecided
-    int classify(const Window& L, const BlobScratch& sc, double t, int sg) const;
+    int classify(const Window& L, const BlobScratch& sc, Real t, int sg) const;
 
     // an upper bound of sg F over [a, b] inside the window
-    double window_bound(const Window& L, const BlobScratch& sc, double a, double b, int sg) const;
+    Real window_bound(const Window& L, const BlobScratch& sc, Real a, Real b, int sg) const;
 
-    struct LocalResult { int state; double t, step; };  // state 1: hit at t; 0: free up to t; -1: gave up
+    struct LocalResult { int state; Real t, step; };  // state 1: hit at t; 0: free up to t; -1: gave up
 
     // [a, b] bounded from `parent`: free, else marched in halves
-    LocalResult march_segment(const Ray& r, double a, double b, double t_end, int sg, const BlobSegmentBound& parent,
+    LocalResult march_segment(const Ray& r, Real a, Real b, Real t_end, int sg, const BlobSegmentBound& parent,
                               BlobScratch& sc, long& iters, int depth) const;
     // [a, b], which `here` does not prove free: its halves, or below l_loc the window march
-    LocalResult march_unproved(const Ray& r, double a, double b, double t_end, int sg, const BlobSegmentBound& here,
+    LocalResult march_unproved(const Ray& r, Real a, Real b, Real t_end, int sg, const BlobSegmentBound& here,
                                BlobScratch& sc, long& iters, int depth) const;
 
     // The march through one window that starts at t (free) after the tree
     // bound failed on [t, t + l_fail].
-    LocalResult local_march(const Ray& r, double t, double l_fail, double t_end, int sg, BlobScratch& sc, long& iters) const;
+    LocalResult local_march(const Ray& r, Real t, Real l_fail, Real t_end, int sg, BlobScratch& sc, long& iters) const;
 
     // The crossing in [a, b] (a before it, b past it) to `tolerance`: Newton
     // on the window model inside the shrinking bracket; once it has
     // converged, two points straddling the estimate close the bracket.
     // Returns a point past the surface within `tolerance` of one before it.
-    double refine(const Ray& r, Window& L, const BlobScratch& sc, double a, double b, int sg) const;
+    Real refine(const Ray& r, Window& L, const BlobScratch& sc, Real a, Real b, int sg) const;
 
-    double l_loc() const { return kLocal * r_min; }
-    double feature_size() const { return std::max(1e-5 * r_min, 4 * tolerance); }
+    Real l_loc() const { return kLocal * r_min; }
+    Real feature_size() const { return std::max(Real(1e-5) * r_min, 4 * tolerance); }
 
     // The first crossing of F = 1 along the ray in [t, t_end] (header).
-    double intersect_exact(const Ray& r, double t, double t_end, bool outside_known, BlobScratch& sc) const;
+    Real intersect_exact(const Ray& r, Real t, Real t_end, bool outside_known, BlobScratch& sc) const;
 };
 
 }  // namespace lentis

@@ -11,13 +11,13 @@
 
 namespace lentis {
 
-inline double Blob::near_dist2(const Ray& r, double ta, double tb, Vec3 c) {
+inline Real Blob::near_dist2(const Ray& r, Real ta, Real tb, Vec3 c) {
     Vec3 rel = c - r.o;
-    double u = std::min(tb, std::max(ta, dot(rel, r.d)));
+    Real u = std::min(tb, std::max(ta, dot(rel, r.d)));
     return length_sq(rel - u * r.d);
 }
 
-inline double Blob::far_dist2(const Ray& r, double ta, double tb, Vec3 c) {
+inline Real Blob::far_dist2(const Ray& r, Real ta, Real tb, Vec3 c) {
     return std::max(length_sq(r.at(ta) - c), length_sq(r.at(tb) - c));
 }
 
@@ -35,17 +35,17 @@ inline void Blob::prepare_moments() {
         const TreeNode& nd = tree.nodes[k];
         for (int s = 0; s < 2; ++s) {
             BlobNodeSide& M = side[s][k];
-            double W = 0, S2 = 0, rho = 0;
+            Real W = 0, S2 = 0, rho = 0;
             Vec3 m;
             if (nd.count > 0) {
-                auto part = [&](int q) { return s == 0 ? std::max(ew[q], 0.0) : std::max(-ew[q], 0.0); };
+                auto part = [&](int q) { return s == 0 ? std::max(ew[q], Real(0.0)) : std::max(-ew[q], Real(0.0)); };
                 for (int q = nd.first; q < nd.first + nd.count; ++q) {
                     W += part(q); m += part(q) * Vec3{ex[q], ey[q], ez[q]};
                 }
                 if (W > 0) m = m / W;
                 for (int q = nd.first; q < nd.first + nd.count; ++q) {
                     if (part(q) == 0) continue;
-                    double d2 = length_sq(Vec3{ex[q], ey[q], ez[q]} - m);
+                    Real d2 = length_sq(Vec3{ex[q], ey[q], ez[q]} - m);
                     S2 += part(q) * d2; rho = std::max(rho, std::sqrt(d2));
                 }
                 M.link = nd.first; M.count = nd.count;
@@ -56,7 +56,7 @@ inline void Blob::prepare_moments() {
                 if (W > 0) m = (L.W * L.m + R.W * R.m) / W;
                 for (const BlobNodeSide* c : {&L, &R}) {
                     if (!(c->W > 0)) continue;
-                    double d2 = length_sq(c->m - m);  // parallel axes
+                    Real d2 = length_sq(c->m - m);  // parallel axes
                     S2 += c->S2 + c->W * d2;
                     rho = std::max(rho, std::sqrt(d2) + c->rho);
                 }
@@ -67,38 +67,38 @@ inline void Blob::prepare_moments() {
             // (zero in exact arithmetic) bounded by W |m_exact - m|, with
             // |m_exact - m| a few eps per tree level times the coordinates
             M.W = W; M.m = m;
-            M.S2 = S2 * (1 + 1e-12);
-            M.rho = rho * (1 + 1e-12);
-            M.dip = 2 * W * 300 * 2.3e-16 * (max_abs(m) + M.rho);
+            M.S2 = S2 * (1 + ulps_of(1e-12));
+            M.rho = rho * (1 + ulps_of(1e-12));
+            M.dip = 2 * W * 300 * ulps_of(2.3e-16) * (max_abs(m) + M.rho);
         }
         side[0][k].other = side[1][k].W > 0;
         side[1][k].other = side[0][k].W > 0;
     }
 }
 
-inline bool Blob::node_bound(const Ray& r, double ta, double tb, int k, int P, BlobBoundItem& it) const {
+inline bool Blob::node_bound(const Ray& r, Real ta, Real tb, int k, int P, BlobBoundItem& it) const {
     const BlobNodeSide& M = side[P][k];
-    double hi = 0, err = 0;
+    Real hi = 0, err = 0;
     if (M.W > 0) {  // the terms of the sign sought, from above
-        double D2 = near_dist2(r, ta, tb, M.m), rho = M.rho;
+        Real D2 = near_dist2(r, ta, tb, M.m), rho = M.rho;
         if (!(rho * rho < kOpen * kOpen * D2)) return false;
         // W/D^2 + g(rho/D) S2/D^4 + dip/D^3, g(q)/D^4 = (3 - 2q)/(D^2 (D - rho)^2)
-        double D = std::sqrt(D2), e2 = sq(D - rho);
-        double den = 1 / (D2 * D * e2);
+        Real D = std::sqrt(D2), e2 = sq(D - rho);
+        Real den = 1 / (D2 * D * e2);
         err = ((3 * D - 2 * rho) * M.S2 + M.dip * e2) * den;
         hi = M.W * D * e2 * den + err;
     }
     if (M.other) {  // the terms of the other sign, from below
         const BlobNodeSide& O = side[1 - P][k];
-        double Df2 = far_dist2(r, ta, tb, O.m), rho = O.rho;
-        double Df = std::sqrt(Df2);
-        double lo = O.W / sq(Df + rho);
-        double mono_far = O.W / Df2;
+        Real Df2 = far_dist2(r, ta, tb, O.m), rho = O.rho;
+        Real Df = std::sqrt(Df2);
+        Real lo = O.W / sq(Df + rho);
+        Real mono_far = O.W / Df2;
         if (rho * rho < kOpen * kOpen * Df2) {
-            double Dn2 = near_dist2(r, ta, tb, O.m);
+            Real Dn2 = near_dist2(r, ta, tb, O.m);
             if (rho * rho < kOpen * kOpen * Dn2) {
-                double Dn = std::sqrt(Dn2);
-                double g = (3 * Dn - 2 * rho) / (Dn2 * Dn * sq(Dn - rho));  // g(rho/Dn) / Dn^4
+                Real Dn = std::sqrt(Dn2);
+                Real g = (3 * Dn - 2 * rho) / (Dn2 * Dn * sq(Dn - rho));  // g(rho/Dn) / Dn^4
                 lo = std::max(lo, mono_far - g * O.S2 - O.dip / (Dn2 * Dn));
             }
         }
@@ -130,10 +130,10 @@ inline void Blob::taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out
     out.abs += hsum(ab);
 #endif
     for (; i < hi; ++i) {
-        double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
-        double inv = 1 / (qx * qx + qy * qy + qz * qz);
-        double tau = qx * d.x + qy * d.y + qz * d.z;
-        double wi = ew[i] * inv;
+        Real qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+        Real inv = 1 / (qx * qx + qy * qy + qz * qz);
+        Real tau = qx * d.x + qy * d.y + qz * d.z;
+        Real wi = ew[i] * inv;
         out.f += wi;
         out.f1 -= 2 * wi * tau * inv;
         out.f2 += wi * inv * (8 * tau * tau * inv - 2);
@@ -141,10 +141,10 @@ inline void Blob::taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out
     }
 }
 
-inline double Blob::exact_field(Vec3 p) const {
+inline Real Blob::exact_field(Vec3 p) const {
     const size_t n = ex.size();
     size_t i = 0;
-    double f = 0;
+    Real f = 0;
 #ifdef LENTIS_VECTOR_EXT
     const vreal px = splat_n(p.x), py = splat_n(p.y), pz = splat_n(p.z);
     vreal acc = {};
@@ -155,7 +155,7 @@ inline double Blob::exact_field(Vec3 p) const {
     f = hsum(acc);
 #endif
     for (; i < n; ++i) {
-        double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+        Real qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
         f += ew[i] / (qx * qx + qy * qy + qz * qz);
     }
     return f;
@@ -177,19 +177,19 @@ inline Vec3 Blob::exact_gradient(Vec3 p) const {
     g = Vec3{hsum(gx), hsum(gy), hsum(gz)};
 #endif
     for (; i < n; ++i) {
-        double qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
-        double d2 = qx * qx + qy * qy + qz * qz;
-        double c = -2 * ew[i] / (d2 * d2);
+        Real qx = p.x - ex[i], qy = p.y - ey[i], qz = p.z - ez[i];
+        Real d2 = qx * qx + qy * qy + qz * qz;
+        Real c = -2 * ew[i] / (d2 * d2);
         g += Vec3{c * qx, c * qy, c * qz};
     }
     return g;
 }
 
 inline bool Blob::collect_near(const Ray& r, Window& L, BlobScratch& sc, size_t max_near) const {
-    const double Rn = kNear * (L.wb - L.wa);
+    const Real Rn = kNear * (L.wb - L.wa);
     auto& near = sc.near;
     near.clear();
-    double K3 = 0, est = 0;
+    Real K3 = 0, est = 0;
     const Vec3 pa = r.at(L.wa);
     if (tree.empty()) return true;
     int stack[SphereTree::kMaxDepth * 2];
@@ -198,9 +198,9 @@ inline bool Blob::collect_near(const Ray& r, Window& L, BlobScratch& sc, size_t 
     while (sp > 0) {
         const int k = stack[--sp];
         const TreeNode& nd = tree.nodes[k];
-        double dn = std::sqrt(near_dist2(r, L.wa, L.wb, nd.pc));
-        double dmin = dn - nd.pr;
-        if (dmin >= Rn && nd.pr <= 0.25 * dn) {  // every source is far: bound the node
+        Real dn = std::sqrt(near_dist2(r, L.wa, L.wb, nd.pc));
+        Real dmin = dn - nd.pr;
+        if (dmin >= Rn && nd.pr <= Real(0.25) * dn) {  // every source is far: bound the node
             K3 += 24 * (nd.wpos + nd.wneg) / (sq(sq(dmin)) * dmin);
             est += (nd.wpos - nd.wneg) / length_sq(nd.pc - pa);
             continue;
@@ -209,7 +209,7 @@ inline bool Blob::collect_near(const Ray& r, Window& L, BlobScratch& sc, size_t 
         for (int q = nd.first; q < nd.first + nd.count; ++q) {
             if (ew[q] == 0) continue;
             Vec3 c{ex[q], ey[q], ez[q]};
-            double d2 = near_dist2(r, L.wa, L.wb, c);
+            Real d2 = near_dist2(r, L.wa, L.wb, c);
             if (d2 >= Rn * Rn) {
                 K3 += 24 * eaw[q] / (sq(d2) * std::sqrt(d2));
                 est += ew[q] / length_sq(c - pa);
@@ -217,17 +217,17 @@ inline bool Blob::collect_near(const Ray& r, Window& L, BlobScratch& sc, size_t 
             }
             if (near.size() >= max_near) return false;
             Vec3 rel = c - r.o;
-            double tc = dot(rel, r.d);
+            Real tc = dot(rel, r.d);
             near.push_back({ew[q], tc, length_sq(rel - tc * r.d), q});
         }
     }
     std::sort(near.begin(), near.end(), [](const BlobNear& a, const BlobNear& b) { return a.index < b.index; });
-    L.K3 = K3 * (1 + 1e-12);
+    L.K3 = K3 * (1 + ulps_of(1e-12));
     L.far_estimate = est;
     return true;
 }
 
-inline void Blob::anchor(const Ray& r, Window& L, double t0, const BlobScratch& sc) const {
+inline void Blob::anchor(const Ray& r, Window& L, Real t0, const BlobScratch& sc) const {
     Vec3 p = r.at(t0);
     Taylor tf;
     size_t lo = 0;
@@ -237,107 +237,107 @@ inline void Blob::anchor(const Ray& r, Window& L, double t0, const BlobScratch& 
     }
     taylor_range(p, r.d, lo, ex.size(), tf);
     L.t0 = t0; L.A = tf.f; L.B = tf.f1; L.C = tf.f2;
-    L.E0 = (double(ex.size()) + 16) * 2.3e-16 * tf.abs;
+    L.E0 = (Real(ex.size()) + 16) * ulps_of(2.3e-16) * tf.abs;
 }
 
-inline double Blob::expected_crossing(const Window& L, const BlobScratch& sc) const {
-    double t = L.wa;
+inline Real Blob::expected_crossing(const Window& L, const BlobScratch& sc) const {
+    Real t = L.wa;
     for (int i = 0; i < 12; ++i) {
-        double f, df, mag;
+        Real f, df, mag;
         near_value(sc, t, f, df, mag);
         f += L.far_estimate - 1;
         if (!(df != 0) || !std::isfinite(f)) break;
-        double tn = t - f / df;
+        Real tn = t - f / df;
         if (!(tn >= L.wa && tn <= L.wb)) break;
-        if (std::fabs(tn - t) < 1e-6 * (L.wb - L.wa)) return tn;
+        if (std::fabs(tn - t) < Real(1e-6) * (L.wb - L.wa)) return tn;
         t = tn;
     }
     return t;
 }
 
-inline void Blob::near_value(const BlobScratch& sc, double t, double& f, double& df, double& mag) {
+inline void Blob::near_value(const BlobScratch& sc, Real t, Real& f, Real& df, Real& mag) {
     f = 0; df = 0; mag = 0;
     for (const auto& nr : sc.near) {
-        double u = t - nr.tc, d2 = nr.b2 + u * u;
-        double v = nr.w / d2;
+        Real u = t - nr.tc, d2 = nr.b2 + u * u;
+        Real v = nr.w / d2;
         f += v; mag += std::fabs(v);
         df -= 2 * v * u / d2;
     }
 }
 
-inline void Blob::model_at(const Window& L, const BlobScratch& sc, double t, double& m, double& dm, double& err) const {
-    double fn, dfn, mag;
+inline void Blob::model_at(const Window& L, const BlobScratch& sc, Real t, Real& m, Real& dm, Real& err) const {
+    Real fn, dfn, mag;
     near_value(sc, t, fn, dfn, mag);
-    double s = t - L.t0;
-    m = fn + L.A + s * (L.B + 0.5 * s * L.C);
+    Real s = t - L.t0;
+    m = fn + L.A + s * (L.B + Real(0.5) * s * L.C);
     dm = dfn + L.B + s * L.C;
     err = L.K3 * sq(s) * std::fabs(s) / 6 + L.E0 +
-          1e-14 * (mag + std::fabs(L.A) + std::fabs(s * L.B) + std::fabs(0.5 * s * s * L.C));
+          ulps_of(Real(1e-14)) * (mag + std::fabs(L.A) + std::fabs(s * L.B) + std::fabs(Real(0.5) * s * s * L.C));
 }
 
-inline int Blob::classify(const Window& L, const BlobScratch& sc, double t, int sg) const {
-    double m, dm, e;
+inline int Blob::classify(const Window& L, const BlobScratch& sc, Real t, int sg) const {
+    Real m, dm, e;
     model_at(L, sc, t, m, dm, e);
-    double v = sg * (m - 1);
+    Real v = sg * (m - 1);
     if (v - e >= 0) return 1;
     if (v + e < 0) return -1;
     return 0;
 }
 
-inline double Blob::window_bound(const Window& L, const BlobScratch& sc, double a, double b, int sg) const {
-    double u = 0, mag = 0;
+inline Real Blob::window_bound(const Window& L, const BlobScratch& sc, Real a, Real b, int sg) const {
+    Real u = 0, mag = 0;
     for (const auto& nr : sc.near) {
-        double ws = sg * nr.w;
-        double gap = nr.tc < a ? a - nr.tc : (nr.tc > b ? nr.tc - b : 0.0);
-        double d2 = ws > 0 ? nr.b2 + gap * gap : nr.b2 + std::max(sq(a - nr.tc), sq(b - nr.tc));
-        double v = ws / d2;  // +inf for a source of the sign sought on the segment
+        Real ws = sg * nr.w;
+        Real gap = nr.tc < a ? a - nr.tc : (nr.tc > b ? nr.tc - b : Real(0.0));
+        Real d2 = ws > 0 ? nr.b2 + gap * gap : nr.b2 + std::max(sq(a - nr.tc), sq(b - nr.tc));
+        Real v = ws / d2;  // +inf for a source of the sign sought on the segment
         u += v; mag += std::fabs(v);
     }
     // the far polynomial's maximum over s in [sa, sb]
-    double sa = a - L.t0, sb = b - L.t0;
-    double A = sg * L.A, B = sg * L.B, C = sg * L.C;
-    auto q = [&](double s) { return A + s * (B + 0.5 * s * C); };
-    double qm = std::max(q(sa), q(sb));
+    Real sa = a - L.t0, sb = b - L.t0;
+    Real A = sg * L.A, B = sg * L.B, C = sg * L.C;
+    auto q = [&](Real s) { return A + s * (B + Real(0.5) * s * C); };
+    Real qm = std::max(q(sa), q(sb));
     if (C < 0) {
-        double sv = -B / C;
+        Real sv = -B / C;
         if (sv > sa && sv < sb) qm = std::max(qm, q(sv));
     }
-    double smax = std::max(std::fabs(sa), std::fabs(sb));
-    double err = L.K3 * sq(smax) * smax / 6 + L.E0 +
-                 1e-14 * (mag + std::fabs(A) + smax * std::fabs(B) + 0.5 * smax * smax * std::fabs(C));
+    Real smax = std::max(std::fabs(sa), std::fabs(sb));
+    Real err = L.K3 * sq(smax) * smax / 6 + L.E0 +
+                 ulps_of(Real(1e-14)) * (mag + std::fabs(A) + smax * std::fabs(B) + Real(0.5) * smax * smax * std::fabs(C));
     return u + qm + err;
 }
 
-inline Blob::LocalResult Blob::local_march(const Ray& r, double t, double l_fail, double t_end, int sg, BlobScratch& sc,
+inline Blob::LocalResult Blob::local_march(const Ray& r, Real t, Real l_fail, Real t_end, int sg, BlobScratch& sc,
                         long& iters) const {
-    const double feature = feature_size();
+    const Real feature = feature_size();
     Window L;
     L.wa = t; L.wb = std::min(t_end, t + kWindow * l_loc());
     // shorter windows where the sources crowd (a window of one feature
     // takes whatever the near list is)
     while (!collect_near(r, L, sc, L.wb - L.wa > feature ? size_t(kMaxNear) : ex.size()))
-        L.wb = L.wa + std::max(feature, 0.25 * (L.wb - L.wa));
+        L.wb = L.wa + std::max(feature, Real(0.25) * (L.wb - L.wa));
     anchor(r, L, expected_crossing(L, sc), sc);
     int anchors = 1;
-    double a = t, l = std::max(feature, 0.5 * std::min(l_fail, L.wb - L.wa));
+    Real a = t, l = std::max(feature, Real(0.5) * std::min(l_fail, L.wb - L.wa));
     while (++iters < kMaxIter) {
         if (a >= L.wb) return {0, L.wb, l};
-        double b = std::min(a + l, L.wb);
-        double ub = window_bound(L, sc, a, b, sg);
+        Real b = std::min(a + l, L.wb);
+        Real ub = window_bound(L, sc, a, b, sg);
         if (ub < sg) { a = b; l *= 2; continue; }
-        if (b - a > 1.01 * feature) {  // (a margin: a + feature - a may round up)
-            double ua = window_bound(L, sc, a, a, sg);
-            double frac = ub > ua ? (sg - ua) / (ub - ua) : 0.5;
+        if (b - a > Real(1.01) * feature) {  // (a margin: a + feature - a may round up)
+            Real ua = window_bound(L, sc, a, a, sg);
+            Real frac = ub > ua ? (sg - ua) / (ub - ua) : Real(0.5);
             // the Taylor remainder is in the way: re-anchor where the
             // surface is expected
-            double s = std::max(std::fabs(b - L.t0), std::fabs(a - L.t0));
-            double rem = L.K3 * s * s * s / 6;
-            if (anchors < kMaxAnchors && !(rem < 0.25 * (sg - ua))) {
-                anchor(r, L, a + std::min(1.0, std::max(0.0, frac)) * (b - a), sc);
+            Real s = std::max(std::fabs(b - L.t0), std::fabs(a - L.t0));
+            Real rem = L.K3 * s * s * s / 6;
+            if (anchors < kMaxAnchors && !(rem < Real(0.25) * (sg - ua))) {
+                anchor(r, L, a + std::min(Real(1.0), std::max(Real(0.0), frac)) * (b - a), sc);
                 ++anchors;
                 continue;
             }
-            l = std::max(feature, (b - a) * std::min(0.5, std::max(0.05, 0.9 * frac)));
+            l = std::max(feature, (b - a) * std::min(Real(0.5), std::max(Real(0.05), Real(0.9) * frac)));
             continue;
         }
         // a feature-sized step that no bound proves free: the value at b decides
@@ -351,28 +351,28 @@ inline Blob::LocalResult Blob::local_march(const Ray& r, double t, double l_fail
     return {-1, a, l};
 }
 
-inline double Blob::refine(const Ray& r, Window& L, const BlobScratch& sc, double a, double b, int sg) const {
-    const double tol = tolerance;
+inline Real Blob::refine(const Ray& r, Window& L, const BlobScratch& sc, Real a, Real b, int sg) const {
+    const Real tol = tolerance;
     int anchors = 0;
-    auto decide = [&](double t) {
+    auto decide = [&](Real t) {
         int c = classify(L, sc, t, sg);
         if (c == 0 && anchors < 8) { anchor(r, L, t, sc); ++anchors; c = classify(L, sc, t, sg); }
         return c;  // 0: within rounding of the surface
     };
-    double t = b;
+    Real t = b;
     for (int i = 0; i < 100 && b - a > tol; ++i) {
-        double m, dm, e;
+        Real m, dm, e;
         model_at(L, sc, t, m, dm, e);
-        double tn = (dm != 0 && std::isfinite(m)) ? t - (m - 1) / dm : 0.5 * (a + b);
-        if (!(tn > a && tn < b)) tn = 0.5 * (a + b);
-        if (std::fabs(tn - t) < 0.25 * tol) {
-            double lo = std::max(a, tn - 0.45 * tol), hi = std::min(b, tn + 0.45 * tol);
+        Real tn = (dm != 0 && std::isfinite(m)) ? t - (m - 1) / dm : Real(0.5) * (a + b);
+        if (!(tn > a && tn < b)) tn = Real(0.5) * (a + b);
+        if (std::fabs(tn - t) < Real(0.25) * tol) {
+            Real lo = std::max(a, tn - Real(0.45) * tol), hi = std::min(b, tn + Real(0.45) * tol);
             int cl = lo > a ? decide(lo) : -1, ch = hi < b ? decide(hi) : 1;
             if (cl == 0) return lo;
             if (ch == 0) return hi;
             if (cl > 0) b = lo; else a = lo;
             if (ch > 0) b = std::min(b, hi); else a = std::max(a, hi);
-            t = 0.5 * (a + b);
+            t = Real(0.5) * (a + b);
             continue;
         }
         int c = decide(tn);
@@ -383,22 +383,22 @@ inline double Blob::refine(const Ray& r, Window& L, const BlobScratch& sc, doubl
     return b;
 }
 
-inline double Blob::source_share(const Ray& r, double ta, double tb, int q, int sg) const {
+inline Real Blob::source_share(const Ray& r, Real ta, Real tb, int q, int sg) const {
     const Vec3 c{ex[q], ey[q], ez[q]};
-    const double ws = sg * ew[q];
-    double d2 = ws > 0 ? near_dist2(r, ta, tb, c) : far_dist2(r, ta, tb, c);
-    if (!(d2 > 0)) return ws > 0 ? kInf : 0.0;  // on the segment: unbounded, or (other sign) at most 0
+    const Real ws = sg * ew[q];
+    Real d2 = ws > 0 ? near_dist2(r, ta, tb, c) : far_dist2(r, ta, tb, c);
+    if (!(d2 > 0)) return ws > 0 ? kInf : Real(0.0);  // on the segment: unbounded, or (other sign) at most 0
     return ws / d2;
 }
 
-inline void Blob::add_source(const Ray& r, double ta, double tb, int q, int sg, BoundSums& sums,
+inline void Blob::add_source(const Ray& r, Real ta, Real tb, int q, int sg, BoundSums& sums,
                              BlobScratch& sc) const {
-    const double v = source_share(r, ta, tb, q, sg);
+    const Real v = source_share(r, ta, tb, q, sg);
     sc.bound_src.push_back(q); sc.bound_val.push_back(v); sums.add(v);
 }
 
 template <class OnSource, class OnNode>
-inline void Blob::walk_bound(const Ray& r, double ta, double tb, int root, int P, OnSource&& on_source,
+inline void Blob::walk_bound(const Ray& r, Real ta, Real tb, int root, int P, OnSource&& on_source,
                              OnNode&& on_node) const {
     const std::vector<BlobNodeSide>& S = side[P];
     int stack[SphereTree::kMaxDepth + 4];
@@ -420,19 +420,19 @@ inline void Blob::leaf_sources(const BlobNodeSide& leaf, OnSource&& on_source) c
         if (ew[q] != 0) on_source(q);
 }
 
-inline double Blob::tightening(const Ray& r, double ta, double tb, Vec3 c, double w) {
-    double dn = near_dist2(r, ta, tb, c), df = far_dist2(r, ta, tb, c);
+inline Real Blob::tightening(const Ray& r, Real ta, Real tb, Vec3 c, Real w) {
+    Real dn = near_dist2(r, ta, tb, c), df = far_dist2(r, ta, tb, c);
     if (!(dn > 0)) return kInf;
     return std::fabs(w) * (1 / dn - 1 / df);
 }
 
-inline double Blob::settle_cut(const Ray& r, double ta, double tb, int P, size_t src0, BlobScratch& sc) const {
-    static constexpr double kCuts[] = {1e-2, 1e-3, 1e-4, 1e-5, 1e-6};
+inline Real Blob::settle_cut(const Ray& r, Real ta, Real tb, int P, size_t src0, BlobScratch& sc) const {
+    static constexpr Real kCuts[] = {1e-2, 1e-3, 1e-4, 1e-5, 1e-6};
     constexpr int n = int(sizeof(kCuts) / sizeof(kCuts[0]));
-    double below[n] = {};
+    Real below[n] = {};
     auto& gain = sc.bound_gain;
     gain.clear();
-    auto tally = [&](double g) {
+    auto tally = [&](Real g) {
         gain.push_back(g);
         for (int j = 0; j < n; ++j)
             if (g < kCuts[j]) below[j] += g;
@@ -445,22 +445,22 @@ inline double Blob::settle_cut(const Ray& r, double ta, double tb, int P, size_t
     for (const auto& it : sc.bound_items) {
         const BlobNodeSide& M = side[P][it.node];
         const BlobNodeSide& O = side[1 - P][it.node];
-        tally(tightening(r, ta, tb, M.m, M.W) + (M.other ? tightening(r, ta, tb, O.m, O.W) : 0.0));
+        tally(tightening(r, ta, tb, M.m, M.W) + (M.other ? tightening(r, ta, tb, O.m, O.W) : Real(0.0)));
     }
     for (int j = 0; j < n; ++j)
         if (below[j] <= kSettleBudget) return kCuts[j];
     return 0;
 }
 
-inline void Blob::BoundSums::add(double v) { h += v; mag += std::fabs(v); }
+inline void Blob::BoundSums::add(Real v) { h += v; mag += std::fabs(v); }
 inline void Blob::BoundSums::add(const BlobBoundItem& it) { add(it.hi); err += it.err; }
-inline bool Blob::BoundSums::proves(int sg) const { return h + 1e-13 * mag < sg; }
+inline bool Blob::BoundSums::proves(int sg) const { return h + ulps_of(1e-13) * mag < sg; }
 // opening cannot prove it: the bound without any remainder still fails
 inline bool Blob::BoundSums::hopeless(int sg) const { return h - err >= sg; }
 
-inline Blob::BoundSums Blob::settle(const Ray& r, double ta, double tb, int P, BlobSegmentBound& out,
+inline Blob::BoundSums Blob::settle(const Ray& r, Real ta, Real tb, int P, BlobSegmentBound& out,
                                      BlobScratch& sc) const {
-    const double cut = settle_cut(r, ta, tb, P, out.src0, sc);
+    const Real cut = settle_cut(r, ta, tb, P, out.src0, sc);
     const auto& gain = sc.bound_gain;
     BoundSums kept;
     auto& src = sc.bound_src;
@@ -484,7 +484,7 @@ inline Blob::BoundSums Blob::settle(const Ray& r, double ta, double tb, int P, B
     return kept;
 }
 
-inline void Blob::open_remainders(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound& out,
+inline void Blob::open_remainders(const Ray& r, Real ta, Real tb, int sg, const BlobSegmentBound& out,
                                   BoundSums& sums, BlobScratch& sc) const {
     const int P = sg > 0 ? 0 : 1;
     auto& items = sc.bound_items;
@@ -511,11 +511,11 @@ inline void Blob::open_remainders(const Ray& r, double ta, double tb, int sg, co
     }
     // re-sum (the running sums have seen subtractions)
     sums = BoundSums{out.settled, out.settled_abs, 0};
-    for (double v : sc.bound_val) sums.add(v);
+    for (Real v : sc.bound_val) sums.add(v);
     for (const auto& it : items) sums.add(it);
 }
 
-inline BlobSegmentBound Blob::bound_segment(const Ray& r, double ta, double tb, int sg, const BlobSegmentBound* parent,
+inline BlobSegmentBound Blob::bound_segment(const Ray& r, Real ta, Real tb, int sg, const BlobSegmentBound* parent,
                                             BlobScratch& sc) const {
     const int P = sg > 0 ? 0 : 1;
     BlobSegmentBound out;
@@ -551,7 +551,7 @@ inline BlobSegmentBound Blob::bound_segment(const Ray& r, double ta, double tb, 
     return out;
 }
 
-inline Blob::LocalResult Blob::march_segment(const Ray& r, double a, double b, double t_end, int sg,
+inline Blob::LocalResult Blob::march_segment(const Ray& r, Real a, Real b, Real t_end, int sg,
                                              const BlobSegmentBound& parent, BlobScratch& sc, long& iters, int depth) const {
     if (++iters >= kMaxIter) return {-1, a, 0};
     const size_t src_mark = sc.bound_src.size(), node_mark = sc.bound_node.size();
@@ -562,7 +562,7 @@ inline Blob::LocalResult Blob::march_segment(const Ray& r, double a, double b, d
     return res;
 }
 
-inline Blob::LocalResult Blob::march_unproved(const Ray& r, double a, double b, double t_end, int sg,
+inline Blob::LocalResult Blob::march_unproved(const Ray& r, Real a, Real b, Real t_end, int sg,
                                               const BlobSegmentBound& here, BlobScratch& sc, long& iters, int depth) const {
     if (b - a <= l_loc() || depth >= kMaxSplit) {  // short enough for the window march
         LocalResult res = local_march(r, a, b - a, t_end, sg, sc, iters);
@@ -572,13 +572,13 @@ inline Blob::LocalResult Blob::march_unproved(const Ray& r, double a, double b, 
         }
         return res;
     }
-    const double m = 0.5 * (a + b);
+    const Real m = Real(0.5) * (a + b);
     LocalResult res = march_segment(r, a, m, t_end, sg, here, sc, iters, depth + 1);
     if (res.state != 0 || res.t >= b) return res;
     return march_segment(r, res.t, b, t_end, sg, here, sc, iters, depth + 1);
 }
 
-inline bool Blob::proves_point(const Ray& r, double t, int sg, BlobScratch& sc) const {
+inline bool Blob::proves_point(const Ray& r, Real t, int sg, BlobScratch& sc) const {
     const size_t src_mark = sc.bound_src.size(), node_mark = sc.bound_node.size();
     const bool proved = bound_segment(r, t, t, sg, nullptr, sc).proved;
     sc.bound_src.resize(src_mark);
@@ -586,7 +586,7 @@ inline bool Blob::proves_point(const Ray& r, double t, int sg, BlobScratch& sc) 
     return proved;
 }
 
-inline double Blob::intersect_exact(const Ray& r, double t, double t_end, bool outside_known, BlobScratch& sc) const {
+inline Real Blob::intersect_exact(const Ray& r, Real t, Real t_end, bool outside_known, BlobScratch& sc) const {
     sc.bound_src.clear();
     sc.bound_node.clear();
     // most misses: F < 1 is proved on the whole span at once
@@ -594,7 +594,7 @@ inline double Blob::intersect_exact(const Ray& r, double t, double t_end, bool o
     if (whole.proved) return kInf;
     int sg = +1;
     if (!outside_known && !proves_point(r, t, +1, sc))
-        sg = proves_point(r, t, -1, sc) || exact_field(r.at(t)) > 1.0 ? -1 : +1;
+        sg = proves_point(r, t, -1, sc) || exact_field(r.at(t)) > Real(1.0) ? -1 : +1;
     if (sg < 0) {  // inside: the bounds of -F
         sc.bound_src.clear();
         sc.bound_node.clear();

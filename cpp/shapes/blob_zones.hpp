@@ -11,7 +11,7 @@
 
 namespace lentis {
 
-inline int Blob::zone_of(double y) const {
+inline int Blob::zone_of(Real y) const {
     if (!(y < knot_y[0])) return -1;
     // knot_y is decreasing: find the last j with y < knot_y[j]
     int lo = 0, hi = int(knot_y.size()) - 1;
@@ -22,36 +22,36 @@ inline int Blob::zone_of(double y) const {
     return lo;
 }
 
-inline double Blob::zone_value(int i, Vec3 p) const {
-    double y = inv_k[i] * length_sq(p - centers[i]);
+inline Real Blob::zone_value(int i, Vec3 p) const {
+    Real y = inv_k[i] * length_sq(p - centers[i]);
     int j = zone_of(y);
     if (j < 0) return 0;
-    return (strengths[i] > 0 ? 1.0 : -1.0) * (slope[j] * y + icept[j]);
+    return (strengths[i] > 0 ? Real(1) : Real(-1)) * (slope[j] * y + icept[j]);
 }
 
-inline double Blob::intersect_zones(const Ray& r, double tmin, double tmax, BlobScratch& scratch) const {
+inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratch& scratch) const {
     auto& ev = scratch.events;
     auto& ex = scratch.exits;
     ev.clear();
     scratch.blocks.clear();
     tree.traverse(r, tmin, tmax, [&](int i) {
-        double s = strengths[i];
-        double sg = s > 0 ? 1.0 : -1.0, k = inv_k[i];
+        Real s = strengths[i];
+        Real sg = s > 0 ? 1.0 : -1.0, k = inv_k[i];
         Vec3 oc = r.o - centers[i];
-        double bb = dot(oc, r.d);               // t of closest approach is -bb
-        double perp2 = length_sq(oc - bb * r.d); // squared miss distance
-        double cc = length_sq(oc);
+        Real bb = dot(oc, r.d);               // t of closest approach is -bb
+        Real perp2 = length_sq(oc - bb * r.d); // squared miss distance
+        Real cc = length_sq(oc);
         // y(t) = k (t^2 + 2 bb t + cc)
-        double prev_slope = 0, prev_icept = 0;
+        Real prev_slope = 0, prev_icept = 0;
         const size_t start = ev.size();
         ex.clear();
         for (size_t j = 0; j < knot_y.size(); ++j) {
-            double r2 = knot_y[j] / k;
-            double disc = r2 - perp2;
+            Real r2 = knot_y[j] / k;
+            Real disc = r2 - perp2;
             if (disc < 0) break;  // inner spheres are missed too
-            double sq = std::sqrt(disc);
-            double t0 = -bb - sq, t1 = -bb + sq;
-            double ds = sg * (slope[j] - prev_slope), di = sg * (icept[j] - prev_icept);
+            Real sq = std::sqrt(disc);
+            Real t0 = -bb - sq, t1 = -bb + sq;
+            Real ds = sg * (slope[j] - prev_slope), di = sg * (icept[j] - prev_icept);
             prev_slope = slope[j]; prev_icept = icept[j];
             if (t1 <= tmin || t0 >= tmax) continue;
             // contribution increment ds * y(t) + di as a quadratic in t
@@ -89,44 +89,44 @@ inline double Blob::intersect_zones(const Ray& r, double tmin, double tmax, Blob
 }
 
 template <class Next>
-inline double Blob::walk_zones(const std::vector<BlobEvent>& ev, double tmin, double tmax, Next&& next) {
-    double A = 0, B = 0, C = -1.0;  // field - 1
+inline Real Blob::walk_zones(const std::vector<BlobEvent>& ev, Real tmin, Real tmax, Next&& next) {
+    Real A = 0, B = 0, C = -1.0;  // field - 1
     for (size_t e = next(), f; e != SIZE_MAX; e = f) {
         A += ev[e].a; B += ev[e].b; C += ev[e].c;
         if (ev[e].t >= tmax) break;
         f = next();
         if (f == SIZE_MAX) break;
-        double lo = std::max(ev[e].t, tmin), hi = std::min(ev[f].t, tmax);
+        Real lo = std::max(ev[e].t, tmin), hi = std::min(ev[f].t, tmax);
         if (!(lo < hi)) continue;
-        double t = smallest_root_in(A, B, C, lo, hi, tmin);
+        Real t = smallest_root_in(A, B, C, lo, hi, tmin);
         if (t < kInf) return t;
     }
     return kInf;
 }
 
-inline double Blob::smallest_root_in(double A, double B, double C, double lo, double hi, double tmin) {
+inline Real Blob::smallest_root_in(Real A, Real B, Real C, Real lo, Real hi, Real tmin) {
     // p(lo + u) = A u^2 + (2 A lo + B) u + (A lo^2 + B lo + C)
-    double b = 2 * A * lo + B, c = (A * lo + B) * lo + C;
-    double wd = hi - lo;
-    double roots[2];
+    Real b = 2 * A * lo + B, c = (A * lo + B) * lo + C;
+    Real wd = hi - lo;
+    Real roots[2];
     int n = 0;
-    if (A == 0 || std::fabs(A) * wd < 1e-12 * std::fabs(b)) {
+    if (A == 0 || std::fabs(A) * wd < ulps_of(1e-12) * std::fabs(b)) {
         if (b != 0) roots[n++] = -c / b;
     } else {
-        double disc = b * b - 4 * A * c;
+        Real disc = b * b - 4 * A * c;
         if (disc < 0) return kInf;
-        double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
-        double u0 = q / A, u1 = (q != 0) ? c / q : 0.0;
+        Real q = -Real(0.5) * (b + std::copysign(std::sqrt(disc), b));
+        Real u0 = q / A, u1 = (q != 0) ? c / q : Real(0.0);
         if (u0 > u1) std::swap(u0, u1);
         roots[n++] = u0; roots[n++] = u1;
     }
     // a root on a shell boundary (the surface passing through a knot) may
     // round to just outside both neighbouring intervals: accept roots a
     // hair outside and clamp them in
-    const double eps = 1e-12 * (std::fabs(lo) + wd);
+    const Real eps = ulps_of(1e-12) * (std::fabs(lo) + wd);
     for (int i = 0; i < n; ++i)
         if (roots[i] >= -eps && roots[i] <= wd + eps) {
-            double t = lo + std::min(std::max(roots[i], 0.0), wd);
+            Real t = lo + std::min(std::max(roots[i], Real(0.0)), wd);
             if (t > tmin) return t;
         }
     return kInf;

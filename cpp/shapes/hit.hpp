@@ -15,12 +15,12 @@ struct PrimRef {
 };
 
 struct Hit {
-    double t = kInf;
+    Real t = kInf;
     Vec3 p;            // hit point
     Vec3 ng;           // outward unit geometric normal of the surface intersected (ray offsets, sidedness)
     Vec3 ns;           // outward unit shading normal (equal to ng except for zone blobs: blob.hpp)
-    double scale = 0;  // magnitude bounding the rounding error of p
-    double err = 0;    // absolute error bound of p beyond rounding (iterative surfaces)
+    Real scale = 0;  // magnitude bounding the rounding error of p
+    Real err = 0;    // absolute error bound of p beyond rounding (iterative surfaces)
     ShapeKind kind = ShapeKind::Sphere;
     int prim = -1;     // index within its kind
 };

@@ -10,14 +10,14 @@ namespace lentis {
 
 // zones: a shell crossing, and the increments of the quadratic's coefficients at it
 struct BlobEvent {
-    double t;
-    double a, b, c;
+    Real t;
+    Real a, b, c;
 };
 
 // exact: an entry of a segment bound (a tree node bounded as a whole)
 struct BlobBoundItem {
-    double err;  // the bound minus the node's monopole value: what opening may gain
-    double hi;   // the node's share of the bound
+    Real err;  // the bound minus the node's monopole value: what opening may gain
+    Real hi;   // the node's share of the bound
     int node;
 };
 
@@ -26,15 +26,15 @@ struct BlobBoundItem {
 // the shares of entries too small to be worth re-bounding on sub-segments
 struct BlobSegmentBound {
     size_t src0 = 0, src1 = 0, node0 = 0, node1 = 0;
-    double settled = 0, settled_abs = 0;
+    Real settled = 0, settled_abs = 0;
     bool proved = false;
 };
 
 // exact: a source summed exactly in a window, as seen along the ray
 struct BlobNear {
-    double w;   // normalised weight
-    double tc;  // ray parameter of the closest approach
-    double b2;  // squared distance of the closest approach
+    Real w;   // normalised weight
+    Real tc;  // ray parameter of the closest approach
+    Real b2;  // squared distance of the closest approach
     int index;  // in tree order
 };
 
@@ -45,8 +45,8 @@ struct BlobScratch {
     std::vector<BlobNear> near;        // exact: the near list of a window
     std::vector<int> bound_src;        // exact: the sources (tree order) of the nested segment bounds, level after level
     std::vector<int> bound_node;       // exact: their nodes bounded whole
-    std::vector<double> bound_val;     // exact: one bound's source shares (parallel to its sources)
-    std::vector<double> bound_gain;    // exact: how much each of its entries can still tighten
+    std::vector<Real> bound_val;     // exact: one bound's source shares (parallel to its sources)
+    std::vector<Real> bound_gain;    // exact: how much each of its entries can still tighten
     std::vector<BlobBoundItem> bound_items;  // exact: one bound's nodes, a heap by remainder
     long long unresolved = 0;          // exact: rays given up at the iteration cap (returned as misses)
 };

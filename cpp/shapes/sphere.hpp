@@ -14,38 +14,38 @@ namespace lentis {
 
 struct Sphere {
     Vec3 center;
-    double radius = 1;
+    Real radius = 1;
     int material = 0;
     int object_id = 0;
-    double inv_radius = 1;  // 1 / radius, set with it
+    Real inv_radius = 1;  // 1 / radius, set with it
 
     // Smallest root t in (tmin, tmax) of |o + t d - c| = r, or kInf.
     // Uses the discriminant in the form r^2 - |oc - (oc.d) d|^2 (Haines et
     // al., "Precision Improvements for Ray/Sphere Intersection", Ray Tracing
     // Gems 2019), which stays accurate for far or tiny spheres, and the
     // cancellation-free pair of roots q and c/q.
-    double intersect(const Ray& r, double tmin, double tmax) const {
+    Real intersect(const Ray& r, Real tmin, Real tmax) const {
         Vec3 oc = r.o - center;
-        double b = dot(oc, r.d);
+        Real b = dot(oc, r.d);
         Vec3 perp = oc - b * r.d;
-        double disc = radius * radius - length_sq(perp);
+        Real disc = radius * radius - length_sq(perp);
         if (disc < 0) return kInf;
-        double c = length_sq(oc) - radius * radius;
-        double q = -b - std::copysign(std::sqrt(disc), b);
-        double t0 = q, t1 = (q != 0) ? c / q : 0.0;
+        Real c = length_sq(oc) - radius * radius;
+        Real q = -b - std::copysign(std::sqrt(disc), b);
+        Real t0 = q, t1 = (q != 0) ? c / q : Real(0.0);
         if (t0 > t1) std::swap(t0, t1);
         if (t0 > tmin && t0 < tmax) return t0;
         if (t1 > tmin && t1 < tmax) return t1;
         return kInf;
     }
 
-    double intersect(const Ray& r, double tmin, double tmax, ThreadScratch&) const {
+    Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch&) const {
         return intersect(r, tmin, tmax);
     }
 
     // Completes a hit at distance t: the point is re-projected onto the
     // sphere, which removes the error that t * d accumulated.
-    void fill(const Ray& r, double t, Hit& h) const {
+    void fill(const Ray& r, Real t, Hit& h) const {
         Vec3 p = r.at(t);
         // (p - c) / radius is unit up to the error of t * d: renormalised
         // without a square root or division (exactly when it is farther off)
@@ -57,8 +57,8 @@ struct Sphere {
     }
 
     bool contains(Vec3 p) const { return length_sq(p - center) < radius * radius; }
-    double size() const { return radius; }
-    bool bounding_sphere(Vec3& c, double& r) const { c = center; r = radius; return true; }
+    Real size() const { return radius; }
+    bool bounding_sphere(Vec3& c, Real& r) const { c = center; r = radius; return true; }
 };
 
 struct Plane {
@@ -67,17 +67,17 @@ struct Plane {
     int material = 0;
     int object_id = 0;
 
-    double intersect(const Ray& r, double tmin, double tmax) const {
-        double denom = dot(r.d, normal);
+    Real intersect(const Ray& r, Real tmin, Real tmax) const {
+        Real denom = dot(r.d, normal);
         if (denom == 0) return kInf;
-        double t = dot(point - r.o, normal) / denom;
+        Real t = dot(point - r.o, normal) / denom;
         return (t > tmin && t < tmax) ? t : kInf;
     }
-    double intersect(const Ray& r, double tmin, double tmax, ThreadScratch&) const {
+    Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch&) const {
         return intersect(r, tmin, tmax);
     }
 
-    void fill(const Ray& r, double t, Hit& h) const {
+    void fill(const Ray& r, Real t, Hit& h) const {
         Vec3 p = r.at(t);
         // project onto the plane to remove the error of t * d
         h.p = p - dot(p - point, normal) * normal;
@@ -86,8 +86,8 @@ struct Plane {
     }
 
     bool contains(Vec3 p) const { return dot(p - point, normal) < 0; }
-    double size() const { return kInf; }
-    bool bounding_sphere(Vec3&, double&) const { return false; }
+    Real size() const { return kInf; }
+    bool bounding_sphere(Vec3&, Real&) const { return false; }
 };
 
 }  // namespace lentis
