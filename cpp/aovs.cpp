@@ -146,7 +146,7 @@ void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys,
     const Camera& cam = scene_.camera;
     const bool lens = cam.uses_lens();
     const uint64_t pixel = uint64_t(y) * cam.width + x;
-    Color sum{0, 0, 0}, even{0, 0, 0};
+    PixelSum sum, even;
     double* a = aov_ + pixel * kAovChannels;
     keys.reset(st_.seed, pixel);
     for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
@@ -167,11 +167,11 @@ void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys,
             a[kAovHits] += 1;
         }
         if (!is_finite(c) || c.x < 0 || c.y < 0 || c.z < 0) { nonfinite_.fetch_add(1); continue; }
-        sum += c;
-        if ((s & 1) == 0) even += c;
+        sum.add(c);
+        if ((s & 1) == 0) even.add(c);
     }
-    add3(accum_ + pixel * 3, sum);
-    if (st_.accum_even) add3(st_.accum_even + pixel * 3, even);
+    sum.add_to(accum_ + pixel * 3);
+    if (st_.accum_even) even.add_to(st_.accum_even + pixel * 3);
 }
 
 void AovJob::work(ThreadScratch& scratch) {

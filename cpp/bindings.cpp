@@ -50,7 +50,14 @@ Real real(double v, const char* field) {
                               kPrecisionName + " (use precision=\"double\")");
     return r;
 }
-Vec3 vec(const A3& a, const char* field) { return {real(a[0], field), real(a[1], field), real(a[2], field)}; }
+// a vector's components: finite in Real (a component float flushes to zero,
+// such as a direction's 1e-17 of rounding, is harmless)
+Vec3 vec(const A3& a, const char* field) {
+    Vec3 v{Real(a[0]), Real(a[1]), Real(a[2])};
+    for (int i = 0; i < 3; ++i)
+        if (!std::isfinite(v[i])) real(a[i], field);  // (throws: non-finite or beyond Real's range)
+    return v;
+}
 void check_material(const Scene& s, int m, const char* field) {
     if (m < 0 || m >= int(s.materials.size()))
         throw py::value_error(std::string(field) + ": material index out of range");
@@ -353,6 +360,14 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
                             double radius, double threshold, int zones, BlobMethod method, double tolerance,
                             int mat, int id) {
             check_material(s, mat, "blob.material");
+            if constexpr (!kDouble)
+                // The marches' roots carry no error bound yet that float's ray
+                // offsets could cover (measured: codermind4's glass blob 0.16%
+                // darker in float, and an exact march that did not end), so a
+                // blob is the double kernel's: precision "auto" picks it
+                // (python/lentis/precision.py), and here nothing else can.
+                throw py::value_error("blob: scenes with blobs render in double precision (precision=\"double\" "
+                                      "or \"auto\"); this kernel module computes in float");
             if (centers.ndim() != 2 || centers.shape(1) != 3 || centers.shape(0) < 1)
                 throw py::value_error("blob.centers must have shape (N, 3) with N >= 1");
             if (strengths.ndim() != 1 || strengths.shape(0) != centers.shape(0))

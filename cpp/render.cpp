@@ -95,7 +95,7 @@ void RenderJob::work(ThreadScratch& scratch) {
             for (int x = x0; x < x1; ++x) {
                 const uint64_t pixel = uint64_t(y) * W + x;
                 if (st_.active && !st_.active[pixel]) continue;
-                Color sum{0, 0, 0}, even{0, 0, 0};
+                PixelSum sum, even;
                 keys.reset(st_.seed, pixel);
                 for (uint32_t s0 = st_.sample_begin; s0 < st_.sample_end; s0 += kBatch) {
                     // a cancelled pass is discarded whole, so stop mid-pixel
@@ -109,16 +109,12 @@ void RenderJob::work(ThreadScratch& scratch) {
                             nonfinite_.fetch_add(1);
                             continue;
                         }
-                        sum += c[l];
-                        if (((s0 + l) & 1) == 0) even += c[l];
+                        sum.add(c[l]);
+                        if (((s0 + l) & 1) == 0) even.add(c[l]);
                     }
                 }
-                double* a = accum_ + pixel * 3;
-                a[0] += sum.x; a[1] += sum.y; a[2] += sum.z;
-                if (st_.accum_even) {
-                    double* e = st_.accum_even + pixel * 3;
-                    e[0] += even.x; e[1] += even.y; e[2] += even.z;
-                }
+                sum.add_to(accum_ + pixel * 3);
+                if (st_.accum_even) even.add_to(st_.accum_even + pixel * 3);
             }
         }
         tile_done();

@@ -87,6 +87,15 @@ private:
     std::atomic<bool> has_error_{false};
 };
 
+// A pixel's sum of sample radiances, in double whatever Real is: a float
+// sum over a pixel's samples would round differently for a pass of 4 and
+// two of 2, so progressive passes would not add up to one render.
+struct PixelSum {
+    double r = 0, g = 0, b = 0;
+    void add(Color c) { r += c.x; g += c.y; b += c.z; }
+    void add_to(double* a) const { a[0] += r; a[1] += g; a[2] += b; }
+};
+
 class RenderJob : public TiledJob {
 public:
     RenderJob(const Scene& scene, double* accum, PassSettings settings);
