@@ -19,6 +19,19 @@ SANITIZED = "libasan" in os.environ.get("LD_PRELOAD", "")
 TIME_SCALE = 5.0 if SANITIZED else 1.0
 
 
+@pytest.fixture(autouse=True)
+def suite_precision(monkeypatch):
+    """The precision "auto" renders the suite's scenes in: LENTIS_PRECISION's
+    when it is set (``LENTIS_PRECISION=float pytest`` runs the suite in float),
+    else double, the reference whose numerics the analytic tests pin to
+    1e-9..1e-12. The float kernel is tested where a test names it:
+    tests/test_precision.py (the rule, float against double), the packet and
+    instruction-set bit checks of tests/test_packet.py and tests/test_build.py
+    in both precisions."""
+    if os.environ.get(lt._native.PRECISION_ENV_VAR, "auto").strip().lower() in ("", "auto"):
+        monkeypatch.setattr(lt._native, "AUTO_PRECISION", "double")
+
+
 def write_scene_file(tmp_path, text, name="s.toml"):
     """A scene file in tmp_path with this text (str) or these bytes."""
     p = tmp_path / name

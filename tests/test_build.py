@@ -35,11 +35,20 @@ def _scenes():
             "glass, cube map": glass.replace(environment=lt.Environment.cubemap(faces))}
 
 
+def _scenes_in(precision):
+    """The scenes in `precision`, those that precision renders (float: no blobs)."""
+    return {k: s.replace(precision=precision) for k, s in _scenes().items()
+            if precision == "double" or not lt.precision.float_unable(s)}
+
+
 @pytest.mark.parametrize("isa", RUNNABLE)
-def test_every_instruction_set_renders_the_same_bits(isa, monkeypatch):
-    reference = {k: lt.render(s, spp=9, threads=2, progress=False) for k, s in _scenes().items()}
-    monkeypatch.setattr(_native, "core_for", lambda blobs: _native.load(isa))
-    for name, scene in _scenes().items():
+@pytest.mark.parametrize("precision", _native.precisions_built())
+def test_every_instruction_set_renders_the_same_bits(isa, precision, monkeypatch):
+    scenes = _scenes_in(precision)
+    reference = {k: lt.render(s, spp=9, threads=2, progress=False) for k, s in scenes.items()}
+    # the module of this instruction set in the scene's precision
+    monkeypatch.setattr(_native, "core_for", lambda blobs, precision: _native.load(isa, precision))
+    for name, scene in scenes.items():
         img = lt.render(scene, spp=9, threads=2, progress=False)
         assert img.tobytes() == reference[name].tobytes(), f"{isa} differs from {_native.ISA} on {name}"
         assert np.isfinite(img).all() and img.max() > 0
@@ -49,7 +58,9 @@ def test_build_info_names_the_module_that_runs():
     info = lt.build_info()
     assert info["isa"] == _native.ISA and info["version"] == lt.__version__
     assert info["isa"] in info["isas_built"] and info["isa"] in info["isas_supported"]
-    assert info["isas_built"][0] == "baseline" and info["precision"] == ["double"]
+    assert info["isas_built"][0] == "baseline"
+    assert info["precision"] == info["precisions_built"] == _native.precisions_built()
+    assert info["precision"][0] == "double" and set(info["precision"]) <= {"double", "float"}
     assert info["kernel"] == ("packet" if info["isa"] != "baseline" else "scalar")
     if platform.machine().lower() in ("x86_64", "amd64"):
         # the build's promise on x86-64: all three, and baseline SSE2 always runs
@@ -71,9 +82,11 @@ def test_render_stats_say_how_the_paths_were_traced():
 def test_scenes_with_blobs_render_in_the_baseline_module():
     from lentis.render import build_core_scene
     spheres, blob = _scenes()["glass"], _scenes()["exact blob"]
+    from lentis.precision import resolve
     module = lambda scene: type(build_core_scene(scene)).__module__
-    assert module(spheres) == f"lentis.{dict((n, m) for n, m, _ in _native.ISAS)[_native.ISA]}"
-    assert module(blob) == ("lentis._core" if not lt.build_info()["forced"] else module(spheres))
+    assert module(spheres) == f"lentis.{_native.MODULES[_native.ISA, resolve(spheres)]}"
+    isa = "baseline" if not lt.build_info()["forced"] else _native.ISA
+    assert module(blob) == f"lentis.{_native.MODULES[isa, resolve(blob)]}"
 
 
 @pytest.mark.parametrize("scene", ["glass", "exact blob"])

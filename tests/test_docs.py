@@ -16,7 +16,8 @@ from conftest import REPO
 pdoc = pytest.importorskip("pdoc")
 
 MODULES = ["lentis", "lentis.batch", "lentis.cli", "lentis.generators", "lentis.io", "lentis.render",
-           "lentis.scene", "lentis.scenefile", "lentis.tonemap", "lentis.tutorial_format", "lentis.studies"]
+           "lentis.scene", "lentis.scenefile", "lentis.tonemap", "lentis.tutorial_format", "lentis.studies",
+           "lentis.precision"]
 
 
 @pytest.fixture(scope="module")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import lentis as lt
+from lentis import _native
 from lentis import build_info
 from lentis.render import build_core_scene
 
@@ -109,8 +110,11 @@ def _pass(scene, packets, sampler="sobol", begin=3, end=22, mask=None):
 
 @pytest.mark.parametrize("name", list(CASES))
 @pytest.mark.parametrize("sampler", ["sobol", "random"])
-def test_packets_give_the_bits_of_one_path_at_a_time(name, sampler):
-    scene = CASES[name]
+@pytest.mark.parametrize("precision", _native.precisions_built())
+def test_packets_give_the_bits_of_one_path_at_a_time(name, sampler, precision):
+    # in float the packets are sixteen lanes (cpp/simd.hpp): every lane again
+    # gives trace()'s bits in its own precision
+    scene = CASES[name].replace(precision=precision)
     a, ae, sa = _pass(scene, True, sampler)
     b, be, sb = _pass(scene, False, sampler)
     assert sa["packets"] and not sb["packets"]
@@ -135,7 +139,7 @@ def test_packets_whose_lanes_ask_the_scene(method, monkeypatch):
     # render in the baseline module by default (lentis._native.core_for);
     # here in the packet module.
     from lentis import _native
-    monkeypatch.setattr(_native, "core_for", lambda blobs: _native.core)
+    monkeypatch.setattr(_native, "core_for", lambda blobs, precision: _native.load(_native.ISA, precision))
     blob = _scene(objects=[lt.Blob(centers=[(0, 0, 0), (1, 0, 0)], radius=0.8, method=method, material="glass"),
                            lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="marble")])
     crowd = _scene(objects=[lt.Sphere(center=(0.6 * i - 3, 0, 0), radius=0.3, material=m)

@@ -21,7 +21,7 @@ from .scenefile import scene_from_dict
 from ._validate import SceneFileError, limits
 from .batch import BatchResult, Sweep, render_many, sweep
 from .tutorial_format import load_tutorial_scene
-from . import generators, studies
+from . import generators, precision, studies
 from ._native import build_info
 
 __version__ = "0.1.0"
@@ -33,5 +33,6 @@ __all__ = [
     "denoise", "trace_path",
     "tonemap", "auto_exposure", "luminance", "read_image", "write_image",
     "load_scene", "save_scene", "load_tutorial_scene", "scene_from_dict", "SceneFileError", "limits",
-    "render_many", "sweep", "Sweep", "BatchResult", "generators", "studies", "build_info",
+    "render_many", "sweep", "Sweep", "BatchResult", "generators", "precision", "studies",
+    "build_info",
 ]

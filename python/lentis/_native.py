@@ -1,19 +1,30 @@
-"""The kernel module this CPU runs: one build, one module per instruction set.
+"""The kernel module this CPU runs: one build, one module per instruction set
+and precision.
 
 The build compiles the same C++ sources into ``_core`` (baseline: SSE2 on
 x86-64, the only module on other architectures) and ``_core_avx512``
-(x86-64-v4: AVX-512 F/BW/DQ/VL). At import the widest module that this CPU
-(and its operating system) supports is chosen; ``LENTIS_ISA=baseline|avx512``
-forces one, ``auto`` (or unset) chooses. (An AVX2 module measured slower
-than the baseline with packets: docs/knobs.md.) All modules compute
-bit-identical images (no fused multiply-add is formed by the compiler), so the
-choice changes speed only: the AVX-512 module traces the camera paths in
-packets of eight (cpp/packet.hpp), the baseline one path at a time, and scenes
+(x86-64-v4: AVX-512 F/BW/DQ/VL), in double precision, and, where built, into
+``_core_f32`` and ``_core_avx512_f32`` with ``Real = float`` (MODULES; each
+module says its own ``PRECISION``). At import the widest instruction set that
+this CPU (and its operating system) supports is chosen;
+``LENTIS_ISA=baseline|avx512`` forces one, ``auto`` (or unset) chooses. (An
+AVX2 module measured slower than the baseline with packets: docs/knobs.md.)
+All modules of one precision compute bit-identical images (no fused
+multiply-add is formed by the compiler), so the choice of instruction set
+changes speed only: the AVX-512 modules trace the camera paths in packets of
+eight (cpp/packet.hpp), the baseline ones one path at a time, and scenes
 with blobs render in the baseline module (core_for).
+
+Which precision renders a scene is the scene's (``Scene.precision``, resolved
+by lentis.precision); ``LENTIS_PRECISION=auto|float|double``, read here once
+at import, overrides what "auto" resolves to (AUTO_PRECISION), so that a whole
+test suite can run in one precision. A precision whose modules are not built
+is treated like a missing ``_core_avx512``: "auto" then renders in double.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.util
 import os
@@ -28,15 +39,28 @@ ISAS = (
     ("avx512", "_core_avx512", ("avx", "avx2", "fma", "bmi2", "avx512f", "avx512bw", "avx512dq", "avx512vl")),
 )
 ENV_VAR = "LENTIS_ISA"
+#: the kernel's precisions, the reference first: the C++ ``Real`` type of a module
+PRECISIONS = ("double", "float")
+PRECISION_ENV_VAR = "LENTIS_PRECISION"
+#: module names by (instruction set, precision): a float module is its double one's name + "_f32"
+MODULES = {(name, p): module + ("_f32" if p == "float" else "") for name, module, _ in ISAS for p in PRECISIONS}
 
 
+@functools.lru_cache(maxsize=None)
 def _built(module: str) -> bool:
+    """Whether the module is installed (asked once per process: build_core_scene asks often)."""
     return module == "_core" or importlib.util.find_spec(f"{__package__}.{module}") is not None
 
 
-def isas_built() -> List[str]:
-    """The instruction sets this build has a module for."""
-    return [name for name, module, _ in ISAS if _built(module)]
+def isas_built(precision: str = "double") -> List[str]:
+    """The instruction sets this build has a module of `precision` for."""
+    return [name for name, _, _ in ISAS if _built(MODULES[name, precision])]
+
+
+def precisions_built() -> List[str]:
+    """The precisions this build has a module for ("double" always: ``_core``);
+    a precision counts when its baseline module is built, which every CPU runs."""
+    return [p for p in PRECISIONS if _built(MODULES["baseline", p])]
 
 
 def isas_supported() -> List[str]:
@@ -63,9 +87,21 @@ class RenderCancelled(RuntimeError):
     """A render stopped by Renderer.cancel(), a progress callback or KeyboardInterrupt."""
 
 
-def load(isa: str) -> Any:
-    """The kernel module of instruction set `isa`."""
-    module = importlib.import_module(f"{__package__}.{dict((n, m) for n, m, _ in ISAS)[isa]}")
+def _choose_precision(want: str) -> str:
+    """LENTIS_PRECISION's value, checked as LENTIS_ISA's is: a name, and built."""
+    if want not in ("auto",) + PRECISIONS:
+        raise ValueError(f"{PRECISION_ENV_VAR}={want!r}: must be one of auto, {', '.join(PRECISIONS)}")
+    if want != "auto" and want not in precisions_built():
+        raise ValueError(f"{PRECISION_ENV_VAR}={want!r}: this build has no {want} module "
+                         f"(built: {', '.join(precisions_built())})")
+    return want
+
+
+@functools.lru_cache(maxsize=None)
+def load(isa: str, precision: str = "double") -> Any:
+    """The kernel module of instruction set `isa` and `precision`, its
+    cancellation raising RenderCancelled (set up once per module)."""
+    module = importlib.import_module(f"{__package__}.{MODULES[isa, precision]}")
     module._set_cancelled_type(RenderCancelled)
     return module
 
@@ -76,17 +112,34 @@ FORCED = _WANT != "auto"
 ISA = _choose(_WANT)
 core = load(ISA)
 _baseline._set_cancelled_type(RenderCancelled)
+#: what Scene(precision="auto") resolves to: "auto" (the rule of lentis.precision),
+#: or "float" / "double" as LENTIS_PRECISION says (read once, at import)
+AUTO_PRECISION = _choose_precision(os.environ.get(PRECISION_ENV_VAR, "auto").strip().lower() or "auto")
 
 
-def core_for(*, blobs: bool) -> Any:
-    """The module that renders a scene: the chosen one, except that a scene
-    with blobs renders in the baseline module unless LENTIS_ISA forces one.
-    Blob marches are per-path code, measured slower in the AVX-512 module
+def core_for(*, blobs: bool, precision: str = "double") -> Any:
+    """The module that renders a scene in `precision` ("double" or "float"):
+    the chosen instruction set's, except that a scene with blobs renders in
+    the baseline module unless LENTIS_ISA forces one. Blob marches are
+    per-path code, measured slower in the AVX-512 module
     (benchmarks/results/isa.md: the blobs scene 0.78x, codermind4 0.84x),
     where packets speed up only a blob scene's camera rays, samples,
     environment lookups and its vertices on spheres and planes. Every module
-    gives the same bits, so the choice changes speed only."""
-    return _baseline if blobs and not FORCED else core
+    of a precision gives the same bits, so the choice changes speed only;
+    hence a float build without the chosen instruction set's float module
+    renders in the baseline one, unless LENTIS_ISA forced that set. A
+    precision with no module at all is a ValueError (lentis.precision.resolve
+    turns "auto" into a built one first)."""
+    if precision not in precisions_built():
+        raise ValueError(f"precision {precision!r}: this build has no {precision} module "
+                         f"(built: {', '.join(precisions_built())})")
+    isa = "baseline" if blobs and not FORCED else ISA
+    if isa not in isas_built(precision):
+        if FORCED:
+            raise ValueError(f"{ENV_VAR}={_WANT!r}: this build has no {precision}-precision {isa} module "
+                             f"(built: {', '.join(isas_built(precision))})")
+        isa = "baseline"
+    return load(isa, precision)
 
 
 def _cpu_name() -> str:
@@ -108,18 +161,25 @@ def build_info() -> Dict[str, Any]:
     core_for);
     ``kernel`` ("packet": eligible scenes are traced in packets of eight
     paths, the rest one path at a time; "scalar": one path at a time);
-    ``precision`` (the precisions the kernel computes in: ["double"]);
-    ``isas_built``; ``isas_supported`` (by this CPU); ``forced`` (whether
-    LENTIS_ISA chose the module); ``vector_extensions`` (what the module
-    was compiled to use); ``cpu`` (its name), ``machine``, ``cpu_features``
-    ({extension: bool}); ``compiler``; ``version``.
+    ``precision`` and ``precisions_built`` (the same list: the precisions
+    this build has kernel modules for, ["double"] or ["double", "float"];
+    which one renders a scene is the scene's, see lentis.precision);
+    ``auto_precision`` (what Scene(precision="auto") resolves to: "auto",
+    the rule, unless LENTIS_PRECISION names "float" or "double");
+    ``isas_built`` (of the double modules); ``isas_supported`` (by this
+    CPU); ``forced`` (whether LENTIS_ISA chose the module);
+    ``vector_extensions`` (what the module was compiled to use); ``cpu``
+    (its name), ``machine``, ``cpu_features`` ({extension: bool});
+    ``compiler``; ``version``.
     """
     from . import __version__
     return {
         "version": __version__,
         "isa": ISA,
         "kernel": "packet" if core.PACKETS else "scalar",
-        "precision": ["double"],
+        "precision": precisions_built(),
+        "precisions_built": precisions_built(),
+        "auto_precision": AUTO_PRECISION,
         "isas_built": isas_built(),
         "isas_supported": isas_supported(),
         "forced": FORCED,

@@ -22,7 +22,8 @@ normal and object arrays of :func:`lentis.render_aovs`), and
 fsync'ed) as each item finishes, with ``name``, ``status``, ``scene`` (the
 TOML file), ``scene_hash`` (:func:`scene_hash`), ``seed``, ``spp``,
 ``sampler``, ``width``, ``height``, ``samples``, ``seconds`` (render time in
-the worker), ``threads``, ``outputs`` (format -> file, relative to the
+the worker), ``precision`` (the kernel's that rendered it, "float" or
+"double": :attr:`lentis.Renderer.precision`), ``threads``, ``outputs`` (format -> file, relative to the
 directory), ``files`` (format -> ``bytes`` and ``sha256`` of the file
 written), ``tonemap``, ``finished`` (UTC, ISO 8601), ``host``, ``pid`` and
 ``lentis`` (version). The last entry of a name wins.
@@ -510,7 +511,7 @@ def _run_task(task: dict) -> dict:
     r.step(task["spp"])
     hdr = r.image
     aov = render_aovs(scene, task["aovs"]) if task["aovs"] else None
-    result = {"name": task["name"], "seconds": r.seconds, "nonfinite": int(r.nonfinite),
+    result = {"name": task["name"], "seconds": r.seconds, "nonfinite": int(r.nonfinite), "precision": r.precision,
               "host": socket.gethostname(), "pid": os.getpid()}
     if task["write"] == "worker":
         result["outputs"] = _write_outputs(task["out_dir"], task["name"], hdr, aov, task["formats"],
@@ -704,7 +705,8 @@ class _Recorder:
             save_scene(scene, self.out / f"{task['name']}.toml")
             outputs = _write_outputs(str(self.out), task["name"], res["hdr"], res["aov"], st.formats, st.tonemap)
         entry.update(status="ok", seconds=res["seconds"], wall_seconds=res["wall_seconds"],
-                     nonfinite=res["nonfinite"], host=res["host"], pid=res["pid"], outputs=outputs,
+                     nonfinite=res["nonfinite"], precision=res["precision"], host=res["host"], pid=res["pid"],
+                     outputs=outputs,
                      files=_file_records(self.out, outputs))
         return entry
 

@@ -6,14 +6,16 @@ tonemaps it with the tutorial's exponential curve and automatic exposure, and
 writes the image through OpenImageIO (default ``SCENE-stem.png`` in the
 current folder). Lens options (``--aperture``, ``--focal-length``,
 ``--f-number``, ``--focus``, ``--focus-on NAME``, ``--blades``) override the
-scene's camera; ``--tolerance`` samples adaptively; ``--denoise`` runs Open
-Image Denoise; ``--aovs`` writes the AOV passes as layers of one EXR. Every output path is
+scene's camera, ``--width``, ``--height`` and ``--precision`` its own values;
+``--tolerance`` samples adaptively; ``--denoise`` runs Open Image Denoise;
+``--aovs`` writes the AOV passes as layers of one EXR. Every output path is
 checked before rendering. A progress bar shows on a terminal for renders
 expected to take over 2 s.
 
 ``lentis info [SCENE]`` prints the image size, the camera in photographic
 terms (fov, focal length on 36 mm film, f-number, focus distance), the
-objects and lights, and the cost of a render estimated from a short probe.
+objects and lights, the precision the scene renders in and why, and the
+cost of a render estimated from a short probe.
 
 Errors (bad options, files, scene values) print one line ``lentis: error:
 ...`` and exit with status 2, as argparse does for a malformed command line.
@@ -44,6 +46,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from . import _validate as v
+from .scene import PRECISIONS
 
 
 def default_scene_path() -> Path:
@@ -118,6 +121,9 @@ def _render_parser(sub) -> None:
     r.add_argument("--sampler", choices=("sobol", "random"), default="sobol")
     r.add_argument("--width", type=int, default=None, help="override the scene's image width")
     r.add_argument("--height", type=int, default=None, help="override the scene's image height")
+    r.add_argument("--precision", choices=PRECISIONS, default=None,
+                   help="override the scene's precision: the kernel's float (fast) or double (reference) "
+                        "module, or auto: float unless the scene's scale needs double (lentis.precision)")
     lens = r.add_argument_group("lens (override the scene's camera)")
     lens.add_argument("--aperture", type=float, default=None, metavar="R",
                       help="lens radius in scene units (0: pinhole)")
@@ -414,10 +420,11 @@ def lens_changes(args, camera) -> dict:
 
 
 def _load_for_render(args):
-    """The scene with the command line's size and lens applied, and its path."""
+    """The scene with the command line's size, precision and lens applied, and its path."""
     path = Path(args.scene) if args.scene else default_scene_path()
     scene = _load_any(path)
-    changes = {k: getattr(args, k) for k in ("width", "height") if getattr(args, k, None) is not None}
+    changes = {k: getattr(args, k) for k in ("width", "height", "precision")
+               if getattr(args, k, None) is not None}
     lens = lens_changes(args, scene.camera) if hasattr(args, "aperture") else {}
     names = [o.name for o in scene.objects if o.name]
     if lens.get("focus_on") is not None and lens["focus_on"] not in names:
@@ -453,7 +460,8 @@ def _render(args) -> int:
     spp = f"{stats['spp'].mean():.1f} spp (adaptive)" if args.tolerance else f"{args.spp} spp"
     threads = args.threads or available_cores()
     print(f"{path.name}: {scene.width}x{scene.height}, {spp} in {stats['seconds']:.2f} s "
-          f"({stats['samples_per_second'] / 1e6:.2f} M samples/s, {threads} threads) -> "
+          f"({stats['samples_per_second'] / 1e6:.2f} M samples/s, {threads} threads, "
+          f"{stats['precision']} precision) -> "
           + ", ".join(str(p) for p in outputs.values()))
     return 0
 
@@ -515,6 +523,7 @@ def probe_cost(scene, spp: int, threads: Optional[int], min_seconds: float = 0.2
 
 
 def _info(args) -> int:
+    import lentis as lt
     path = Path(args.scene) if args.scene else default_scene_path()
     scene = _load_any(path)
     env = scene.environment.kind if scene.environment is not None else "none (black)"
@@ -526,6 +535,7 @@ def _info(args) -> int:
     lines.append("lights:")
     lines += [f"  [{i}] point at {tuple(round(c, 4) for c in li.position)}, color {li.color}, "
               f"intensity {li.intensity:g}, falloff {li.falloff}" for i, li in enumerate(scene.lights)]
+    lines.append(f"precision: {lt.precision.resolve(scene)} ({lt.precision.explain(scene)})")
     seconds, probe = probe_cost(scene, v.integer(args.spp, "--spp", lo=1), args.threads)
     lines.append(f"cost: about {seconds:.3g} s for {args.spp} spp at {scene.width}x{scene.height} ({probe})")
     print("\n".join(lines))

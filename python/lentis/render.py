@@ -23,6 +23,7 @@ import numpy as np
 
 from . import _native
 from . import _validate as v
+from . import precision as _precision
 from ._progress import TileProgress
 from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
 
@@ -34,10 +35,13 @@ RenderCancelled = _native.RenderCancelled
 
 
 def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
-    """Translate a validated :class:`Scene` into the kernel's ``Scene`` (of the
-    kernel module that renders it: ``lentis._native.core_for``)."""
+    """Translate a validated :class:`Scene` into the kernel's ``Scene``, of the
+    kernel module that renders it: ``lentis._native.core_for`` in the scene's
+    precision (:func:`lentis.precision.resolve`; :func:`kernel_precision`
+    says which one a kernel scene computes in)."""
     v.choice(sampler, "sampler", SAMPLERS)
-    cs = _native.core_for(blobs=any(isinstance(o, Blob) for o in scene.objects)).Scene()
+    cs = _native.core_for(blobs=any(isinstance(o, Blob) for o in scene.objects),
+                          precision=_precision.resolve(scene)).Scene()
     _set_camera(cs, scene)
     index: dict[str, int] = {}
     for i, o in enumerate(scene.objects):
@@ -53,6 +57,12 @@ def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
                    sampler=_enum(cs, "SamplerKind")[sampler],
                    shadows=_enum(cs, "ShadowMode")[scene.shadows])
     return cs
+
+
+def kernel_precision(cs: Any) -> str:
+    """"float" or "double": the precision of the module that made kernel scene
+    `cs` (its ``PRECISION``; modules built before there were float ones are double)."""
+    return str(getattr(sys.modules[type(cs).__module__], "PRECISION", "double"))
 
 
 def _enum(cs: Any, name: str) -> Any:
@@ -152,6 +162,9 @@ class Renderer:
         How the last pass traced its camera paths: "packet" (eight paths of
         a pixel in lockstep, cpp/packet.hpp) or "scalar" (one at a time);
         the same image either way.
+    precision : str
+        The precision the kernel renders this scene in, "float" or "double"
+        (``scene.precision`` resolved: :func:`lentis.precision.resolve`).
 
     Examples
     --------
@@ -184,6 +197,7 @@ class Renderer:
         self._lock = threading.Lock()
         self._owner: Optional[int] = None
         self._core = build_core_scene(scene, sampler)
+        self.precision = kernel_precision(self._core)
         shape = (scene.height, scene.width, 3)
         self._sum = np.zeros(shape, dtype=np.float64)
         self._even = np.zeros(shape, dtype=np.float64)
@@ -409,7 +423,8 @@ class RenderResult:
     noisy : numpy.ndarray or None
         The mean of the samples when ``image`` is denoised, else None.
     metadata : dict
-        lentis version, spp, seed, sampler, precision, camera and scene hash,
+        lentis version, spp, seed, sampler, precision (of the pixels),
+        kernel_precision (of the kernel that ran), camera and scene hash,
         for :func:`lentis.write_image` (``metadata=``).
     """
 
@@ -440,7 +455,7 @@ def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: An
         r.adapt(tolerance, spp, min_spp=min(min_spp, spp), progress=progress)
     stats = {"spp": r.pixel_spp.copy(), "error": r.error(), "seconds": r.seconds,
              "samples_per_second": r.samples_per_second, "nonfinite": r.nonfinite,
-             "unresolved": r.unresolved, "kernel": r.kernel}
+             "unresolved": r.unresolved, "kernel": r.kernel, "precision": r.precision}
     image, noisy = r.image, None
     if denoise:
         t0 = time.perf_counter()
@@ -448,7 +463,8 @@ def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: An
         stats["denoise_seconds"] = time.perf_counter() - t0
     all_aovs = r.aovs
     meta = image_metadata(scene, spp=r.spp, seed=r.seed, sampler=r.sampler,
-                          denoised=("final" if prefilter else "preview") if denoise else "no")
+                          denoised=("final" if prefilter else "preview") if denoise else "no",
+                          kernel_precision=r.precision)
     return RenderResult(image, {a: all_aovs[a] for a in names}, stats, noisy, meta)
 
 
@@ -480,7 +496,8 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
         ``error`` (the per-pixel error estimate), ``seconds``, ``nonfinite``,
         ``unresolved`` (see :class:`Renderer`), ``kernel`` ("packet" when
         the camera paths were traced in packets of eight, else "scalar";
-        :func:`lentis.build_info`) and
+        :func:`lentis.build_info`), ``precision`` (the kernel's, "float" or
+        "double": :attr:`Renderer.precision`) and
         ``samples_per_second`` (and ``denoise_seconds`` when denoised).
     denoise : bool or {"preview", "final"}
         Denoise the result with Open Image Denoise (:func:`lentis.denoise`,
@@ -568,13 +585,20 @@ def render_aovs(scene: Scene, aovs: Union[str, Sequence[str]] = GEOMETRY_AOVS, s
     return r.aovs
 
 
-def image_metadata(scene: Scene, *, spp: int, seed: int, sampler: str, denoised: str = "no") -> dict[str, Any]:
-    """What a render file records about how it was made (``lentis:*`` EXR attributes)."""
+def image_metadata(scene: Scene, *, spp: int, seed: int, sampler: str, denoised: str = "no",
+                   kernel_precision: Optional[str] = None) -> dict[str, Any]:
+    """What a render file records about how it was made (``lentis:*`` EXR attributes).
+
+    ``precision`` is the pixels' format ("float32"); ``kernel_precision`` the
+    arithmetic of the kernel that rendered them, "float" or "double" (None:
+    the scene's, :func:`lentis.precision.resolve`).
+    """
     import json
     from . import __version__
     cam = scene.camera
+    kernel_precision = _precision.resolve(scene) if kernel_precision is None else kernel_precision
     return {"version": __version__, "spp": int(spp), "seed": int(seed), "sampler": sampler,
-            "precision": "float32", "denoised": denoised,
+            "precision": "float32", "kernel_precision": kernel_precision, "denoised": denoised,
             "camera": json.dumps(dataclasses.asdict(cam), sort_keys=True, default=str),
             "focus_distance": float(scene.focus_distance()), "scene_hash": scene_hash(scene)}
 

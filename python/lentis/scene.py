@@ -654,6 +654,9 @@ class Environment(_Fields):
 
 SAMPLERS = ("sobol", "random")
 SHADOWS = ("opaque", "transmissive")
+#: ``Scene.precision``: the kernel's float or double module, or "auto"
+#: (lentis.precision: float unless the scene's scale needs double)
+PRECISIONS = ("auto", "float", "double")
 
 
 @dataclass(frozen=True, eq=False)
@@ -683,6 +686,17 @@ class Scene(_Replace):
     shadows : {"opaque", "transmissive"}
         Opaque (the tutorial's) or attenuated by dielectrics' transmission and
         absorption, without refraction of the shadow ray (no caustics).
+    precision : {"auto", "float", "double"}
+        The arithmetic of the kernel module that renders the scene. "double"
+        is the reference and resolves features down to about 2^-24 of the
+        scene's largest coordinate; "float" is the fast path, sound while the
+        smallest feature (sphere radius, blob source radius, 2^10 blob
+        tolerances) is at least 2^-10 of it; "auto" picks float when that
+        holds and double otherwise (:func:`lentis.precision.resolve` states
+        the rule and why). ``LENTIS_PRECISION=float|double`` overrides what
+        "auto" picks, never an explicit value. Rendering with "float" needs
+        the single-precision kernel module; without it that is a ValueError
+        naming scene.precision, while "auto" falls back to double.
     """
 
     width: int = 640
@@ -695,6 +709,7 @@ class Scene(_Replace):
     max_depth: int = 1024
     rr_depth: int = 8
     shadows: str = "opaque"
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
         _set(self, "width", v.integer(self.width, "scene.width", lo=1, hi=1 << 15))
@@ -736,6 +751,7 @@ class Scene(_Replace):
         _set(self, "max_depth", v.integer(self.max_depth, "scene.max_depth", lo=1, hi=1 << 16))
         _set(self, "rr_depth", v.integer(self.rr_depth, "scene.rr_depth", lo=1, hi=1 << 16))
         v.choice(self.shadows, "scene.shadows", SHADOWS)
+        v.choice(self.precision, "scene.precision", PRECISIONS)
         cam = self.camera
         if isinstance(cam.focus_on, str) and cam.focus_on not in names:
             v.fail("camera.focus_on", f"no object is named {cam.focus_on!r}")

@@ -4,6 +4,7 @@ A scene file states only what differs from the defaults::
 
     width = 640
     height = 480
+    precision = "double"     # auto (default) | float | double: lentis.precision
 
     [camera]
     position = [0.0, 1.0, -5.0]
@@ -57,8 +58,9 @@ __all__ = ["load_scene", "save_scene", "scene_to_dict", "scene_from_dict", "Scen
 PathLike = Union[str, Path]
 
 _SHAPES = {"sphere": Sphere, "plane": Plane, "blob": Blob}
-_SCENE_KEYS = {"width", "height", "camera", "materials", "objects", "lights", "environment",
-               "max_depth", "rr_depth", "shadows"}
+#: the Scene's own values, top-level keys of a scene file
+_TOP_KEYS = ("width", "height", "max_depth", "rr_depth", "shadows", "precision")
+_SCENE_KEYS = {"camera", "materials", "objects", "lights", "environment", *_TOP_KEYS}
 _ENV_KEYS = {"kind", "color", "path", "paths", "scale", "zenith", "horizon", "ground",
              "sun_direction", "sun_color", "sun_size"}
 
@@ -204,7 +206,7 @@ def scene_from_dict(data: dict[str, Any], *, source: str = "<dict>", text: Optio
     """
     ctx = _Ctx(source, text, base or Path("."))
     _check_keys(ctx, data, _SCENE_KEYS, "scene", None)
-    top = {k: data[k] for k in ("width", "height", "max_depth", "rr_depth", "shadows") if k in data}
+    top = {k: data[k] for k in _TOP_KEYS if k in data}
 
     cam_data = data.get("camera", {})
     _check_keys(ctx, cam_data, _fields(Camera), "camera", "camera")
@@ -322,7 +324,7 @@ def _plain(value: Any) -> Any:
 def scene_to_dict(scene: Scene, *, env_writer: Any = None) -> dict[str, Any]:
     """The TOML structure of a scene, holding only non-default values."""
     d: dict[str, Any] = {}
-    for k in ("width", "height", "max_depth", "rr_depth", "shadows"):
+    for k in _TOP_KEYS:
         f = next(x for x in dataclasses.fields(Scene) if x.name == k)
         if getattr(scene, k) != f.default:
             d[k] = getattr(scene, k)
