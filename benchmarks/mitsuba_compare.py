@@ -25,13 +25,18 @@ above 1: the *power check* re-renders lentis with each such convention
 deliberately broken and reports the ratio it would give.
 
 **Speed** (scenes A and A2 at one resolution): samples per second of lentis
-(2 threads and 1) and of Mitsuba ``scalar_rgb`` and ``llvm_ad_rgb`` with each
-of its samplers (for the LLVM variant the JIT compile is excluded by a
-warm-up render and reported separately, also from an empty kernel cache),
-measured in interleaved rounds with the load average recorded; then RMSE
-against a common converged reference (lentis, legitimate once the agreement
-holds) versus spp and wall time, interpolated in log-log to a common target
-RMSE (time to equal error).
+in both of its precisions (float, the headline: what ``Scene(precision="auto")``
+resolves to on A and A2; double, the reference precision; each with 2 threads
+and 1) and of Mitsuba ``scalar_rgb`` and ``llvm_ad_rgb`` with each of its
+samplers (for the LLVM variant the JIT compile is excluded by a warm-up render
+and reported separately, also from an empty kernel cache), measured in
+interleaved rounds with the load average recorded; then RMSE against a common
+converged reference (lentis in double, legitimate once the agreement holds)
+versus spp and wall time, interpolated in log-log to a common target RMSE
+(time to equal error). Float against double is reported from the same rounds
+and curves (the two lentis precisions at the same seeds). The agreement part
+renders lentis as "auto" resolves it (float on A and A2; double on B, whose
+ground is a sphere of radius 1000 beside spheres of radius 0.5).
 
 **A fair comparison**: Mitsuba runs with each of its samplers, at the sample
 count nearest each requested one that the sampler takes as given (Mitsuba's
@@ -42,8 +47,8 @@ render really used is read back and recorded). Per scene and variant the
 *best* sampler is the one with the shortest time to the target error
 (``spp to target`` x pixels / its own samples per second); lentis's
 equal-error ratio is taken against that one, and the sampler needing the
-fewest samples (lowest error at equal spp) is named too. lentis has one
-precision (double) today, so float against double is not measured here yet.
+fewest samples (lowest error at equal spp) is named too; every lentis figure
+names its precision, every Mitsuba one its sampler.
 
 The LLVM variant needs an LLVM that Dr.Jit can drive (on Debian 12
 ``apt-get install libllvm19``: the distribution's 14 and 15 abort); Dr.Jit
@@ -82,6 +87,8 @@ from typing import Any, Callable, Optional
 import numpy as np
 
 import lentis as lt
+from lentis import _native
+from lentis import precision as lt_precision
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results"
@@ -93,6 +100,12 @@ SEEDS = (1, 2)          # the two independent renders of each renderer (agreemen
 REF_SEEDS = (10001, 10002)
 PASS_RATIO = 1.2        # agreement: rms_ratio below this ...
 PASS_Z = 4.0            # ... and |bias_z| below this
+# lentis's precisions, the headline first: float (what "auto" resolves to on A
+# and A2), then double (the reference precision); a build without float
+# modules has double only, which is then the headline
+LENTIS_PRECISIONS = tuple(p for p in ("float", "double") if p in _native.precisions_built())
+HEADLINE_PRECISION = LENTIS_PRECISIONS[0]
+REFERENCE_PRECISION = "double"
 
 FULL = dict(agree_size=(128, 96), agree_spp=1024, speed_size=(320, 240), speed_spp=64, rounds=5,
             curve_spps=(4, 16, 64, 256), ref_spp=4096, cold_compile=True)
@@ -258,9 +271,16 @@ def cpu_seconds() -> float:
 
 
 def render_lentis(scene: lt.Scene, spp: int, seed: int, threads: int = 2,
-                  sampler: str = "sobol") -> tuple[np.ndarray, float, float]:
-    """(image, wall seconds, CPU seconds) of the render pass and image readout; scene build excluded."""
+                  sampler: str = "sobol", precision: Optional[str] = None) -> tuple[np.ndarray, float, float]:
+    """(image, wall seconds, CPU seconds) of the render pass and image readout; scene build excluded.
+
+    ``precision`` ("float" or "double") overrides ``scene.precision``; the
+    kernel must then render in it (checked)."""
+    if precision is not None and scene.precision != precision:
+        scene = scene.replace(precision=precision)
     r = lt.Renderer(scene, seed=seed, threads=threads, sampler=sampler)
+    if precision is not None and r.precision != precision:
+        raise RuntimeError(f"asked for a {precision} render, the kernel renders in {r.precision}")
     c0, t0 = cpu_seconds(), time.perf_counter()
     r.step(spp)
     img = r.image
@@ -400,9 +420,10 @@ def power_checks(name: str, size: tuple[int, int], spp: int, Mb: np.ndarray, M1,
 def agreement(size: tuple[int, int], spp: int, *, variants=VARIANTS, scenes=SCENES, power: bool = True,
               png_dir: Optional[Path] = None, log=print) -> dict:
     W, H = size
-    res: dict[str, Any] = {"size": [W, H], "spp": spp, "seeds": list(SEEDS), "scenes": {}}
+    res: dict[str, Any] = {"size": [W, H], "spp": spp, "seeds": list(SEEDS), "scenes": {}, "lentis_precision": {}}
     for name in scenes:
         ls = lentis_scene(name, W, H)
+        res["lentis_precision"][name] = lt_precision.resolve(ls)   # "auto", as a user's scene renders
         L = [render_lentis(ls, spp, s)[0] for s in SEEDS]
         per: dict[str, Any] = {}
         for variant in variants:
@@ -458,17 +479,44 @@ def save_comparison_png(path: Path, L1, L2, M1, M2) -> None:
 # speed
 # --------------------------------------------------------------------------
 
-# a renderer is (engine, sampler); its label is "engine_sampler"
-MITSUBA = tuple((f"mitsuba_{v}", smp) for v in VARIANTS for smp in MITSUBA_SAMPLERS)
-RENDERERS = (("lentis_t2", "sobol"), ("lentis_t1", "sobol")) + MITSUBA          # throughput rounds
-CURVE_RENDERERS = (("lentis_t2", "sobol"), ("lentis_t2", "random")) + MITSUBA  # error curves
-# the per-sample comparison: against Mitsuba's independent sampler (as before; per-sampler rates reported too)
-PER_SAMPLE = ("lentis_t2_sobol", "lentis_t1_sobol", "mitsuba_scalar_rgb_independent",
-              "mitsuba_llvm_ad_rgb_independent")
-
-
+# a renderer is (engine, sampler); its label is "engine_sampler"; a lentis
+# engine is "lentis_<precision>_t<threads>" (lentis_engine)
 def label(engine: str, sampler: str) -> str:
     return f"{engine}_{sampler}"
+
+
+def lentis_engine(precision: str, threads: int) -> str:
+    return f"lentis_{precision}_t{threads}"
+
+
+def lentis_label(precision: str = HEADLINE_PRECISION, threads: int = 2, sampler: str = "sobol") -> str:
+    return label(lentis_engine(precision, threads), sampler)
+
+
+def parse_lentis_engine(engine: str) -> tuple[str, int]:
+    """(precision, threads) of a lentis engine name."""
+    _, precision, t = engine.split("_")
+    return precision, int(t.removeprefix("t"))
+
+
+MITSUBA = tuple((f"mitsuba_{v}", smp) for v in VARIANTS for smp in MITSUBA_SAMPLERS)
+LENTIS = tuple((lentis_engine(p, t), "sobol") for p in LENTIS_PRECISIONS for t in (2, 1))
+RENDERERS = LENTIS + MITSUBA                                                     # throughput rounds
+CURVE_RENDERERS = tuple((lentis_engine(HEADLINE_PRECISION, 2), smp) for smp in ("sobol", "random")) \
+    + tuple((lentis_engine(p, 2), "sobol") for p in LENTIS_PRECISIONS[1:]) + MITSUBA   # error curves
+HEAD_T2, HEAD_T1 = lentis_label(threads=2), lentis_label(threads=1)    # the headline lentis (float)
+DOUBLE_T2, DOUBLE_T1 = lentis_label(REFERENCE_PRECISION, 2), lentis_label(REFERENCE_PRECISION, 1)
+SCALAR_I, LLVM_I = "mitsuba_scalar_rgb_independent", "mitsuba_llvm_ad_rgb_independent"
+# the per-sample comparison: against Mitsuba's independent sampler (as before; per-sampler rates reported too)
+PER_SAMPLE = (HEAD_T2, HEAD_T1, SCALAR_I, LLVM_I)
+
+
+def rate_label(lab: str) -> str:
+    """The throughput-round label whose samples/s time the curve renderer ``lab``:
+    a lentis sampler at its engine's Sobol rate (the rounds time Sobol only)."""
+    if lab.startswith("lentis_"):
+        return label(lab.rsplit("_", 1)[0], "sobol")
+    return lab
 
 
 class Bench:
@@ -478,6 +526,7 @@ class Bench:
         self.name, self.size, self.log = name, size, log
         W, H = size
         self.lscene = lentis_scene(name, W, H)
+        self.lscenes = {p: self.lscene.replace(precision=p) for p in LENTIS_PRECISIONS}
         self.mscenes: dict[tuple[str, str], Any] = {}
         self.llvm_split: Optional[int] = None   # best spp per mi.render call for llvm independent (None: all at once)
         self.llvm_first: dict[str, dict[int, float]] = {}  # first (compiling) render time by sampler and spp
@@ -491,8 +540,10 @@ class Bench:
 
     def run(self, engine: str, spp: int, seed: int, sampler: str = "sobol") -> tuple[np.ndarray, float, float]:
         """One timed render; for Mitsuba ``spp`` must be one ``sampler`` takes (``fitted_spp``)."""
-        if engine in ("lentis_t2", "lentis_t1"):
-            return render_lentis(self.lscene, spp, seed, threads=int(engine[-1]), sampler=sampler)
+        if engine.startswith("lentis_"):
+            precision, threads = parse_lentis_engine(engine)
+            return render_lentis(self.lscenes[precision], spp, seed, threads=threads, sampler=sampler,
+                                 precision=precision)
         variant = engine.removeprefix("mitsuba_")
         # splitting into calls keeps the estimator only for independent samples
         # (the stratifying samplers spread their pattern over one call's count)
@@ -553,10 +604,15 @@ def throughput(benches: list[Bench], spp: int, rounds: int, log=print) -> dict:
     return {"rows": rows, "summary": {b.name: throughput_summary(rows, b.name, rounds) for b in benches}}
 
 
-RATIOS = {"ratio_lentis_t2_vs_scalar": ("lentis_t2_sobol", "mitsuba_scalar_rgb_independent"),
-          "ratio_lentis_t2_vs_llvm": ("lentis_t2_sobol", "mitsuba_llvm_ad_rgb_independent"),
-          "ratio_lentis_t2_vs_t1": ("lentis_t2_sobol", "lentis_t1_sobol"),
-          "ratio_lentis_t1_vs_scalar": ("lentis_t1_sobol", "mitsuba_scalar_rgb_independent")}
+# "ratio_lentis_*": the headline lentis (float); "ratio_lentis_double_*": lentis in double;
+# "ratio_float_vs_double_*": lentis float over lentis double, same round
+RATIOS = {"ratio_lentis_t2_vs_scalar": (HEAD_T2, SCALAR_I), "ratio_lentis_t2_vs_llvm": (HEAD_T2, LLVM_I),
+          "ratio_lentis_t2_vs_t1": (HEAD_T2, HEAD_T1), "ratio_lentis_t1_vs_scalar": (HEAD_T1, SCALAR_I),
+          "ratio_lentis_double_t2_vs_scalar": (DOUBLE_T2, SCALAR_I),
+          "ratio_lentis_double_t2_vs_llvm": (DOUBLE_T2, LLVM_I)}
+if "float" in LENTIS_PRECISIONS:
+    RATIOS.update(ratio_float_vs_double_t2=(lentis_label("float", 2), DOUBLE_T2),
+                  ratio_float_vs_double_t1=(lentis_label("float", 1), DOUBLE_T1))
 
 
 def throughput_summary(rows: list[dict], scene: str, rounds: int) -> dict:
@@ -582,22 +638,33 @@ def throughput_summary(rows: list[dict], scene: str, rounds: int) -> dict:
     return s
 
 
-def common_reference(b: Bench, spp: int, cache_dir: Path, log=print) -> tuple[np.ndarray, float, dict]:
-    """lentis reference (two independent halves), cached in a temp dir by kernel digest."""
+def kernel_module(scene: lt.Scene, precision: str) -> Any:
+    """The kernel module that renders ``scene`` in ``precision`` (lentis._native.core_for)."""
+    return _native.core_for(blobs=any(isinstance(o, lt.Blob) for o in scene.objects), precision=precision)
+
+
+def reference_render(scene: lt.Scene, tag: str, spp: int, cache_dir: Path, precision: str = REFERENCE_PRECISION,
+                     log=print) -> tuple[np.ndarray, float, dict]:
+    """A converged lentis render in ``precision`` (two independent halves, Sobol):
+    (mean image, its RMSE estimate, info). Cached in ``cache_dir``, keyed by the
+    precision, the digest of the module that renders it in that precision and
+    the scene's content (lentis.render.scene_hash), size, spp and seeds."""
     import hashlib
-    h = hashlib.sha256(Path(lt._core.__file__).read_bytes())
-    h.update(f"{b.name}|{b.size}|{spp}|{REF_SEEDS}|{MAX_DEPTH}".encode())
-    h.update(_env().tobytes())
-    path = cache_dir / f"ref_{b.name}_{b.size[0]}x{b.size[1]}_{spp}_{h.hexdigest()[:12]}.npz"
-    info: dict[str, Any] = {"renderer": "lentis (sobol)", "spp": spp, "seeds": list(REF_SEEDS), "cached": path.exists()}
+    from lentis.render import scene_hash
+    scene = scene.replace(precision=precision)
+    module = kernel_module(scene, precision)
+    h = hashlib.sha256(Path(module.__file__).read_bytes())
+    h.update(f"{precision}|{scene_hash(scene)}|{scene.width}x{scene.height}|{spp}|{REF_SEEDS}".encode())
+    path = cache_dir / f"ref_{tag}_{scene.width}x{scene.height}_{spp}_{precision}_{h.hexdigest()[:12]}.npz"
+    info: dict[str, Any] = {"renderer": f"lentis (sobol, {precision}, {module.__name__})", "precision": precision,
+                            "spp": spp, "seeds": list(REF_SEEDS), "cached": path.exists()}
     if path.exists():
         with np.load(path) as z:
             a, c, secs = z["a"], z["b"], float(z["seconds"])
     else:
-        log(f"  reference {b.name}: {b.size[0]}x{b.size[1]} at 2 x {spp // 2} spp ...")
+        log(f"  reference {tag}: {scene.width}x{scene.height} at 2 x {spp // 2} spp in {precision} ...")
         t0 = time.perf_counter()
-        a = render_lentis(b.lscene, spp // 2, REF_SEEDS[0])[0]
-        c = render_lentis(b.lscene, spp // 2, REF_SEEDS[1])[0]
+        a, c = (render_lentis(scene, spp // 2, seed, precision=precision)[0] for seed in REF_SEEDS)
         secs = time.perf_counter() - t0
         cache_dir.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, a=a, b=c, seconds=secs)
@@ -606,6 +673,11 @@ def common_reference(b: Bench, spp: int, cache_dir: Path, log=print) -> tuple[np
     noise = rmse(a, c) / 2
     info["rmse_estimate"] = noise
     return ref, noise, info
+
+
+def common_reference(b: Bench, spp: int, cache_dir: Path, log=print) -> tuple[np.ndarray, float, dict]:
+    """The comparison's common reference: lentis in double (the reference precision)."""
+    return reference_render(b.lscene, b.name, spp, cache_dir, REFERENCE_PRECISION, log=log)
 
 
 def loglog_slope(xs, ys) -> float:
@@ -674,7 +746,7 @@ def time_to_target(rows: list[dict], mean: float) -> dict:
         s_at, _ = loglog_interp([r["spp"] for r in c], [r["rmse_corr"] for r in c], target)
         tte[lab] = {"seconds": t_at, "spp": s_at, "how": how}
         slopes[lab] = loglog_slope([r["spp"] for r in c], [r["rmse_corr"] for r in c])
-    base = tte.get("lentis_t2_sobol", {}).get("seconds")
+    base = tte.get(HEAD_T2, {}).get("seconds")   # "lentis_sobol_speedup": over the headline lentis (float)
     for lab in tte:
         t_at = tte[lab]["seconds"]
         tte[lab]["lentis_sobol_speedup"] = (t_at / base) if (t_at and base) else None
@@ -690,13 +762,38 @@ def add_throughput_times(speed: dict) -> None:
     for name, c in speed["curves"].items():
         sm = speed["throughput"]["summary"][name]
         for lab, tt in c["time_to_target"].items():
-            key = "lentis_t2_sobol" if lab.startswith("lentis_t2") else lab  # lentis random at the sobol rate
-            tt["seconds_from_throughput"] = tt["spp"] * W * H / sm[key]["median"] if tt["spp"] else None
-        base = c["time_to_target"].get("lentis_t2_sobol", {}).get("seconds_from_throughput")
-        for tt in c["time_to_target"].values():
+            rate = sm[rate_label(lab)]["median"]   # lentis random at its engine's sobol rate
+            tt["seconds_from_throughput"] = tt["spp"] * W * H / rate if tt["spp"] else None
+        tte = c["time_to_target"]
+        base = tte.get(HEAD_T2, {}).get("seconds_from_throughput")
+        double = tte.get(DOUBLE_T2, {}).get("seconds_from_throughput")
+        for tt in tte.values():
             v = tt["seconds_from_throughput"]
             tt["lentis_sobol_speedup_from_throughput"] = v / base if (v and base) else None
-        c["best_mitsuba"] = {v: best_sampler(c["time_to_target"], v) for v in VARIANTS}
+        c["best_mitsuba"] = {v: best_sampler(tte, v) for v in VARIANTS}
+        for best in c["best_mitsuba"].values():   # the same best sampler against lentis in double
+            best["ratio_to_lentis_double"] = best["seconds"] / double if (best.get("seconds") and double) else None
+        c["float_vs_double"] = float_vs_double(c, sm, speed["curve_spps"])
+
+
+def float_vs_double(c: dict, sm: dict, spps) -> Optional[dict]:
+    """lentis float against lentis double in this run: the same-round samples/s
+    ratios, RMSE at equal spp (same seeds, so the same Sobol points) and time to
+    the common target error; None without a float module."""
+    fl = lentis_label("float", 2)
+    if fl not in c["time_to_target"] or fl == DOUBLE_T2:
+        return None
+    rows = {(r["renderer"], r["spp"]): r for r in c["rows"]}
+    tf, td = c["time_to_target"][fl], c["time_to_target"][DOUBLE_T2]
+    return {"samples_per_second_ratio_t2": sm["ratio_float_vs_double_t2"]["median"],
+            "samples_per_second_ratio_t1": sm["ratio_float_vs_double_t1"]["median"],
+            "rmse_ratio_by_spp": {str(n): rows[fl, n]["rmse_corr"] / rows[DOUBLE_T2, n]["rmse_corr"]
+                                  for n in spps if rows[DOUBLE_T2, n]["rmse_corr"] > 0},
+            "spp_to_target": {"float": tf["spp"], "double": td["spp"]},
+            "seconds_to_target": {"float": tf["seconds_from_throughput"], "double": td["seconds_from_throughput"]},
+            "double_time_over_float_time": (td["seconds_from_throughput"] / tf["seconds_from_throughput"]
+                                            if tf["seconds_from_throughput"] and td["seconds_from_throughput"]
+                                            else None)}
 
 
 def best_sampler(tte: dict, variant: str) -> dict:
@@ -791,6 +888,8 @@ def machine_info() -> dict:
     return {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "cpu": cpu, "cpu_vector_flags": flags,
             "cores": nproc(), "platform": platform.platform(), "python": platform.python_version(),
             "lentis": getattr(lt, "__version__", None), "lentis_build": build() if callable(build) else None,
+            "lentis_precisions": list(LENTIS_PRECISIONS), "lentis_headline_precision": HEADLINE_PRECISION,
+            "lentis_auto_precision": {n: lt_precision.resolve(lentis_scene(n, 8, 6)) for n in SCENES},
             "mitsuba": mi.__version__, "drjit": dr.__version__, "drjit_threads": dr.thread_count(),
             "drjit_llvm_float_lanes": drjit_llvm_width(), "libllvm": llvm, "load_start": load()}
 
@@ -807,13 +906,17 @@ def write_markdown(res: dict, path: Path) -> None:
          f"{', '.join(m.get('cpu_vector_flags') or []) or 'unknown'} (Dr.Jit's LLVM kernels here use "
          f"{lanes or '?'} float32 lanes), {m['platform']}; Python {m['python']}, Mitsuba {m['mitsuba']} "
          f"(Dr.Jit {m['drjit']}, {m['drjit_threads']} threads, LLVM `{m['libllvm']}`)"
-         + (f"; lentis build {m['lentis_build']}" if m.get("lentis_build") else "") + ". "
+         + (f"; lentis build {m['lentis_build']}" if m.get("lentis_build") else "")
+         + (f"; lentis precisions run: {', '.join(m['lentis_precisions'])} (headline "
+            f"{m['lentis_headline_precision']}; \"auto\" resolves to "
+            + ", ".join(f"{k} {v}" for k, v in m["lentis_auto_precision"].items()) + ")"
+            if m.get("lentis_precisions") else "") + ". "
          f"Date {m['date']}. Load average at start {m['load_start']}, at end {res.get('load_end')}. "
          f"Mode: {'quick' if res['quick'] else 'full'}. Generated by `python -m benchmarks.mitsuba_compare`. "
          "Ratios are only taken within this one run.", ""]
     L += md_agreement(res["agreement"])
     if "speed" in res:
-        L += md_fair(res) + md_precision() + md_throughput(res) + md_curves(res["speed"]) + why_missed(res)
+        L += md_fair(res) + md_precision(res) + md_throughput(res) + md_curves(res["speed"]) + why_missed(res)
     if res.get("notes"):
         L += ["## Notes", ""] + [f"- {n}" for n in res["notes"]] + [""]
     path.write_text("\n".join(L) + "\n")
@@ -821,7 +924,9 @@ def write_markdown(res: dict, path: Path) -> None:
 
 def md_agreement(a: dict) -> list[str]:
     L = ["## Agreement of conventions", "",
-         f"{a['size'][0]}x{a['size'][1]}, {a['spp']} spp, two seeds per renderer, Mitsuba sampler `independent`. "
+         f"{a['size'][0]}x{a['size'][1]}, {a['spp']} spp, two seeds per renderer, Mitsuba sampler `independent`; "
+         "lentis in the precision \"auto\" resolves each scene to ("
+         + ", ".join(f"{n}: {p}" for n, p in a.get("lentis_precision", {}).items()) + "). "
          "`rms ratio` = RMS of mean(lentis) - mean(Mitsuba) over its prediction from the two renderers' own "
          f"seed-to-seed noise (1 = agreement within noise; pass < {PASS_RATIO} and |bias z| < {PASS_Z}).", "",
          "| scene | Mitsuba variant | mean lentis | mean Mitsuba | MAD L-L | MAD M-M | MAD L-M | MAD pred. | "
@@ -848,34 +953,55 @@ def _verdict(value: float, target: float) -> str:
     return "met" if value >= target else f"missed by {target / value:.2f}x"
 
 
+def _per_scene(sm: dict, key: str) -> str:
+    """A same-round ratio's median on every scene, "a / b"."""
+    return " / ".join(f"{sm[n][key]['median']:.2f}x" for n in sm)
+
+
 def headline(res: dict) -> str:
-    """The README's headline sentences, from this run's numbers."""
+    """The README's headline sentences, from this run's numbers: every lentis
+    figure names its precision, every Mitsuba one its sampler."""
     m, s = res["machine"], res["speed"]
     sm, cv = s["throughput"]["summary"], s["curves"]
     W, H = s["size"]
-    per = {k: " / ".join(f"{sm[n][k]['median']:.2f}x" for n in sm) for k in ("ratio_lentis_t2_vs_scalar",
-                                                                           "ratio_lentis_t2_vs_llvm")}
+    head, ref = HEADLINE_PRECISION, REFERENCE_PRECISION
     best = {n: c["best_mitsuba"]["llvm_ad_rgb"] for n, c in cv.items()}
+    ratios = lambda key: " / ".join(f"{_f(b.get(key))}x" for b in best.values())
     agree = "agree within noise" if res["agreement"]["all_agree"] else "do NOT all agree"
-    return (f"Headline numbers (2 cores, one run on an {m['cpu']} with "
+    text = (f"Headline numbers (2 cores, one run on an {m['cpu']} with "
             f"{', '.join(m.get('cpu_vector_flags') or []) or 'unknown vector extensions'}): "
             f"lentis and Mitsuba {m['mitsuba']} render the same images (the three comparison scenes {agree}). "
             f"Per sample, on a glass sphere in a lat-long environment at {W}x{H} and {s['spp']} spp (pinhole / "
-            f"thin lens), lentis's double-precision kernel ({_kernel_phrase()}) is {per['ratio_lentis_t2_vs_scalar']} "
-            f"Mitsuba's `scalar_rgb` and {per['ratio_lentis_t2_vs_llvm']} its "
-            f"{m.get('drjit_llvm_float_lanes') or 'SIMD'}-wide float32 `llvm_ad_rgb` (both with Mitsuba's "
-            "`independent` sampler; the other samplers' rates are in the report). To equal error against `llvm_ad_rgb` with its best "
-            "sampler per scene (the fastest to the target RMSE among " + ", ".join(MITSUBA_SAMPLERS) + "): "
-            + ", ".join(f"`{b['by_time']}` on {n}" for n, b in best.items()) + ", Mitsuba needs "
-            + " / ".join(f"{_f(b['ratio_to_lentis'])}x" for b in best.values()) + " lentis's time (below 1: "
-            "Mitsuba is the faster; against `independent` alone it would be "
-            + " / ".join(f"{_f(b['independent_ratio_to_lentis'])}x" for b in best.values()) + "). lentis has "
-            "double precision only, so float against double is not measured yet.")
+            f"thin lens), lentis in {head} (what `precision=\"auto\"` picks there; {_kernel_phrase(head)}) is "
+            f"{_per_scene(sm, 'ratio_lentis_t2_vs_scalar')} Mitsuba's `scalar_rgb` and "
+            f"{_per_scene(sm, 'ratio_lentis_t2_vs_llvm')} its {m.get('drjit_llvm_float_lanes') or 'SIMD'}-wide "
+            "float32 `llvm_ad_rgb`, both with Mitsuba's `independent` sampler")
+    if head != ref:
+        text += (f" (lentis in {ref}, the reference precision, {_kernel_phrase(ref)}: "
+                 f"{_per_scene(sm, 'ratio_lentis_double_t2_vs_scalar')} and "
+                 f"{_per_scene(sm, 'ratio_lentis_double_t2_vs_llvm')})")
+    text += ("; the other samplers' rates are in the report. To equal error against `llvm_ad_rgb` with its best "
+             "sampler per scene (the fastest to the target RMSE among " + ", ".join(MITSUBA_SAMPLERS) + "): "
+             + ", ".join(f"`{b['by_time']}` on {n}" for n, b in best.items())
+             + f", Mitsuba needs {ratios('ratio_to_lentis')} lentis {head}'s time"
+             + (f" and {ratios('ratio_to_lentis_double')} lentis {ref}'s" if head != ref else "")
+             + f" (below 1: Mitsuba is the faster; with `independent` alone {ratios('independent_ratio_to_lentis')} "
+             f"lentis {head}'s).")
+    fvd = [c.get("float_vs_double") for c in cv.values()]
+    if all(fvd):
+        err = [x for d in fvd for x in d["rmse_ratio_by_spp"].values()]
+        text += (" lentis in float renders " + " / ".join(f"{d['samples_per_second_ratio_t2']:.2f}x" for d in fvd)
+                 + " the samples/s of lentis in double (2 threads, same rounds), with RMSE float / double "
+                 f"{min(err):.3f}-{max(err):.3f} at equal spp and seed, so double needs "
+                 + " / ".join(f"{_f(d['double_time_over_float_time'])}x" for d in fvd)
+                 + " float's time to the target error.")
+    return text
 
 
 def md_fair(res: dict) -> list[str]:
     """The headline: time to equal error against Mitsuba's best sampler per scene."""
     s = res["speed"]
+    head, ref = HEADLINE_PRECISION, REFERENCE_PRECISION
     L = ["## Time to equal error against Mitsuba's best sampler", "", headline(res), "",
          "Mitsuba ran with each of its samplers (" + ", ".join(f"`{x}`" for x in MITSUBA_SAMPLERS) + "), each at "
          "the sample counts nearest " + "/".join(str(n) for n in s["curve_spps"]) + " that it takes without "
@@ -883,27 +1009,55 @@ def md_fair(res: dict) -> list[str]:
                                   if ns != s["curve_spps"]) + "; the others exactly). Per scene and variant the best "
          "sampler is the one with the shortest time to the common target RMSE (spp to target x pixels / that "
          "sampler's own median samples/s); `fewest spp` names the one with the lowest error at equal spp. "
-         "The ratio is Mitsuba's time over lentis's (Owen-scrambled Sobol, 2 threads): above 1 lentis is faster.", "",
+         f"The ratio is Mitsuba's time over lentis's (Owen-scrambled Sobol, 2 threads), lentis in {head} and, "
+         f"in its own column, in {ref}: above 1 lentis is faster.", "",
          "| scene | target RMSE | Mitsuba variant | best sampler (time) | fewest spp | Mitsuba spp / s to target | "
-         f"lentis spp / s to target | Mitsuba / lentis (target {EQUAL_ERROR_TARGET:g} for llvm) | "
-         "same with `independent` |", "|---|---|---|---|---|---|---|---|---|"]
+         f"lentis {head} spp / s to target | Mitsuba / lentis {head} (target {EQUAL_ERROR_TARGET:g} for llvm) | "
+         f"Mitsuba / lentis {ref} | Mitsuba `independent` / lentis {head} |", "|---|" + "---|" * 9]
     for name, c in s["curves"].items():
-        lt_ = c["time_to_target"]["lentis_t2_sobol"]
+        lt_ = c["time_to_target"][HEAD_T2]
         for v, best in c["best_mitsuba"].items():
             r = best["ratio_to_lentis"]
             verdict = "" if v != "llvm_ad_rgb" or r is None else f" ({_verdict(r, EQUAL_ERROR_TARGET)})"
             L.append(f"| {name} | {c['target_rmse']:.2e} | {v} | `{best['by_time']}` | `{best['by_spp']}` | "
                      f"{_f(best.get('spp'), '.1f')} / {_f(best.get('seconds'), '.3f')} | "
                      f"{_f(lt_['spp'], '.1f')} / {_f(lt_['seconds_from_throughput'], '.3f')} | "
-                     f"{_f(r)}{verdict} | {_f(best['independent_ratio_to_lentis'])} |")
+                     f"{_f(r)}{verdict} | {_f(best.get('ratio_to_lentis_double'))} | "
+                     f"{_f(best['independent_ratio_to_lentis'])} |")
     return L + [""]
 
 
-def md_precision() -> list[str]:
-    return ["## Float against double", "",
-            "Not measured yet: lentis has one precision today, double (there is no `Scene(precision=...)` knob), "
-            "so its float-against-double speed and error cannot be compared. Mitsuba's `scalar_rgb` and "
-            "`llvm_ad_rgb` variants compute in float32; every lentis number here is double precision.", ""]
+def md_precision(res: dict) -> list[str]:
+    """lentis in float against lentis in double, from this run's rounds and curves."""
+    s = res["speed"]
+    L = ["## Float against double", ""]
+    if "float" not in LENTIS_PRECISIONS:
+        return L + ["Not measured: this build has no float kernel modules (lentis._native.precisions_built()), "
+                    "so every lentis number here is double precision. Mitsuba's variants compute in float32.", ""]
+    spps = "/".join(str(n) for n in s["curve_spps"])
+    L += [f"lentis in float ({_kernel_phrase('float')}) against lentis in double ({_kernel_phrase('double')}) "
+          f"in this run, {s['size'][0]}x{s['size'][1]}: samples/s are medians over the {s['rounds']} interleaved "
+          "rounds above, with the median of the same-round float / double ratios; RMSE against the common double "
+          "reference at equal spp, both precisions at the same seed (the same Sobol points, so the ratio isolates "
+          "the arithmetic: 1 = float no noisier); time to the common target RMSE = spp to target x pixels / median "
+          "samples/s (2 threads). Mitsuba's variants compute in float32. `python -m benchmarks.precision` "
+          "measures the same, with an agreement test, on the bundled scenes too.", "",
+          f"| scene | float 2 thr | double 2 thr | float / double 2 thr | float 1 thr | double 1 thr | "
+          f"float / double 1 thr | RMSE float / double at {spps} spp | spp to target float / double | "
+          "time to target float / double | double time / float time |", "|---|" + "---:|" * 10]
+    fl2, fl1 = lentis_label("float", 2), lentis_label("float", 1)
+    for name, c in s["curves"].items():
+        d, sm = c.get("float_vs_double"), s["throughput"]["summary"][name]
+        if not d:
+            continue
+        rate = lambda lab: f"{sm[lab]['median'] / 1e6:.2f} M/s"
+        L.append(f"| {name} | {rate(fl2)} | {rate(DOUBLE_T2)} | {d['samples_per_second_ratio_t2']:.2f} | "
+                 f"{rate(fl1)} | {rate(DOUBLE_T1)} | {d['samples_per_second_ratio_t1']:.2f} | "
+                 + " / ".join(f"{x:.3f}" for x in d["rmse_ratio_by_spp"].values()) + " | "
+                 f"{_f(d['spp_to_target']['float'], '.1f')} / {_f(d['spp_to_target']['double'], '.1f')} | "
+                 f"{_f(d['seconds_to_target']['float'], '.3f')} / {_f(d['seconds_to_target']['double'], '.3f')} s | "
+                 f"{_f(d['double_time_over_float_time'])} |")
+    return L + [""]
 
 
 def md_throughput(res: dict) -> list[str]:
@@ -915,8 +1069,11 @@ def md_throughput(res: dict) -> list[str]:
          "rounds (order reversed every other round); median over rounds; ratios are medians of same-round ratios. "
          f"Mitsuba: {m['drjit_threads']} threads; LLVM: JIT warm-up excluded; spp per `mi.render` call chosen as "
          "the fastest of the candidates for `independent`, one call for the stratifying samplers. The per-sample "
-         "comparison is against Mitsuba's `independent` sampler (the other samplers' rates: the table below).", "",
-         "| scene | lentis 2 thr | lentis 1 thr | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
+         "comparison is against Mitsuba's `independent` sampler (the other samplers' rates: the table below); "
+         f"lentis here is its headline precision, {HEADLINE_PRECISION} (lentis in double: \"Float against "
+         "double\" above).", "",
+         f"| scene | lentis {HEADLINE_PRECISION} 2 thr | lentis {HEADLINE_PRECISION} 1 thr | Mitsuba scalar_rgb | "
+         "Mitsuba llvm_ad_rgb | "
          "lentis/scalar (target {:g}) | lentis/llvm (target {:g}) | 2 thr/1 thr (target {:g}) |".format(*TARGETS.values()),
          "|---|---|---|---|---|---|---|---|"]
     for name, sm in sm_all.items():
@@ -926,8 +1083,8 @@ def md_throughput(res: dict) -> list[str]:
     L += ["", "The same renders per CPU-second of this process (user + system time of all its threads, "
           "getrusage), which other work on the machine disturbs much less than wall time; in brackets the "
           "cores the renderer actually got (CPU time / wall time):", "",
-          "| scene | lentis 2 thr | lentis 1 thr | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
-          "lentis/scalar | lentis/llvm | 2 thr/1 thr |", "|---|---|---|---|---|---|---|---|"]
+          f"| scene | lentis {HEADLINE_PRECISION} 2 thr | lentis {HEADLINE_PRECISION} 1 thr | Mitsuba scalar_rgb | "
+          "Mitsuba llvm_ad_rgb | lentis/scalar | lentis/llvm | 2 thr/1 thr |", "|---|---|---|---|---|---|---|---|"]
     for name, sm in sm_all.items():
         cells = [f"{_f(sm[r]['per_cpu_second_median'] / 1e6 if sm[r]['per_cpu_second_median'] else None)} M/s "
                  f"({sm[r]['cores_used_median']:.2f})" for r in PER_SAMPLE]
@@ -946,8 +1103,9 @@ def md_throughput(res: dict) -> list[str]:
 def md_scaling_and_jit(s: dict) -> list[str]:
     L = []
     for name, sm in s["throughput"]["summary"].items():
-        got = sm["lentis_t2_sobol"]["cores_used_median"]
-        L += [f"{name}: lentis with 2 threads got {got:.2f} cores (median); its 2/1-thread wall ratio "
+        got = sm[HEAD_T2]["cores_used_median"]
+        L += [f"{name}: lentis ({HEADLINE_PRECISION}) with 2 threads got {got:.2f} cores (median); its 2/1-thread "
+              "wall ratio "
               f"{sm['ratio_lentis_t2_vs_t1']['median']:.2f} is bounded by that, and CPU time per sample with 2 "
               f"threads is {1 / sm['ratio_lentis_t2_vs_t1_per_cpu_second']['median']:.2f}x that with 1."
               + (" Other work held a core: the scaling figure is the machine's, not lentis's." if got < 1.8 else ""), ""]
@@ -986,7 +1144,7 @@ def plot_curves(speed: dict, path: Path) -> bool:
             if "scalar_rgb" in lab and not lab.endswith("independent"):
                 continue   # scalar_rgb: only its independent sampler, to keep the plot readable
             rows = [r for r in c["rows"] if r["renderer"] == lab]
-            sps = sm["lentis_t2_sobol" if lab.startswith("lentis_t2") else lab]["median"]
+            sps = sm[rate_label(lab)]["median"]
             ax.loglog([r["spp"] * W * H / sps for r in rows], [r["rmse_corr"] for r in rows],
                       marker="o" if lab.startswith("lentis") else ".", lw=2 if lab.startswith("lentis") else 1,
                       label=lab.replace("mitsuba_", "").replace("_ad_rgb", ""))
@@ -1003,13 +1161,14 @@ def plot_curves(speed: dict, path: Path) -> bool:
 
 def md_curves(s: dict) -> list[str]:
     L = ["## Error versus time", "",
-         "RMSE against a common converged reference (lentis Sobol, 2 independent halves; its own error is "
-         "subtracted in quadrature), per spp (a cell names the count a Mitsuba sampler really used where it "
+         "RMSE against a common converged reference (lentis Sobol in double, 2 independent halves; its own error "
+         "is subtracted in quadrature), per spp (a cell names the count a Mitsuba sampler really used where it "
          "differs from the column's); spp and time to the common target RMSE interpolated in log-log "
          "(extrapolated where flagged). `time (curve)` interpolates the curve renders' own wall times; "
          "`time (spp x throughput)` is spp-to-target x pixels / that renderer's interleaved median samples/s "
-         "above (lentis random taken at the sobol throughput), less exposed to other load. A ratio > 1 in the "
-         "`/ lentis sobol` columns means that renderer needs longer than lentis.", ""]
+         "above (lentis random taken at the sobol throughput of its precision), less exposed to other load. "
+         f"A ratio > 1 in the `/ lentis {HEADLINE_PRECISION} sobol` columns means that renderer needs longer than "
+         f"lentis in {HEADLINE_PRECISION} (`{HEAD_T2}`); every lentis renderer here rendered the same seed.", ""]
     if s.get("plot"):
         L += [f"Plot: `{s['plot']}` (RMSE against spp x pixels / median samples/s, lentis and every `llvm_ad_rgb` "
               "sampler; `scalar_rgb` with `independent` only; the dotted line is the target RMSE).", ""]
@@ -1019,8 +1178,9 @@ def md_curves(s: dict) -> list[str]:
               f"~{c['reference']['rmse_estimate']:.2e}; target RMSE {c['target_rmse']:.3e} "
               f"({100 * c['target_relative_rmse']:.2f} % of the mean).", "",
               "| renderer | " + " | ".join(f"{spp} spp: s / RMSE" for spp in s["curve_spps"]) +
-              " | log-log slope | spp to target | time to target (curve) | time / lentis sobol (curve) | "
-              "time to target (spp x throughput) | time / lentis sobol (throughput) |",
+              f" | log-log slope | spp to target | time to target (curve) | time / lentis {HEADLINE_PRECISION} "
+              f"sobol (curve) | time to target (spp x throughput) | time / lentis {HEADLINE_PRECISION} sobol "
+              "(throughput) |",
               "|---|" + "---|" * (len(s["curve_spps"]) + 6)]
         for lab, tt in c["time_to_target"].items():
             cells = []
@@ -1035,61 +1195,83 @@ def md_curves(s: dict) -> list[str]:
     return L
 
 
-def why_missed(res: dict) -> list[str]:
-    """The 'by how much and why' of every missed speed target, from this run's numbers."""
-    sm_all = res["speed"]["throughput"]["summary"]
-    curves = res["speed"]["curves"]
-    lanes = res["machine"].get("drjit_llvm_float_lanes") or "several"
-    L = ["## Why a target is missed", ""]
-    missed = [(name, key) for name, sm in sm_all.items() for key, tgt in TARGETS.items() if sm[key]["median"] < tgt]
-    missed += [(name, "equal_error") for name, c in curves.items()
-               if (c["best_mitsuba"]["llvm_ad_rgb"]["ratio_to_lentis"] or 0) < EQUAL_ERROR_TARGET]
-    if not missed:
-        return L + ["Every target is met in this run.", ""]
-    L += ["| scene | lentis ns per sample per core | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | "
-          "llvm / scalar (Mitsuba's own vectorisation gain) | lentis / scalar | lentis / llvm needs lentis / scalar of |",
-          "|---|---|---|---|---|---|---|"]
+def _why_table(sm_all: dict) -> list[str]:
+    """ns per sample per core of lentis (each precision) and Mitsuba, and the vectorisation gains."""
+    precs = LENTIS_PRECISIONS
+    L = ["| scene | " + " | ".join(f"lentis {p} ns per sample per core" for p in precs)
+         + " | Mitsuba scalar_rgb | Mitsuba llvm_ad_rgb | llvm / scalar (Mitsuba's own vectorisation gain) | "
+         f"lentis {HEADLINE_PRECISION} / scalar | lentis {HEADLINE_PRECISION} / llvm needs lentis / scalar of |",
+         "|---|" + "---|" * (len(precs) + 5)]
     for name, sm in sm_all.items():
-        t1 = sm["lentis_t1_sobol"]["median"]
-        sc, ll = sm[PER_SAMPLE[2]]["median"], sm[PER_SAMPLE[3]]["median"]
-        ns = [1e9 / t1, 2e9 / sc, 2e9 / ll]   # per core: Mitsuba ran on 2 threads, lentis_t1 on 1
-        L.append(f"| {name} | {ns[0]:.0f} | {ns[1]:.0f} | {ns[2]:.0f} | {ll / sc:.2f} | "
+        sc, ll = sm[SCALAR_I]["median"], sm[LLVM_I]["median"]
+        ns = [1e9 / sm[lentis_label(p, 1)]["median"] for p in precs] + [2e9 / sc, 2e9 / ll]
+        # per core: Mitsuba ran on 2 threads, lentis_*_t1 on 1
+        L.append(f"| {name} | " + " | ".join(f"{x:.0f}" for x in ns) + f" | {ll / sc:.2f} | "
                  f"{sm['ratio_lentis_t2_vs_scalar']['median']:.2f} | {TARGETS['ratio_lentis_t2_vs_llvm'] * ll / sc:.2f} |")
-    L += ["",
-          f"- **Against `llvm_ad_rgb`**: Dr.Jit compiles Mitsuba's path integrator into one {lanes}-wide float32 "
-          "kernel for this CPU's widest vectors; the column `llvm / scalar` is what that vectorisation buys "
-          f"Mitsuba's own integrator on this machine. lentis ran {_kernel_phrase()}, in double precision, so per "
-          f"sample it is compared with a renderer whose inner loop does {lanes} float32 samples per instruction "
-          "through the whole path; lentis's packets put the camera rays, samples, closest hits and environment "
-          "lookups in vector lanes and leave the rest of each vertex lane by lane (cpp/packet.hpp).",
-          "- **Against `scalar_rgb`**, lentis is faster per sample by the `lentis / scalar` column, in double "
-          "precision against Mitsuba's float32. The packet tracer's profile on A (perf, x86-64-v4 module, 1 "
-          "thread, 64 spp, shares of the kernel's time, 2026-12-16): the per-lane vertex (advance: materials, "
-          "media, Fresnel, refraction, offsets) 30 %, the Sobol samples 30 % (their Owen hash is four dependent "
-          "32-bit multiplies a value), the packet loop 27 % (camera rays, lane gathers, the environment lookups), "
-          "the hit fills 5 %, the vector sphere test 5 %. What is left is per-lane scalar work and the gathers "
-          "around it: a vector roulette stage (Fresnel, reflection, refraction and offsets in lanes) measured "
-          "only 2 % faster, because each lane's 20 inputs are gathered from its path state; paths kept in "
-          "structure-of-arrays queues, float lanes and compaction are the next steps."]
+    return L
+
+
+def _why_equal_error(curves: dict) -> list[str]:
+    """The time-to-equal-error point of why_missed: which lentis precision, which Mitsuba sampler."""
+    head, ref = HEADLINE_PRECISION, REFERENCE_PRECISION
     tte, counts = [], []
     for name, c in curves.items():
         b = c["best_mitsuba"]["llvm_ad_rgb"]
         if b["ratio_to_lentis"]:
             tte.append(f"{name} {b['ratio_to_lentis']:.2f}x with `{b['by_time']}` "
-                       f"({_f(b['independent_ratio_to_lentis'])}x with `independent`)")
+                       f"({_f(b['independent_ratio_to_lentis'])}x with `independent`"
+                       + (f"; {_f(b.get('ratio_to_lentis_double'))}x lentis {ref}'s with `{b['by_time']}`)"
+                          if head != ref else ")"))
             few = c["time_to_target"][label("mitsuba_llvm_ad_rgb", b["by_spp"])]["spp"]
-            mine = c["time_to_target"]["lentis_t2_sobol"]["spp"]
-            counts.append(f"{name}: lentis {_f(mine, '.1f')}, Mitsuba `{b['by_spp']}` {_f(few, '.1f')}"
+            mine = c["time_to_target"][HEAD_T2]["spp"]
+            counts.append(f"{name}: lentis {head} {_f(mine, '.1f')}, Mitsuba `{b['by_spp']}` {_f(few, '.1f')}"
                           + (f", ratio {few / mine:.2f}" if few and mine else ""))
-    if tte:
-        L.append("- **Time to equal error** (what a user waits for; target: Mitsuba `llvm_ad_rgb` with its best "
-                 f"sampler needs >= {EQUAL_ERROR_TARGET:g}x lentis's time): Mitsuba needs " + ", ".join(tte)
-                 + " lentis's time; below 1 Mitsuba is the faster. Samples per pixel to the target error ("
-                 + "; ".join(counts) + "). The equal-error ratio is the product of Mitsuba's spp to target over "
-                 "lentis's and lentis's samples/s over Mitsuba's: where Mitsuba's stratifying samplers need about "
-                 "as many samples as lentis's Sobol sampler, it is close to the per-sample ratio, which the first "
-                 "point explains.")
-    return L + [""]
+    if not tte:
+        return []
+    return [f"- **Time to equal error** (what a user waits for; target: Mitsuba `llvm_ad_rgb` with its best "
+            f"sampler needs >= {EQUAL_ERROR_TARGET:g}x lentis {head}'s time): Mitsuba needs " + ", ".join(tte)
+            + f" lentis {head}'s time; below 1 Mitsuba is the faster. Samples per pixel to the target error ("
+            + "; ".join(counts) + "). The equal-error ratio is the product of Mitsuba's spp to target over "
+            "lentis's and lentis's samples/s over Mitsuba's: where Mitsuba's stratifying samplers need about "
+            "as many samples as lentis's Sobol sampler, it is close to the per-sample ratio, which the first "
+            "point explains."]
+
+
+def why_missed(res: dict) -> list[str]:
+    """The 'by how much and why' of every missed speed target, from this run's numbers."""
+    sm_all = res["speed"]["throughput"]["summary"]
+    curves = res["speed"]["curves"]
+    lanes = res["machine"].get("drjit_llvm_float_lanes") or "several"
+    head, ref = HEADLINE_PRECISION, REFERENCE_PRECISION
+    L = ["## Why a target is missed", "",
+         f"The targets are for lentis in {head} (its headline precision) against Mitsuba with its `independent` "
+         "sampler (per sample) and with its best sampler (equal error).", ""]
+    missed = [(name, key) for name, sm in sm_all.items() for key, tgt in TARGETS.items() if sm[key]["median"] < tgt]
+    missed += [(name, "equal_error") for name, c in curves.items()
+               if (c["best_mitsuba"]["llvm_ad_rgb"]["ratio_to_lentis"] or 0) < EQUAL_ERROR_TARGET]
+    if not missed:
+        return L + ["Every target is met in this run.", ""]
+    L += _why_table(sm_all)
+    L += ["",
+          f"- **Against `llvm_ad_rgb`**: Dr.Jit compiles Mitsuba's path integrator into one {lanes}-wide float32 "
+          "kernel for this CPU's widest vectors; the column `llvm / scalar` is what that vectorisation buys "
+          f"Mitsuba's own integrator on this machine. lentis ran in {head} ({_kernel_phrase(head)})"
+          + (f" and in {ref} ({_kernel_phrase(ref)})" if head != ref else "") + ", so per sample it is compared "
+          f"with a renderer whose inner loop does {lanes} float32 samples per instruction through the whole path; "
+          "lentis's packets put the camera rays, samples, closest hits, specular vertices, local shading and "
+          "environment lookups in vector lanes and leave the rest of each vertex lane by lane (cpp/packet.hpp).",
+          f"- **Against `scalar_rgb`**, lentis in {head} is faster per sample by the `lentis / scalar` column "
+          "(against Mitsuba's float32; lentis in double: the \"Float against double\" table). The packet tracer's "
+          "profile on A (perf, x86-64-v4 module in double, before the float modules, 1 "
+          "thread, 64 spp, shares of the kernel's time, 2026-12-16): the per-lane vertex (advance: materials, "
+          "media, Fresnel, refraction, offsets) 30 %, the Sobol samples 30 % (their Owen hash is four dependent "
+          "32-bit multiplies a value), the packet loop 27 % (camera rays, lane gathers, the environment lookups), "
+          "the hit fills 5 %, the vector sphere test 5 %. What is left is per-lane scalar work and the gathers "
+          "around it: a vector roulette stage (Fresnel, reflection, refraction and offsets in lanes) measured "
+          "only 2 % faster, because each lane's 20 inputs are gathered from its path state. Float lanes (16 a "
+          "vector instead of 8) are now built; what they gain is in the \"Float against double\" table. Paths kept in "
+          "structure-of-arrays queues and compaction are the next steps."]
+    return L + _why_equal_error(curves) + [""]
 
 
 NOTES = [
@@ -1097,8 +1279,10 @@ NOTES = [
     "'LLVM ERROR: Cannot select: fminimum'; `apt-get install libllvm19` (bookworm, 1:19.1.7) fixes it and "
     "Dr.Jit finds /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 by itself (no DRJIT_LIBLLVM_PATH needed; where it "
     "does not, DRJIT_LIBLLVM_PATH names the library file).",
-    "Float against double: lentis has only double precision today, so that part of the comparison is not "
-    "measured yet; Mitsuba's variants here are float32.",
+    "Precision: lentis ran in float (its headline precision, what Scene(precision='auto') resolves to on A "
+    "and A2) and in double (the reference precision), each timed and on the error curves; the agreement part "
+    "renders lentis as 'auto' resolves each scene; the common reference is rendered in double. Mitsuba's "
+    "variants here are float32.",
     "Path length for A/A2: max_depth 32 set on both (lentis Scene.max_depth, whose default is larger, and Mitsuba's "
     "path max_depth count path segments the same way; inside a sphere there is no total internal reflection, so "
     "the paths cut at 32 carry a negligible share), Mitsuba "
@@ -1140,12 +1324,13 @@ def speed_part(cfg: dict, cache: Path, out: Path) -> dict:
     return speed
 
 
-def _kernel_phrase() -> str:
-    """How lentis traced here: its module and kernel (lt.build_info())."""
-    info = lt.build_info()
-    if info["kernel"] == "packet":
-        return f"module `{info['isa']}`, eight paths a packet"
-    return f"module `{info['isa']}`, one path at a time"
+def _kernel_phrase(precision: str = HEADLINE_PRECISION) -> str:
+    """How lentis traced A and A2 in ``precision``: its module and kernel
+    (packets are 64 bytes of lanes, cpp/simd.hpp: 8 doubles or 16 floats)."""
+    mod = _native.core_for(blobs=False, precision=precision)
+    if mod.PACKETS:
+        return f"module `{mod.__name__.rsplit('.', 1)[-1]}`, {64 // (8 if precision == 'double' else 4)} paths a packet"
+    return f"module `{mod.__name__.rsplit('.', 1)[-1]}`, one path at a time"
 
 
 def main(argv: Optional[list[str]] = None) -> int:

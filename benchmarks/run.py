@@ -1,6 +1,6 @@
 """Run every benchmark and write benchmarks/REPORT.md with its plots.
 
-    python benchmarks/run.py            # run everything (about 15-25 minutes on 2 cores)
+    python benchmarks/run.py            # run everything (about 20-30 minutes on 2 cores)
     python benchmarks/run.py --reuse    # only rebuild the report from results/*.json
 
 Each part writes its own JSON record under benchmarks/results/; references
@@ -25,7 +25,7 @@ ROOT = HERE.parent
 RESULTS = HERE / "results"
 sys.path.insert(0, str(ROOT))
 
-PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare", "denoise", "isa")
+PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare", "denoise", "isa", "precision")
 
 
 def run_parts(parts) -> None:
@@ -186,7 +186,8 @@ def report() -> None:
         L.append("")
     for name, title in (("depth_bias", "Bias of the path-depth cap"), ("baseline", "This kernel against commit 00db765"),
                         ("mitsuba", "Mitsuba 3 comparison"), ("denoise", "Denoising"),
-                        ("isa", "Kernel modules per instruction set")):
+                        ("isa", "Kernel modules per instruction set"),
+                        ("precision", "Precision: lentis in float against lentis in double")):
         md = RESULTS / f"{name}.md"
         if md.exists():
             text = md.read_text().strip().splitlines()
