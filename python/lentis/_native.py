@@ -12,7 +12,7 @@ AVX2 module measured slower than the baseline with packets: docs/knobs.md.)
 All modules of one precision compute bit-identical images (no fused
 multiply-add is formed by the compiler), so the choice of instruction set
 changes speed only: the AVX-512 modules trace the camera paths in packets of
-eight (cpp/packet.hpp), the baseline ones one path at a time, and scenes
+eight, sixteen in float (cpp/packet.hpp), the baseline ones one path at a time, and scenes
 with blobs render in the baseline module (core_for).
 
 Which precision renders a scene is the scene's (``Scene.precision``, resolved
@@ -160,7 +160,7 @@ def build_info() -> Dict[str, Any]:
     scenes with blobs render in the baseline one unless it is forced, see
     core_for);
     ``kernel`` ("packet": eligible scenes are traced in packets of eight
-    paths, the rest one path at a time; "scalar": one path at a time);
+    paths (sixteen in float), the rest one path at a time; "scalar": one path at a time);
     ``precision`` and ``precisions_built`` (the same list: the precisions
     this build has kernel modules for, ["double"] or ["double", "float"];
     which one renders a scene is the scene's, see lentis.precision);
