@@ -443,3 +443,25 @@ def test_a_texture_lattice_cell_is_a_feature(float_built):
     assert P.scene_extent(dense)[1] == pytest.approx(1e-4) and P.resolve(dense) == "double"
     bumpy = fine.replace(materials={"m": lt.Material(bump=0.2, bump_scale=1e4)})
     assert P.resolve(bumpy) == "double"
+
+
+def test_material_and_light_values_beyond_float_range_are_double(float_built):
+    fine = _unit(lt.Sphere((0, 0, 0), 1.0, "ink"), materials={"ink": lt.Material(ior=1.5, transmission=1.0, absorption=(1.0, 2.0, 3.0))})
+    assert P.resolve(fine) == "float"
+    inky = fine.replace(materials={"ink": lt.Material(ior=1.5, transmission=1.0, absorption=(1e300, 0.0, 0.0))})
+    assert P.resolve(inky) == "double" and "1e+300" in P.float_unable(inky)
+    bright = fine.replace(lights=[lt.PointLight((0, 3, 0), intensity=1e30)])
+    assert P.resolve(bright) == "double"
+
+
+@needs_float
+def test_long_directions_are_the_same_unit_vector_in_float():
+    # the sun and a plane normal 1e300 long: scaled by a power of two before
+    # the kernel normalises them, so float holds them and double's bits stay
+    sky = lt.Environment.sky(sun_direction=(1e300, 1e300, 0.0))
+    scene = _unit(lt.Plane((0, -1, 0), (0.0, 1e300, 0.0)), environment=sky)
+    ref = _unit(lt.Plane((0, -1, 0), (0.0, 1.0, 0.0)), environment=lt.Environment.sky(sun_direction=(1.0, 1.0, 0.0)))
+    for p in ("float", "double"):
+        a = lt.render(scene.replace(precision=p), spp=2, progress=False)
+        b = lt.render(ref.replace(precision=p), spp=2, progress=False)
+        assert a.tobytes() == b.tobytes()

@@ -161,13 +161,31 @@ def float_unable(scene: Scene) -> Optional[str]:
     signed sources that did not end), so the float modules refuse them.
     Range: a magnitude above 2^60 or a feature below 2^-60 leaves too little
     of float's exponent range (2^+-126) for the squares and inverse squares
-    the kernel forms."""
+    the kernel forms; an absorption, light power or environment scale above
+    2^60 likewise."""
     if any(isinstance(o, Blob) for o in scene.objects):
         return "scenes with blobs render in double (the float kernel does not march blobs)"
     magnitude, feature = scene_extent(scene)
     if magnitude > FLOAT_RANGE or (0 < feature < 1 / FLOAT_RANGE):
         return f"its lengths ({feature:.3g} to {magnitude:.3g}) are outside 2^-60..2^60, float's safe range"
+    big = _largest_value(scene)
+    if big > FLOAT_RANGE:
+        return f"a material or light value ({big:.3g}) is beyond 2^60, float's safe range"
     return None
+
+
+def _largest_value(scene: Scene) -> float:
+    """The largest absorption coefficient, light power or environment scale:
+    values the kernel multiplies by lengths or sums, so float must hold them
+    with room to spare."""
+    vals = [0.0]
+    for m in scene.materials.values():
+        vals += [abs(c) for c in m.absorption]
+    for light in scene.lights:
+        vals += [abs(c) * light.intensity for c in light.color]
+    if scene.environment is not None and getattr(scene.environment, "scale", None) is not None:
+        vals.append(abs(scene.environment.scale))
+    return max(vals)
 
 
 def scale_precision(scene: Scene) -> str:

@@ -94,12 +94,23 @@ def _add_material(cs: Any, m: Material) -> int:
 # one kernel call per shape dataclass (the kernel's shape table: cpp/scene.hpp)
 _ADD_SHAPE: dict[type, Callable[..., None]] = {
     Sphere: lambda cs, o, **ids: cs.add_sphere(center=o.center, radius=o.radius, **ids),
-    Plane: lambda cs, o, **ids: cs.add_plane(point=o.point, normal=o.normal, **ids),
+    Plane: lambda cs, o, **ids: cs.add_plane(point=o.point, normal=_direction(o.normal), **ids),
     Blob: lambda cs, o, **ids: cs.add_blob(
         centers=np.asarray(o.centers, dtype=np.float64), strengths=o.strength_array(), radius=o.radius,
         threshold=o.threshold, zones=o.zones, method=_enum(cs, "BlobMethod")[o.method],
         tolerance=o.tolerance or 0.0, **ids),
 }
+
+
+def _direction(v: Sequence[float]) -> tuple[float, ...]:
+    """A direction the kernel normalises, scaled by a power of two to a largest
+    component in [0.5, 1): exactly the same unit vector (scaling by 2^k is
+    exact), and one that float holds however long the given vector is."""
+    m = max(abs(c) for c in v)
+    if not (0 < m < math.inf):
+        return tuple(v)
+    e = math.frexp(m)[1]
+    return tuple(math.ldexp(c, -e) for c in v)
 
 
 def _set_environment(cs: Any, env: Any) -> None:
@@ -108,7 +119,7 @@ def _set_environment(cs: Any, env: Any) -> None:
     elif env.kind in ("latlong", "cubemap"):
         cs.set_environment_image(image=env.image, cubemap=env.kind == "cubemap", scale=env.scale)
     elif env.kind == "sky":
-        sun = env.sun_direction or (0.0, 1.0, 0.0)
+        sun = _direction(env.sun_direction or (0.0, 1.0, 0.0))
         sun_color = env.sun_color if env.sun_direction is not None else (0.0, 0.0, 0.0)
         cs.set_environment_sky(zenith=env.zenith, horizon=env.horizon, ground=env.ground, sun_direction=sun,
                                sun_color=sun_color, sun_cos=math.cos(math.radians(env.sun_size)))
