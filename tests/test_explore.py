@@ -205,7 +205,9 @@ def test_f_number_sets_the_aperture(explorer):
     assert ex.f_number.value == 8.0 and ex.state["aperture"] == pytest.approx(0.085 / 16, rel=1e-12)
     assert ex.state["fov"] == pytest.approx(lt.Camera.physical(85, 8).fov)
     assert 'data-f-number="8.0"' in ex.readout.value and "f/8</b> · Ø 10.6 mm · 85 mm" in ex.readout.value
-    assert ex.wait(WAIT) and ex.started == 1                            # one render, of the last state
+    # one finished render, of the last state; the first change's render may have begun before the
+    # second change arrived (a loaded machine), and then it was cancelled
+    assert ex.wait(WAIT) and ex.finished == 1 and ex.started == ex.cancelled + 1 <= 2
     assert ex.shown["settings"]["aperture"] == pytest.approx(0.085 / 16, rel=1e-12)
     assert np.array_equal(ex.hdr, lt.render(_dof().replace(camera=_dof().camera.replace(
         fov=ex.state["fov"], aperture=ex.state["aperture"], focus_on=None,
