@@ -27,19 +27,35 @@ find_package(Threads REQUIRED)
 # them compute bit-identical images (tests/test_build.py).
 set(LENTIS_SOURCES cpp/bindings.cpp cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cpp cpp/render.cpp)
 option(LENTIS_SANITIZE "Build with address and undefined-behaviour sanitisers" OFF)
-function(lentis_module name isa real)
-  pybind11_add_module(${name} ${LENTIS_SOURCES})
-  target_include_directories(${name} PRIVATE cpp)
-  target_link_libraries(${name} PRIVATE Threads::Threads)
-  target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name} LENTIS_ISA="${isa}" LENTIS_REAL=${real})
+# the flags of every translation unit of a module
+function(lentis_flags target isa real)
+  target_include_directories(${target} PRIVATE cpp)
+  target_compile_definitions(${target} PRIVATE LENTIS_ISA="${isa}" LENTIS_REAL=${real})
   if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
     # -O3 for the kernel; no -ffast-math: the optics tests need IEEE semantics
     # (inf distances, exact Fresnel at ior 1, NaN checks). -Wno-psabi: the
     # fixed-width vectors of simd.hpp change no interface that leaves a module.
-    target_compile_options(${name} PRIVATE -O3 -Wall -Wextra -Wno-psabi -ffp-contract=off ${ARGN})
+    target_compile_options(${target} PRIVATE -O3 -Wall -Wextra -Wno-psabi -ffp-contract=off ${ARGN})
   endif()
   if(LENTIS_SANITIZE)
-    target_compile_options(${name} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  endif()
+endfunction()
+function(lentis_module name isa real)
+  pybind11_add_module(${name} ${LENTIS_SOURCES})
+  lentis_flags(${name} ${isa} ${real} ${ARGN})
+  target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name})
+  target_link_libraries(${name} PRIVATE Threads::Threads)
+  if(real STREQUAL "float")
+    # blobs are computed in double in every module (cpp/shapes/blob_model.hpp):
+    # the float modules link the double Blob, built in its own precision
+    add_library(${name}_blob_f64 OBJECT cpp/shapes/blob_f64.cpp)
+    lentis_flags(${name}_blob_f64 ${isa} double ${ARGN})
+    set_target_properties(${name}_blob_f64 PROPERTIES POSITION_INDEPENDENT_CODE ON
+                          CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+    target_sources(${name} PRIVATE $<TARGET_OBJECTS:${name}_blob_f64>)
+  endif()
+  if(LENTIS_SANITIZE)
     target_link_options(${name} PRIVATE -fsanitize=address,undefined)
   endif()
   install(TARGETS ${name} LIBRARY DESTINATION lentis)

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <limits>
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 namespace {
 
@@ -216,4 +216,4 @@ void centre_aovs(const Scene& s, float* dp, float* np_, int32_t* op, float* albe
         }
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

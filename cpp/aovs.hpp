@@ -32,7 +32,7 @@
 
 #include "render.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 // Channels of the AOV accumulation buffer, per pixel (sums over samples).
 enum AovChannel : int {
@@ -77,4 +77,4 @@ private:
 void centre_aovs(const Scene& scene, float* depth, float* normal, int32_t* object,
                  float* albedo, float* feature_normal);
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

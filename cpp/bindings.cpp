@@ -256,8 +256,8 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
 
     m.def("zone_table", [](int zones) {
         if (zones < 2 || zones > 4096) throw py::value_error("zones must be in [2, 4096]");
-        Blob b; b.centers = {{0, 0, 0}}; b.strengths = {1.0}; b.zones = zones; b.prepare();
-        return py::make_tuple(b.knot_y, b.slope, b.icept);
+        blob_model::ZoneTable z = blob_model::zone_table(zones);
+        return py::make_tuple(z.knot_y, z.slope, z.icept);
     }, py::arg("zones"),
        "The zone table for N zones: squared normalised radii of the N-1 zone spheres (N/k) and the "
        "slope and intercept of the piecewise-linear approximation of 1/y inside each.");
@@ -360,14 +360,6 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
                             double radius, double threshold, int zones, BlobMethod method, double tolerance,
                             int mat, int id) {
             check_material(s, mat, "blob.material");
-            if constexpr (!kDouble)
-                // The marches' roots carry no error bound yet that float's ray
-                // offsets could cover (measured: codermind4's glass blob 0.16%
-                // darker in float, and an exact march that did not end), so a
-                // blob is the double kernel's: precision "auto" picks it
-                // (python/lentis/precision.py), and here nothing else can.
-                throw py::value_error("blob: scenes with blobs render in double precision (precision=\"double\" "
-                                      "or \"auto\"); this kernel module computes in float");
             if (centers.ndim() != 2 || centers.shape(1) != 3 || centers.shape(0) < 1)
                 throw py::value_error("blob.centers must have shape (N, 3) with N >= 1");
             if (strengths.ndim() != 1 || strengths.shape(0) != centers.shape(0))
@@ -375,18 +367,27 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
             if (!(radius > 0) || !std::isfinite(radius)) throw py::value_error("blob.radius must be > 0");
             if (!(threshold > 0) || !std::isfinite(threshold)) throw py::value_error("blob.threshold must be > 0");
             if (zones < 2 || zones > 4096) throw py::value_error("blob.zones must be in [2, 4096]");
-            Blob b;
+            // The blob is computed in double in every module (shapes/blob_model.hpp),
+            // so its values stay double; its lengths must still fit Real, the
+            // precision of the hits it returns.
+            blob_model::Spec spec;
             auto c = centers.unchecked<2>();
             auto st = strengths.unchecked<1>();
             for (py::ssize_t i = 0; i < centers.shape(0); ++i) {
-                b.centers.push_back(vec({c(i, 0), c(i, 1), c(i, 2)}, "blob.centers"));
-                b.strengths.push_back(real(st(i), "blob.strengths"));
+                A3 ci{c(i, 0), c(i, 1), c(i, 2)};
+                vec(ci, "blob.centers");
+                check_finite(st(i), "blob.strengths");
+                spec.centers.push_back(ci);
+                spec.strengths.push_back(st(i));
             }
-            b.radius = real(radius, "blob.radius"); b.threshold = real(threshold, "blob.threshold"); b.zones = zones;
-            b.method = method; b.tolerance = real(tolerance, "blob.tolerance");
-            b.material = mat; b.object_id = id;
-            b.prepare();
-            s.shapes.blobs.push_back(std::move(b));
+            real(radius, "blob.radius");
+            check_finite(tolerance, "blob.tolerance");
+            spec.radius = radius;
+            spec.threshold = threshold;
+            spec.zones = zones;
+            spec.method = method;
+            spec.tolerance = tolerance;
+            s.shapes.blobs.emplace_back(spec, mat, id);
             s.dirty = true;
         }, py::kw_only(), py::arg("centers"), py::arg("strengths"), py::arg("radius"), py::arg("threshold"),
            py::arg("zones"), py::arg("method"), py::arg("tolerance"), py::arg("material"), py::arg("object_id"))

@@ -17,7 +17,7 @@
 
 #include "math.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 struct TreeNode {
     Vec3 c;          // sphere around the items' spheres
@@ -153,4 +153,4 @@ private:
     }
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -14,7 +14,7 @@
 #include "math.hpp"
 #include "sampling.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 enum class Projection : int { Perspective = 0, Orthographic = 1 };
 enum class FocusSurface : int { Plane = 0, Sphere = 1 };
@@ -91,4 +91,4 @@ struct Camera {
     }
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -15,7 +15,7 @@
 
 #include "math.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 enum class EnvKind : int { None = 0, Constant = 1, LatLong = 2, CubeMap = 3, Sky = 4 };
 
@@ -251,4 +251,4 @@ private:
 #endif
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

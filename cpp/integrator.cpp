@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 namespace {
 
@@ -200,4 +200,4 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
     return st.L;
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

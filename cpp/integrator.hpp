@@ -25,7 +25,7 @@
 
 #include "scene.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 struct Medium {
     int object = -1;
@@ -188,4 +188,4 @@ Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
                     Vec3 d, Real scale, Real err, const MediumStack& media, ThreadScratch& scratch);
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -15,7 +15,7 @@
 
 #ifdef LENTIS_VECTOR_EXT
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 struct VecN {
     vreal x, y, z;
@@ -79,6 +79,6 @@ inline VecN refract(const VecN& d, const VecN& n, vreal eta, vreal cos_t) {
     return renormalize(eta * d + (eta * cos_i - cos_t) * n);
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END
 
 #endif

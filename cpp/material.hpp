@@ -13,7 +13,7 @@
 #include "math.hpp"
 #include "texture.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 // Every field is set from lentis.Material (python/lentis/scene.py, where the
 // defaults live): the initialisers here are neutral values, not defaults.
@@ -83,4 +83,4 @@ inline Vec3 refract(Vec3 d, Vec3 n, Real eta, Real cos_t) {
     return renormalize(eta * d + (eta * cos_i - cos_t) * n);
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

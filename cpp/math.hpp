@@ -28,7 +28,7 @@
 #define LENTIS_NOINLINE
 #endif
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 constexpr Real kPi = 3.14159265358979323846;
 constexpr Real kInf = std::numeric_limits<Real>::infinity();
@@ -210,4 +210,4 @@ inline void onb(Vec3 n, Vec3& t, Vec3& b) {
     b = {c, s + n.y * n.y * a, -n.y};
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

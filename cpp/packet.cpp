@@ -2,7 +2,7 @@
 
 #include "lanes.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 // Packets need wide vectors. Measured against the baseline module
 // (benchmarks/results/isa.md at commit c1b7eca): the x86-64-v4 module, eight doubles a
@@ -487,4 +487,4 @@ void trace_packet(const Scene&, int, int, uint32_t, int, uint64_t, PixelKeys&, T
 
 #endif
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -29,7 +29,7 @@
 
 #include "integrator.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 // Whether this build traces packets (packet.cpp: modules with at least four
 // doubles a vector instruction; the others trace one path at a time).
@@ -41,4 +41,4 @@ bool packets_built();
 void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t seed, PixelKeys& keys,
                   ThreadScratch& scratch, const MediumStack& start, Color* out);
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -1,6 +1,6 @@
 #include "queries.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 long long intersect_rays(const Scene& scene, const double* o, const double* d, size_t n, double* t,
                          int32_t* object) {
@@ -13,7 +13,7 @@ long long intersect_rays(const Scene& scene, const double* o, const double* d, s
         t[i] = hit ? h.t : kInf;
         object[i] = hit ? scene.object_of(h) : -1;
     }
-    return scratch.blob.unresolved;
+    return scratch.unresolved();
 }
 
 Color trace_camera_path(const Scene& scene, Real px, Real py, uint64_t seed, uint32_t sample,
@@ -28,4 +28,4 @@ Color trace_camera_path(const Scene& scene, Real px, Real py, uint64_t seed, uin
     return trace(scene, r, sampler, scratch, media_at(scene, c.position), &record);
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -9,7 +9,7 @@
 
 #include "integrator.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 // Closest hits of n rays, origins o and directions d (xyz interleaved,
 // finite; directions normalised here, a zero one misses): t (inf on a miss)
@@ -24,4 +24,4 @@ long long intersect_rays(const Scene& scene, const double* o, const double* d, s
 Color trace_camera_path(const Scene& scene, Real px, Real py, uint64_t seed, uint32_t sample,
                         std::vector<PathVertex>& record);
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -17,7 +17,22 @@
 #define LENTIS_REAL double
 #endif
 
-namespace lentis {
+// Every name that depends on Real lives in an inline namespace named for it,
+// lentis::in_double or lentis::in_float (the way libc++ versions its ABI), so
+// that code is written as lentis::Vec3, and a module can still link a part
+// built in the other precision (the float modules' blobs, shapes/blob_f64.cpp)
+// without two definitions of one name. Headers open it with these macros
+// (Mitsuba writes NAMESPACE_BEGIN(mitsuba) for the same reason).
+#define LENTIS_PASTE_(a, b) a##b
+#define LENTIS_PASTE(a, b) LENTIS_PASTE_(a, b)
+#define LENTIS_NAMESPACE_BEGIN namespace lentis { inline namespace LENTIS_PASTE(in_, LENTIS_REAL) {
+#define LENTIS_NAMESPACE_END } }
+// 1 in a double build, 0 in a float one, for the preprocessor (#if LENTIS_DOUBLE)
+#define LENTIS_IS_DOUBLE_double 1
+#define LENTIS_IS_DOUBLE_float 0
+#define LENTIS_DOUBLE LENTIS_PASTE(LENTIS_IS_DOUBLE_, LENTIS_REAL)
+
+LENTIS_NAMESPACE_BEGIN
 
 using Real = LENTIS_REAL;
 static_assert(sizeof(Real) == 4 || sizeof(Real) == 8, "LENTIS_REAL must be float or double");
@@ -39,4 +54,4 @@ constexpr Real ulps_of(double v) { return Real(kDouble ? v : v * (0x1p-24 / 0x1p
 // the precision's name, as the module reports it
 constexpr const char* kPrecisionName = kDouble ? "double" : "float";
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -6,7 +6,7 @@
 static_assert(lentis::RenderJob::kBatch == lentis::kLanes, "a pixel's batch of samples is one packet");
 #endif
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 TiledJob::TiledJob(int width, int height, int threads)
     : width_(width), height_(height), n_threads_(std::max(1, threads)) {
@@ -53,7 +53,7 @@ void TiledJob::run() {
     try {
         ThreadScratch scratch;
         work(scratch);
-        unresolved_.fetch_add(scratch.blob.unresolved);
+        unresolved_.fetch_add(scratch.unresolved());
     } catch (...) {
         bool expected = false;
         if (has_error_.compare_exchange_strong(expected, true)) error_ = std::current_exception();
@@ -121,4 +121,4 @@ void RenderJob::work(ThreadScratch& scratch) {
     }
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

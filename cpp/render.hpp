@@ -16,7 +16,7 @@
 #include "integrator.hpp"
 #include "packet.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 struct PassSettings {
     uint32_t sample_begin = 0, sample_end = 1;
@@ -115,4 +115,4 @@ private:
     bool lens_ = false, packets_ = false;
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -12,7 +12,7 @@
 
 #include "math.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 // A strong 64-bit mixer (the splitmix64 finaliser).
 inline uint64_t mix64(uint64_t x) {
@@ -242,4 +242,4 @@ inline void sample_polygon(Real u0, Real u1, int blades, Real rotation, Real& x,
     y = b0 * std::sin(a0) + b1 * std::sin(a1);
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

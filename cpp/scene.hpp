@@ -9,10 +9,14 @@
 #include "camera.hpp"
 #include "environment.hpp"
 #include "material.hpp"
+#if LENTIS_DOUBLE
 #include "shapes/blob.hpp"
+#else
+#include "shapes/blob_float.hpp"  // the double Blob, fed float rays
+#endif
 #include "shapes/sphere.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 struct PointLight {
     Vec3 position;
@@ -170,4 +174,4 @@ struct Scene {
     }
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -19,7 +19,7 @@
 #include <immintrin.h>
 #endif
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 #if defined(__GNUC__) || defined(__clang__)
 #define LENTIS_VECTOR_EXT 1
@@ -98,4 +98,4 @@ inline vreal floor_n_small(vreal x) {
 }
 #endif
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -8,7 +8,7 @@
 
 #include "math.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 // Ken Perlin's permutation of 0..255 from his reference implementation of
 // improved noise (2002), repeated once so that p[p[X] + Y + 1] needs no mask.
@@ -199,4 +199,4 @@ inline Vec3 bump_normal(Vec3 n, Vec3 p, Real bump, Real freq, const TextureFrame
     return length_sq(b) > 0 ? b : n;
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -81,9 +81,9 @@ def test_uniformly_scaled_scenes_keep_their_ratio_and_resolve_to_float(k, method
     magnitude, feature = P.scene_extent(_matrix_scene(k, method))
     assert magnitude == pytest.approx(5 * k, rel=1e-12) and feature == pytest.approx(0.6 * k, rel=1e-12)
     assert magnitude / feature == pytest.approx(5 / 0.6, rel=1e-12)
-    # the scale rule picks float; the blob keeps "auto" in double (float_unable)
+    # the scale rule picks float, blob and all (its march is double in either kernel)
     assert P.scale_precision(_matrix_scene(k, method)) == "float"
-    assert P.resolve(_matrix_scene(k, method)) == "double"
+    assert P.resolve(_matrix_scene(k, method)) == "float"
     spheres = _matrix_scene(k, method, blob=False)
     assert P.scene_extent(spheres) == (pytest.approx(5 * k, rel=1e-12), pytest.approx(0.8 * k, rel=1e-12))
     assert P.resolve(spheres) == "float"
@@ -117,17 +117,13 @@ def test_the_boundary_is_m_equal_to_2_to_the_10_times_f(float_built):
     assert P.scene_extent(_unit(lt.Sphere((0, -3000.0, 7.0), 2.0)))[0] == 3002.0
 
 
-def test_a_blob_with_a_tiny_tolerance_needs_double(float_built):
-    # feature t 2^10: a tolerance must be at least 2^-20 of M (here 5)
+def test_a_blob_tolerance_is_no_feature(float_built):
+    # the exact march runs in double in both kernels: a tolerance far below
+    # float's resolution of the scene leaves the scale rule alone
     blob = lt.Blob(centers=[(0, 0, 0)], radius=1.0, method="exact")
-    assert P.scale_precision(_unit(blob)) == "float" and P.scene_extent(_unit(blob)) == (5.0, 1.0)
-    assert P.scale_precision(_unit(blob.replace(tolerance=1e-8))) == "double"
-    assert P.scene_extent(_unit(blob.replace(tolerance=1e-8)))[1] == pytest.approx(1.024e-5, rel=1e-12)
-    edge = 5.0 / 2 ** 20
-    assert P.scale_precision(_unit(blob.replace(tolerance=edge))) == "float"
-    assert P.scale_precision(_unit(blob.replace(tolerance=edge * (1 - 2 ** -20)))) == "double"
-    # the zone march has no tolerance: it does not count there
-    assert P.scale_precision(_unit(blob.replace(method="zones", tolerance=1e-8))) == "float"
+    for tol in (None, 1e-8, 1e-14):
+        assert P.scene_extent(_unit(blob.replace(tolerance=tol))) == (5.0, 1.0)
+        assert P.resolve(_unit(blob.replace(tolerance=tol))) == "float"
 
 
 def test_a_blob_feature_is_its_smallest_source_sphere(float_built):
@@ -309,7 +305,7 @@ def test_every_query_builds_its_kernel_scene_in_the_resolved_precision(float_bui
     lt.render(tiny.replace(precision="float"), spp=1, progress=False)
     lt.render_aovs(fine, spp=1)
     lt.studies.blob_error(lt.Blob(centers=[(0, 0, 0), (1.2, 0, 0)], radius=1.0), rays=16)
-    # (the blob study: double, as every scene with a blob)
+    # (the blob study: its zones and exact scenes, in double, the reference)
     assert asked == ["float", "double", "double", "float", "float", "double", "double"]
 
 
@@ -408,25 +404,63 @@ def test_float_and_double_see_the_same_geometry():
     assert abs(img_f.mean() - img_d.mean()) < 0.01 * img_d.mean()
 
 
+@needs_float
 @pytest.mark.parametrize("method", ["zones", "exact"])
-def test_blobs_render_in_double_and_float_refuses_them(method, float_built, monkeypatch):
-    scene = _matrix_scene(1.0, method)
-    assert P.float_unable(scene) and P.resolve(scene) == "double"
-    monkeypatch.setattr(_native, "AUTO_PRECISION", "float")  # a suite run in float
-    assert P.resolve(scene) == "double" and P.resolve(_matrix_scene(1.0, method, blob=False)) == "float"
-    with pytest.raises(ValueError, match=r"scene\.precision.*blobs"):
-        P.resolve(scene.replace(precision="float"))
+def test_float_and_double_see_the_same_blob(method):
+    # The march is the double kernel's in both (cpp/shapes/blob_model.hpp):
+    # the float kernel only rounds its ray and the hit. Centre-ray AOVs: the
+    # same object nearly everywhere, depths and normals to float's rounding.
+    scene = _matrix_scene(1.0, method).replace(width=64, height=48)
+    f = lt.render_aovs(scene.replace(precision="float"))
+    d = lt.render_aovs(scene.replace(precision="double"))
+    same = f["object"] == d["object"]
+    on_blob = same & (d["object"] == 2)
+    assert same.mean() > 0.98 and on_blob.sum() > 300
+    rel = np.abs(f["depth"][on_blob] - d["depth"][on_blob]) / d["depth"][on_blob]
+    assert rel.max() < 1e-5
+    assert np.abs(f["normal"][on_blob] - d["normal"][on_blob]).max() < 1e-4
 
 
 @needs_float
-def test_the_float_module_refuses_a_blob_itself():
-    cs = _native.load("baseline", "float").Scene()
-    cs.add_material(diffuse=(1, 1, 1), diffuse2=(1, 1, 1), texture=_native.load("baseline", "float").TextureKind.none,
+def test_a_glass_blob_in_float_is_the_double_image_within_noise():
+    # The first float blob (marched in float) made codermind4's glass blob
+    # 0.16% darker, 4.7 standard errors off. Here the glass blob of the scale
+    # matrix renders in both precisions at the same two seeds, so the same
+    # samples: float and double paths part only where rounding flips a choice
+    # (a roulette, a silhouette), and the images differ by a small fraction of
+    # the noise (the seed-to-seed scatter). Measured: bias 0.02 standard
+    # errors, RMS difference 0.02 of the noise; the old float march's 0.16%
+    # would be 3.4 standard errors.
+    scene = _matrix_scene(1.0, "zones").replace(width=48, height=36)
+    imgs = {p: [lt.render(scene.replace(precision=p), spp=32, seed=s, progress=False).astype(np.float64)
+                for s in (1, 2)] for p in ("float", "double")}
+    f, d = (np.mean(imgs[p], axis=0) for p in ("float", "double"))
+    noise = np.sqrt(sum(((a - b) / 2) ** 2 for a, b in (imgs["float"], imgs["double"])))  # per pixel, of f - d
+    sigma = np.sqrt((noise ** 2).mean())
+    z = (f - d).mean() / (sigma / np.sqrt(f.size))
+    assert abs(z) < 1, z                                                 # no bias
+    assert np.sqrt(((f - d) ** 2).mean()) < 0.25 * sigma                # far less apart than noise
+
+
+@needs_float
+def test_the_float_module_marches_a_blob_in_double():
+    core = _native.load("baseline", "float")
+    cs = core.Scene()
+    cs.add_material(diffuse=(1, 1, 1), diffuse2=(1, 1, 1), texture=core.TextureKind.none,
                     texture_scale=1, texture_frame=((1, 0, 0), (0, 1, 0), (0, 0, 1)), bump=0, bump_scale=1,
                     specular=(0, 0, 0), shininess=1, reflection=0, transmission=0, ior=0, absorption=(0, 0, 0))
-    with pytest.raises(ValueError, match="blob.*double"):
-        cs.add_blob(centers=np.zeros((1, 3)), strengths=np.ones(1), radius=1.0, threshold=1.0, zones=8,
-                    method=_native.load("baseline", "float").BlobMethod.zones, tolerance=0.0, material=0, object_id=0)
+    # a strength float cannot hold is the double march's business: accepted, and
+    # a sphere of radius R sqrt(s / T) = 1 whatever the scale of s and T
+    cs.add_blob(centers=np.zeros((1, 3)), strengths=np.array([1e-300]), radius=1.0, threshold=1e-300, zones=8,
+                method=core.BlobMethod.zones, tolerance=0.0, material=0, object_id=0)
+    assert cs.field(0, (0.5, 0.0, 0.0)) == pytest.approx(4e-300, rel=1e-12)     # s R^2 / r^2, in double
+    # lengths must still fit float, the precision of the hits
+    with pytest.raises(ValueError, match=r"blob\.centers.*float"):
+        cs.add_blob(centers=np.full((1, 3), 1e300), strengths=np.ones(1), radius=1.0, threshold=1.0, zones=8,
+                    method=core.BlobMethod.zones, tolerance=0.0, material=0, object_id=0)
+    with pytest.raises(ValueError, match=r"blob\.radius.*float"):
+        cs.add_blob(centers=np.zeros((1, 3)), strengths=np.ones(1), radius=1e-300, threshold=1.0, zones=8,
+                    method=core.BlobMethod.zones, tolerance=0.0, material=0, object_id=0)
 
 
 @pytest.mark.parametrize("k", [2.0 ** 61, 2.0 ** -61])

@@ -127,12 +127,15 @@
 
 #include "../bvh.hpp"
 #include "../simd.hpp"
+#include "blob_model.hpp"
 #include "hit.hpp"
 #include "scratch.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
-enum class BlobMethod : int { Zones = 0, Exact = 1 };
+// Blobs are computed in double in every module: the float modules reach this
+// Blob through shapes/blob_model.hpp (why there).
+static_assert(kDouble, "shapes/blob.hpp is built in double only; float modules use shapes/blob_float.hpp");
 
 // exact: one sign's weights (0 positive, 1 negative, as magnitudes) of a
 // tree node, with what a traversal needs on one cache line
@@ -193,10 +196,17 @@ struct Blob {
     static constexpr int kMaxAnchors = 6;    // Taylor anchors per window before falling to feature steps
     static constexpr long kMaxIter = 1000000;
     static constexpr Real kResolve = 1e-6; // floor of r_min, relative to the largest source radius
-    // the exact march's distance tolerance when none is given, relative to
-    // r_min: 1e-8 in double; in float 2^-19 (8 ulps of r_min: a float hit
-    // point cannot be nearer the surface than its own rounding)
-    static constexpr Real kDefaultTolerance = kDouble ? Real(1e-8) : Real(0x1p-19);
+    // the exact march's distance tolerance when none is given, relative to r_min
+    static constexpr Real kDefaultTolerance = 1e-8;
+
+    Blob() = default;
+    // the blob of a spec's sources and knobs, prepared
+    Blob(const blob_model::Spec& spec, int material_, int object_id_)
+        : strengths(spec.strengths), radius(spec.radius), threshold(spec.threshold), zones(spec.zones),
+          method(spec.method), tolerance(spec.tolerance), material(material_), object_id(object_id_) {
+        for (const auto& c : spec.centers) centers.push_back({c[0], c[1], c[2]});
+        prepare();
+    }
 
     // Derives everything the queries read from the sources and the knobs.
     void prepare() {
@@ -225,18 +235,10 @@ struct Blob {
     // The zone table: knots y_0 = N, y_j = N/(j+1), values v(y_0) = 0 and
     // v(y_j) = (j+1)/N for j >= 1, linear in between.
     void prepare_zone_table() {
-        const int N = zones;
-        knot_y.assign(N - 1, 0);
-        slope.assign(N - 1, 0);
-        icept.assign(N - 1, 0);
-        auto ky = [N](int j) { return Real(N) / (j + 1); };
-        auto kv = [N](int j) { return j == 0 ? Real(0.0) : Real(j + 1) / N; };
-        for (int j = 0; j < N - 1; ++j) {
-            knot_y[j] = ky(j);
-            Real y0 = ky(j), y1 = ky(j + 1), v0 = kv(j), v1 = kv(j + 1);
-            slope[j] = (v1 - v0) / (y1 - y0);
-            icept[j] = v0 - slope[j] * y0;
-        }
+        blob_model::ZoneTable z = blob_model::zone_table(zones);
+        knot_y = std::move(z.knot_y);
+        slope = std::move(z.slope);
+        icept = std::move(z.icept);
     }
 
     // Per source: y = inv_k |p - c|^2 and the normalised weight w.
@@ -538,7 +540,7 @@ private:
     Real intersect_exact(const Ray& r, Real t, Real t_end, bool outside_known, BlobScratch& sc) const;
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END
 
 #include "blob_zones.hpp"
 #include "blob_exact.hpp"

@@ -9,7 +9,7 @@
 
 #include "blob.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 inline Real Blob::near_dist2(const Ray& r, Real ta, Real tb, Vec3 c) {
     Vec3 rel = c - r.o;
@@ -608,4 +608,4 @@ inline Real Blob::intersect_exact(const Ray& r, Real t, Real t_end, bool outside
     return kInf;
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

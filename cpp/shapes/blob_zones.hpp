@@ -9,7 +9,7 @@
 
 #include "blob.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 inline int Blob::zone_of(Real y) const {
     if (!(y < knot_y[0])) return -1;
@@ -132,4 +132,4 @@ inline Real Blob::smallest_root_in(Real A, Real B, Real C, Real lo, Real hi, Rea
     return kInf;
 }
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

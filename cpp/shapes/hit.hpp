@@ -3,7 +3,7 @@
 
 #include "../math.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 // kind of primitive, for dispatch after the closest hit is known
 enum class ShapeKind : int { Sphere = 0, Plane = 1, Blob = 2 };
@@ -25,4 +25,4 @@ struct Hit {
     int prim = -1;     // index within its kind
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

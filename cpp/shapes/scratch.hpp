@@ -6,7 +6,10 @@
 #include <cstddef>
 #include <vector>
 
-namespace lentis {
+#include "../real.hpp"
+#include "blob_model.hpp"
+
+LENTIS_NAMESPACE_BEGIN
 
 // zones: a shell crossing, and the increments of the quadratic's coefficients at it
 struct BlobEvent {
@@ -52,7 +55,13 @@ struct BlobScratch {
 };
 
 struct ThreadScratch {
+#if LENTIS_DOUBLE
     BlobScratch blob;
+    long long unresolved() const { return blob.unresolved; }
+#else
+    blob_model::ScratchPtr blob = blob_model::make_scratch();  // the double Blob's (shapes/blob_float.hpp)
+    long long unresolved() const { return blob_model::unresolved(*blob); }
+#endif
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

@@ -10,7 +10,7 @@
 #include "hit.hpp"
 #include "scratch.hpp"
 
-namespace lentis {
+LENTIS_NAMESPACE_BEGIN
 
 struct Sphere {
     Vec3 center;
@@ -90,4 +90,4 @@ struct Plane {
     bool bounding_sphere(Vec3&, Real&) const { return false; }
 };
 
-}  // namespace lentis
+LENTIS_NAMESPACE_END

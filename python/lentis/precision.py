@@ -11,10 +11,10 @@ of the two by the scene's scale:
 (:func:`scene_extent` gives (M, f); a scene with no bounded feature, planes
 only, takes f = M, and M = 0 is float.) Scenes the float kernel cannot render
 at all are double whatever the ratio, and an explicit "float" for them is a
-ValueError (:func:`float_unable`): scenes with blobs (the marches' roots have
-no error bound yet that float's offsets cover; measured on codermind4's glass
-blob: 0.16% darker, 4.7 sigma from the double image), and lengths outside
-2^-60..2^60.
+ValueError (:func:`float_unable`): lengths outside 2^-60..2^60, and values
+beyond 2^60. Blobs render in both: their marches compute in double in the
+float kernel too (cpp/shapes/blob_model.hpp), which returns their hits in
+float with an error bound the ray offsets cover.
 
 Why 2^10: a hit point is found with an error of a few units in the last
 place of its magnitude, so the kernel moves every ray it spawns off the
@@ -41,10 +41,10 @@ What counts, per source of coordinates:
   (cpp/shapes/blob.hpp, Blob::prepare: R sqrt(N s / T) for "zones" of N
   shells, R sqrt(n+ s / T) for "exact" with n+ positive sources); feature: the
   smallest source sphere R sqrt(|s| / T) (what a source alone would be; the
-  Blob's ``radius`` R when all strengths equal the threshold), and an
-  explicit ``tolerance`` t counts as a feature of t 2^10, i.e. a tolerance
-  must be at least 2^-20 of M (a quarter of float's 2^-18 ray offset) for
-  float.
+  Blob's ``radius`` R when all strengths equal the threshold). An exact
+  blob's ``tolerance`` is not a feature: the march runs in double, and a hit
+  point is moved off the surface by the larger of float's offset and 4
+  tolerances.
 * light: its position.
 * material of an object, with a texture or bump: the noise lattice cell,
   1 / texture_scale or 1 / bump_scale, is a feature (float keeps a position
@@ -66,14 +66,12 @@ from . import _native
 from . import _validate as v
 from .scene import Blob, Camera, Plane, Scene, Sphere
 
-__all__ = ["FLOAT_RATIO", "FLOAT_RANGE", "TOLERANCE_FEATURE", "scene_extent", "float_unable", "scale_precision",
+__all__ = ["FLOAT_RATIO", "FLOAT_RANGE", "scene_extent", "float_unable", "scale_precision",
            "auto_precision",
            "resolve", "explain"]
 
 #: "auto" renders in float while M / f is at most this
 FLOAT_RATIO = 2.0 ** 10
-#: an explicit blob tolerance t is a feature of t * TOLERANCE_FEATURE
-TOLERANCE_FEATURE = 2.0 ** 10
 #: lengths float renders: within 1/FLOAT_RANGE .. FLOAT_RANGE
 FLOAT_RANGE = 2.0 ** 60
 
@@ -114,8 +112,6 @@ def _blob(o: Blob) -> Extent:
     reach = o.radius * math.sqrt(spread * float(s.max()) / o.threshold)
     magnitude = float(np.abs(centers).max()) + reach
     feature = o.radius * math.sqrt(float(np.abs(s).min()) / o.threshold)
-    if o.method == "exact" and o.tolerance is not None:
-        feature = min(feature, o.tolerance * TOLERANCE_FEATURE)
     return magnitude, feature
 
 
@@ -155,16 +151,10 @@ def scene_extent(scene: Scene) -> tuple[float, float]:
 def float_unable(scene: Scene) -> Optional[str]:
     """Why the float kernel cannot render ``scene`` at all, or None.
 
-    Blobs: their marches' roots carry no error bound yet that float's ray
-    offsets could cover (measured: codermind4's glass blob rendered 0.16%
-    darker in float, 4.7 sigma off the double image, and an exact march of 40
-    signed sources that did not end), so the float modules refuse them.
     Range: a magnitude above 2^60 or a feature below 2^-60 leaves too little
     of float's exponent range (2^+-126) for the squares and inverse squares
     the kernel forms; an absorption, light power or environment scale above
     2^60 likewise."""
-    if any(isinstance(o, Blob) for o in scene.objects):
-        return "scenes with blobs render in double (the float kernel does not march blobs)"
     magnitude, feature = scene_extent(scene)
     if magnitude > FLOAT_RANGE or (0 < feature < 1 / FLOAT_RANGE):
         return f"its lengths ({feature:.3g} to {magnitude:.3g}) are outside 2^-60..2^60, float's safe range"
@@ -206,7 +196,7 @@ def resolve(scene: Scene) -> str:
 
     An explicit ``scene.precision`` is kept; "float" is a ValueError naming
     scene.precision when no float module is built or the float kernel cannot
-    render the scene (:func:`float_unable`: blobs, lengths beyond float's
+    render the scene (:func:`float_unable`: lengths beyond float's
     range). "auto" is LENTIS_PRECISION's choice when it names one (float only
     where the float kernel can render the scene), else :func:`auto_precision`,
     and double when no float module is built (like a missing AVX-512 module,

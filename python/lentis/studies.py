@@ -91,8 +91,10 @@ def blob_error(blob: Blob, zones: Optional[int] = None, *, rays: int = 20000, se
     n = v.integer(rays, "rays", lo=1, hi=10_000_000)
     z = blob.zones if zones is None else v.integer(zones, "zones", lo=2, hi=4096)
     o, d = blob_rays(blob, n, seed)
-    approx = Scene(objects=[blob.replace(zones=z, method="zones", material="default")])
-    exact = Scene(objects=[blob.replace(method="exact", material="default")])
+    # distances in the reference precision: the march is double either way,
+    # and a float kernel would round the probe rays and the distances to float
+    approx = Scene(objects=[blob.replace(zones=z, method="zones", material="default")], precision="double")
+    exact = Scene(objects=[blob.replace(method="exact", material="default")], precision="double")
     tz, _ = build_core_scene(approx).intersect_many(o, d)
     te, _, gave_up = build_core_scene(exact).intersect_many(o, d, report=True)
     if gave_up:

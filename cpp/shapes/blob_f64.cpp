@@ -1,0 +1,64 @@
+// blob_f64.cpp - shapes/blob_model.hpp's interface over the double Blob.
+// Built with LENTIS_REAL=double into the float modules (CMakeLists.txt), so
+// its lentis names are lentis::in_double's and never meet the module's float
+// ones.
+#include "blob_model.hpp"
+
+#include <cmath>
+
+#include "blob.hpp"
+
+static_assert(lentis::kDouble, "shapes/blob_f64.cpp is the double Blob: build it with LENTIS_REAL=double");
+
+namespace lentis::blob_model {
+
+struct Model {
+    Blob blob;
+};
+struct Scratch {
+    ThreadScratch thread;
+};
+
+void ModelDeleter::operator()(const Model* m) const { delete m; }
+void ScratchDeleter::operator()(Scratch* s) const { delete s; }
+
+namespace {
+Vec3 vec(const D3& a) { return {a[0], a[1], a[2]}; }
+D3 d3(Vec3 a) { return {a.x, a.y, a.z}; }
+}  // namespace
+
+ModelPtr prepare(const Spec& spec) { return ModelPtr(new Model{Blob(spec, 0, 0)}, ModelDeleter{}); }
+
+ScratchPtr make_scratch() { return ScratchPtr(new Scratch); }
+
+long long unresolved(const Scratch& s) { return s.thread.unresolved(); }
+
+bool bounding_sphere(const Model& m, D3& center, double& radius) {
+    Vec3 c;
+    bool bounded = m.blob.bounding_sphere(c, radius);
+    center = d3(c);
+    return bounded;
+}
+
+// The march takes unit directions: a float direction is unit only to float's
+// rounding, so it is normalised here, and the distances are converted.
+double intersect(const Model& m, const D3& o, const D3& d, double tmin, double tmax, Scratch& s) {
+    Vec3 dir = vec(d);
+    double len = length(dir);
+    double t = m.blob.intersect(Ray{vec(o), dir / len}, tmin * len, tmax * len, s.thread);
+    return t < kInf ? t / len : kInf;
+}
+
+Surface fill(const Model& m, const D3& o, const D3& d, double t) {
+    Vec3 dir = vec(d);
+    double len = length(dir);
+    Hit h;
+    m.blob.fill(Ray{vec(o), dir / len}, t * len, h);
+    return {d3(h.p), d3(h.ng), d3(h.ns), h.scale, h.err};
+}
+
+double field(const Model& m, const D3& p) { return m.blob.field(vec(p)); }
+
+bool contains(const Model& m, const D3& p) { return m.blob.contains(vec(p)); }
+
+}  // namespace lentis::blob_model
