@@ -60,9 +60,12 @@ private:
             if (!s_.intersect(r, kInf, h, scratch_)) { f_.albedo += w * clamp01(s_.env.eval(r.d)); return; }
             if (depth == 0) { f_.hit = true; f_.first_point = h.p; f_.first_t = h.t; f_.first_normal = h.ns; }
             const Real cos_g = dot(r.d, h.ng);
-            if (cos_g == 0) { r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d; continue; }
             const int obj = s_.object_of(h);
             const Material& m = s_.materials[size_t(mat_of_[size_t(obj)])];
+            if (touches(m, media, obj, cos_g)) {
+                r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
+                continue;
+            }
             const SurfaceSide side = surface_side(h, r.d, m);
             Real n1 = media.ior(), n2 = media.ior(), F = 0, cos_t = 0;
             if (m.dielectric()) {

@@ -153,8 +153,8 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
     const Material& mat = scene.materials[scene.material_of(h)];
     const int obj = scene.object_of(h);
     const Real cos_g = dot(r.d, h.ng);
-    if (cos_g == 0) {
-        // exactly tangent: the ray touches the surface without crossing
+    if (touches(mat, media, obj, cos_g)) {
+        // (nearly) tangent: the ray touches the surface without crossing
         // it; continue past the touching point unchanged
         log([&] { return PathVertex{r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
                                     mat.dielectric() ? mat.ior : media.ior(), 0, beta}; });

@@ -124,6 +124,19 @@ inline SurfaceSide surface_side(const Hit& h, Vec3 d, const Material& mat) {
     return {entering, ng_f, ns_f};
 }
 
+// Whether the ray only touches the surface it hit, and goes on past the point
+// unchanged: when it is exactly tangent (cos_g = dot(d, n_g) = 0), or when it
+// meets a dielectric from outside (the path is not in its volume: not on the
+// medium stack) although the outward normal faces along the ray (cos_g > 0).
+// The second can only be a graze whose sign rounding flipped: a ray within
+// about u |o - c|^2 of tangency (u the unit roundoff; in float a distance of
+// 1e-8 at a unit sphere 5 away) is reported as a double root, and taken as
+// leaving the glass it would refract from glass to air, reflect totally, and
+// be trapped inside (tests/test_extremes.py, tangent camera rays).
+inline bool touches(const Material& mat, const MediumStack& media, int obj, Real cos_g) {
+    return cos_g == 0 || (cos_g > 0 && mat.dielectric() && media.find(obj) < 0);
+}
+
 // The indices of refraction of a dielectric interface: n1 the medium the ray
 // is in, n2 the one it is in after crossing (for overlapping volumes,
 // leaving an object that is not the innermost medium changes nothing).

@@ -222,10 +222,10 @@ LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, cons
     if (h.kind == ShapeKind::Blob || st.media.absorbing()) return LaneVertex::General;
     const Material& m = scene.materials[scene.material_of(h)];
     const Real cos_g = dot(d, h.ng);
-    if (m.bump > 0 || cos_g == 0) return LaneVertex::General;
+    const int obj = scene.object_of(h);
+    if (m.bump > 0 || touches(m, st.media, obj, cos_g)) return LaneVertex::General;
     const bool specular = m.dielectric() || m.reflection > 0;
     if (!specular && !shade_in_lanes) return LaneVertex::General;
-    const int obj = scene.object_of(h);
     s.entering[l] = cos_g < 0;
     s.object[l] = obj;
     s.mat[l] = &m;
