@@ -14,10 +14,17 @@ import lentis as lt
 from lentis.render import build_core_scene
 from lentis.studies import blob_error, surface_distance
 
-from conftest import centre_dirs
+from conftest import centre_dirs, magnitude, tol
 
 
 def core(*objects, **kw):
+    """The kernel scene of these objects, for queries (intersect_many, field).
+    In double whatever the suite's precision: a blob's march, field and normals
+    compute in double in both kernels (cpp/shapes/blob_model.hpp), and these
+    tests pin them to 1e-7..1e-12, which a float module's query would round
+    away (its rays and distances are float). The float kernel's blob hits are
+    compared with the double ones in tests/test_precision.py."""
+    kw.setdefault("precision", "double")
     return build_core_scene(lt.Scene(objects=list(objects), **kw))
 
 
@@ -186,7 +193,7 @@ def _centre_hits(scene):
     independent camera model), through the kernel's batch intersection."""
     d = centre_dirs(scene).reshape(-1, 3)
     o = np.broadcast_to(np.array(scene.camera.position), d.shape)
-    th, _ = build_core_scene(scene).intersect_many(o, d)
+    th, _ = build_core_scene(scene.replace(precision="double")).intersect_many(o, d)   # as core()
     return o + th[:, None] * d, np.isfinite(th)
 
 
@@ -213,7 +220,11 @@ def test_shading_normal_is_the_true_field_gradient(seed):
     want = -g / np.linalg.norm(g, axis=1)[:, None]
     got = aov["normal"].reshape(-1, 3)[hit].astype(np.float64)
     ang = np.arccos(np.clip(np.sum(want * got, axis=1) / np.linalg.norm(got, axis=1), -1, 1))
-    assert ang.max() < 1e-6, (method, zones, ang.max())
+    # in float the kernel's hit is the double one only to float's rounding of
+    # its distance, a few u M along the ray (u = 2^-24, M the scene's
+    # magnitude), and there the normal has turned by that times the surface's
+    # curvature (up to about 4 per unit length on these sources)
+    assert ang.max() < tol(1e-6, scene, "rounding", scale=4 * magnitude(scene)), (method, zones, ang.max())
 
 
 def _neck_sweep(zones, n=400):

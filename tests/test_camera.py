@@ -34,7 +34,7 @@ import numpy as np
 import pytest
 
 import lentis as lt
-from conftest import film_dirs
+from conftest import film_dirs, magnitude, tol
 
 REPO = Path(__file__).resolve().parent.parent
 ENV1 = lt.Environment.constant(1.0)
@@ -719,18 +719,22 @@ def test_circle_of_confusion_off_axis_for_both_focus_surfaces(surface):
     assert cos_theta < 0.85  # far enough off axis that the two surfaces differ by 15%
     z_f = fd if surface == "plane" else fd * cos_theta
     focus_point = pos + (z_f / cos_theta) * d_pin
+    # float: the lens point is rounded at the scene's magnitude M, the ray's
+    # direction to a few u, which its points multiply by their distance
+    M = magnitude(scene)
+    far = M + 1.7 * z_f / cos_theta
     for sample in range(24):
         (v0, *_) = lt.trace_path(scene, (px, py), seed=3, sample=sample)["vertices"]
         o, d = np.array(v0["origin"]), np.array(v0["direction"])
         a = o - pos
-        assert abs(a @ fwd) < 1e-12 and np.linalg.norm(a) <= A * (1 + 1e-12)
+        assert abs(a @ fwd) < tol(1e-12, scene, scale=M) and np.linalg.norm(a) <= A * (1 + tol(1e-12, scene))
         # it passes through the focus point
         s = (focus_point - o) @ d
-        assert np.linalg.norm(o + s * d - focus_point) < 1e-9 * fd
+        assert np.linalg.norm(o + s * d - focus_point) < tol(1e-9 * fd, scene, scale=far)
         for z in (0.5 * z_f, 1.7 * z_f):
             cross = o + ((z - a @ fwd) / (d @ fwd)) * d
             pin = pos + (z / cos_theta) * d_pin
-            np.testing.assert_allclose(cross - pin, a * (1 - z / z_f), atol=1e-9 * fd)
+            np.testing.assert_allclose(cross - pin, a * (1 - z / z_f), atol=tol(1e-9 * fd, scene, scale=far))
 
 
 def test_focus_surface_is_validated():

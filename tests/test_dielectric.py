@@ -13,7 +13,7 @@ import pytest
 
 import lentis as lt
 
-from conftest import fresnel_textbook, REPO, film_dirs
+from conftest import as_rendered, fresnel_textbook, REPO, film_dirs, magnitude, tol
 
 ENV1 = lt.Environment.constant(1.0)
 
@@ -72,42 +72,45 @@ def _sin(d, n):
     return float(np.linalg.norm(np.cross(d, n)))
 
 
-def _check_path(path, objects, events, indices):
+def _check_path(scene, objects, events, indices):
     """Events, (n1, n2) per vertex, hit points on the named objects, Snell's
     law n1 sin_i = n2 sin_t at every transmission (from the vertex normal and
     the next vertex's direction), the plane of incidence, and that the indices
-    chain: the far side of one interface is the near side of the next."""
+    chain: the far side of one interface is the near side of the next.
+    (In float the indices come back float-rounded and the geometry holds to
+    float's rounding: as_rendered, tol.)"""
+    path = lt.trace_path(scene, (0.5, 0.5))
     v = path["vertices"]
     assert [w["event"] for w in v] == events
     got = [(w["n1"], w["n2"]) for w in v[:-1]]
-    assert got == indices
+    assert got == [tuple(as_rendered(ns, scene)) for ns in indices]
     for w in v[:-1]:
         sph = objects[w["object"]]
-        assert np.linalg.norm(np.subtract(w["point"], sph.center)) == pytest.approx(sph.radius, rel=1e-12)
+        assert np.linalg.norm(np.subtract(w["point"], sph.center)) == pytest.approx(sph.radius, rel=tol(1e-12, scene))
     for k, w in enumerate(v[:-1]):
         d0, n = np.array(w["direction"]), np.array(w["normal"])
         d1 = np.array(v[k + 1]["direction"])
         assert np.dot(d0, n) < 0  # face-forwarded: against the incoming ray
         if w["event"] == "transmit":
             assert np.dot(d1, n) < 0  # continues to the far side
-            assert w["n1"] * _sin(d0, n) == pytest.approx(w["n2"] * _sin(d1, n), abs=1e-9)
+            assert w["n1"] * _sin(d0, n) == pytest.approx(w["n2"] * _sin(d1, n), abs=tol(1e-9, scene))
             # the vector form: tangential components scale by n1 / n2, same side
             np.testing.assert_allclose(w["n1"] * (d0 - np.dot(d0, n) * n), w["n2"] * (d1 - np.dot(d1, n) * n),
-                                       atol=1e-9, rtol=0)
+                                       atol=tol(1e-9, scene), rtol=0)
         # refraction and reflection stay in the plane of incidence
-        assert abs(np.dot(d1, np.cross(d0, n))) < 1e-12
+        assert abs(np.dot(d1, np.cross(d0, n))) < tol(1e-12, scene)
     for k in range(len(v) - 2):
         w, nxt = v[k], v[k + 1]
         here = w["n2"] if w["event"] == "transmit" else w["n1"]
         assert nxt["n1"] == here, f"vertex {k + 1} starts in n={nxt['n1']}, but the ray is in n={here}"
     assert path["radiance"] == (1.0, 1.0, 1.0)
+    return path
 
 
 def test_air_bubble_in_glass():
     objs = [lt.Sphere((0, 0, 0), 2.0, "glass"), lt.Sphere((0, 0, 0), 0.8, "air")]
-    path = lt.trace_path(_axial_scene(objs, {"glass": GLASS, "air": AIR}), (0.5, 0.5))
-    _check_path(path, objs, ["transmit"] * 4 + ["escape"],
-                [(1.0, 1.5), (1.5, 1.0), (1.0, 1.5), (1.5, 1.0)])
+    path = _check_path(_axial_scene(objs, {"glass": GLASS, "air": AIR}), objs, ["transmit"] * 4 + ["escape"],
+                       [(1.0, 1.5), (1.5, 1.0), (1.0, 1.5), (1.5, 1.0)])
     assert [w["object"] for w in path["vertices"]] == [0, 1, 1, 0, -1]
     # a bubble diverges: the ray bends away from the axis inside it
     d = [w["direction"][1] for w in path["vertices"]]
@@ -116,15 +119,13 @@ def test_air_bubble_in_glass():
 
 def test_water_in_glass():
     objs = [lt.Sphere((0, 0, 0), 2.0, "glass"), lt.Sphere((0, 0, 0), 0.8, "water")]
-    path = lt.trace_path(_axial_scene(objs, {"glass": GLASS, "water": WATER}), (0.5, 0.5))
-    _check_path(path, objs, ["transmit"] * 4 + ["escape"],
+    _check_path(_axial_scene(objs, {"glass": GLASS, "water": WATER}), objs, ["transmit"] * 4 + ["escape"],
                 [(1.0, 1.5), (1.5, 1.33), (1.33, 1.5), (1.5, 1.0)])
 
 
 def test_glass_in_water():
     objs = [lt.Sphere((0, 0, 0), 2.0, "water"), lt.Sphere((0, 0, 0), 0.8, "glass")]
-    path = lt.trace_path(_axial_scene(objs, {"glass": GLASS, "water": WATER}), (0.5, 0.5))
-    _check_path(path, objs, ["transmit"] * 4 + ["escape"],
+    _check_path(_axial_scene(objs, {"glass": GLASS, "water": WATER}), objs, ["transmit"] * 4 + ["escape"],
                 [(1.0, 1.33), (1.33, 1.5), (1.5, 1.33), (1.33, 1.0)])
 
 
@@ -132,23 +133,21 @@ def test_three_levels_of_nesting():
     # glass > water > air bubble, concentric, off-axis ray
     objs = [lt.Sphere((0, 0, 0), 2.0, "glass"), lt.Sphere((0, 0, 0), 1.2, "water"),
             lt.Sphere((0, 0, 0), 0.6, "air")]
-    path = lt.trace_path(_axial_scene(objs, {"glass": GLASS, "water": WATER, "air": AIR}, y=0.2), (0.5, 0.5))
-    _check_path(path, objs, ["transmit"] * 6 + ["escape"],
+    scene = _axial_scene(objs, {"glass": GLASS, "water": WATER, "air": AIR}, y=0.2)
+    _check_path(scene, objs, ["transmit"] * 6 + ["escape"],
                 [(1.0, 1.5), (1.5, 1.33), (1.33, 1.0), (1.0, 1.33), (1.33, 1.5), (1.5, 1.0)])
 
 
 def test_camera_inside_glass():
     objs = [lt.Sphere((0, 0, 0), 2.0, "glass")]
     scene = _axial_scene(objs, {"glass": GLASS}, position=(0.1, 0.2, 0.0), look_at=(0.4, 0.5, 1.0))
-    path = lt.trace_path(scene, (0.5, 0.5))
-    _check_path(path, objs, ["transmit", "escape"], [(1.5, 1.0)])
+    _check_path(scene, objs, ["transmit", "escape"], [(1.5, 1.0)])
 
 
 def test_camera_inside_a_bubble_inside_glass():
     objs = [lt.Sphere((0, 0, 0), 2.0, "glass"), lt.Sphere((0.1, 0, 0), 0.8, "air")]
     scene = _axial_scene(objs, {"glass": GLASS, "air": AIR}, position=(0.1, 0.2, 0.0), look_at=(0.3, 0.4, 1.0))
-    path = lt.trace_path(scene, (0.5, 0.5))
-    _check_path(path, objs, ["transmit", "transmit", "escape"], [(1.0, 1.5), (1.5, 1.0)])
+    path = _check_path(scene, objs, ["transmit", "transmit", "escape"], [(1.0, 1.5), (1.5, 1.0)])
     assert [w["object"] for w in path["vertices"]] == [1, 0, -1]
 
 
@@ -162,9 +161,10 @@ def test_tir_inside_nested_media():
     scene = _axial_scene(objs, {"glass": mirror_glass, "water": WATER}, position=(0.0, off, 0.0),
                          look_at=(0.0, off, 1.0), max_depth=3)
     v = lt.trace_path(scene, (0.5, 0.5))["vertices"]
-    assert v[0]["object"] == 1 and (v[0]["n1"], v[0]["n2"]) == (1.5, 1.33)
+    assert v[0]["object"] == 1 and (v[0]["n1"], v[0]["n2"]) == tuple(as_rendered((1.5, 1.33), scene))
     assert v[0]["event"] == "reflect" and v[0]["fresnel"] == 1.0
-    assert -np.dot(v[0]["direction"], v[0]["normal"]) == pytest.approx(math.cos(math.radians(70.0)), rel=1e-9)
+    assert -np.dot(v[0]["direction"], v[0]["normal"]) == pytest.approx(math.cos(math.radians(70.0)),
+                                                                        rel=tol(1e-9, scene))
 
 
 # Regression test (fixed): cpp/integrator.cpp trace(), lines 120-121: on leaving an object the
@@ -179,8 +179,7 @@ def test_tir_inside_nested_media():
 # (copy the stack, push or remove obj, take .ior()).
 def test_overlapping_spheres_indices_chain():
     objs = [lt.Sphere((0, 0, -0.5), 1.0, "glass"), lt.Sphere((0, 0, 0.5), 1.0, "water")]
-    path = lt.trace_path(_axial_scene(objs, {"glass": GLASS, "water": WATER}), (0.5, 0.5))
-    _check_path(path, objs, ["transmit"] * 4 + ["escape"],
+    _check_path(_axial_scene(objs, {"glass": GLASS, "water": WATER}), objs, ["transmit"] * 4 + ["escape"],
                 [(1.0, 1.5), (1.5, 1.33), (1.33, 1.33), (1.33, 1.0)])
 
 
@@ -193,6 +192,7 @@ def test_beer_lambert_on_chords(sigma):
     # ior 1, reflection 0, transmission 1: F = 0 exactly, every path crosses;
     # at several film points the radiance is exp(-sigma * chord)
     r, c = 0.75, np.array([0.1, -0.2, 0.3])
+    reach = np.abs(c).max() + r  # the magnitude of the hit points
     sigma = np.array(sigma)
     scene = lt.Scene(width=8, height=8, camera=lt.Camera(position=(0, 0, -4), look_at=(0, 0, 0), fov=25),
                      materials={"ink": lt.Material(ior=1.0, transmission=1.0, absorption=tuple(sigma))},
@@ -212,15 +212,17 @@ def test_beer_lambert_on_chords(sigma):
             continue
         # compared in the exponent: the chord the kernel absorbed over equals
         # the analytic one to 1e-8 scene units (its ray offsets are 2^-32 of
-        # the scene scale per interface)
+        # the scene scale per interface; in float 2^-18 of the hits' magnitude)
         pos = sigma > 0
-        np.testing.assert_allclose(-np.log(L[pos]) / sigma[pos], chord, atol=1e-8, rtol=0)
+        np.testing.assert_allclose(-np.log(L[pos]) / sigma[pos], chord, atol=tol(1e-8, scene, "offset", scale=reach),
+                                   rtol=0)
         assert np.all(L[~pos] == 1.0)
     assert n >= 4
     # the render (jittered over a pixel) agrees at the centre pixel's middle
     img = lt.render(scene.replace(width=1, height=1, camera=scene.camera.replace(fov=1e-4)), spp=4)
     L0 = np.exp(-sigma * 2 * math.sqrt(r * r - (c[0] ** 2 + c[1] ** 2)))
-    np.testing.assert_allclose(img[0, 0], L0, rtol=1e-5, atol=1e-30)
+    # (float: the chord's offsets as above, times sigma in the exponent)
+    np.testing.assert_allclose(img[0, 0], L0, rtol=tol(1e-5, scene, "offset", scale=sigma.max() * reach), atol=1e-30)
 
 
 def _axial_absorber(sigma, reflection, r=0.5):
@@ -383,25 +385,33 @@ def test_opaque_shadows_block_glass_fully():
         assert L.tolist() == [0.0, 0.0, 0.0]
 
 
+def _shadow_rtol(scene):
+    """1e-7; in float, the absorbed chord is off by float's ray offsets
+    (tol "offset"), which exp(-SIG chord) turns into SIG.max() times that."""
+    return tol(1e-7, scene, "offset", scale=SIG.max() * magnitude(scene))
+
+
 @pytest.mark.parametrize("centre", [(0.0, 2.0, 0.0), (0.3, 2.0, 0.0), (0.6, 2.2, -0.5), (0.0, 2.0, 0.95)])
 def test_transmissive_shadow_chord(centre):
     r = 1.0
     base, p0 = _lit(_shadow_scene([], {}, "transmissive"))
-    L, p = _lit(_shadow_scene([lt.Sphere(centre, r, "ink")], {"ink": INK}, "transmissive"))
+    scene = _shadow_scene([lt.Sphere(centre, r, "ink")], {"ink": INK}, "transmissive")
+    L, p = _lit(scene)
     np.testing.assert_array_equal(p, p0)
     chord = _chord(p, LIGHT, centre, r)
     assert chord > 0.2
     # (the kernel's chord differs by its ray offsets, ~1e-9 of the scene scale)
-    np.testing.assert_allclose(L, base * 0.8 * np.exp(-SIG * chord), rtol=1e-7)
+    np.testing.assert_allclose(L, base * 0.8 * np.exp(-SIG * chord), rtol=_shadow_rtol(scene))
 
 
 def test_transmissive_shadow_two_spheres_multiply():
     objs = [lt.Sphere((0.2, 1.2, 0), 0.5, "ink"), lt.Sphere((-0.1, 2.9, 0.1), 0.6, "clear")]
     base, _ = _lit(_shadow_scene([], {}, "transmissive"))
-    L, p = _lit(_shadow_scene(objs, {"ink": INK, "clear": CLEAR}, "transmissive"))
+    scene = _shadow_scene(objs, {"ink": INK, "clear": CLEAR}, "transmissive")
+    L, p = _lit(scene)
     c1 = _chord(p, LIGHT, (0.2, 1.2, 0), 0.5)
     assert c1 > 0.5 and _chord(p, LIGHT, (-0.1, 2.9, 0.1), 0.6) > 0.5
-    np.testing.assert_allclose(L, base * 0.8 * 0.9 * np.exp(-SIG * c1), rtol=1e-7)
+    np.testing.assert_allclose(L, base * 0.8 * 0.9 * np.exp(-SIG * c1), rtol=_shadow_rtol(scene))
 
 
 def test_transmissive_shadow_zero_transmission_blocks():
@@ -423,10 +433,11 @@ def test_transmissive_shadow_zero_transmission_blocks():
 def test_transmissive_shadow_nested_absorber():
     objs = [lt.Sphere((0, 2, 0), 1.0, "ink"), lt.Sphere((0, 2, 0), 0.5, "clear")]
     base, _ = _lit(_shadow_scene([], {}, "transmissive"))
-    L, p = _lit(_shadow_scene(objs, {"ink": INK, "clear": CLEAR}, "transmissive"))
+    scene = _shadow_scene(objs, {"ink": INK, "clear": CLEAR}, "transmissive")
+    L, p = _lit(scene)
     inner = _chord(p, LIGHT, (0, 2, 0), 0.5)
     outer = _chord(p, LIGHT, (0, 2, 0), 1.0) - inner  # the innermost medium absorbs
-    np.testing.assert_allclose(L, base * 0.8 * 0.9 * np.exp(-SIG * outer), rtol=1e-7)
+    np.testing.assert_allclose(L, base * 0.8 * 0.9 * np.exp(-SIG * outer), rtol=_shadow_rtol(scene))
 
 
 # Regression test (fixed): same cause (integrator.cpp:30-31 and the early `return tr` when nothing
@@ -435,7 +446,8 @@ def test_transmissive_shadow_nested_absorber():
 # light is never absorbed.
 def test_transmissive_shadow_light_inside_absorber():
     base, _ = _lit(_shadow_scene([], {}, "transmissive"))
-    L, p = _lit(_shadow_scene([lt.Sphere((0, 3, 0), 1.5, "ink")], {"ink": INK}, "transmissive"))
+    scene = _shadow_scene([lt.Sphere((0, 3, 0), 1.5, "ink")], {"ink": INK}, "transmissive")
+    L, p = _lit(scene)
     inside = _chord(p, LIGHT, (0, 3, 0), 1.5)
     assert inside == pytest.approx(4.0 - 1.5, abs=0.01)  # from y = 1.5 up to the light at y = 4
-    np.testing.assert_allclose(L, base * 0.8 * np.exp(-SIG * inside), rtol=1e-7)
+    np.testing.assert_allclose(L, base * 0.8 * np.exp(-SIG * inside), rtol=_shadow_rtol(scene))

@@ -16,6 +16,8 @@ import pytest
 import lentis as lt
 from lentis.render import build_core_scene
 
+from conftest import as_rendered, tol
+
 # the face axes, their edges and corners (exact ties of the face choice),
 # and directions just off them on either side
 AXES = [(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)]
@@ -29,8 +31,12 @@ def _directions(seed=3, n=3000):
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+def _scene(env):
+    return lt.Scene(width=1, height=1, environment=env)
+
+
 def _lookup(env, d):
-    return build_core_scene(lt.Scene(width=1, height=1, environment=env)).environment_many(d)
+    return build_core_scene(_scene(env)).environment_many(d)
 
 
 def cube_lookup(faces, d, scale=1.0):
@@ -75,11 +81,17 @@ def test_cube_map_lookup_follows_the_documented_rules_everywhere():
     rng = np.random.default_rng(8)
     faces = [rng.random((8, 8, 3)).astype(np.float32) for _ in range(6)]
     d = _directions()
-    got = _lookup(lt.Environment.cubemap(faces, scale=2.5), d)
-    np.testing.assert_allclose(got, cube_lookup(faces, d, 2.5), atol=1e-12, rtol=0)
+    scene = _scene(lt.Environment.cubemap(faces, scale=2.5))
+    got = _lookup(scene.environment, d)
+    # float: the kernel looks up the float-rounded directions (which round
+    # the 1e-9 neighbours of a tie onto it), and its texel coordinate is
+    # rounded at the face's size S, times texel steps below 1, times 2.5
+    want = cube_lookup(faces, as_rendered(d, scene), 2.5)
+    np.testing.assert_allclose(got, want, atol=tol(1e-12, scene, scale=len(faces[0]) * 2.5), rtol=0)
     # an edge is a seam (the faces' edge texels differ): the tie rule matters
     e = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
-    a, b = _lookup(lt.Environment.cubemap(faces), np.array([e + (0, 1e-9, 0), e - (0, 1e-9, 0)]))
+    off = tol(1e-9, scene)  # off the seam by more than the kernel's rounding
+    a, b = _lookup(lt.Environment.cubemap(faces), np.array([e + (0, off, 0), e - (0, off, 0)]))
     assert np.abs(a - b).max() > 0.01
 
 
@@ -105,6 +117,7 @@ def test_cube_map_face_texels_at_the_face_centres_and_corners():
 def test_sky_lookup_follows_the_documented_rules_everywhere(sun):
     env = lt.Environment.sky(zenith=(0.1, 0.3, 0.8), horizon=(0.7, 0.8, 1.0), ground=(0.25, 0.22, 0.2),
                              sun_direction=sun, sun_color=(4.0, 3.0, 2.0), sun_size=15.0)
+    scene = _scene(env)
     rng = np.random.default_rng(9)
     s = np.array(sun) / np.linalg.norm(sun)
     around_sun = s + rng.normal(scale=0.2, size=(500, 3))
@@ -114,7 +127,8 @@ def test_sky_lookup_follows_the_documented_rules_everywhere(sun):
     want, inside = sky_lookup(env, d)
     # the disc's edge: no direction within rounding of it (where numpy's and
     # the kernel's dot products could round to different sides)
-    margin = np.abs(d @ s - np.cos(np.radians(15.0))) > 1e-12
+    margin = np.abs(d @ s - np.cos(np.radians(15.0))) > tol(1e-12, scene)
     assert margin.all() and 50 < inside.sum() < len(d) - 50
     assert (d[:, 1] > 0).sum() > 500 and (d[:, 1] < 0).sum() > 500 and (np.abs(d[:, 1]) < 1 / 8).sum() > 200
-    np.testing.assert_allclose(_lookup(env, d), want, atol=1e-12, rtol=0)
+    # (float: a few roundings of the largest radiance)
+    np.testing.assert_allclose(_lookup(env, d), want, atol=tol(1e-12, scene, scale=np.abs(want).max()), rtol=0)

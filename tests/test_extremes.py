@@ -17,7 +17,7 @@ import pytest
 import lentis as lt
 from lentis.render import build_core_scene
 
-from conftest import film_dirs, gradient_latlong, ray_sphere, write_scene_file
+from conftest import BLOB_QUERIES, as_rendered, assert_image_close, film_dirs, gradient_latlong, ray_sphere, tol, write_scene_file
 
 NAN, INF = float("nan"), float("inf")
 GLASS = lt.Material(ior=1.5, reflection=1.0, transmission=1.0)
@@ -73,7 +73,7 @@ def test_scene_scale(k, method, scale_reference):
     ref_img, ref_aov = scale_reference[method]
     scene = _scaled_scene(k, method)
     img = _render(scene)
-    np.testing.assert_allclose(img, ref_img, atol=1e-5, rtol=0)
+    assert_image_close(img, ref_img, scene, atol=1e-5)
     aov = lt.render_aovs(scene)
     np.testing.assert_array_equal(aov["object"], ref_aov["object"])
     hit = np.isfinite(ref_aov["depth"])
@@ -84,8 +84,13 @@ def test_scene_scale(k, method, scale_reference):
         # distance scales bit for bit
         np.testing.assert_array_equal(aov["depth"], ref_aov["depth"] * np.float32(k))
     else:
-        np.testing.assert_allclose(aov["depth"][hit], ref_aov["depth"][hit] * k, rtol=2e-7)
-    np.testing.assert_allclose(aov["normal"], ref_aov["normal"], atol=1e-6)
+        # (in float: a depth is the distance of two rounded points of the
+        # scene's magnitude M, and these run down to M / 4)
+        np.testing.assert_allclose(aov["depth"][hit], ref_aov["depth"][hit] * k, rtol=tol(2e-7, scene, scale=4))
+    # (a normal: the hit's rounding, relative to the feature size f, times
+    # the curvature, up to about 4 / f on these shapes)
+    m, f = lt.precision.scene_extent(scene)
+    np.testing.assert_allclose(aov["normal"], ref_aov["normal"], atol=tol(1e-6, scene, scale=4 * m / f))
 
 
 # --------------------------------------------------------------------------
@@ -264,14 +269,25 @@ def _core(*objects):
     return build_core_scene(lt.Scene(objects=list(objects)))
 
 
+def _blob_core(*objects):
+    """For queries of a blob's own numerics: conftest.BLOB_QUERIES."""
+    return build_core_scene(lt.Scene(objects=list(objects), precision=BLOB_QUERIES))
+
+
 def test_grazing_sphere():
-    cs = _core(lt.Sphere((0, 0, 0), 1.0))
-    for off in (1 - 1e-12, np.nextafter(1.0, 0.0), 0.5):
+    scene = lt.Scene(objects=[lt.Sphere((0, 0, 0), 1.0)])
+    cs = build_core_scene(scene)
+    # 1e-12 and one double ulp off the tangent, and one float ulp; float
+    # rounds the first two to 1.0, the tangent ray itself (checked below)
+    inside = [off for off in (1 - 1e-12, np.nextafter(1.0, 0.0), 1 - 2.0 ** -24, 0.5) if as_rendered(off, scene) != 1]
+    outside = [off for off in (1 + 1e-12, np.nextafter(1.0, 2.0), 1 + 2.0 ** -23) if as_rendered(off, scene) != 1]
+    assert len(inside) >= 2 and len(outside) >= 1
+    for off in inside:
         hit = cs.intersect((off, 0.0, -3.0), (0, 0, 1))
         assert hit is not None
-        assert hit[0] == pytest.approx(3 - math.sqrt(1 - off * off), abs=1e-12)
-        assert np.linalg.norm(hit[2]) == pytest.approx(1.0, abs=1e-15)
-    for off in (1 + 1e-12, np.nextafter(1.0, 2.0)):
+        assert hit[0] == pytest.approx(3 - math.sqrt(1 - off * off), abs=tol(1e-12, scene, scale=3.0))
+        assert np.linalg.norm(hit[2]) == pytest.approx(1.0, abs=tol(1e-15, scene))
+    for off in outside:
         assert cs.intersect((off, 0.0, -3.0), (0, 0, 1)) is None
     # exactly tangent: a (double) root at the tangent point, or a miss; never junk
     hit = cs.intersect((1.0, 0.0, -3.0), (0, 0, 1))
@@ -279,20 +295,22 @@ def test_grazing_sphere():
 
 
 def test_grazing_plane():
-    cs = _core(lt.Plane((0, -2, 0), (0, 1, 0)))
+    scene = lt.Scene(objects=[lt.Plane((0, -2, 0), (0, 1, 0))])
+    cs = build_core_scene(scene)
     assert cs.intersect((0, -2, -3), (0, 0, 1)) is None  # within the plane, parallel
     assert cs.intersect((0, -1.5, -3), (0, 0, 1)) is None  # parallel above it
     for tilt in (1e-12, 1e-6):
         hit = cs.intersect((0, -1.5, -3), (0, -tilt, 1))
         assert hit is not None
-        assert hit[0] == pytest.approx(0.5 * math.sqrt(1 + tilt * tilt) / tilt, rel=1e-9)
+        # (float: t ~ 1 / tilt carries the rounding of tilt and of the solve)
+        assert hit[0] == pytest.approx(0.5 * math.sqrt(1 + tilt * tilt) / tilt, rel=tol(1e-9, scene))
         assert hit[2][1] == -2.0  # projected onto the plane
     assert cs.intersect((0, -1.5, -3), (0, 1e-12, 1)) is None  # leaving it
 
 
 @pytest.mark.parametrize("method", ["zones", "exact"])
 def test_grazing_blob(method):
-    cs = _core(lt.Blob(centers=[(0, 0, 0)], radius=1.0, method=method))
+    cs = _blob_core(lt.Blob(centers=[(0, 0, 0)], radius=1.0, method=method))
     for off in (1 + 1e-12, 1.0 + 1e-9):
         assert cs.intersect((off, 0.0, -3.0), (0, 0, 1)) is None
     for off in (1.0, 1 - 1e-12):
@@ -424,7 +442,7 @@ def test_two_coincident_sources_zones_is_exactly_sqrt2():
     # coincident unit sources give exactly the sphere of radius sqrt(2)
     for zones in (4, 10, 64):
         blob = lt.Blob(centers=[(0, 0, 0), (0, 0, 0)], radius=1.0, zones=zones)
-        hit = _core(blob).intersect((0.0, 0.0, -5.0), (0, 0, 1))
+        hit = _blob_core(blob).intersect((0.0, 0.0, -5.0), (0, 0, 1))
         assert hit[0] == pytest.approx(5 - math.sqrt(2), abs=1e-12)
 
 
@@ -484,12 +502,20 @@ def _far_blob_scene(method, distance, threshold):
 ])
 def test_small_blob_far_from_the_camera(method, distance, threshold):
     scene, r = _far_blob_scene(method, distance, threshold)
-    hit = _core(scene.objects[0].replace(material="default")).intersect(scene.camera.position, (0, 0, 1))
+    hit = _blob_core(scene.objects[0].replace(material="default")).intersect(scene.camera.position, (0, 0, 1))
     half = math.sqrt(1 - 0.09) * r  # half the chord
     assert hit is not None and hit[0] == pytest.approx(distance - half, abs=1e-6 * r)
+    # The far field is what the scale rule is for: the path renders in the
+    # precision the rule gives (double from M / f > 2^10: 1e5 and 1e12 here),
+    # whatever LENTIS_PRECISION says. In float (1e3) the chord between the two
+    # spawned origins is off by up to the "offset" bound of M, and the
+    # transmittance by sigma times that.
+    scene = scene.replace(precision=lt.precision.auto_precision(scene))
     p = lt.trace_path(scene, (0.5, 0.5))
     assert [v["event"] for v in p["vertices"]] == ["transmit", "transmit", "escape"]
-    assert p["radiance"][0] == pytest.approx(math.exp(-0.25 / r * 2 * half), rel=1e-5)
+    sigma = 0.25 / r
+    assert p["radiance"][0] == pytest.approx(math.exp(-sigma * 2 * half),
+                                             rel=tol(1e-5, scene, "offset", scale=sigma * distance))
 
 
 # --------------------------------------------------------------------------
@@ -518,7 +544,8 @@ def test_camera_inside_a_glass_half_space():
                      materials={"water": water}, objects=[lt.Plane((0, 0, 0), (0, 1, 0), "water")],
                      environment=lt.Environment.constant(1.0))
     v0 = lt.trace_path(scene, (0.5, 0.5))["vertices"][0]
-    assert (v0["n1"], v0["n2"]) == (1.33, 1.0) and v0["t"] == pytest.approx(h, rel=1e-12)
+    assert (v0["n1"], v0["n2"]) == (as_rendered(1.33, scene), 1.0)
+    assert v0["t"] == pytest.approx(h, rel=tol(1e-12, scene))
     F = ((1.33 - 1) / (1.33 + 1)) ** 2
     img = _render(scene, spp=4096)[0, 0]
     np.testing.assert_allclose(img, (1 - F) * np.exp(-sigma * h), atol=2e-3)
@@ -547,20 +574,25 @@ def test_light_inside_a_glass_sphere():
     assert min(base) > 0.1
     objs = [lt.Sphere((0, 1, 0), 0.5, "g")]
     assert lt.trace_path(_floor_under(objs, glass), (6.5, 7.5))["radiance"] == (0.0, 0.0, 0.0)
-    L = lt.trace_path(_floor_under(objs, glass, shadows="transmissive"), (6.5, 7.5))["radiance"]
-    np.testing.assert_allclose(L, 0.7 * np.array(base), rtol=1e-12)  # one entry, no absorption
+    scene = _floor_under(objs, glass, shadows="transmissive")
+    L = lt.trace_path(scene, (6.5, 7.5))["radiance"]
+    np.testing.assert_allclose(L, 0.7 * np.array(base), rtol=tol(1e-12, scene))  # one entry, no absorption
     _render(_floor_under(objs, glass, shadows="transmissive"))
 
 
 def test_zero_and_huge_intensity_scale_linearly():
     objs = [lt.Sphere((0, 0.5, 0), 0.5, "shiny")]
     mats = {"shiny": lt.Material(specular=0.5, shininess=20)}
-    one = _render(_floor_under(objs, mats, light=(1, 2, -1)))
+    scene = _floor_under(objs, mats, light=(1, 2, -1))
+    one = _render(scene)
     assert one.max() > 0.1
     zero = _render(_floor_under(objs, mats, light=(1, 2, -1), intensity=0.0))
     assert np.all(zero == 0.0)
     huge = _render(_floor_under(objs, mats, light=(1, 2, -1), intensity=1e30))
-    np.testing.assert_allclose(huge, one * np.float32(1e30), rtol=1e-6)
+    # a light power beyond 2^60 keeps "auto" in double, so in a float run
+    # `one` is float's image against double's: pow(cos, 20) multiplies
+    # cos's rounding by the shininess
+    np.testing.assert_allclose(huge, one * np.float32(1e30), rtol=tol(1e-6, scene, scale=20))
 
 
 # A sample is accumulated in float64 and the image is cast to float32, which
@@ -596,7 +628,8 @@ def test_empty_scene():
     assert np.all(_render(const) == np.float32([0.1, 0.2, 0.3]))
     # a lat-long of one texel is that texel everywhere
     one = black.replace(environment=lt.Environment.latlong(np.full((1, 1, 3), 0.7, np.float32)))
-    assert np.all(_render(one) == np.float32(0.7))
+    # (float: exactly in double; in float bilinear weights that sum to 1 to rounding)
+    np.testing.assert_allclose(_render(one), np.float32(0.7), rtol=tol(0.0, one), atol=0)
     # lights with nothing to light add nothing
     assert np.all(_render(black.replace(lights=[lt.PointLight((0, 0, 0), intensity=1e30)])) == 0.0)
 

@@ -13,7 +13,8 @@ import pytest
 import lentis as lt
 from lentis.render import build_core_scene
 
-from conftest import fresnel_textbook, centre_dirs, film_dirs, frame, gradient_latlong, latlong_lookup, ray_sphere
+from conftest import (BLOB_QUERIES, assert_image_close, fresnel_textbook, centre_dirs, film_dirs, frame, gradient_latlong, latlong_lookup, magnitude,
+                      ray_sphere, tol)
 
 BLACK = lt.Environment.constant(0.0)
 
@@ -49,7 +50,9 @@ def test_sphere_depth_normal_object_aovs_match_analytic():
     centres = np.array([c for c, _ in spheres])[best]
     radii = np.array([r for _, r in spheres])[best]
     n = (p - centres) / radii[..., None]
-    np.testing.assert_allclose(aov["normal"][hit], n[hit], atol=2e-6, rtol=0)
+    # (float: the hit point's rounding at the scene's magnitude, over the radius)
+    np.testing.assert_allclose(aov["normal"][hit], n[hit], atol=tol(2e-6, scene, scale=magnitude(scene) / radii.min()),
+                               rtol=0)
     np.testing.assert_array_equal(aov["normal"][~hit], 0.0)
 
 
@@ -116,7 +119,8 @@ def test_one_source_blob_is_a_sphere(method, rtol, s, T):
     c = np.array([0.3, -0.2, 0.5])
     R = 0.7
     expect = R * math.sqrt(s / T)
-    scene = lt.Scene(objects=[lt.Blob(centers=[tuple(c)], radius=R, strengths=[s], threshold=T, method=method)])
+    scene = lt.Scene(objects=[lt.Blob(centers=[tuple(c)], radius=R, strengths=[s], threshold=T, method=method)],
+                     precision=BLOB_QUERIES)
     cs = build_core_scene(scene)
     for o, d in _blob_rays(rng, c, expect, 100):
         hit = cs.intersect(tuple(o), tuple(d))
@@ -136,7 +140,8 @@ def test_one_source_blob_seen_from_inside(method):
     rng = np.random.default_rng(3)
     c = np.array([1.0, 2.0, 3.0])
     R = 2.0
-    cs = build_core_scene(lt.Scene(objects=[lt.Blob(centers=[tuple(c)], radius=R, method=method)]))
+    cs = build_core_scene(lt.Scene(precision=BLOB_QUERIES,
+                                   objects=[lt.Blob(centers=[tuple(c)], radius=R, method=method)]))
     for _ in range(50):
         o = c + rng.uniform(-0.5, 0.5, size=3)
         d = rng.normal(size=3)
@@ -149,7 +154,7 @@ def test_one_source_blob_seen_from_inside(method):
 
 def test_exact_blob_respects_a_stated_tolerance():
     R, tol = 1.0, 1e-3
-    cs = build_core_scene(lt.Scene(objects=[lt.Blob(radius=R, method="exact", tolerance=tol)]))
+    cs = build_core_scene(lt.Scene(precision=BLOB_QUERIES, objects=[lt.Blob(radius=R, method="exact", tolerance=tol)]))
     rng = np.random.default_rng(5)
     for o, d in _blob_rays(rng, np.zeros(3), R, 50):
         dist = np.linalg.norm(cs.intersect(tuple(o), tuple(d))[2])
@@ -161,7 +166,8 @@ def test_two_source_exact_blob_on_the_axis():
     # sources at +-a on x, s = 1, T = 1: on the axis outside the pair the surface
     # solves R^2/(x-a)^2 + R^2/(x+a)^2 = 1; find the root in numpy and compare
     a, R = 1.0, 0.9
-    cs = build_core_scene(lt.Scene(objects=[lt.Blob(centers=[(-a, 0, 0), (a, 0, 0)], radius=R, method="exact")]))
+    cs = build_core_scene(lt.Scene(precision=BLOB_QUERIES,
+                                   objects=[lt.Blob(centers=[(-a, 0, 0), (a, 0, 0)], radius=R, method="exact")]))
     lo, hi = a + 1e-9, 10.0
     f = lambda x: R**2 / (x - a) ** 2 + R**2 / (x + a) ** 2 - 1  # noqa: E731
     for _ in range(200):
@@ -181,7 +187,7 @@ def test_blob_field_values():
     centers = rng.normal(size=(3, 3))
     s = np.array([1.0, 0.5, -0.3])
     R, T = 0.8, 1.3
-    ex = build_core_scene(lt.Scene(objects=[lt.Blob(centers=centers, radius=R, strengths=s, threshold=T,
+    ex = build_core_scene(lt.Scene(precision=BLOB_QUERIES, objects=[lt.Blob(centers=centers, radius=R, strengths=s, threshold=T,
                                                     method="exact")]))
     for _ in range(20):
         p = rng.normal(size=3) * 2
@@ -190,7 +196,7 @@ def test_blob_field_values():
     # the zone table's knots lie on 1/y: at |p - c| = R sqrt(N / k) (one source,
     # s = T = 1) the zone field equals the exact one, k / N; zero outside y = N
     N = 10
-    zo = build_core_scene(lt.Scene(objects=[lt.Blob(radius=R, zones=N, method="zones")]))
+    zo = build_core_scene(lt.Scene(precision=BLOB_QUERIES, objects=[lt.Blob(radius=R, zones=N, method="zones")]))
     for k in range(2, N + 1):
         p = (R * math.sqrt(N / k), 0.0, 0.0)
         assert zo.field(0, p) == pytest.approx(k / N, rel=1e-12)
@@ -417,19 +423,30 @@ def test_tir_in_a_traced_path():
     np.testing.assert_allclose(v0["direction"], (1, 0, 0), atol=1e-15)
     np.testing.assert_allclose(v0["point"], p, atol=1e-12)
     np.testing.assert_allclose(v0["normal"], -p / R, atol=1e-12)  # face-forwarded: inward
-    assert v0["t"] == pytest.approx(p[0], rel=1e-12)
+    assert v0["t"] == pytest.approx(p[0], rel=tol(1e-12, scene))
     assert (v0["event"], v0["n1"], v0["n2"], v0["fresnel"]) == ("reflect", 1.5, 1.0, 1.0)
     # mirror law
     d, n = np.array(v0["direction"]), np.array(v0["normal"])
-    np.testing.assert_allclose(v[1]["direction"], d - 2 * np.dot(d, n) * n, atol=1e-12)
+    np.testing.assert_allclose(v[1]["direction"], d - 2 * np.dot(d, n) * n, atol=tol(1e-12, scene))
     # the chord keeps its angle: trapped by TIR until the depth cap, which adds nothing
     assert len(v) == 6
+    # (each bounce's ray offset, 2^-32 of the scene scale, moves the chord
+    # inwards: cos_i grows by 2^-32 tan^2 relative per bounce, ~1e-9 after
+    # the 5 bounces; float's offsets are 2^-18)
+    rel = tol(1e-7, scene, "offset", scale=len(v) * 0.81 / 0.19)
     for w in v:
         assert w["event"] == "reflect" and w["fresnel"] == 1.0
         cos_i = -np.dot(w["direction"], w["normal"])
-        # (each bounce's ray offset, 2^-32 of the scene scale, nudges the chord by ~1e-9)
-        assert cos_i == pytest.approx(math.sqrt(1 - 0.81), rel=1e-7)
+        assert cos_i == pytest.approx(math.sqrt(1 - 0.81), rel=rel)
     assert path["radiance"] == (0.0, 0.0, 0.0)
+
+
+def _fresnel_condition(cos_i, n1, n2):
+    """|d ln F / d cos_i|: the relative error of F per absolute error of cos_i
+    (which float rounds to a few u), large near grazing and critical angles."""
+    h = 1e-7
+    F0, F1 = (fresnel_textbook(math.acos(c), n1, n2)[0] for c in (cos_i, cos_i - h))
+    return abs(math.log(F1 / F0)) / h
 
 
 def test_just_below_critical_angle_transmits():
@@ -439,9 +456,10 @@ def test_just_below_critical_angle_transmits():
     for k in range(32):
         v0 = lt.trace_path(scene, (0.5, 0.5), sample=k)["vertices"][0]
         ci = -np.dot(v0["direction"], v0["normal"])
-        assert ci == pytest.approx(math.sqrt(1 - sin_t**2), rel=1e-9)
+        assert ci == pytest.approx(math.sqrt(1 - sin_t**2), rel=tol(1e-9, scene))
         R, _, _ = fresnel_textbook(math.asin(sin_t), 1.5, 1.0)
-        assert v0["fresnel"] == pytest.approx(R, rel=1e-9) and R < 1
+        rel = tol(1e-9, scene, scale=_fresnel_condition(math.sqrt(1 - sin_t**2), 1.5, 1.0))  # 51 here
+        assert v0["fresnel"] == pytest.approx(R, rel=rel) and R < 1
         seen.add(v0["event"])
     assert seen <= {"reflect", "transmit"} and "transmit" in seen
 
@@ -473,27 +491,34 @@ def test_snell_along_a_traced_path(px):
     v = path["vertices"]
     v0 = v[0]
     d0 = film_dirs(scene.camera, 64, 64, px, 20.5)
-    np.testing.assert_allclose(v0["direction"], d0, atol=1e-12)
+    # float: rounding of directions (unit), of the hit point and so of the
+    # kernel's normal against this one at the scene's magnitude M; the exit
+    # vertex sees the chord moved by the entry's ray offset (at the unit
+    # sphere's magnitude 1), sin_i outside it ior times that
+    M = magnitude(scene)
+    np.testing.assert_allclose(v0["direction"], d0, atol=tol(1e-12, scene))
     t = ray_sphere(np.array(scene.camera.position), d0, (0, 0, 0), 1.0)
     p = np.array(scene.camera.position) + t * d0
-    np.testing.assert_allclose(v0["point"], p, atol=1e-12)
+    np.testing.assert_allclose(v0["point"], p, atol=tol(1e-12, scene, scale=M))
     n = p  # outward normal of the unit sphere, facing the camera on entry
-    np.testing.assert_allclose(v0["normal"], n, atol=1e-12)
+    np.testing.assert_allclose(v0["normal"], n, atol=tol(1e-12, scene, scale=M))
     assert (v0["n1"], v0["n2"]) == (1.0, ior)
     sin_i = _angle_sin(d0, n)
     R, _, _ = fresnel_textbook(math.asin(sin_i), 1.0, ior)
-    assert v0["fresnel"] == pytest.approx(R, rel=1e-9)
+    assert v0["fresnel"] == pytest.approx(R, rel=tol(1e-9, scene, scale=M * _fresnel_condition(n @ -d0, 1.0, ior)))
     d1 = np.array(v[1]["direction"])
     assert np.dot(d1, n) < 0  # into the sphere
-    assert np.dot(d1, np.cross(d0, n)) == pytest.approx(0, abs=1e-12)  # in the plane of incidence
-    assert 1.0 * sin_i == pytest.approx(ior * _angle_sin(d1, n), rel=1e-9, abs=1e-12)
+    assert np.dot(d1, np.cross(d0, n)) == pytest.approx(0, abs=tol(1e-12, scene))  # in the plane of incidence
+    assert 1.0 * sin_i == pytest.approx(ior * _angle_sin(d1, n), rel=tol(1e-9, scene, scale=M), abs=1e-12)
     # the exit: glass to air with the same angle as inside (chord symmetry)
     v1 = v[1]
     assert (v1["n1"], v1["n2"]) == (ior, 1.0)
-    assert _angle_sin(d1, np.array(v1["normal"])) == pytest.approx(sin_i / ior, rel=1e-9, abs=1e-12)
+    assert _angle_sin(d1, np.array(v1["normal"])) == pytest.approx(sin_i / ior, rel=1e-9,
+                                                                   abs=tol(1e-12, scene, "offset"))
     if v1["event"] == "transmit":
         d2 = np.array(v[2]["direction"])
-        assert _angle_sin(d2, np.array(v1["normal"])) == pytest.approx(sin_i, rel=1e-9, abs=1e-12)
+        assert _angle_sin(d2, np.array(v1["normal"])) == pytest.approx(sin_i, rel=1e-9,
+                                                                       abs=tol(1e-12, scene, "offset", scale=ior))
 
 
 def test_fresnel_branch_frequencies():
@@ -855,7 +880,7 @@ def test_blob_hit_is_the_first_crossing(method):
         if n > 2:
             s[-1] = -rng.uniform(0.1, 0.5)
         R, T, N = rng.uniform(0.5, 1.0), rng.uniform(0.5, 1.5), int(rng.integers(2, 20))
-        cs = build_core_scene(lt.Scene(objects=[lt.Blob(centers=centers, radius=R, strengths=s, threshold=T,
+        cs = build_core_scene(lt.Scene(precision=BLOB_QUERIES, objects=[lt.Blob(centers=centers, radius=R, strengths=s, threshold=T,
                                                         method=method, zones=N)]))
         for _ in range(10):
             u = rng.normal(size=3)
@@ -917,4 +942,4 @@ def test_scene_scale_does_not_change_the_image(k, method):
                         lights=[lt.PointLight((2 * k, 4 * k, -3 * k), intensity=1.2)],
                         environment=lt.Environment.sky())
     ref = lt.render(scene(1.0), spp=4, threads=2)
-    np.testing.assert_allclose(lt.render(scene(k), spp=4, threads=2), ref, atol=1e-5, rtol=0)
+    assert_image_close(lt.render(scene(k), spp=4, threads=2), ref, scene(k), atol=1e-5)

@@ -16,6 +16,8 @@ from hypothesis import strategies as st  # noqa: E402
 
 import lentis as lt  # noqa: E402
 
+from conftest import tol  # noqa: E402
+
 SETTINGS = dict(deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
@@ -140,7 +142,7 @@ def test_random_scene_paths_and_aovs_are_sane(scene, px, py, sample):
         assert all(math.isfinite(c) and c >= 0 for c in w["throughput"])
         if w["event"] != "escape":
             assert 0 <= w["object"] < len(scene.objects) and w["t"] > 0
-            assert abs(math.sqrt(sum(c * c for c in w["normal"])) - 1) < 1e-9
+            assert abs(math.sqrt(sum(c * c for c in w["normal"])) - 1) < tol(1e-9, scene)
     aov = lt.render_aovs(scene)
     hit = aov["object"] >= 0
     assert np.all(aov["object"] < len(scene.objects))
@@ -174,7 +176,8 @@ def above(hi, open_=False):
 BAD_VEC = st.one_of(
     st.tuples(st.sampled_from([NAN, INF, -INF]), coord, coord).flatmap(lambda t: st.permutations(t).map(tuple)),
     st.lists(coord, min_size=0, max_size=5).filter(lambda v: len(v) != 3), st.sampled_from(["xyz", 3.0, None]))
-BAD_COLOR = st.one_of(BAD_VEC, st.tuples(st.floats(-1e6, -1e-12), unit, unit).flatmap(
+# (a single number is a grey colour, so BAD_VEC's bare 3.0 is not a bad colour)
+BAD_COLOR = st.one_of(BAD_VEC.filter(lambda v: not isinstance(v, float)), st.tuples(st.floats(-1e6, -1e-12), unit, unit).flatmap(
     lambda t: st.permutations(t).map(tuple)), st.floats(-1e6, -1e-12))
 
 # (constructor, field, message prefix, strategy of invalid values, valid

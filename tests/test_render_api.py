@@ -12,7 +12,7 @@ import pytest
 
 import lentis as lt
 
-from conftest import latlong_lookup
+from conftest import latlong_lookup, tol
 
 
 def _os_threads():
@@ -247,11 +247,16 @@ def test_latlong_kernel_matches_design_formula_everywhere(coded_latlong):
                (1, 0, 0), (-1, 0, 0), (0, 0, 1), (1e-9, 1, 0), (0.3, -0.999, 1e-12)]
     d = np.concatenate([d, np.array(special, float)])
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    core = build_core_scene(lt.Scene(width=1, height=1, environment=lt.Environment.latlong(coded_latlong)))
+    scene = lt.Scene(width=1, height=1, environment=lt.Environment.latlong(coded_latlong))
+    core = build_core_scene(scene)
     got = core.environment_many(d)
     expect = np.array([latlong_lookup(coded_latlong, x) for x in d])
-    # 2.2e-11 rad of atan2 error is ~1e-10 texel: far below 1e-8 of a value
-    np.testing.assert_allclose(got, expect, atol=1e-8, rtol=0)
+    # 2.2e-11 rad of atan2 error is ~1e-10 texel: far below 1e-8 of a value.
+    # In float (u, v) are rounded to a few u, the texel coordinate u W to W
+    # times that, and the values step by up to their maximum between texels
+    # (R = column: 15 across the seam)
+    W = coded_latlong.shape[1]
+    np.testing.assert_allclose(got, expect, atol=tol(1e-8, scene, scale=W * coded_latlong.max()), rtol=0)
     with pytest.raises(ValueError, match="finite"):
         core.environment_many(np.array([[np.nan, 0.0, 1.0]]))
     with pytest.raises(ValueError, match="non-zero"):

@@ -10,6 +10,8 @@ import pytest
 import lentis as lt
 from lentis.studies import perlin_noise
 
+from conftest import tol
+
 # Ken Perlin's permutation (reference implementation of improved noise, 2002)
 PERM = np.array([
     151, 160, 137, 91, 90, 15, 131, 13, 201, 95, 96, 53, 194, 233, 7, 225, 140, 36, 103, 30, 69, 142, 8, 99,
@@ -133,10 +135,14 @@ def test_turbulence_is_the_tutorials_unclamped_blend(frame):
     assert (w > 1).mean() > 0.02  # the tutorial's extrapolated range is exercised
     assert (w * np.array(d1)[2] + (1 - w) * np.array(d2)[2] < 0).any()  # and the floor at 0
     light = np.array(scene.lights[0].position)
+    # float: each octave's lattice point level * 2.1 * q is rounded at its
+    # magnitude, and the 1 / level weights sum that over the nine octaves to
+    # 9 * 2.1 * |q| times the rounding, which w carries times |d1 - d2| <= 0.7
+    atol = tol(1e-12, scene, scale=9 * 2.1 * np.abs(pts).max() * 0.7)
     for (L, p, n), wk in zip(paths, w):
         l = (light - p) / np.linalg.norm(light - p)
         want = np.maximum(0.0, wk * np.array(d1) + (1 - wk) * np.array(d2)) * np.dot(n, l)
-        np.testing.assert_allclose(L, want, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(L, want, rtol=1e-9, atol=atol)
 
 
 def test_texture_frame_mirrors_the_pattern():

@@ -85,6 +85,12 @@ if [ "${LENTIS_ASAN_REBUILD:-0}" = 1 ] || [ -z "$(find_core)" ]; then
     "$here[test]"
 fi
 
+# Open Image Denoise (pyoidn, a test extra) cannot load under the sanitiser
+# runtime: it dlopens its TBB binding with RTLD_DEEPBIND, which ASan refuses
+# (google/sanitizers#611) by aborting the process. Without it the denoise
+# tests skip, as on any machine without the extra; the kernel is all tested.
+"$py" -m pip uninstall -y -q pyoidn >/dev/null 2>&1 || true
+
 # the installed extensions must really be instrumented
 # (located by path: importing an ASan build without libasan preloaded aborts)
 core=$(find_core)
