@@ -35,6 +35,20 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = Path(__file__).parent / "results"
 SCENES = ("codermind4", "dof", "glass")
 SIZE, SPP = (320, 240), 16
+#: the issue's target for codermind4: this kernel's samples/s over 00db765's
+CODERMIND4_TARGET = 3.0
+#: where codermind4's time goes, measured (perf record, float baseline module
+#: with symbols, 1 thread, 320x240, 16 spp): why the target is missed
+CODERMIND4_PROFILE = (
+    "Profile of codermind4 in this kernel (perf, float baseline module, 1 thread, 320x240, 16 spp, "
+    "2026-12-20): the zone march of the glass blob 35 % (`Blob::intersect_zones` and its per-source "
+    "shell crossings), the blob's bounding test and set-up 5 %, its hit fill 5.5 % (the true-field "
+    "gradient is an O(N) sum, plus the zone normal), so about 46 % in the blob, which is a per-ray double "
+    "stage in either precision (shapes/blob_model.hpp); the Sobol samples 11 %, the closest-hit loop "
+    "7 %, Perlin noise 5 %, the vertex (`advance`, `trace`) 8 %. Scenes with a blob do not enter the "
+    "packet tracer (its closest hit covers spheres and planes only), so the rest is one path at a time "
+    "as in 00db765, in float (the double kernel took 1.07x the float kernel's samples in the same profile). Reaching 3x needs blob hits in the packets (a vector zone march over the lanes "
+    "that meet the blob) and a cheaper march per ray.")
 
 # run in a fresh interpreter per kernel: prints samples/s at 1 and 2 threads
 PROBE = r"""
@@ -157,6 +171,11 @@ def main(commit: str, rounds: int, precision: str = "auto") -> dict:
     for r in rows:
         lines.append(f"| {r['scene']} | {r['threads']} | {r['old'] / 1e6:.3f} | {r['new'] / 1e6:.3f} | "
                      f"{r['new_precision']} | {r['ratio']:.2f} |")
+    cm4 = next((r for r in rows if r["scene"] == "codermind4" and r["threads"] == 2), None)
+    if cm4 is not None and cm4["ratio"] < CODERMIND4_TARGET:
+        lines += ["", f"## Why the codermind4 target ({CODERMIND4_TARGET:g}x) is missed", "",
+                  f"With 2 threads this kernel is {cm4['ratio']:.2f}x 00db765 on codermind4, "
+                  f"{CODERMIND4_TARGET / cm4['ratio']:.1f}x short of the target. " + CODERMIND4_PROFILE]
     (OUT / "baseline.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return record
