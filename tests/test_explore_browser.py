@@ -29,6 +29,8 @@ import pytest
 
 import lentis as lt
 
+from conftest import SANITIZED
+
 REPO = Path(__file__).resolve().parent.parent
 W, H, SPP = 320, 180, 16
 SETTLE = 3.0        # the bound, seconds from release to a settled image
@@ -39,6 +41,10 @@ pytestmark = [
     pytest.mark.skipif(CHROMIUM is None or CHROMEDRIVER is None,
                        reason="needs the system's chromium and chromedriver (apt-get install chromium "
                               "chromium-driver; .ci/run does it)"),
+    # under tools/sanitize.sh chromedriver inherits the ASan preload and aborts
+    # at start (its shadow memory range is taken); the panel's Python is tested
+    # by tests/test_explore.py there
+    pytest.mark.skipif(SANITIZED, reason="chromedriver cannot start with libasan preloaded"),
 ]
 selenium = pytest.importorskip("selenium", reason="needs selenium (pip install '.[test]')")
 pytest.importorskip("jupyterlab", reason="needs jupyterlab (pip install '.[test]')")

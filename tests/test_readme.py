@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 import lentis as lt
+from lentis.denoise import available as denoise_available
 
 from conftest import REPO
 
@@ -52,6 +53,8 @@ def needs(text):
         return "Camera.physical does not keep focal_length_mm yet"
     if "codermind4.txt" in text and not (REPO / "scenes" / "codermind4.txt").is_file():
         return "scenes/codermind4.txt is not in the repository yet"
+    if "denoise" in text and not denoise_available():
+        return "needs Open Image Denoise (pyoidn, the denoise extra; tools/sanitize.sh leaves it out)"
     return None
 
 
