@@ -167,23 +167,46 @@ std::string compiler_name() {
 #endif
 }
 
-// What lentis._native needs to pick a module (the x86-64-v4 feature set of
-// the AVX-512 one) and lt.build_info() reports. GCC's and Clang's
-// __builtin_cpu_supports check the OS's XSAVE state for AVX and AVX-512 too.
+// What lentis._native needs to pick a module and lt.build_info() reports:
+// the x86-64 micro-architecture levels ("x86-64-v2" .. "x86-64-v4", the
+// exact feature sets of -march=x86-64-vN, which the modules are compiled
+// for) and the vector extensions. GCC's and Clang's __builtin_cpu_supports
+// check the OS's XSAVE state for AVX and AVX-512 too. Only this, the
+// baseline module's, is asked: it runs on every CPU of its architecture.
 py::dict cpu_features() {
     py::dict f;
 #if (defined(__x86_64__) || defined(_M_X64)) && (defined(__GNUC__) || defined(__clang__))
     __builtin_cpu_init();
+    const bool sse42 = __builtin_cpu_supports("sse4.2"), popcnt = __builtin_cpu_supports("popcnt");
+    const bool avx = __builtin_cpu_supports("avx"), avx2 = __builtin_cpu_supports("avx2");
+    const bool fma = __builtin_cpu_supports("fma"), bmi = __builtin_cpu_supports("bmi");
+    const bool bmi2 = __builtin_cpu_supports("bmi2");
+    const bool f512 = __builtin_cpu_supports("avx512f"), bw = __builtin_cpu_supports("avx512bw");
+    const bool dq = __builtin_cpu_supports("avx512dq"), vl = __builtin_cpu_supports("avx512vl");
+    const bool cd = __builtin_cpu_supports("avx512cd");
     f["sse2"] = bool(__builtin_cpu_supports("sse2"));
-    f["sse4.2"] = bool(__builtin_cpu_supports("sse4.2"));
-    f["avx"] = bool(__builtin_cpu_supports("avx"));
-    f["avx2"] = bool(__builtin_cpu_supports("avx2"));
-    f["fma"] = bool(__builtin_cpu_supports("fma"));
-    f["bmi2"] = bool(__builtin_cpu_supports("bmi2"));
-    f["avx512f"] = bool(__builtin_cpu_supports("avx512f"));
-    f["avx512bw"] = bool(__builtin_cpu_supports("avx512bw"));
-    f["avx512dq"] = bool(__builtin_cpu_supports("avx512dq"));
-    f["avx512vl"] = bool(__builtin_cpu_supports("avx512vl"));
+    f["sse4.2"] = sse42;
+    f["avx"] = avx;
+    f["avx2"] = avx2;
+    f["fma"] = fma;
+    f["bmi2"] = bmi2;
+    f["avx512f"] = f512;
+    f["avx512bw"] = bw;
+    f["avx512dq"] = dq;
+    f["avx512vl"] = vl;
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
+    // the compiler's own definition of each level (F16C, LZCNT, MOVBE, XSAVE, ... included)
+    const bool v2 = __builtin_cpu_supports("x86-64-v2"), v3 = __builtin_cpu_supports("x86-64-v3");
+    const bool v4 = __builtin_cpu_supports("x86-64-v4");
+#else
+    // the levels' defining extensions that __builtin_cpu_supports names everywhere
+    const bool v2 = sse42 && popcnt && __builtin_cpu_supports("ssse3");
+    const bool v3 = v2 && avx && avx2 && fma && bmi && bmi2;
+    const bool v4 = v3 && f512 && bw && dq && vl && cd;
+#endif
+    f["x86-64-v2"] = v2;
+    f["x86-64-v3"] = v3;
+    f["x86-64-v4"] = v4;
 #endif
     return f;
 }

@@ -370,9 +370,10 @@ def test_cli_info_says_which_precision_and_why(tmp_path, capsys):
 
 @needs_float
 def test_the_float_modules_say_so():
-    for isa in _native.isas_built("float"):
+    # every module this CPU runs (importing one it lacks would kill the process: test_cpus.py)
+    for isa in _native.runnable("float"):
         assert _native.load(isa, "float").PRECISION == "float"
-    for isa in _native.isas_built("double"):
+    for isa in _native.runnable("double"):
         assert getattr(_native.load(isa, "double"), "PRECISION", "double") == "double"
     spheres = _unit(lt.Sphere((0, 0, 0), 1.0))
     assert type(build_core_scene(spheres.replace(precision="float"))).__module__.endswith("_f32")

@@ -33,10 +33,14 @@ from typing import Any, Dict, List
 
 from . import _core as _baseline
 
-#: instruction sets, narrowest first: (name, module, CPU features it needs)
+#: instruction sets, narrowest first: (name, module, the CPU level it needs).
+#: The level is the one the module is compiled for (``-march=x86-64-v4``), as
+#: the compiler's ``__builtin_cpu_supports`` names it: the exact feature set,
+#: checked against the operating system's XSAVE state, so a module is never
+#: imported on a CPU that could fault in its static initialisers.
 ISAS = (
-    ("baseline", "_core", ()),
-    ("avx512", "_core_avx512", ("avx", "avx2", "fma", "bmi2", "avx512f", "avx512bw", "avx512dq", "avx512vl")),
+    ("baseline", "_core", None),
+    ("avx512", "_core_avx512", "x86-64-v4"),
 )
 ENV_VAR = "LENTIS_ISA"
 #: the kernel's precisions, the reference first: the C++ ``Real`` type of a module
@@ -63,10 +67,23 @@ def precisions_built() -> List[str]:
     return [p for p in PRECISIONS if _built(MODULES["baseline", p])]
 
 
+@functools.lru_cache(maxsize=None)
+def _cpu_levels() -> frozenset:
+    """The CPU levels this CPU and its OS support, from the baseline module (which every CPU runs)."""
+    return frozenset(k for k, v in _baseline.cpu_features().items() if v)
+
+
 def isas_supported() -> List[str]:
     """The instruction sets this CPU can run (built or not)."""
-    have = _baseline.cpu_features()
-    return [name for name, _, needs in ISAS if all(have.get(f, False) for f in needs)]
+    have = _cpu_levels()
+    return [name for name, _, needs in ISAS if needs is None or needs in have]
+
+
+def runnable(precision: str = "double") -> List[str]:
+    """The instruction sets both built (in `precision`) and runnable on this CPU:
+    the only ones lentis ever imports."""
+    supported = isas_supported()
+    return [name for name in isas_built(precision) if name in supported]
 
 
 def _choose(want: str) -> str:
@@ -101,6 +118,18 @@ def _choose_precision(want: str) -> str:
 def load(isa: str, precision: str = "double") -> Any:
     """The kernel module of instruction set `isa` and `precision`, its
     cancellation raising RenderCancelled (set up once per module)."""
+    names = [n for n, _, _ in ISAS]
+    if isa not in names or precision not in PRECISIONS:
+        raise ValueError(f"no kernel module for instruction set {isa!r} and precision {precision!r} "
+                         f"(instruction sets: {', '.join(names)}; precisions: {', '.join(PRECISIONS)})")
+    if isa not in isas_supported():
+        # checked before import: a module's static initialisers already run its
+        # instructions, so importing one this CPU lacks kills the process
+        raise ValueError(f"the {isa} kernel module needs a CPU with {dict((n, l) for n, _, l in ISAS)[isa]}; "
+                         f"this one ({_cpu_name()}) supports: {', '.join(isas_supported())}")
+    if isa not in isas_built(precision):
+        raise ValueError(f"this build has no {precision}-precision {isa} module "
+                         f"(built: {', '.join(isas_built(precision))})")
     module = importlib.import_module(f"{__package__}.{MODULES[isa, precision]}")
     module._set_cancelled_type(RenderCancelled)
     return module
@@ -169,8 +198,10 @@ def build_info() -> Dict[str, Any]:
     ``isas_built`` (of the double modules); ``isas_supported`` (by this
     CPU); ``forced`` (whether LENTIS_ISA chose the module);
     ``vector_extensions`` (what the module was compiled to use); ``cpu``
-    (its name), ``machine``, ``cpu_features`` ({extension: bool});
-    ``compiler``; ``version``.
+    (its model name), ``cpu_extensions`` (the vector extensions and x86-64
+    levels it and its OS support), ``cpu_features`` ({extension: bool}),
+    ``machine``; ``modules`` ({precision: the kernel module that renders a
+    scene without blobs in it}); ``compiler``; ``version``.
     """
     from . import __version__
     return {
@@ -186,6 +217,8 @@ def build_info() -> Dict[str, Any]:
         "vector_extensions": list(core.VECTOR_EXTENSIONS),
         "cpu": _cpu_name(),
         "machine": platform.machine(),
+        "cpu_extensions": sorted(_cpu_levels()),
         "cpu_features": dict(_baseline.cpu_features()),
+        "modules": {p: core_for(blobs=False, precision=p).__name__ for p in precisions_built()},
         "compiler": core.COMPILER,
     }
