@@ -17,6 +17,11 @@ REPO = Path(__file__).resolve().parent.parent
 # few tests that bound a time or a memory use scale or skip by this.
 SANITIZED = "libasan" in os.environ.get("LD_PRELOAD", "")
 TIME_SCALE = 5.0 if SANITIZED else 1.0
+# No test asserts how fast lentis is: speed lives in benchmarks/. A test that
+# guards against a hang (a quadratic parser, a read that never ends) waits at
+# most LIVENESS seconds, a bound tens of times what the operation takes on any
+# CPU lentis runs on, emulated ones included: it tells stuck from slow.
+LIVENESS = 60.0 * TIME_SCALE
 
 
 @pytest.fixture(autouse=True, scope="session")

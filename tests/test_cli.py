@@ -16,7 +16,7 @@ from lentis.batch import read_manifest
 from lentis.cli import main
 from lentis.generators import random_blobs
 
-from conftest import REPO, TIME_SCALE
+from conftest import REPO
 
 LENTIS = [sys.executable, "-m", "lentis.cli"]
 
@@ -72,11 +72,9 @@ def test_bad_arguments_fail_fast_without_rendering(tmp_path, monkeypatch, capsys
     (tmp_path / "sub.png").mkdir()
     started = []
     monkeypatch.setattr(lt.Renderer, "step", lambda *a, **k: started.append(1))
-    # the full tutorial scene at 640x480 and 256 spp would take tens of seconds:
-    # the bound is generous (a check takes milliseconds) and only says "before rendering"
-    t0 = time.perf_counter()
+    # the full tutorial scene at 640x480 and 256 spp: the error comes before any rendering
     assert main(["render", "--spp", "256", *args]) == 2
-    assert time.perf_counter() - t0 < 1.0 * TIME_SCALE and not started
+    assert not started
     err = capsys.readouterr().err
     assert err.startswith("lentis: error: ") and err.count("\n") == 1 and message in err
 

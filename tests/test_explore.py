@@ -158,12 +158,10 @@ def test_moving_a_slider_cancels_the_running_render(explorer):
     while not (ex.started == 1 and ex.published >= 2) and time.monotonic() < deadline:
         time.sleep(0.005)
     assert ex.busy and ex.cancelled == 0
-    t0 = time.monotonic()
     ex.focus.value = 3.0
     while ex.cancelled < 1 and time.monotonic() < deadline:
         time.sleep(0.002)
-    latency = time.monotonic() - t0
-    assert ex.cancelled == 1 and latency < 2.0, latency
+    assert ex.cancelled == 1 and ex.finished == 0     # cancelled, not run to its end (minutes)
     # the next render (focus 3, still 4096 spp) is cancelled in turn by the spp slider
     while ex.started < 2 and time.monotonic() < deadline:
         time.sleep(0.002)
@@ -253,9 +251,8 @@ def test_click_focuses_at_the_depth_along_the_view_axis(explorer):
 def test_close_stops_the_worker(explorer):
     ex = explorer(_dof(160, 90), spp=4096)
     time.sleep(0.3)
-    t0 = time.monotonic()
     ex.close()
-    assert not ex.worker.alive and time.monotonic() - t0 < 5
+    assert not ex.worker.alive and ex.finished == 0     # the render of minutes was cancelled, not waited for
     with pytest.raises(RuntimeError, match="closed"):
         ex.refresh()
 

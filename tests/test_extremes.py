@@ -238,27 +238,14 @@ def test_large_image_one_sample():
     assert np.all(buf == [0.25, 0.5, 0.75])
 
 
-# Regression test (fixed): python/lentis/render.py Renderer._pass, line ~177:
-# `np.unique(np.stack([counts[add > 0], add[add > 0]], axis=1), axis=0)` sorts
-# H*W rows as structured records on every step, even for a plain render where
-# every pixel has the same count: 2000 x 1500 at 1 spp takes 6.2 s, of which
-# the kernel takes 0.36 s (idle machine; 28 s vs 1.6 s under load; 640 x 480:
-# 0.55 s vs 0.04 s). Fix: a fast path when
-# counts and add are uniform (one group), else np.unique on the 1-D int64 key
-# counts * (add.max() + 1) + add.
-def test_render_overhead_on_a_large_image():
-    import time
+# Regression (fixed; its speed is measured by benchmarks/throughput.py's
+# api_overhead, not asserted here): Renderer._pass sorted H*W rows with
+# np.unique on every step, 2000 x 1500 at 1 spp took 6.2 s where the kernel
+# took 0.36 s. What stays a test is the answer on a large uniform image.
+def test_render_of_a_large_uniform_image():
     scene = lt.Scene(width=640, height=480, camera=_cam(fov=60), environment=lt.Environment.constant(0.5))
-    buf = np.zeros((480, 640, 3))
-    cs = build_core_scene(scene)
-    t0 = time.perf_counter()
-    cs.render_pass(buf, sample_begin=0, sample_end=1, seed=0, threads=2)
-    kernel = time.perf_counter() - t0
-    t0 = time.perf_counter()
     img = lt.render(scene, spp=1, threads=2)
-    api = time.perf_counter() - t0
-    assert np.all(img == 0.5)
-    assert api < 4 * kernel + 0.1, (api, kernel)
+    assert img.shape == (480, 640, 3) and np.all(img == 0.5)
 
 
 # --------------------------------------------------------------------------

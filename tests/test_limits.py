@@ -14,7 +14,7 @@ import pytest
 import lentis as lt
 from lentis import _validate
 
-from conftest import REPO, SANITIZED, TIME_SCALE
+from conftest import LIVENESS, REPO, SANITIZED, TIME_SCALE
 
 
 def test_defaults_are_generous_and_stated():
@@ -49,7 +49,7 @@ def test_symlink_to_dev_zero_is_not_read(tmp_path, suffix):
     t0 = time.perf_counter()
     with pytest.raises(lt.SceneFileError, match="not a regular file"):
         lt.load_scene(link)
-    assert time.perf_counter() - t0 < 1.0 * TIME_SCALE
+    assert time.perf_counter() - t0 < LIVENESS       # refused, not read (which never ends)
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")

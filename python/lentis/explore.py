@@ -33,6 +33,7 @@ acceptable sharpness are ``near = H s / (H + s)`` and ``far = H s / (H - s)``
 from __future__ import annotations
 
 import html
+import json
 import math
 import threading
 from typing import Any, Callable, NamedTuple, Optional, Sequence, Union
@@ -119,6 +120,13 @@ def _upscale(ldr: np.ndarray, height: int, width: int) -> np.ndarray:
     buf = oiio.ImageBufAlgo.resize(oiio.ImageBuf(np.ascontiguousarray(ldr, dtype=np.float32)),
                                    filtername="triangle", roi=oiio.ROI(0, width, 0, height, 0, 1, 0, c))
     return np.clip(buf.get_pixels(oiio.FLOAT), 0.0, 1.0)
+
+
+def _settings_key(settings: dict[str, Any]) -> str:
+    """The render settings as one attribute value: the panel shows it for the state it wants
+    (``lentis-state``) and for the image on display (``lentis-badge``), so that a page, or a
+    test in a browser, can tell that the image shown is of the last control state."""
+    return html.escape(json.dumps(settings, sort_keys=True))
 
 
 def _f_label(n: float) -> str:
@@ -597,6 +605,7 @@ class Explorer:
         stages = progressive_stages(self.scene_for(settings), settings["spp"], self.preview_scale,
                                     self.preview_spp, denoise=self._denoising)
         self.worker.request(stages, {"settings": settings})
+        self._show_status()                              # the state it now wants (data-settings)
 
     def _on_progress(self, done: float, total: int, stage: str) -> None:
         f = done / max(total, 1)
@@ -615,7 +624,8 @@ class Explorer:
         shown = "⏳ rendering" if text == "rendering" else html.escape(text)
         note = f" · <i>{html.escape(self._note)}</i>" if self._note else ""
         self.status.value = (f'<span class="lentis-state" data-state="{html.escape(text.split(":")[0])}" '
-                             f'data-started="{w.started}" data-cancelled="{w.cancelled}">'
+                             f'data-started="{w.started}" data-cancelled="{w.cancelled}" '
+                             f'data-finished="{w.finished}" data-settings="{_settings_key(self.settings)}">'
                              f'{shown}</span> {self._shown_text()}{note}')
 
     def _shown_text(self) -> str:
@@ -677,6 +687,7 @@ class Explorer:
         elif self.denoise.value:             # the denoiser warming up, or the passes to be rendered
             text += " · not denoised yet"
         return (f'<span class="lentis-badge" data-stage="{info["stage"]}" data-denoised="{int(denoised)}" '
+                f'data-settings="{_settings_key(info["settings"])}" '
                 f'style="{style};padding:1px 6px;border-radius:3px;font-size:85%">{text}</span>')
 
     # -- counters, waiting, closing -------------------------------------------------------
