@@ -31,6 +31,8 @@ import tempfile
 from datetime import date
 from pathlib import Path
 
+from benchmarks.machine import describe, line
+
 ROOT = Path(__file__).resolve().parent.parent
 OUT = Path(__file__).parent / "results"
 SCENES = ("codermind4", "dof", "glass")
@@ -67,24 +69,6 @@ core = getattr(r, "_core", None)
 print(json.dumps({"rates": out, "module": lt.__file__, "precision": getattr(r, "precision", "double"),
                   "kernel_module": type(core).__module__ if core is not None else None}))
 """
-
-
-def cpu_description() -> dict:
-    """Model name and the vector extensions the kernel could use."""
-    info = {"model": "unknown", "vector_extensions": []}
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return info
-    for line in text.splitlines():
-        if line.startswith("model name") and info["model"] == "unknown":
-            info["model"] = line.split(":", 1)[1].strip()
-        if line.startswith("flags"):
-            flags = set(line.split(":", 1)[1].split())
-            info["vector_extensions"] = [f for f in ("sse2", "sse4_1", "avx", "avx2", "fma", "avx512f")
-                                         if f in flags]
-            break
-    return info
 
 
 def build_commit(commit: str, work: Path) -> tuple[Path, Path]:
@@ -149,7 +133,7 @@ def main(commit: str, rounds: int, precision: str = "auto") -> dict:
              "new_precision": ran[n, "new"]["precision"], "new_module": ran[n, "new"]["kernel_module"]}
             for n in SCENES for t in (1, 2)]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    record = {"date": date.today().isoformat(), "commit": commit, "cpu": cpu_description(),
+    record = {"date": date.today().isoformat(), "commit": commit, "cpu": describe(),
               "size": SIZE, "spp": SPP, "rounds": rounds, "load_after": load, "precision_option": precision,
               "rows": rows}
     OUT.mkdir(exist_ok=True)
@@ -158,7 +142,7 @@ def main(commit: str, rounds: int, precision: str = "auto") -> dict:
     how = ('as "auto" resolves each scene' if precision == "auto"
            else f'with "auto" set to {precision} (LENTIS_PRECISION={precision})')
     lines = [f"# This kernel against commit {commit} ({record['date']})", "",
-             f"CPU: {cpu['model']}; vector extensions: {', '.join(cpu['vector_extensions']) or 'none found'}. "
+             f"{line(cpu)}. "
              f"{SIZE[0]}x{SIZE[1]}, {SPP} spp, best of {rounds} alternating rounds, each kernel on its own "
              f"commit's scene file; load average after the run {load:.2f}. "
              f"`python -m benchmarks.baseline" + (f" --precision {precision}" if precision != "auto" else "")

@@ -41,6 +41,8 @@ import numpy as np
 
 import lentis as lt
 
+from benchmarks.machine import describe
+
 ROOT = Path(__file__).resolve().parent.parent
 CACHE = ROOT / "benchmarks" / "cache"
 OUT = ROOT / "benchmarks" / "results"
@@ -266,7 +268,7 @@ def main(argv=None) -> dict:
     record = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
               "machine": {"uname_m": platform.machine(), "nproc": _nproc(), "threads": args.threads or _nproc(),
                           "processor": platform.processor(), "python": sys.version.split()[0],
-                          "load_average_start": _load()},
+                          "load_average_start": _load(), "cpu": describe()},
               "lentis": lt.__version__, "kernel": kernel, "quick": args.quick, "scenes": {}}
     for name, (w, h) in sizes.items():
         print(f"{name} at {w}x{h}")

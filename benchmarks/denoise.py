@@ -53,6 +53,8 @@ from pathlib import Path
 import numpy as np
 
 import lentis as lt
+
+from benchmarks.machine import describe, line
 from benchmarks.convergence import OUT, _kernel_digest, _load, corrected, reference, rmse
 
 SCENES = ("codermind4", "dof", "glass")
@@ -346,7 +348,8 @@ def markdown_diagnosis(d: dict) -> list[str]:
 
 def markdown(rec: dict) -> str:
     L = ["# Denoising (Open Image Denoise through pyoidn)", "",
-         f"Measured {rec['date']} at {SIZE[0]}x{SIZE[1]}, {rec['cpus']} cores, load {rec['load']}"
+         f"Measured {rec['date']} at {SIZE[0]}x{SIZE[1]} ({line(rec['cpu']) if rec.get('cpu') else 'CPU not recorded'}), "
+         f"{rec['cpus']} cores, load {rec['load']}"
          + (f" at the start, {rec['load_end']} at the end" if rec.get("load_end") else "") + " (a machine "
          "shared with other work: timings from one run, compare ratios). RMSE of linear radiance against a "
          f"{REF_SPP}-spp reference, corrected for its noise; SSIM (scikit-image) of the linear image clipped "
@@ -411,7 +414,7 @@ def plot(rec: dict) -> None:
 
 def scenes_part() -> dict:
     rec = {"date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "cpus": len(os.sched_getaffinity(0)),
-           "load": _load(), "machine": platform.machine(), "size": list(SIZE), "scenes": {}}
+           "load": _load(), "machine": platform.machine(), "cpu": describe(), "size": list(SIZE), "scenes": {}}
     for name in SCENES:
         sc = measure(name)
         sc["checks"] = checks(sc)

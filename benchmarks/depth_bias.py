@@ -35,6 +35,8 @@ import numpy as np
 
 import lentis as lt
 
+from benchmarks.machine import line
+
 OUT = Path(__file__).parent / "results"
 REPO = Path(__file__).resolve().parent.parent
 DEPTHS = (4, 8, 16, 32, 64, 128, 256, 512, 1024)
@@ -88,6 +90,7 @@ def measure(scene: lt.Scene, spp: int, threads: int = 2, seed: int = 3) -> list[
 def main(spp: int = 64) -> dict:
     results = {name: measure(make(), spp) for name, make in SCENES.items()}
     lines = [f"# Bias of the max_depth cap (white furnace, {date.today()}, {platform.machine()}, 2 threads)", "",
+             line() + ".", "",
              "Lossless dielectric (reflection = transmission = 1) in a constant environment 1, no lights: "
              "the expected value is 1, the deficit `1 - mean` over the object's pixels is the fraction of "
              f"paths that the cap cut. 64x48 pixels (the sphere: 32x24), {spp} spp, rr_depth out of reach "

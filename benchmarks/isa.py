@@ -67,7 +67,7 @@ def probe(isa: str) -> dict:
 
 def main(rounds: int = 3) -> dict:
     from lentis import _native
-    from benchmarks.baseline import cpu_description
+    from benchmarks.machine import describe, line
     isas = [i for i in _native.isas_built() if i in _native.isas_supported()]
     best: dict = {}
     for _ in range(rounds):
@@ -76,13 +76,13 @@ def main(rounds: int = 3) -> dict:
                 cur = best.setdefault(isa, {}).get(name)
                 if cur is None or row["us_per_sample"] < cur["us_per_sample"]:
                     best[isa][name] = row
-    cpu = cpu_description()
+    cpu = describe()
     res = {"date": str(date.today()), "cpu": cpu, "rounds": rounds, "isas": isas, "best": best}
     OUT.mkdir(exist_ok=True)
     (OUT / "isa.json").write_text(json.dumps(res, indent=1))
     names = list(best[isas[0]])
     L = [f"# Kernel modules per instruction set ({res['date']})", "",
-         f"CPU: {cpu['model']} ({', '.join(cpu['vector_extensions'])}); one thread, least CPU time of "
+         f"{line(cpu)}; one thread, least CPU time of "
          f"{rounds} alternating rounds. Scenes: 160x120, 16 spp, µs per sample; exact cloud: 1,000 rays, "
          "µs per ray.", "",
          "| scene | " + " | ".join(isas) + " | " + " | ".join(f"{i} / baseline" for i in isas[1:])

@@ -90,6 +90,8 @@ import lentis as lt
 from lentis import _native
 from lentis import precision as lt_precision
 
+from benchmarks.machine import cpu_info
+
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results"
 
@@ -840,36 +842,6 @@ def cold_compile_seconds(name: str, size: tuple[int, int], spp: int) -> Optional
 # per-sample targets (issue 14: 1.5x llvm_ad_rgb, 2/1 threads 1.85x; the 5x scalar_rgb one is older)
 TARGETS = {"ratio_lentis_t2_vs_scalar": 5.0, "ratio_lentis_t2_vs_llvm": 1.5, "ratio_lentis_t2_vs_t1": 1.85}
 EQUAL_ERROR_TARGET = 2.0   # Mitsuba llvm_ad_rgb (its best sampler) time to equal error / lentis's
-VECTOR_FLAGS = ("sse2", "sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "neon", "asimd")
-
-
-def cpu_info() -> tuple[str, list[str]]:
-    """The CPU's model name and which of VECTOR_FLAGS /proc/cpuinfo lists."""
-    cpu, flags = platform.processor(), set()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key, _, val = line.partition(":")
-            if key.strip() == "model name" and cpu == platform.processor():
-                cpu = val.strip()
-            elif key.strip() in ("flags", "Features") and not flags:
-                flags = set(val.split())
-    except OSError:
-        pass
-    return cpu, [f for f in VECTOR_FLAGS if f in flags]
-
-
-def drjit_llvm_width() -> Optional[int]:
-    """Float lanes per instruction in Dr.Jit's LLVM kernels on this CPU, read from the
-    IR of a tiny kernel (a fresh process with Dr.Jit's trace log)."""
-    code = ("import drjit as dr\ndr.set_log_level(dr.LogLevel.Trace)\n"
-            "x = dr.llvm.Float(1, 2, 3) + 1\ndr.eval(x)\n")
-    try:
-        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    import re
-    m = re.search(r"<(\d+) x float>", p.stdout + p.stderr)
-    return int(m.group(1)) if m else None
 
 
 def machine_info() -> dict:

@@ -25,6 +25,8 @@ ROOT = HERE.parent
 RESULTS = HERE / "results"
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.machine import line  # noqa: E402
+
 PARTS = ("convergence", "throughput", "blob_scaling", "depth_bias", "mitsuba_compare", "denoise", "isa", "precision")
 
 
@@ -113,23 +115,25 @@ def time_to_error(rows, target):
     return None
 
 
+def measured_on(rec: dict) -> str:
+    """The CPU a part's record names (benchmarks/machine.py), or that it names none."""
+    m = rec.get("cpu") or (rec.get("machine") or {}).get("cpu")
+    return line(m) if isinstance(m, dict) and "model" in m else "CPU not recorded in this part"
+
+
 def report() -> None:
     conv, thr, blob = load("convergence"), load("throughput"), load("blob_scaling")
     made = plots(conv, thr, blob)
     rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    cpu = ""
-    try:
-        cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
     L = ["# lentis benchmark report", "",
          f"Generated {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} by `python benchmarks/run.py` "
-         f"at commit {rev or '?'}; machine: {platform.machine()}, {os.cpu_count()} cores ({cpu or 'unknown CPU'}), "
-         f"Python {platform.python_version()}. Other processes may have shared the cores: each part records "
-         "the load average, and ratios are always taken within one run.", ""]
+         f"at commit {rev or '?'}, on {line()}, Python {platform.python_version()}. Each part below names "
+         "the CPU it was measured on (the parts may come from different runs and machines). Other processes "
+         "may have shared the cores: each part records the load average, and ratios are always taken within "
+         "one run.", ""]
     if conv:
         L += ["## Error against a converged reference versus time", "",
-              f"Measured {conv['date']}. References: mean of two independent high-spp renders; `RMSE corr` subtracts "
+              f"Measured {conv['date']} ({measured_on(conv)}). References: mean of two independent high-spp renders; `RMSE corr` subtracts "
               "the reference's own error in quadrature.", "", "![error vs time](results/error_vs_time.png)", ""]
         L += ["| scene | sampler | spp | RMSE | relative error | wall s | M samples/s |", "|---|---|---:|---:|---:|---:|---:|"]
         for name, sc in conv["scenes"].items():
@@ -156,7 +160,7 @@ def report() -> None:
                   "the expensive ones (glass, depth-of-field edges)."]
         L.append("")
     if thr:
-        L += ["## Throughput and scaling", "", f"Measured {thr['date']}.", "",
+        L += ["## Throughput and scaling", "", f"Measured {thr['date']} ({measured_on(thr)}).", "",
               "| scene | threads | M samples/s | load |", "|---|---:|---:|---:|"]
         for r in thr["scenes"]:
             L.append(f"| {r['scene']} | {r['threads']} | {r['samples_per_second'] / 1e6:.3f} | {r['load']:.1f} |")
@@ -178,7 +182,7 @@ def report() -> None:
             L.append(f"| {r['spp']} | {r['seconds']:.2f} |")
         L.append("")
     if blob:
-        L += ["## Blob cost versus number of sources", "", f"Measured {blob['date']}, one thread.", "",
+        L += ["## Blob cost versus number of sources", "", f"Measured {blob['date']} ({measured_on(blob)}), one thread.", "",
               "![blob scaling](results/blob_scaling.png)", "",
               "| sources | method | us / ray | x (1 source) | hit fraction |", "|---:|---|---:|---:|---:|"]
         for r in blob["rows"]:

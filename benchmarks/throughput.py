@@ -21,6 +21,8 @@ import numpy as np
 
 import lentis as lt
 
+from benchmarks.machine import describe
+
 ROOT = Path(__file__).resolve().parent.parent
 OUT = Path(__file__).parent / "results"
 SCENES = ("codermind4", "dof", "glass", "blobs")
@@ -41,6 +43,24 @@ def measure(scene: lt.Scene, spp: int, threads: int, repeats: int = 2, **kw) -> 
             best = dt
     n = scene.width * scene.height * spp
     return {"seconds": best, "samples_per_second": n / best, "load": os.getloadavg()[0]}
+
+
+def api_overhead(width: int = 640, height: int = 480) -> dict:
+    """lt.render's time over the kernel's own render pass at 1 spp on a large
+    uniform image: what the Python side adds (it once sorted H*W rows per step,
+    6.2 s against the kernel's 0.36 s at 2000 x 1500)."""
+    from lentis.render import build_core_scene
+    scene = lt.Scene(width=width, height=height, environment=lt.Environment.constant(0.5))
+    buf = np.zeros((height, width, 3))
+    cs = build_core_scene(scene)
+    t0 = time.perf_counter()
+    cs.render_pass(buf, sample_begin=0, sample_end=1, seed=0, threads=2)
+    kernel = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    lt.render(scene, spp=1, threads=2, progress=False)
+    api = time.perf_counter() - t0
+    return {"width": width, "height": height, "kernel_seconds": kernel, "api_seconds": api,
+            "api_over_kernel": api / kernel}
 
 
 def main(quick: bool = False) -> dict:
@@ -91,8 +111,8 @@ def main(quick: bool = False) -> dict:
     zones.append({"zones": "exact", "seconds": time.perf_counter() - t0, "rmse_vs_exact": 0.0,
                   "load": os.getloadavg()[0]})
     record = {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-              "machine": {"uname_m": platform.machine(), "nproc": os.cpu_count()},
-              "quick": quick, "scenes": rows, "thread_scaling": scaling, "image_size": sizes, "spp": spps,
+              "machine": {"uname_m": platform.machine(), "nproc": os.cpu_count(), "cpu": describe()},
+              "quick": quick, "api_overhead": api_overhead(), "scenes": rows, "thread_scaling": scaling, "image_size": sizes, "spp": spps,
               "zones": zones, "zones_spp": ref_spp}
     OUT.mkdir(exist_ok=True)
     if not quick:
