@@ -117,8 +117,13 @@ def time_to_error(rows, target):
 
 def measured_on(rec: dict) -> str:
     """The CPU a part's record names (benchmarks/machine.py), or that it names none."""
-    m = rec.get("cpu") or (rec.get("machine") or {}).get("cpu")
-    return line(m) if isinstance(m, dict) and "model" in m else "CPU not recorded in this part"
+    machine = rec.get("machine")
+    m = rec.get("cpu") or (machine.get("cpu") if isinstance(machine, dict) else None)
+    if isinstance(m, dict) and "model" in m:
+        return line(m)
+    if isinstance(m, str) and m:          # older records: the model name and /proc/cpuinfo's flags
+        return f"CPU: {m} ({', '.join(rec.get('cpu_vector_flags') or []) or 'extensions not recorded'})"
+    return "CPU not recorded in this part"
 
 
 def report() -> None:
