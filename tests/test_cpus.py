@@ -136,7 +136,7 @@ def emulations(tmp_path_factory):
                      "probe": _Run([qemu, "-cpu", cpu, *_probe_cmd(out)], out, out / "probe.log"),
                      "tests": _Run([qemu, "-cpu", cpu, sys.executable, "-m", "pytest", "-q", "-x",
                                     "-p", "no:cacheprovider", "-k", KERNEL_SUBSET, *KERNEL_TESTS],
-                                   REPO, out / "tests.log", LENTIS_EMULATED_CPU=cpu)}
+                                   REPO, out / "tests.log")}
     yield runs
     for r in runs.values():
         for key in ("probe", "tests"):
