@@ -84,7 +84,7 @@ def _choose(want: str) -> str:
 
 
 class RenderCancelled(RuntimeError):
-    """A render stopped by Renderer.cancel(), a progress callback or KeyboardInterrupt."""
+    """A render stopped by its progress callback returning True (Renderer.step) or by KeyboardInterrupt."""
 
 
 def _choose_precision(want: str) -> str:
