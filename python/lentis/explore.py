@@ -13,16 +13,8 @@ widget shows for the current state changes nothing. So a browser that
 rounds a value and sends it back, or a value set from code, starts no render
 and no loop; the panel opens on the scene's own camera exactly.
 
-Optics (thin lens, the kernel's model: the lens at the eye, a focus plane at
-``focus_distance`` along the view axis, film at the focal length): the
-focal length is ``f = sensor_width / (2 tan(fov / 2))``; with
-``physical=True`` scene units are metres, the f-number is ``N = f / D`` with
-``D = 2 * aperture`` the lens diameter. A point at plane depth ``z`` is
-blurred on the film to a circle of diameter ``c = D f |z - s| / (z s)``
-(``s`` the focus distance); for a stated circle of confusion ``c`` the
-hyperfocal distance is ``H = D f / c = f^2 / (N c)`` and the limits of
-acceptable sharpness are ``near = H s / (H + s)`` and ``far = H s / (H - s)``
-(infinity once ``s >= H``).
+The lens maths (focal length, f-number, circle of confusion, limits of depth
+of field) is :mod:`lentis.optics`; this module re-exports its functions.
 
 >>> ex = explore(lt.load_scene("scenes/dof.toml"), physical=True)   # doctest: +SKIP
 >>> ex                          # the panel; click the image to focus there
@@ -39,6 +31,9 @@ from typing import Any, Callable, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
+from .io import png_bytes
+from .optics import (aperture_of_f_number, coc_pixels, dof_limits, f_number_of_aperture, film_distance,
+                     focal_length_mm, fov_of_focal_length, hyperfocal_distance)
 from .progressive import ProgressiveWorker, progressive_stages
 from .render import Renderer, render_aovs
 from .scene import Scene
@@ -58,53 +53,10 @@ FINE_STEP = 0.002           # relative focus change per fine step (0.2 %, so +-1
 PEAK_COLOUR = np.array([0.2, 1.0, 0.2], dtype=np.float32)
 
 
-# --------------------------------------------------------------------------
-# optics (widget-free)
-# --------------------------------------------------------------------------
-
-def focal_length_mm(fov: float, sensor_width_mm: float = 36.0) -> float:
-    """Focal length of a horizontal field of view ``fov`` (degrees) on a sensor this wide."""
-    return sensor_width_mm / (2 * math.tan(math.radians(fov) / 2))
-
-
-def fov_of_focal_length(focal_mm: float, sensor_width_mm: float = 36.0) -> float:
-    """The horizontal field of view (degrees) of a focal length; inverse of :func:`focal_length_mm`."""
-    return math.degrees(2 * math.atan(sensor_width_mm / (2 * focal_mm)))
-
-
-def hyperfocal_distance(aperture: float, fov: float, coc_fraction: float) -> float:
-    """``H = D f / c`` in scene units: ``aperture`` the lens radius, ``coc_fraction`` = c / film width.
-
-    With scene units in metres this is the photographic ``f^2 / (N c)``.
-    """
-    if aperture <= 0:
-        return 0.0
-    return 2 * aperture / (2 * math.tan(math.radians(fov) / 2) * coc_fraction)
-
-
-def dof_limits(focus: float, aperture: float, fov: float, coc_fraction: float) -> tuple[float, float]:
-    """Near and far limits of acceptable sharpness (scene units; far may be inf, pinhole gives (0, inf))."""
-    h = hyperfocal_distance(aperture, fov, coc_fraction)
-    if h <= 0:
-        return 0.0, math.inf
-    near = h * focus / (h + focus)
-    far = h * focus / (h - focus) if focus < h else math.inf
-    return near, far
-
-
-def coc_pixels(depth: Any, focus: float, aperture: float, fov: float, width: int) -> np.ndarray:
-    """Blur-circle diameter in pixels of points at plane depth ``depth`` (inf where depth is not finite)."""
-    z = np.asarray(depth, dtype=np.float64)
-    d = (width / 2) / math.tan(math.radians(fov) / 2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        c = 2 * aperture * d * np.abs(z - focus) / (z * focus)
-    return np.where(np.isfinite(z) & (z > 0), c, np.inf)
-
-
 def plane_depths(scene: Scene) -> np.ndarray:
     """Depth along the view axis of each pixel centre's hit (``render_aovs`` depth x cos), inf on a miss."""
     depth = render_aovs(scene, ("depth",))["depth"].astype(np.float64)
-    t = math.tan(math.radians(scene.camera.fov) / 2)
+    t = (scene.width / 2) / film_distance(scene.camera.fov, scene.width)   # tan(fov / 2)
     j, i = np.mgrid[0:scene.height, 0:scene.width]
     sx = (2 * (i + 0.5) / scene.width - 1) * t
     sy = (1 - 2 * (j + 0.5) / scene.height) * t * scene.height / scene.width
@@ -262,14 +214,9 @@ class Explorer:
         """The focal length (mm) of the current field of view on the sensor."""
         return focal_length_mm(self.state["fov"], self.sensor_width_mm)
 
-    def _focal_scene(self) -> float:
-        """The focal length in scene units (metres; physical mode)."""
-        return self.focal_length_mm() / 1000
-
     def f_number_value(self) -> float:
         """``f / D`` (physical mode: scene units are metres); inf for a pinhole."""
-        a = self.state["aperture"]
-        return math.inf if a <= 0 else self._focal_scene() / (2 * a)
+        return f_number_of_aperture(self.focal_length_mm(), self.state["aperture"])
 
     def dof_limits(self) -> tuple[float, float]:
         """Near and far limits of acceptable sharpness for the circle of confusion ``coc_mm``."""
@@ -441,7 +388,7 @@ class Explorer:
             "spp": _Control(self.spp, lambda n: {"spp": n}, lambda: s["spp"]),
         }
         if self.physical:
-            c["f_number"] = _Control(self.f_number, lambda n: {"aperture": self._focal_scene() / (2 * n)},
+            c["f_number"] = _Control(self.f_number, lambda n: {"aperture": aperture_of_f_number(self.focal_length_mm(), n)},
                                      lambda: self.f_number_value(), _f_label)
             c["focal_length"] = _Control(self.focal_length, self._focal_length_change, self.focal_length_mm,
                                          _mm)
@@ -644,8 +591,6 @@ class Explorer:
 
     def _show(self) -> None:
         """Tonemap the HDR on display (smoothly upscaled if it is the preview, peaking if on) into the image."""
-        from .notebook import png_bytes
-
         with self._show_lock:
             info = self.shown
             if self.noisy is None or info is None:

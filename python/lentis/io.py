@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from .tonemap import quantise
 
-__all__ = ["read_image", "write_image", "EXTENSIONS"]
+__all__ = ["read_image", "write_image", "png_bytes", "EXTENSIONS"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -208,33 +208,11 @@ def write_image(
         raise ValueError(f"half must be a bool, got {half!r}")
     if bits is not None and (isinstance(bits, bool) or bits not in (8, 16)):
         raise ValueError(f"bits must be None, 8 or 16, got {bits!r}")
-
-    # --- decide the stored pixel type -----------------------------------
-    if ext in _FLOAT_FORMATS:
-        if bits is not None:
-            raise ValueError(f"bits must be None for {ext} files (float storage), got {bits!r}")
-        out_bits = None
-    elif ext in _INT_ONLY_FORMATS:
-        if bits is None:
-            out_bits = 16 if arr.dtype == np.uint16 and ext == ".png" else 8
-        else:
-            out_bits = bits
-        if ext in (".jpg", ".jpeg") and out_bits != 8:
-            raise ValueError(f"bits must be 8 for JPEG files, got {bits!r}")
-    else:  # tiff
-        if bits is not None:
-            out_bits = bits
-        elif arr.dtype == np.uint8:
-            out_bits = 8
-        elif arr.dtype == np.uint16:
-            out_bits = 16
-        else:
-            out_bits = None
+    out_bits = _stored_bits(ext, arr, bits)
     # (OIIO 3.2's TIFF writer silently promotes half to float, so half is
     # EXR-only.)
     if half and ext != ".exr":
         raise ValueError(f"half=True is only valid for .exr files, not {ext}")
-
     if (layers or metadata) and ext != ".exr":
         raise ValueError(f"layers and metadata are only written to .exr files, not {ext}")
     oiio = _oiio()
@@ -242,47 +220,17 @@ def write_image(
     if layers:
         arr, names = _with_layers(arr, layers)
     if out_bits is not None:
-        n_bad = _count_nonfinite(arr)
-        if n_bad:
-            raise ValueError(
-                f"image contains {n_bad} non-finite pixel(s) (NaN or inf); "
-                f"cannot write them to {out_bits}-bit {ext}"
-            )
+        _refuse_nonfinite(arr, f"cannot write them to {out_bits}-bit {ext}")
         pixels = quantise(arr, out_bits)
         typedesc = oiio.UINT8 if out_bits == 8 else oiio.UINT16
     else:
-        pixels = _as_float(arr)
-        if ext == ".hdr":
-            n_bad = _count_nonfinite(pixels)
-            if n_bad:
-                raise ValueError(
-                    f"image contains {n_bad} non-finite pixel(s) (NaN or inf); "
-                    f"Radiance .hdr cannot store them"
-                )
-            # The Radiance writer only handles RGB (other channel counts
-            # crash OpenImageIO 3.2 with a segfault), and RGBE has no sign.
-            if pixels.shape[2] == 4:
-                raise ValueError(
-                    "image has 4 channels but Radiance .hdr stores RGB only; "
-                    "pass image[..., :3] or use .exr"
-                )
-            if pixels.shape[2] == 1:
-                pixels = np.repeat(pixels, 3, axis=2)
-            pixels = np.maximum(pixels, 0.0)
-        if half:
-            with np.errstate(over="ignore"):
-                pixels = pixels.astype(np.float16)
-            typedesc = oiio.HALF
-        else:
-            pixels = pixels.astype(np.float32, copy=False)
-            typedesc = oiio.FLOAT
+        pixels = _float_pixels(arr, ext, half)
+        typedesc = oiio.HALF if half else oiio.FLOAT
     # Always hand OIIO a C-contiguous 3-D array: a 2-D array is interpreted
     # differently by ImageOutput.write_image (it came out transposed).
     # C-contiguous AND aligned: OIIO rejects unaligned buffers (as dask's
     # zero-copy deserialisation produces) as "wrong size"
     pixels = np.require(pixels, requirements=("C", "A"))
-    height, width, nchannels = pixels.shape
-
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         raise FileNotFoundError(
@@ -290,14 +238,64 @@ def write_image(
             f"cannot write image: directory {parent!r} does not exist",
             path,
         )
+    _write_oiio(oiio, path, ext, pixels, typedesc, names, metadata or {})
 
+
+def _stored_bits(ext: str, arr: np.ndarray, bits: Optional[int]) -> Optional[int]:
+    """The integer bit depth stored for ``ext`` (None: float storage)."""
+    if ext in _FLOAT_FORMATS:
+        if bits is not None:
+            raise ValueError(f"bits must be None for {ext} files (float storage), got {bits!r}")
+        return None
+    if ext in _INT_ONLY_FORMATS:
+        out_bits = bits if bits is not None else (16 if arr.dtype == np.uint16 and ext == ".png" else 8)
+        if ext in (".jpg", ".jpeg") and out_bits != 8:
+            raise ValueError(f"bits must be 8 for JPEG files, got {bits!r}")
+        return out_bits
+    # tiff: integer input keeps its depth, float input is stored as float
+    if bits is not None:
+        return bits
+    return {np.dtype(np.uint8): 8, np.dtype(np.uint16): 16}.get(arr.dtype)
+
+
+def _refuse_nonfinite(arr: np.ndarray, why: str) -> None:
+    n_bad = _count_nonfinite(arr)
+    if n_bad:
+        raise ValueError(f"image contains {n_bad} non-finite pixel(s) (NaN or inf); {why}")
+
+
+def _float_pixels(arr: np.ndarray, ext: str, half: bool) -> np.ndarray:
+    """The pixels of a float file: float32, or float16 with ``half``; RGB >= 0 for Radiance .hdr."""
+    pixels = _as_float(arr)
+    if ext == ".hdr":
+        _refuse_nonfinite(pixels, "Radiance .hdr cannot store them")
+        # The Radiance writer only handles RGB (other channel counts
+        # crash OpenImageIO 3.2 with a segfault), and RGBE has no sign.
+        if pixels.shape[2] == 4:
+            raise ValueError(
+                "image has 4 channels but Radiance .hdr stores RGB only; "
+                "pass image[..., :3] or use .exr"
+            )
+        if pixels.shape[2] == 1:
+            pixels = np.repeat(pixels, 3, axis=2)
+        pixels = np.maximum(pixels, 0.0)
+    if half:
+        with np.errstate(over="ignore"):
+            return pixels.astype(np.float16)
+    return pixels.astype(np.float32, copy=False)
+
+
+def _write_oiio(oiio: Any, path: str, ext: str, pixels: np.ndarray, typedesc: Any, names: list[str],
+                metadata: dict) -> None:
+    """Write prepared (H, W, C) pixels with OpenImageIO; OSError with its message on failure."""
+    height, width, nchannels = pixels.shape
     out = oiio.ImageOutput.create(path)
     if out is None:
         raise OSError(f"cannot create an image writer for {path!r}: {oiio.geterror()}")
     spec = oiio.ImageSpec(width, height, nchannels, typedesc)
     if names:
         spec.channelnames = tuple(names)
-    for key, value in (metadata or {}).items():
+    for key, value in metadata.items():
         spec.attribute(f"lentis:{key}", _attribute(key, value))
     if ext == ".png":
         # PNG alpha is straight (unassociated) by definition. Without this
@@ -315,6 +313,27 @@ def write_image(
         raise OSError(f"failed to write pixels to {path!r}: {err}")
     if not closed:
         raise OSError(f"failed to close {path!r}: {out.geterror() or oiio.geterror()}")
+
+
+def png_bytes(ldr: Any) -> bytes:
+    """Encode a display image (float in [0, 1], uint8 or uint16; (H, W) or (H, W, C)) as PNG bytes.
+
+    Uses OpenImageIO through :func:`write_image`, via a temporary file (its
+    Python binding has no in-memory output; the file costs a few
+    milliseconds for notebook-sized images).
+    """
+    import tempfile
+    fd, path = tempfile.mkstemp(suffix=".png", prefix="lentis-")
+    os.close(fd)
+    try:
+        write_image(path, ldr)
+        with open(path, "rb") as f:
+            return f.read()
+    finally:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
 
 
 def _check_header(path: str, spec: Any) -> None:
@@ -337,6 +356,12 @@ def read_image(path: PathLike, *, dtype: DTypeLike = np.float32, layers: bool = 
         Any file OpenImageIO can read.
     dtype : floating dtype, default numpy.float32
         dtype of the returned array (``float16``, ``float32`` or ``float64``).
+    layers : bool, default False
+        Return ``(image, layers, metadata)``: the image's own channels (R,
+        G, B, A, or Y) as below; the other channels grouped into layers by
+        the names :func:`write_image` gives them (``N.X`` -> ``normal``,
+        ``Z`` -> ``depth``, ``albedo.R`` -> ``albedo``, ``object`` as int32,
+        ...); and the ``lentis:*`` header attributes without the prefix.
 
     Returns
     -------
@@ -365,11 +390,6 @@ def read_image(path: PathLike, *, dtype: DTypeLike = np.float32, layers: bool = 
         the header declares more than ``lentis.limits.image_pixels`` pixels;
         this is checked before any pixel is decoded.
 
-    With ``layers=True`` returns ``(image, layers, metadata)``: the image's
-    own channels (R, G, B, A, or Y) as above; the other channels grouped
-    into layers by the names :func:`write_image` gives them (``N.X`` ->
-    ``normal``, ``Z`` -> ``depth``, ``albedo.R`` -> ``albedo``, ``object``
-    as int32, ...); and the ``lentis:*`` header attributes without the prefix.
     """
     path = os.fspath(path)
     out_dtype = np.dtype(dtype)

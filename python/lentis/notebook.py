@@ -26,14 +26,13 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import time
 from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
 from .explore import Explorer, explore
-from .io import write_image
+from .io import png_bytes, write_image
 from .render import Renderer
 from .scene import Scene
 from .tonemap import auto_exposure, tonemap
@@ -44,24 +43,6 @@ __all__ = ["Image", "png_bytes", "plot_row", "explore", "Explorer"]
 # --------------------------------------------------------------------------
 # PNG encoding and the Image wrapper
 # --------------------------------------------------------------------------
-
-def png_bytes(ldr: Any) -> bytes:
-    """Encode a display image (float in [0, 1], uint8 or uint16; (H, W) or (H, W, C)) as PNG bytes.
-
-    Uses OpenImageIO through :func:`lentis.write_image`, via a temporary file.
-    """
-    fd, path = tempfile.mkstemp(suffix=".png", prefix="lentis-")
-    os.close(fd)
-    try:
-        write_image(path, ldr)
-        with open(path, "rb") as f:
-            return f.read()
-    finally:
-        try:
-            os.unlink(path)
-        except OSError:
-            pass
-
 
 _TONEMAP_KEYS = ("exposure", "curve", "gamma", "midpoint", "power", "black")
 

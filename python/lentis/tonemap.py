@@ -276,45 +276,14 @@ def tonemap(
     if not isinstance(curve, str) or curve not in CURVES:
         raise ValueError(f"curve must be one of {CURVES}, got {curve!r}")
 
-    if isinstance(exposure, str):
-        if exposure != "auto":
-            raise ValueError(
-                f"exposure must be a positive finite float or 'auto', got {exposure!r}"
-            )
-        exposure_value = auto_exposure(arr, midpoint)
-    else:
-        if not _is_real(exposure) or not math.isfinite(exposure) or exposure <= 0:
-            raise ValueError(
-                f"exposure must be a positive finite float or 'auto', got {exposure!r}"
-            )
-        exposure_value = float(exposure)
-
+    exposure_value = _exposure_value(arr, exposure, midpoint)
     rgb = arr[..., :3]
     with np.errstate(over="ignore"):
         x = exposure_value * rgb
     # A huge (finite) image times a huge exposure may overflow; saturate
     # instead so the curves below never see inf (which would give inf/inf).
     x = np.minimum(x, np.finfo(np.float64).max)
-
-    if curve == "exponential":
-        norm_exp = -math.log1p(-midpoint)
-        if black == 0.0:
-            out = -np.expm1(-x)
-        else:
-            # x**p / (b + x**(p-1)) == x / (1 + b * x**(1-p)) for x > 0, and
-            # the latter cannot overflow to inf/inf. x == 0 gives 0/inf = 0.
-            # s uses the same n**(1-p) so that x == n cancels to -n exactly.
-            q = norm_exp ** (1.0 - power)
-            s = -(1.0 + black * q)
-            # Overflow only ever pushes the exponent to -inf, i.e. out -> 1.
-            with np.errstate(divide="ignore", over="ignore"):
-                t = x / (1.0 + black * np.power(x, 1.0 - power))
-                out = -np.expm1(s * t)
-    elif curve == "reinhard":
-        out = x / (1.0 + x)
-    else:  # linear
-        out = x
-
+    out = _curve(x, curve, midpoint, power, black)
     out = np.clip(out, 0.0, 1.0)
     if gamma == "srgb":
         out = _srgb_oetf(out)
@@ -325,6 +294,41 @@ def tonemap(
     if arr.shape[2] == 4:
         out = np.concatenate([out, np.clip(arr[..., 3:], 0.0, 1.0)], axis=2)
     return out.astype(np.float32)
+
+
+def _exposure_value(arr: np.ndarray, exposure: Union[float, str], midpoint: float) -> float:
+    """``exposure`` checked, with "auto" resolved to :func:`auto_exposure`."""
+    if isinstance(exposure, str):
+        if exposure != "auto":
+            raise ValueError(
+                f"exposure must be a positive finite float or 'auto', got {exposure!r}"
+            )
+        return auto_exposure(arr, midpoint)
+    if not _is_real(exposure) or not math.isfinite(exposure) or exposure <= 0:
+        raise ValueError(
+            f"exposure must be a positive finite float or 'auto', got {exposure!r}"
+        )
+    return float(exposure)
+
+
+def _curve(x: np.ndarray, curve: str, midpoint: float, power: float, black: float) -> np.ndarray:
+    """The tone curve of :func:`tonemap` on exposed linear values ``x >= 0`` (not yet clipped)."""
+    if curve == "exponential":
+        norm_exp = -math.log1p(-midpoint)
+        if black == 0.0:
+            return -np.expm1(-x)
+        # x**p / (b + x**(p-1)) == x / (1 + b * x**(1-p)) for x > 0, and
+        # the latter cannot overflow to inf/inf. x == 0 gives 0/inf = 0.
+        # s uses the same n**(1-p) so that x == n cancels to -n exactly.
+        q = norm_exp ** (1.0 - power)
+        s = -(1.0 + black * q)
+        # Overflow only ever pushes the exponent to -inf, i.e. out -> 1.
+        with np.errstate(divide="ignore", over="ignore"):
+            t = x / (1.0 + black * np.power(x, 1.0 - power))
+            return -np.expm1(s * t)
+    if curve == "reinhard":
+        return x / (1.0 + x)
+    return x  # linear
 
 
 _INTEGER_DEPTHS = {np.dtype(np.uint8): 8, np.dtype(np.uint16): 16}
