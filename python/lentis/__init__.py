@@ -11,7 +11,8 @@ dataclasses or TOML files, renders are float32 numpy arrays of linear light.
 """
 
 
-from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
+from . import scene as _scene
+from .scene import *  # noqa: F403 - Camera, Material, PointLight, Environment, Scene and every shape (SHAPES)
 from .render import Renderer, RenderCancelled, RenderResult, render, render_aovs, render_with_aovs, trace_path
 from .denoise import denoise
 from .tonemap import auto_exposure, luminance, tonemap
@@ -23,12 +24,11 @@ from .batch import BatchResult, Sweep, render_many, sweep
 from .tutorial_format import load_tutorial_scene
 from . import generators, precision, studies
 from ._native import build_info
-
-__version__ = "0.1.0"
+from ._version import __version__
 
 
 __all__ = [
-    "Blob", "Camera", "Environment", "Material", "Plane", "PointLight", "Scene", "Sphere",
+    *_scene.__all__,
     "Renderer", "RenderCancelled", "render", "render_aovs", "render_with_aovs", "RenderResult",
     "denoise", "trace_path",
     "tonemap", "auto_exposure", "luminance", "read_image", "write_image",

@@ -37,7 +37,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import inspect
-import math
 import os
 import sys
 import warnings
@@ -46,7 +45,8 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from . import _validate as v
-from .scene import PRECISIONS
+from . import optics
+from .scene import PRECISION_CHOICES
 
 
 def default_scene_path() -> Path:
@@ -81,7 +81,7 @@ class CliError(ValueError):
 
 
 def _version() -> str:
-    from . import __version__
+    from ._version import __version__
     return f"lentis {__version__}"
 
 
@@ -121,7 +121,7 @@ def _render_parser(sub) -> None:
     r.add_argument("--sampler", choices=("sobol", "random"), default="sobol")
     r.add_argument("--width", type=int, default=None, help="override the scene's image width")
     r.add_argument("--height", type=int, default=None, help="override the scene's image height")
-    r.add_argument("--precision", choices=PRECISIONS, default=None,
+    r.add_argument("--precision", choices=PRECISION_CHOICES, default=None,
                    help="override the scene's precision: the kernel's float (fast) or double (reference) "
                         "module, or auto: float unless the scene's scale needs double (lentis.precision)")
     lens = r.add_argument_group("lens (override the scene's camera)")
@@ -247,15 +247,15 @@ def parse_axis(text: str):
 
 
 def _load_any(path: Path):
-    import lentis as lt
+    from .scenefile import load_scene
     if path.suffix.lower() == ".txt":
         from .tutorial_format import load_tutorial_scene
         return load_tutorial_scene(path)
-    return lt.load_scene(path)
+    return load_scene(path)
 
 
 def _convert(args) -> int:
-    import lentis as lt
+    from .scenefile import save_scene
     from .tutorial_format import load_tutorial_scene
 
     src = Path(args.scene)
@@ -266,7 +266,7 @@ def _convert(args) -> int:
         warnings.simplefilter("ignore")  # the notes are printed below
         scene, info = load_tutorial_scene(src, with_info=True, ior_rule=args.ior_rule,
                                           missing_cubemap=args.missing_cubemap)
-    lt.save_scene(scene, out)
+    save_scene(scene, out)
     t = info.tonemap
     header = [
         f"# Converted by `lentis convert` from {src.name} (the Codermind tutorial's scene format"
@@ -349,14 +349,13 @@ def _sweep(args) -> int:
 # --------------------------------------------------------------------------
 
 def _film_width_mm() -> float:
-    """The film width of Camera.physical (36 mm): the photographic terms use the same one."""
-    from .scene import Camera
-    return float(inspect.signature(Camera.physical).parameters["sensor_width_mm"].default)
+    """The film width of the photographic terms (36 mm, :data:`lentis.optics.SENSOR_WIDTH_MM`)."""
+    return optics.SENSOR_WIDTH_MM
 
 
 def focal_length_mm(fov: float) -> float:
     """The focal length (mm) that gives a horizontal ``fov`` (degrees) on the 36 mm film."""
-    return _film_width_mm() / 2 / math.tan(math.radians(fov) / 2)
+    return optics.focal_length_mm(fov)
 
 
 def check_output(path: Path, what: str, extensions: Sequence[str]) -> Path:
@@ -399,13 +398,13 @@ def lens_changes(args, camera) -> dict:
     changes: dict = {}
     if args.focal_length is not None:
         f = v.real(args.focal_length, "--focal-length", lo=0, lo_open=True)
-        changes["fov"] = math.degrees(2 * math.atan(_film_width_mm() / (2 * f)))
+        changes["fov"] = optics.fov_of_focal_length(f)
     if args.f_number is not None:
         if args.aperture is not None:
             raise CliError("give --aperture or --f-number, not both")
         n = v.real(args.f_number, "--f-number", lo=0, lo_open=True)
         f = args.focal_length if args.focal_length is not None else focal_length_mm(camera.fov)
-        changes["aperture"] = f / 1000.0 / (2 * n)
+        changes["aperture"] = optics.aperture_of_f_number(f, n)
     elif args.aperture is not None:
         changes["aperture"] = args.aperture
     if args.focus is not None and args.focus_on is not None:
@@ -436,7 +435,9 @@ def _load_for_render(args):
 
 
 def _render(args) -> int:
-    import lentis as lt
+    from .render import render_with_aovs
+    from .tonemap import tonemap
+    from .io import write_image
     from .render import available_cores
 
     scene, path = _load_for_render(args)
@@ -449,14 +450,14 @@ def _render(args) -> int:
         except ImportError as e:
             raise CliError(str(e)) from None
     aovs = [a.strip() for a in args.aovs.split(",") if a.strip()] if args.aovs is not None else []
-    res = lt.render_with_aovs(scene, args.spp, aovs, args.seed, args.threads, progress, sampler=args.sampler,
+    res = render_with_aovs(scene, args.spp, aovs, args.seed, args.threads, progress, sampler=args.sampler,
                               tolerance=args.tolerance, denoise=args.denoise or False)
     hdr, stats = res.image, res.stats
     layered = outputs.get("aovs", outputs.get("exr"))
     if "exr" in outputs or aovs:
-        lt.write_image(layered, hdr, layers=res.aovs or None, metadata=res.metadata)
-    img = lt.tonemap(hdr, exposure=args.exposure, curve=args.curve, gamma=args.gamma)
-    lt.write_image(outputs["image"], img)
+        write_image(layered, hdr, layers=res.aovs or None, metadata=res.metadata)
+    img = tonemap(hdr, exposure=args.exposure, curve=args.curve, gamma=args.gamma)
+    write_image(outputs["image"], img)
     spp = f"{stats['spp'].mean():.1f} spp (adaptive)" if args.tolerance else f"{args.spp} spp"
     threads = args.threads or available_cores()
     print(f"{path.name}: {scene.width}x{scene.height}, {spp} in {stats['seconds']:.2f} s "
@@ -479,7 +480,7 @@ def describe_camera(scene) -> list[str]:
     lines = [f"camera: fov {cam.fov:.2f} deg (horizontal) = {f:.1f} mm focal length on "
              f"{_film_width_mm():g} mm film"]
     if cam.aperture > 0:
-        n = f / 1000.0 / (2 * cam.aperture)
+        n = optics.f_number_of_aperture(f, cam.aperture)
         shape = "round" if cam.blades == 0 else f"{cam.blades} blades"
         lines.append(f"lens: radius {cam.aperture:g} scene units ({shape}) = f/{n:.3g} if scene units are metres")
     else:
@@ -492,15 +493,9 @@ def describe_camera(scene) -> list[str]:
 
 
 def _describe_object(i: int, o, scene) -> str:
-    kind = type(o).__name__.lower()
+    kind = o.type_name
     name = f" {o.name!r}" if o.name else ""
-    if kind == "sphere":
-        geo = f"center {tuple(round(c, 4) for c in o.center)} radius {o.radius:g}"
-    elif kind == "plane":
-        geo = f"point {tuple(round(c, 4) for c in o.point)} normal {tuple(round(c, 4) for c in o.normal)}"
-    else:
-        geo = f"{len(o.centers)} sources, threshold {o.threshold:g}, {o.method}" + (
-            f" ({o.zones} zones)" if o.method == "zones" else "")
+    geo = o.describe()
     m = scene.material_of(o)
     look = f"dielectric ior {m.ior:g}" if m.ior is not None else "opaque"
     return f"  [{i}] {kind}{name}: {geo}; material {o.material!r} ({look})"
@@ -509,10 +504,10 @@ def _describe_object(i: int, o, scene) -> str:
 def probe_cost(scene, spp: int, threads: Optional[int], min_seconds: float = 0.2) -> tuple[float, str]:
     """(estimated seconds for ``spp`` at full size, description of the probe): a quarter-size
     render, its samples doubled until it has taken ``min_seconds``."""
-    import lentis as lt
+    from .render import Renderer
     w = max(8, scene.width // 4)
     h = max(8, round(w * scene.height / scene.width))
-    r = lt.Renderer(scene.replace(width=w, height=h), seed=0, threads=threads)
+    r = Renderer(scene.replace(width=w, height=h), seed=0, threads=threads)
     k = 1
     while r.seconds < min_seconds and r.spp < 1024:
         r.step(k)
@@ -523,7 +518,7 @@ def probe_cost(scene, spp: int, threads: Optional[int], min_seconds: float = 0.2
 
 
 def _info(args) -> int:
-    import lentis as lt
+    from . import precision
     path = Path(args.scene) if args.scene else default_scene_path()
     scene = _load_any(path)
     env = scene.environment.kind if scene.environment is not None else "none (black)"
@@ -535,7 +530,7 @@ def _info(args) -> int:
     lines.append("lights:")
     lines += [f"  [{i}] point at {tuple(round(c, 4) for c in li.position)}, color {li.color}, "
               f"intensity {li.intensity:g}, falloff {li.falloff}" for i, li in enumerate(scene.lights)]
-    lines.append(f"precision: {lt.precision.resolve(scene)} ({lt.precision.explain(scene)})")
+    lines.append(f"precision: {precision.resolve(scene)} ({precision.explain(scene)})")
     seconds, probe = probe_cost(scene, v.integer(args.spp, "--spp", lo=1), args.threads)
     lines.append(f"cost: about {seconds:.3g} s for {args.spp} spp at {scene.width}x{scene.height} ({probe})")
     print("\n".join(lines))

@@ -58,13 +58,11 @@ one precision; an explicit "float" or "double" is never overridden.
 from __future__ import annotations
 
 import math
-from typing import Callable, Iterable, Optional
-
-import numpy as np
+from typing import Iterable, Optional
 
 from . import _native
 from . import _validate as v
-from .scene import Blob, Camera, Plane, Scene, Sphere
+from .scene import Camera, Scene
 
 __all__ = ["FLOAT_RATIO", "FLOAT_RANGE", "scene_extent", "float_unable", "scale_precision",
            "auto_precision",
@@ -94,30 +92,6 @@ def _camera(cam: Camera, focus_distance: float, aspect: float) -> float:
     return m
 
 
-def _sphere(o: Sphere) -> Extent:
-    return _max_abs(o.center) + o.radius, o.radius
-
-
-def _plane(o: Plane) -> Extent:
-    return _max_abs(o.point), None
-
-
-def _blob(o: Blob) -> Extent:
-    """The blob's reach (as its kernel bounds it) and its smallest source sphere."""
-    s = o.strength_array()
-    live = s != 0                                   # the kernel drops null sources
-    s, centers = s[live], np.asarray(o.centers, dtype=float)[live]
-    n_pos = int(np.count_nonzero(s > 0))
-    spread = o.zones if o.method == "zones" else n_pos
-    reach = o.radius * math.sqrt(spread * float(s.max()) / o.threshold)
-    magnitude = float(np.abs(centers).max()) + reach
-    feature = o.radius * math.sqrt(float(np.abs(s).min()) / o.threshold)
-    return magnitude, feature
-
-
-_SHAPES: dict[type, Callable[..., Extent]] = {Sphere: _sphere, Plane: _plane, Blob: _blob}
-
-
 def _texture_features(scene: Scene) -> list[float]:
     """The noise lattice cells of the materials that objects use: a texture or
     bump at frequency k has cells 1/k across, and float keeps the position
@@ -140,7 +114,7 @@ def scene_extent(scene: Scene) -> tuple[float, float]:
     magnitudes += [_max_abs(light.position) for light in scene.lights]
     features = _texture_features(scene)
     for o in scene.objects:
-        m, f = _SHAPES[type(o)](o)
+        m, f = o.extent()
         magnitudes.append(m)
         if f is not None:
             features.append(f)

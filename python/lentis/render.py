@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 import os
-import sys
 import threading
 import time
 import warnings
@@ -25,104 +23,17 @@ from . import _native
 from . import _validate as v
 from . import precision as _precision
 from ._progress import TileProgress
-from .scene import Blob, Material, Plane, Scene, Sphere, SAMPLERS
+from .kernel_scene import build_core_scene, kernel_precision
+from .scene import Scene, SAMPLERS
+from .scenefile import scene_hash
 
 __all__ = ["render", "render_aovs", "render_with_aovs", "RenderResult", "Renderer", "trace_path", "RenderCancelled",
-           "build_core_scene", "image_metadata", "scene_hash"]
+           "image_metadata"]
+# build_core_scene and kernel_precision (lentis.kernel_scene) and scene_hash
+# (lentis.scenefile) stay importable from here, where they used to live
 
 RenderCancelled = _native.RenderCancelled
 
-
-
-def build_core_scene(scene: Scene, sampler: str = "sobol") -> Any:
-    """Translate a validated :class:`Scene` into the kernel's ``Scene``, of the
-    kernel module that renders it: ``lentis._native.core_for`` in the scene's
-    precision (:func:`lentis.precision.resolve`; :func:`kernel_precision`
-    says which one a kernel scene computes in)."""
-    v.choice(sampler, "sampler", SAMPLERS)
-    cs = _native.core_for(blobs=any(isinstance(o, Blob) for o in scene.objects),
-                          precision=_precision.resolve(scene)).Scene()
-    _set_camera(cs, scene)
-    index: dict[str, int] = {}
-    for i, o in enumerate(scene.objects):
-        if o.material not in index:
-            index[o.material] = _add_material(cs, scene.materials.get(o.material) or Material())
-        _ADD_SHAPE[type(o)](cs, o, material=index[o.material], object_id=i)
-    for light in scene.lights:
-        cs.add_light(position=light.position, power=tuple(c * light.intensity for c in light.color),
-                     inverse_square=light.falloff == "inverse_square")
-    if scene.environment is not None:
-        _set_environment(cs, scene.environment)
-    cs.set_options(max_depth=scene.max_depth, rr_depth=scene.rr_depth,
-                   sampler=_enum(cs, "SamplerKind")[sampler],
-                   shadows=_enum(cs, "ShadowMode")[scene.shadows])
-    return cs
-
-
-def kernel_precision(cs: Any) -> str:
-    """"float" or "double": the precision of the module that made kernel scene
-    `cs` (its ``PRECISION``; modules built before there were float ones are double)."""
-    return str(getattr(sys.modules[type(cs).__module__], "PRECISION", "double"))
-
-
-def _enum(cs: Any, name: str) -> Any:
-    """The members of enum `name` of the module that made `cs` (each kernel
-    module binds its own enum types)."""
-    return getattr(sys.modules[type(cs).__module__], name).__members__
-
-
-def _set_camera(cs: Any, scene: Scene) -> None:
-    cam = scene.camera
-    fwd, right, up = cam.frame()
-    cs.set_camera(position=cam.position, fwd=fwd, right=right, up=up, width=scene.width, height=scene.height,
-                  projection=_enum(cs, "Projection")[cam.projection],
-                  tan_half_fov=math.tan(math.radians(cam.fov) / 2), ortho_width=cam.width or 1.0,
-                  aperture=cam.aperture, aperture_ratio=cam.aperture_ratio,
-                  focus_distance=scene.focus_distance(),
-                  focus_surface=_enum(cs, "FocusSurface")[cam.focus_surface],
-                  blades=cam.blades, blade_rotation=math.radians(cam.blade_rotation))
-
-
-def _add_material(cs: Any, m: Material) -> int:
-    return cs.add_material(
-        diffuse=m.diffuse, diffuse2=m.diffuse2, texture=_enum(cs, "TextureKind")[m.texture or "none"],
-        texture_scale=m.texture_scale, texture_frame=m.texture_frame, bump=m.bump,
-        bump_scale=m.bump_scale, specular=m.specular, shininess=m.shininess, reflection=m.reflection,
-        transmission=m.transmission, ior=m.ior or 0.0, absorption=m.absorption)
-
-
-# one kernel call per shape dataclass (the kernel's shape table: cpp/scene.hpp)
-_ADD_SHAPE: dict[type, Callable[..., None]] = {
-    Sphere: lambda cs, o, **ids: cs.add_sphere(center=o.center, radius=o.radius, **ids),
-    Plane: lambda cs, o, **ids: cs.add_plane(point=o.point, normal=_direction(o.normal), **ids),
-    Blob: lambda cs, o, **ids: cs.add_blob(
-        centers=np.asarray(o.centers, dtype=np.float64), strengths=o.strength_array(), radius=o.radius,
-        threshold=o.threshold, zones=o.zones, method=_enum(cs, "BlobMethod")[o.method],
-        tolerance=o.tolerance or 0.0, **ids),
-}
-
-
-def _direction(v: Sequence[float]) -> tuple[float, ...]:
-    """A direction the kernel normalises, scaled by a power of two to a largest
-    component in [0.5, 1): exactly the same unit vector (scaling by 2^k is
-    exact), and one that float holds however long the given vector is."""
-    m = max(abs(c) for c in v)
-    if not (0 < m < math.inf):
-        return tuple(v)
-    e = math.frexp(m)[1]
-    return tuple(math.ldexp(c, -e) for c in v)
-
-
-def _set_environment(cs: Any, env: Any) -> None:
-    if env.kind == "constant":
-        cs.set_environment_constant(color=env.color)
-    elif env.kind in ("latlong", "cubemap"):
-        cs.set_environment_image(image=env.image, cubemap=env.kind == "cubemap", scale=env.scale)
-    elif env.kind == "sky":
-        sun = _direction(env.sun_direction or (0.0, 1.0, 0.0))
-        sun_color = env.sun_color if env.sun_direction is not None else (0.0, 0.0, 0.0)
-        cs.set_environment_sky(zenith=env.zenith, horizon=env.horizon, ground=env.ground, sun_direction=sun,
-                               sun_color=sun_color, sun_cos=math.cos(math.radians(env.sun_size)))
 
 
 def available_cores() -> int:
@@ -448,8 +359,10 @@ class RenderResult:
 
 def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: Any, sampler: str,
          tolerance: Optional[float], min_spp: int, aovs: Sequence[str], denoise: Union[bool, str],
-         denoise_quality: str) -> RenderResult:
-    """The one render behind :func:`render` and :func:`render_with_aovs`."""
+         denoise_quality: str, metadata: bool) -> RenderResult:
+    """The one render behind :func:`render` and :func:`render_with_aovs`; the
+    metadata (which hashes the scene) only when asked for, as
+    :func:`render_with_aovs` does."""
     names = _aov_names(aovs)
     if denoise is not False:
         v.choice("preview" if denoise is True else denoise, "denoise", DENOISE_MODES)
@@ -475,7 +388,7 @@ def _run(scene: Scene, spp: int, seed: int, threads: Optional[int], progress: An
     all_aovs = r.aovs
     meta = image_metadata(scene, spp=r.spp, seed=r.seed, sampler=r.sampler,
                           denoised=("final" if prefilter else "preview") if denoise else "no",
-                          kernel_precision=r.precision)
+                          kernel_precision=r.precision) if metadata else {}
     return RenderResult(image, {a: all_aovs[a] for a in names}, stats, noisy, meta)
 
 
@@ -527,7 +440,8 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
         float32, shape (height, width, 3), row 0 at the top.
         :func:`render_with_aovs` returns the passes as well.
     """
-    res = _run(scene, spp, seed, threads, progress, sampler, tolerance, min_spp, (), denoise, denoise_quality)
+    res = _run(scene, spp, seed, threads, progress, sampler, tolerance, min_spp, (), denoise, denoise_quality,
+               metadata=False)
     return (res.image, res.stats) if return_stats else res.image
 
 
@@ -546,7 +460,8 @@ def render_with_aovs(scene: Scene, spp: int = 64, aovs: Union[str, Sequence[str]
     >>> res = lt.render_with_aovs(scene, 16, denoise=True)         # doctest: +SKIP
     >>> lt.write_image("shot.exr", res.image, layers=res.aovs, metadata=res.metadata)  # doctest: +SKIP
     """
-    return _run(scene, spp, seed, threads, progress, sampler, tolerance, min_spp, aovs, denoise, denoise_quality)
+    return _run(scene, spp, seed, threads, progress, sampler, tolerance, min_spp, aovs, denoise, denoise_quality,
+                metadata=True)
 
 
 def render_aovs(scene: Scene, aovs: Union[str, Sequence[str]] = GEOMETRY_AOVS, spp: Optional[int] = None,
@@ -605,26 +520,13 @@ def image_metadata(scene: Scene, *, spp: int, seed: int, sampler: str, denoised:
     the scene's, :func:`lentis.precision.resolve`).
     """
     import json
-    from . import __version__
+    from ._version import __version__
     cam = scene.camera
     kernel_precision = _precision.resolve(scene) if kernel_precision is None else kernel_precision
     return {"version": __version__, "spp": int(spp), "seed": int(seed), "sampler": sampler,
             "precision": "float32", "kernel_precision": kernel_precision, "denoised": denoised,
             "camera": json.dumps(dataclasses.asdict(cam), sort_keys=True, default=str),
             "focus_distance": float(scene.focus_distance()), "scene_hash": scene_hash(scene)}
-
-
-def scene_hash(scene: Scene) -> str:
-    """SHA-256 (hex, 16 digits) of the scene's content, images included."""
-    import hashlib
-    import json
-    from .scenefile import scene_to_dict
-
-    def env_writer(env: Any) -> dict[str, Any]:
-        return {"image_sha256": hashlib.sha256(np.ascontiguousarray(env.image).tobytes()).hexdigest()}
-
-    text = json.dumps(scene_to_dict(scene, env_writer=env_writer), sort_keys=True, default=repr)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def trace_path(scene: Scene, pixel: tuple[float, float], *, seed: int = 0, sample: int = 0,

@@ -19,16 +19,18 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Optional, Sequence, Union
+from typing import Any, ClassVar, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
+from . import _kernel_args as kargs
 from . import _validate as v
+from . import optics
 from ._validate import Vec3
 
-__all__ = [
-    "Camera", "Material", "Sphere", "Plane", "Blob", "PointLight", "Environment", "Scene",
-]
+# the camera, materials, lights and scene; every registered shape is added
+# at the end of this module (SHAPES)
+__all__ = ["Camera", "Material", "PointLight", "Environment", "Scene", "SHAPES"]
 
 #: Smallest field of view, degrees: at 1e-9 the rays through neighbouring
 #: pixels of a 32768-pixel film differ by tan(fov/2) * 2 / 32768 = 5e-16,
@@ -178,11 +180,11 @@ class Camera(_Replace):
             return
         f = v.real(self.focal_length_mm, "camera.focal_length_mm", lo=0, lo_open=True)
         _set(self, "focal_length_mm", f)
-        _set(self, "fov", math.degrees(2 * math.atan(s / (2 * f))))
+        _set(self, "fov", optics.fov_of_focal_length(f, s))
         if self.f_number is not None:
             n = v.real(self.f_number, "camera.f_number", lo=0, lo_open=True)
             _set(self, "f_number", n)
-            _set(self, "aperture", (f / 1000.0) / (2 * n))
+            _set(self, "aperture", optics.aperture_of_f_number(f, n))
 
     def _check_frame(self) -> None:
         try:
@@ -237,11 +239,11 @@ class Camera(_Replace):
         return sum((p - c) * f for p, c, f in zip(point, self.position, fwd))
 
     def pixels_per_unit_tan(self, width: int) -> float:
-        """d = (W/2) / tan(fov/2): the film distance in pixels."""
-        return (width / 2) / math.tan(math.radians(self.fov) / 2)
+        """d = (W/2) / tan(fov/2): the film distance in pixels (:func:`lentis.optics.film_distance`)."""
+        return optics.film_distance(self.fov, width)
 
     @classmethod
-    def physical(cls, focal_length_mm: float, f_number: float, *, sensor_width_mm: float = 36.0,
+    def physical(cls, focal_length_mm: float, f_number: float, *, sensor_width_mm: float = optics.SENSOR_WIDTH_MM,
                  focus_distance: Optional[float] = None, **kwargs: Any) -> "Camera":
         """A thin-lens camera from photographic parameters (scene units = metres).
 
@@ -358,12 +360,63 @@ def _orthonormal_rows(value: Any, field: str) -> tuple[Vec3, Vec3, Vec3]:
 
 
 # --------------------------------------------------------------------------
-# shapes
+# shapes: a registry
 # --------------------------------------------------------------------------
 
+#: Every shape, by its file-format type name (``type = "sphere"`` in a TOML
+#: scene), in the order defined: the one list that scene files, the kernel
+#: translation, the precision rule and ``lentis info`` read.
+SHAPES: dict[str, type] = {}
+
+
+class Shape(_Replace):
+    """The base of the shape dataclasses; defining a subclass registers it in
+    :data:`SHAPES`. A shape states, beside its validated fields (which must
+    include ``material`` and ``name``):
+
+    - ``type_name``: its name in scene files;
+    - :meth:`add_to`: its kernel call (``cpp/bindings.cpp``, the kernel's
+      shape table in ``cpp/scene.hpp``);
+    - :meth:`extent`: its largest coordinate and smallest feature, for the
+      precision rule (:func:`lentis.precision.scene_extent`);
+    - :meth:`describe`: its geometry in a line, for ``lentis info``;
+    - :meth:`centroid`: the point ``Camera(focus_on=name)`` focuses on.
+    """
+
+    type_name: ClassVar[str] = ""
+    material: str
+    name: Optional[str]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if not cls.type_name or cls.type_name in SHAPES:
+            raise TypeError(f"shape {cls.__name__}: needs a type_name of its own, got {cls.type_name!r}")
+        SHAPES[cls.type_name] = cls
+
+    def add_to(self, cs: Any, **ids: int) -> None:
+        """Add this shape to kernel scene ``cs`` (``ids``: ``material`` and ``object_id``)."""
+        raise NotImplementedError
+
+    def extent(self) -> tuple[float, Optional[float]]:
+        """(largest absolute coordinate it reaches, smallest feature size or None if unbounded)."""
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        raise NotImplementedError
+
+    def centroid(self) -> Vec3:
+        raise NotImplementedError
+
+
+def _max_abs(p: Any) -> float:
+    return max(abs(float(c)) for c in p)
+
+
 @dataclass(frozen=True)
-class Sphere(_Replace):
+class Sphere(Shape):
     """A sphere of ``radius`` around ``center``."""
+
+    type_name: ClassVar[str] = "sphere"
 
     center: Vec3 = (0.0, 0.0, 0.0)
     radius: float = 1.0
@@ -376,13 +429,24 @@ class Sphere(_Replace):
         v.name(self.material, "sphere.material")
         v.name(self.name, "sphere.name")
 
+    def add_to(self, cs: Any, **ids: int) -> None:
+        cs.add_sphere(center=self.center, radius=self.radius, **ids)
+
+    def extent(self) -> tuple[float, Optional[float]]:
+        return _max_abs(self.center) + self.radius, self.radius
+
+    def describe(self) -> str:
+        return f"center {tuple(round(c, 4) for c in self.center)} radius {self.radius:g}"
+
     def centroid(self) -> Vec3:
         return self.center
 
 
 @dataclass(frozen=True)
-class Plane(_Replace):
+class Plane(Shape):
     """The infinite plane through ``point`` with unit ``normal`` (normalised here)."""
+
+    type_name: ClassVar[str] = "plane"
 
     point: Vec3 = (0.0, 0.0, 0.0)
     normal: Vec3 = (0.0, 1.0, 0.0)
@@ -395,6 +459,15 @@ class Plane(_Replace):
         v.name(self.material, "plane.material")
         v.name(self.name, "plane.name")
 
+    def add_to(self, cs: Any, **ids: int) -> None:
+        cs.add_plane(point=self.point, normal=kargs.direction(self.normal), **ids)
+
+    def extent(self) -> tuple[float, Optional[float]]:
+        return _max_abs(self.point), None
+
+    def describe(self) -> str:
+        return f"point {tuple(round(c, 4) for c in self.point)} normal {tuple(round(c, 4) for c in self.normal)}"
+
     def centroid(self) -> Vec3:
         return self.point
 
@@ -403,7 +476,7 @@ BLOB_METHODS = ("zones", "exact")
 
 
 @dataclass(frozen=True)
-class Blob(_Replace):
+class Blob(Shape):
     """An isosurface ``sum_i s_i R^2 / |p - c_i|^2 = threshold`` (metaballs).
 
     Parameters
@@ -483,8 +556,30 @@ class Blob(_Replace):
     def centroid(self) -> Vec3:
         return tuple(np.mean(np.asarray(self.centers), axis=0).tolist())  # type: ignore[return-value]
 
+    # -- the registry entry (Shape) --------------------------------------------
+    type_name: ClassVar[str] = "blob"
 
-Shape = Union[Sphere, Plane, Blob]
+    def add_to(self, cs: Any, **ids: int) -> None:
+        cs.add_blob(centers=np.asarray(self.centers, dtype=np.float64), strengths=self.strength_array(),
+                    radius=self.radius, threshold=self.threshold, zones=self.zones,
+                    method=kargs.enum(cs, "BlobMethod")[self.method], tolerance=self.tolerance or 0.0, **ids)
+
+    def extent(self) -> tuple[float, Optional[float]]:
+        """The blob's reach (as its kernel bounds it: cpp/shapes/blob.hpp, Blob::prepare)
+        and its smallest source sphere."""
+        s = self.strength_array()
+        live = s != 0                                   # the kernel drops null sources
+        s, centers = s[live], np.asarray(self.centers, dtype=float)[live]
+        n_pos = int(np.count_nonzero(s > 0))
+        spread = self.zones if self.method == "zones" else n_pos
+        reach = self.radius * math.sqrt(spread * float(s.max()) / self.threshold)
+        magnitude = float(np.abs(centers).max()) + reach
+        feature = self.radius * math.sqrt(float(np.abs(s).min()) / self.threshold)
+        return magnitude, feature
+
+    def describe(self) -> str:
+        return f"{len(self.centers)} sources, threshold {self.threshold:g}, {self.method}" + (
+            f" ({self.zones} zones)" if self.method == "zones" else "")
 
 
 # --------------------------------------------------------------------------
@@ -654,9 +749,10 @@ class Environment(_Fields):
 
 SAMPLERS = ("sobol", "random")
 SHADOWS = ("opaque", "transmissive")
-#: ``Scene.precision``: the kernel's float or double module, or "auto"
-#: (lentis.precision: float unless the scene's scale needs double)
-PRECISIONS = ("auto", "float", "double")
+#: The values of ``Scene.precision``: "auto" (lentis.precision: float unless
+#: the scene's scale needs double) or one of the kernel's precisions
+#: (``lentis._native.PRECISIONS``, the C++ ``Real`` of a module).
+PRECISION_CHOICES = ("auto", "float", "double")
 
 
 @dataclass(frozen=True, eq=False)
@@ -671,7 +767,7 @@ class Scene(_Replace):
     materials : dict[str, Material]
         Named materials; an object naming "default" without defining it gets
         ``Material()``.
-    objects : list of Sphere, Plane, Blob
+    objects : list of shapes (:data:`SHAPES`: Sphere, Plane, Blob)
         Object ids (the ``object`` AOV) are positions in this list.
     lights : list of PointLight
     environment : Environment or None
@@ -730,8 +826,9 @@ class Scene(_Replace):
         objs = tuple(self.objects)
         names: set[str] = set()
         for i, o in enumerate(objs):
-            if not isinstance(o, (Sphere, Plane, Blob)):
-                v.fail(f"objects[{i}]", f"must be a Sphere, Plane or Blob, got {type(o).__name__}")
+            if not isinstance(o, Shape):
+                kinds = ", ".join(c.__name__ for c in SHAPES.values())
+                v.fail(f"objects[{i}]", f"must be a shape ({kinds}), got {type(o).__name__}")
             if o.material not in mats and o.material != "default":
                 known = ", ".join(repr(k) for k in mats) or "none defined"
                 v.fail(f"objects[{i}].material", f"unknown material {o.material!r} (known: {known})")
@@ -751,7 +848,7 @@ class Scene(_Replace):
         _set(self, "max_depth", v.integer(self.max_depth, "scene.max_depth", lo=1, hi=1 << 16))
         _set(self, "rr_depth", v.integer(self.rr_depth, "scene.rr_depth", lo=1, hi=1 << 16))
         v.choice(self.shadows, "scene.shadows", SHADOWS)
-        v.choice(self.precision, "scene.precision", PRECISIONS)
+        v.choice(self.precision, "scene.precision", PRECISION_CHOICES)
         cam = self.camera
         if isinstance(cam.focus_on, str) and cam.focus_on not in names:
             v.fail("camera.focus_on", f"no object is named {cam.focus_on!r}")
@@ -801,3 +898,6 @@ class Scene(_Replace):
         if not d > 0:
             v.fail("camera.focus_on", f"the focus point lies behind the camera (depth {d:g})")
         return d
+
+
+__all__ += [cls.__name__ for cls in SHAPES.values()]

@@ -38,26 +38,30 @@ Errors name the file, the field and, where it can be found, the line.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import os
 import re
 import sys
 from pathlib import Path
 from typing import Any, Optional, Union
 
+import numpy as np
+
 from . import _validate as v
 from ._validate import SceneFileError
-from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
+from .scene import SHAPES, Camera, Environment, Material, PointLight, Scene
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["load_scene", "save_scene", "scene_to_dict", "scene_from_dict", "SceneFileError"]
+__all__ = ["load_scene", "save_scene", "scene_to_dict", "scene_from_dict", "scene_hash", "SceneFileError"]
 
 PathLike = Union[str, Path]
 
-_SHAPES = {"sphere": Sphere, "plane": Plane, "blob": Blob}
+_SHAPES = SHAPES  # file-format type name -> shape dataclass
 #: the Scene's own values, top-level keys of a scene file
 _TOP_KEYS = ("width", "height", "max_depth", "rr_depth", "shadows", "precision")
 _SCENE_KEYS = {"camera", "materials", "objects", "lights", "environment", *_TOP_KEYS}
@@ -336,8 +340,7 @@ def scene_to_dict(scene: Scene, *, env_writer: Any = None) -> dict[str, Any]:
     if scene.objects:
         objs = []
         for o in scene.objects:
-            kind = next(k for k, c in _SHAPES.items() if isinstance(o, c))
-            objs.append({"type": kind, **_changed(o)})
+            objs.append({"type": o.type_name, **_changed(o)})
         d["objects"] = objs
     if scene.lights:
         d["lights"] = [_changed(light) for light in scene.lights]
@@ -354,6 +357,25 @@ def scene_to_dict(scene: Scene, *, env_writer: Any = None) -> dict[str, Any]:
             ed.update(_changed(env, skip=("kind", "image", "path", "scale")))
         d["environment"] = ed
     return d
+
+
+def _image_digest(env: Environment) -> dict[str, Any]:
+    img = np.ascontiguousarray(env.image, dtype=np.float32)
+    h = hashlib.sha256(repr(img.shape).encode())
+    h.update(img.tobytes())
+    return {"image_sha256": h.hexdigest()}
+
+
+def scene_hash(scene: Scene) -> str:
+    """SHA-256 of a scene's content (64 hex digits): its TOML structure
+    (:func:`scene_to_dict`) as canonical JSON, with environment images hashed
+    by value (shape and texels) rather than by file name. The one scene hash:
+    batch manifests, render metadata and benchmark caches all use it."""
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a lentis.Scene, got {type(scene).__name__}")
+    d = scene_to_dict(scene, env_writer=_image_digest)
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def save_scene(scene: Scene, path: PathLike) -> None:

@@ -1,0 +1,8 @@
+"""``python -m lentis``: the ``lentis`` command line (:mod:`lentis.cli`)."""
+
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())
