@@ -438,15 +438,24 @@ def test_sigkill_of_a_sweep_leaves_no_worker_alive(tmp_path):
         proc.wait()
 
 
-def test_worker_watcher_exits_when_reparented(monkeypatch):
-    """The portable fallback: the watcher thread ends the process once the parent pid changes."""
-    from lentis import batch
-    exits = []
-    ppids = iter([100, 100, 1])
-    monkeypatch.setattr(batch.os, "getppid", lambda: next(ppids))
-    monkeypatch.setattr(batch.os, "_exit", lambda code: exits.append(code))
-    batch._watch_parent(100, interval=0.0)
-    assert exits == [1]
+def _watcher_threads():
+    import threading
+    return sorted(t.name for t in threading.enumerate() if t.daemon)
+
+
+def test_pool_workers_watch_their_parent():
+    """Each worker of executor="process" runs the thread that ends it with its
+    parent (multiprocessing's parent sentinel, lentis.executors.worker_init);
+    the SIGKILL test above checks that it does."""
+    import concurrent.futures as cf
+    import multiprocessing
+    from lentis import executors
+    with cf.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                initializer=executors.worker_init) as pool:
+        names = pool.submit(_watcher_threads).result(timeout=120)
+    assert "lentis-parent-watch" in names
+    executors.worker_init()              # in a process that is no multiprocessing child: nothing
+    assert "lentis-parent-watch" not in _watcher_threads()
 
 
 def test_sigint_records_every_item_that_finished(tmp_path):

@@ -36,9 +36,11 @@ Images are written under a temporary name and renamed, and an entry is
 appended only after its files are complete, so a killed run leaves no entry
 for a half-written image. On KeyboardInterrupt the items not started are
 cancelled and those already running are waited for and recorded before the
-interrupt propagates. Worker processes end with their parent: they ask
-Linux for SIGKILL at its death (``prctl(PR_SET_PDEATHSIG)``) and, on every
-platform, a thread in each watches the parent's pid.
+interrupt propagates. Worker processes end with their parent
+(:mod:`lentis.executors`). The parts: :mod:`lentis.sweeps` (paths and
+sweeps), :mod:`lentis.manifest` (the manifest and its file records),
+:mod:`lentis.executors` (where items run), and this module (what an item
+renders and writes, and :func:`render_many`).
 
 Seeds: an item's seed is :func:`item_seed` ``(seed, name)``, a 63-bit hash of
 the base seed and the item's name, so it does not depend on the item's
@@ -51,32 +53,28 @@ the scene, spp, seed and sampler, a batch gives the images of serial
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import contextlib
 import dataclasses
 import datetime as _dt
 import glob as _glob
 import hashlib
-import itertools
-import json
-import multiprocessing
 import os
-import re
 import socket
-import sys
-import threading
 import time
 import uuid
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Optional, Union
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
 from . import _validate as v
 from ._progress import Bar
-from .render import available_cores
-from .scene import Environment, Scene, SAMPLERS
+from .executors import consume, outcomes
+from .manifest import MANIFEST, _file_records, _Manifest, _outputs_intact, read_manifest
+from .scene import Scene, SAMPLERS
+from .scenefile import scene_hash
+from .sweeps import Sweep, set_path, sweep
 
 __all__ = ["render_many", "sweep", "Sweep", "BatchResult", "item_seed", "scene_hash", "set_path",
            "read_manifest"]
@@ -86,7 +84,6 @@ PathLike = Union[str, "os.PathLike[str]"]
 _HDR_FORMATS = ("exr", "hdr")
 _LDR_FORMATS = ("png", "jpg")
 FORMATS = _HDR_FORMATS + _LDR_FORMATS
-MANIFEST = "manifest.jsonl"
 
 
 # --------------------------------------------------------------------------
@@ -98,368 +95,6 @@ def item_seed(seed: int, name: str) -> int:
     seed = v.integer(seed, "seed", lo=0, hi=(1 << 64) - 1)
     h = hashlib.blake2b(f"{seed}\0{name}".encode("utf-8"), digest_size=8).digest()
     return int.from_bytes(h, "little") >> 1
-
-
-def _image_digest(env: Environment) -> dict[str, Any]:
-    img = np.ascontiguousarray(env.image, dtype=np.float32)
-    h = hashlib.sha256(repr(img.shape).encode())
-    h.update(img.tobytes())
-    return {"image_sha256": h.hexdigest()}
-
-
-def scene_hash(scene: Scene) -> str:
-    """SHA-256 of a scene's content (hex): its TOML structure as canonical JSON,
-    with environment images hashed by value rather than by file name."""
-    from .scenefile import scene_to_dict
-    if not isinstance(scene, Scene):
-        raise TypeError(f"scene must be a lentis.Scene, got {type(scene).__name__}")
-    d = scene_to_dict(scene, env_writer=_image_digest)
-    text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-# --------------------------------------------------------------------------
-# dotted paths and sweeps
-# --------------------------------------------------------------------------
-
-_TOKEN = re.compile(r"""\.?([A-Za-z_]\w*)|\.(\d+)|\[\s*(-?\d+)\s*\]|\[\s*(['"])(.*?)\4\s*\]""")
-
-
-def _parse_path(path: str) -> tuple[tuple[str, Any], ...]:
-    """``"objects[1].radius"`` -> (("attr", "objects"), ("index", 1), ("attr", "radius")).
-
-    Components: ``.name`` (a field, or a key of ``materials``), ``[i]`` or
-    ``.i`` (a list index, negative from the end), ``["name"]`` (a material
-    key, or the object named so in ``objects``).
-    """
-    if not isinstance(path, str) or not path:
-        raise ValueError(f"sweep axis: a path must be a non-empty string, got {path!r}")
-    tokens = []
-    pos = 0
-    while pos < len(path):
-        m = _TOKEN.match(path, pos)
-        if not m or (pos == 0 and not m.group(1)) or (pos > 0 and m.group(1) and path[pos] != "."):
-            raise ValueError(f"sweep axis {path!r}: malformed path at {path[pos:]!r} "
-                             "(use e.g. camera.aperture, objects[1].radius, materials.glass.ior)")
-        if m.group(1):
-            tokens.append(("attr", m.group(1)))
-        elif m.group(2) is not None:
-            tokens.append(("index", int(m.group(2))))
-        elif m.group(3) is not None:
-            tokens.append(("index", int(m.group(3))))
-        else:
-            tokens.append(("key", m.group(5)))
-        pos = m.end()
-    return tuple(tokens)
-
-
-_LEAF = object()
-
-
-def _apply(obj: Any, tree: dict, where: str) -> Any:
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        names = [f.name for f in dataclasses.fields(obj)]
-        changes = {}
-        for (kind, key), sub in tree.items():
-            if kind != "attr" or key not in names:
-                what = f"[{key!r}]" if kind != "attr" else f".{key}"
-                raise ValueError(f"sweep axis {where}{what}: {type(obj).__name__} has no field "
-                                 f"{key!r} (fields: {', '.join(names)})")
-            changes[key] = sub[_LEAF] if _LEAF in sub else _apply(getattr(obj, key), sub, f"{where}.{key}".lstrip("."))
-        return obj.replace(**changes) if hasattr(obj, "replace") else dataclasses.replace(obj, **changes)
-    if isinstance(obj, Mapping):
-        new = dict(obj)
-        for (kind, key), sub in tree.items():
-            if kind == "index" or key not in new:
-                known = ", ".join(repr(k) for k in new) or "none"
-                raise ValueError(f"sweep axis {where}: no entry {key!r} (known: {known})")
-            new[key] = sub[_LEAF] if _LEAF in sub else _apply(new[key], sub, f"{where}.{key}")
-        return new
-    if isinstance(obj, (tuple, list)):
-        new_list = list(obj)
-        for (kind, key), sub in tree.items():
-            if kind != "index":  # an element by its name
-                hits = [i for i, o in enumerate(new_list) if getattr(o, "name", None) == key]
-                if not hits:
-                    raise ValueError(f"sweep axis {where}: no element named {key!r}")
-                i = hits[0]
-            else:
-                i = key
-                if not -len(new_list) <= i < len(new_list):
-                    raise ValueError(f"sweep axis {where}[{i}]: index out of range ({len(new_list)} elements)")
-            new_list[i] = sub[_LEAF] if _LEAF in sub else _apply(new_list[i], sub, f"{where}[{key}]")
-        return tuple(new_list)
-    raise ValueError(f"sweep axis {where}: cannot set a part of a {type(obj).__name__}")
-
-
-def set_path(scene: Scene, changes: Mapping[str, Any]) -> Scene:
-    """A copy of ``scene`` with the values at dotted paths changed, validated.
-
-    Changes to fields of the same object are applied together (one
-    ``replace`` per object), so e.g. ``camera.projection`` and
-    ``camera.width`` can change at once.
-
-    >>> set_path(scene, {"camera.aperture": 0.1, "objects[1].radius": 2.0})  # doctest: +SKIP
-    """
-    tree: dict = {}
-    for path, value in changes.items():
-        tokens = _parse_path(path)
-        node = tree
-        for i, tok in enumerate(tokens):
-            if _LEAF in node:
-                raise ValueError(f"sweep axis {path!r} lies inside another axis")
-            node = node.setdefault(tok, {})
-        if node:
-            raise ValueError(f"sweep axis {path!r} contains another axis")
-        node[_LEAF] = value
-    return _apply(scene, tree, "")
-
-
-def _fmt_value(x: Any) -> str:
-    if isinstance(x, (bool, np.bool_)):
-        return "true" if x else "false"
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    if isinstance(x, (float, np.floating)):
-        return repr(float(x))
-    if isinstance(x, str):
-        return x
-    if isinstance(x, (tuple, list, np.ndarray)):
-        return ",".join(_fmt_value(y) for y in x)
-    if x is None:
-        return "none"
-    # objects (a Material, an Environment): their type and a digest of their value
-    return f"{type(x).__name__}-{hashlib.sha1(repr(x).encode()).hexdigest()[:8]}"
-
-
-def _safe(text: str) -> str:
-    return re.sub(r"[^\w.,+=-]+", "-", text).strip("-") or "-"
-
-
-def _path_label(path: str) -> str:
-    return _safe(re.sub(r"""\[\s*(['"]?)(.*?)\1\s*\]""", r".\2", path))
-
-
-def _axis_labels(paths: list[str]) -> dict[str, str]:
-    """Short labels for names: the last field of each path ("aperture",
-    "radius", "position.1"), or the whole path where those would collide."""
-    full = {p: _path_label(p) for p in paths}
-    short = {}
-    for p, lab in full.items():
-        parts = lab.split(".")
-        k = len(parts) - 1
-        while k > 0 and parts[k].lstrip("-").isdigit():
-            k -= 1
-        short[p] = ".".join(parts[k:])
-    if len(set(short.values())) == len(short):
-        return short
-    return full
-
-
-class Sweep(Sequence):
-    """The items of a parameter sweep: ``(name, scene)`` pairs, with the values behind each.
-
-    Attributes
-    ----------
-    base : Scene
-    axes : dict[str, list]
-        Path -> values, in the order given (the first axis varies slowest).
-    names, scenes : list
-    params : list[dict]
-        Path -> value of each item.
-    """
-
-    def __init__(self, base: Scene, axes: dict[str, list], names: list[str], scenes: list[Scene],
-                 params: list[dict]) -> None:
-        self.base, self.axes = base, axes
-        self.names, self.scenes, self.params = names, scenes, params
-
-    def __len__(self) -> int:
-        return len(self.scenes)
-
-    def __getitem__(self, i):  # type: ignore[override]
-        if isinstance(i, slice):
-            return [(n, s) for n, s in zip(self.names[i], self.scenes[i])]
-        return (self.names[i], self.scenes[i])
-
-    def __repr__(self) -> str:
-        axes = ", ".join(f"{k}: {len(vals)}" for k, vals in self.axes.items())
-        return f"Sweep({len(self)} scenes; {axes})"
-
-
-def sweep(base: Scene, axes: Optional[Mapping[str, Sequence[Any]]] = None, /, *, prefix: str = "",
-          **more_axes: Sequence[Any]) -> Sweep:
-    """The cartesian product of parameter values over ``base``, as named scenes.
-
-    Parameters
-    ----------
-    base : Scene
-    axes : mapping, optional
-        Dotted path -> list of values: ``"camera.aperture"``,
-        ``"camera.focus_distance"``, ``"objects[1].radius"`` (or
-        ``objects["glass blob"].radius`` by object name),
-        ``"materials.glass.ior"``, ``"width"``, ``"lights[0].position"``,
-        ``"camera.position[1]"``.
-    prefix : str
-        Prepended to every name.
-    **more_axes
-        More axes as keywords, ``__`` standing for ``.`` (``camera__aperture=[...]``);
-        a dotted name works through ``**{"camera.aperture": [...]}``.
-
-    Returns
-    -------
-    Sweep
-        A sequence of ``(name, scene)``; the name encodes the values,
-        ``aperture=0.5_width=320`` (the last field of each path, or the
-        whole path, ``camera.aperture=0.5``, when those would collide). Every scene is built with
-        ``replace`` and validated; an invalid combination raises
-        ``ValueError`` naming it.
-    """
-    if not isinstance(base, Scene):
-        raise TypeError(f"base must be a lentis.Scene, got {type(base).__name__}")
-    all_axes: dict[str, list] = {}
-    for source in (axes or {}), {k.replace("__", "."): val for k, val in more_axes.items()}:
-        for path, values in source.items():
-            if path in all_axes:
-                raise ValueError(f"sweep axis {path!r} given twice")
-            if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
-                raise ValueError(f"sweep axis {path!r}: values must be a list, got {values!r}")
-            vals = list(values)
-            if not vals:
-                raise ValueError(f"sweep axis {path!r}: no values")
-            labels = [_fmt_value(x) for x in vals]
-            if len(set(labels)) != len(labels):
-                dup = next(lb for lb in labels if labels.count(lb) > 1)
-                raise ValueError(f"sweep axis {path!r}: value {dup} appears twice")
-            _parse_path(path)
-            all_axes[path] = vals
-    names, scenes, params = [], [], []
-    keys = list(all_axes)
-    labels = _axis_labels(keys)
-    for combo in itertools.product(*(all_axes[k] for k in keys)):
-        p = dict(zip(keys, combo))
-        name = "_".join(f"{labels[k]}={_safe(_fmt_value(x))}" for k, x in p.items()) or "base"
-        name = prefix + name
-        if len(name) > 160:
-            name = name[:140] + "-" + hashlib.sha1(name.encode()).hexdigest()[:12]
-        try:
-            scene = set_path(base, p) if p else base
-        except ValueError as e:
-            msg = str(e)
-            raise ValueError(msg if msg.startswith("sweep axis") else f"sweep {name}: {msg}") from None
-        names.append(name)
-        scenes.append(scene)
-        params.append(p)
-    return Sweep(base, all_axes, names, scenes, params)
-
-
-# --------------------------------------------------------------------------
-# manifest
-# --------------------------------------------------------------------------
-
-def read_manifest(path: PathLike) -> dict[str, dict]:
-    """The last entry of each name in a manifest (JSON lines); malformed lines are skipped."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / MANIFEST
-    out: dict[str, dict] = {}
-    if not p.exists():
-        return out
-    with open(p, "r", encoding="utf-8") as f:
-        for line in f:
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                e = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # a line cut short by a kill
-            if isinstance(e, dict) and isinstance(e.get("name"), str):
-                out[e["name"]] = e
-    return out
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def _file_records(out: Path, outputs: Mapping[str, str]) -> dict[str, dict]:
-    """Size and SHA-256 of each output file, for the manifest (resume checks them)."""
-    return {k: {"bytes": (out / f).stat().st_size, "sha256": _sha256(out / f)} for k, f in outputs.items()}
-
-
-def _outputs_intact(out: Path, entry: Mapping[str, Any], wanted: Sequence[str]) -> bool:
-    """Every wanted output of a manifest entry exists with the size and checksum it records."""
-    outputs, files = entry.get("outputs"), entry.get("files")
-    if not isinstance(outputs, dict) or not isinstance(files, dict):
-        return False
-    for k in wanted:
-        rec, name = files.get(k), outputs.get(k)
-        if not isinstance(rec, dict) or not isinstance(name, str):
-            return False
-        p = out / name
-        try:
-            if not p.is_file() or p.stat().st_size != rec.get("bytes") or _sha256(p) != rec.get("sha256"):
-                return False
-        except OSError:
-            return False
-    return True
-
-
-class _Manifest:
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        if path.exists() and path.stat().st_size > 0:
-            with open(path, "rb") as f:
-                f.seek(-1, os.SEEK_END)
-                if f.read(1) != b"\n":  # a partial last line from a killed run
-                    with open(path, "ab") as g:
-                        g.write(b"\n")
-
-    def append(self, entry: dict) -> None:
-        line = json.dumps(entry, sort_keys=True) + "\n"
-        with open(self.path, "a", encoding="utf-8") as f:
-            f.write(line)
-            f.flush()
-            os.fsync(f.fileno())
-
-
-# --------------------------------------------------------------------------
-# worker processes that cannot outlive their parent
-# --------------------------------------------------------------------------
-
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def _worker_init(parent_pid: int) -> None:
-    """Initializer of the process pool's workers: end when the parent process ends.
-
-    On Linux the kernel sends SIGKILL at the parent's death (PR_SET_PDEATHSIG;
-    the spawning thread is the one calling render_many, alive as long as the
-    pool). Everywhere, a daemon thread polls the parent pid twice a second
-    (the kernel releases the GIL, so it runs during a render) and exits the
-    process once the worker has been re-parented.
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-            import signal
-            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent_pid:  # the parent died before the prctl
-        os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent_pid,), name="lentis-parent-watch", daemon=True).start()
-
-
-def _watch_parent(parent_pid: int, interval: float = 0.5) -> None:
-    while os.getppid() == parent_pid:
-        time.sleep(interval)
-    os._exit(1)
 
 
 # --------------------------------------------------------------------------
@@ -591,10 +226,6 @@ def _normalise_items(items: Any) -> list[tuple[str, Scene, Optional[int]]]:
     return out
 
 
-def _is_dask_client(obj: Any) -> bool:
-    return type(obj).__module__.startswith("distributed") and hasattr(obj, "submit") and hasattr(obj, "gather")
-
-
 # --------------------------------------------------------------------------
 # render_many: settings, planning and the cache check, the recorder, the executors
 # --------------------------------------------------------------------------
@@ -682,7 +313,7 @@ class _Recorder:
 
     def __init__(self, out: Path, st: _Settings, result: "BatchResult", progress: Any,
                  on_item: Optional[Callable[[dict], Any]]) -> None:
-        from . import __version__
+        from ._version import __version__
         self.out, self.st, self.result, self.on_item, self.version = out, st, result, on_item, __version__
         self.manifest = _Manifest(out / MANIFEST)
         self.bar = Bar(len(result), unit="scene", initial=result.cached) if progress else None
@@ -726,124 +357,6 @@ class _Recorder:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-
-
-Outcome = tuple[int, dict, Optional[dict], Optional[BaseException]]
-
-
-def _serial(tasks: list) -> Iterator[Outcome]:
-    for i, task in tasks:
-        try:
-            res, exc = _run_task(task), None
-        except Exception as e:  # noqa: BLE001 - passed on to the loop, which raises or records it
-            res, exc = None, e
-        yield i, task, res, exc
-
-
-def _pooled(pool: cf.Executor, tasks: list, own: bool) -> Iterator[Outcome]:
-    """Items as they finish. On an interrupt (raised here while waiting, or
-    thrown in by the consumer) the items not started are cancelled, the
-    running ones waited for, and every finished one not yet handed over is
-    yielded before the interrupt goes on, so no written image is left out of
-    the manifest."""
-    futures: dict = {}
-    handed: set = set()
-    try:
-        for i, task in tasks:
-            futures[pool.submit(_run_task, task)] = (i, task)
-        try:
-            for fut in cf.as_completed(futures):
-                i, task = futures[fut]
-                handed.add(fut)
-                exc = fut.exception()
-                yield i, task, (fut.result() if exc is None else None), exc
-        except KeyboardInterrupt:
-            yield from _finished_after_interrupt(futures, handed)
-            raise
-    finally:
-        for fut in futures:
-            fut.cancel()
-        if own:
-            pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _finished_after_interrupt(futures: Mapping[Any, tuple[int, dict]], handed: set) -> Iterator[Outcome]:
-    for fut in futures:
-        fut.cancel()
-    for fut, (i, task) in futures.items():
-        if fut in handed or fut.cancelled():
-            continue
-        try:
-            res = fut.result()
-        except BaseException:  # noqa: BLE001 - interrupted or failed too: nothing to record
-            continue
-        yield i, task, res, None
-
-
-def _dask(client: Any, tasks: list) -> Iterator[Outcome]:
-    from distributed import as_completed
-    futures = {}
-    try:
-        for i, task in tasks:
-            key = f"lentis-render-{_safe(task['name'])[:60]}-{uuid.uuid4().hex[:8]}"
-            futures[client.submit(_run_task, task, key=key, pure=False)] = (i, task)
-        for fut in as_completed(list(futures)):
-            i, task = futures[fut]
-            exc = fut.exception() if fut.status == "error" else None
-            yield i, task, (fut.result() if exc is None else None), exc
-    finally:
-        pending = [f for f in futures if not f.done()]
-        if pending:
-            client.cancel(pending)
-
-
-EXECUTORS = ("thread", "process", "serial")
-
-
-def _outcomes(executor: Any, tasks: list, workers: Optional[int], threads: int) -> Iterator[Outcome]:
-    """The finished items, in the order they finish, on the executor asked for."""
-    if isinstance(executor, str):
-        v.choice(executor, "executor", EXECUTORS)
-        if executor == "serial":
-            return _serial(tasks)
-        n = workers if workers is not None else max(1, available_cores() // threads)
-        n = max(1, min(v.integer(n, "workers", lo=1, hi=4096), len(tasks)))
-        if executor == "thread":
-            return _pooled(cf.ThreadPoolExecutor(max_workers=n), tasks, own=True)
-        spawn = multiprocessing.get_context("spawn")
-        return _pooled(cf.ProcessPoolExecutor(max_workers=n, mp_context=spawn, initializer=_worker_init,
-                                              initargs=(os.getpid(),)), tasks, own=True)
-    if _is_dask_client(executor):
-        return _dask(executor, tasks)
-    if isinstance(executor, cf.Executor):
-        return _pooled(executor, tasks, own=False)
-    raise TypeError(f"executor must be 'thread', 'process', 'serial', a dask.distributed.Client "
-                    f"or a concurrent.futures.Executor, got {executor!r}")
-
-
-def _consume(outcomes: Iterator[Outcome], recorder: "_Recorder", errors: str) -> None:
-    """Record each outcome in the order the executor hands them over."""
-    for i, task, res, exc in outcomes:
-        if exc is not None and errors == "raise":
-            raise exc
-        try:
-            recorder(i, task, res, exc)
-        except KeyboardInterrupt:
-            for rest in _handed_over(outcomes):
-                recorder(*rest)
-            raise
-
-
-def _handed_over(outcomes: Iterator[Outcome]) -> Iterator[Outcome]:
-    """After an interrupt while recording: what else the executor finished
-    (thrown into _pooled, which cancels, waits and hands those over)."""
-    if not hasattr(outcomes, "throw"):
-        return
-    try:
-        yield outcomes.throw(KeyboardInterrupt)
-        yield from outcomes
-    except (KeyboardInterrupt, StopIteration):
-        return
 
 
 def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
@@ -925,8 +438,8 @@ def render_many(items: Any, out_dir: PathLike, *, spp: int = 64, seed: int = 0,
     recorder = _Recorder(out, st, result, progress, on_item)
     try:
         if tasks:
-            with contextlib.closing(_outcomes(executor, tasks, workers, st.threads)) as outcomes:
-                _consume(outcomes, recorder, errors)
+            with contextlib.closing(outcomes(executor, _run_task, tasks, workers, st.threads)) as done:
+                consume(done, recorder, errors)
     finally:
         recorder.close()
     result.seconds = time.perf_counter() - t_start
