@@ -25,8 +25,20 @@ find_package(Threads REQUIRED)
 # baseline's speed with packets, so it is not built.
 # -ffp-contract=off everywhere: no module fuses a*b+c on its own, so all of
 # them compute bit-identical images (tests/test_build.py).
-set(LENTIS_SOURCES cpp/bindings.cpp cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cpp cpp/render.cpp)
 option(LENTIS_SANITIZE "Build with address and undefined-behaviour sanitisers" OFF)
+set(LENTIS_SOURCES cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cpp cpp/render.cpp cpp/bindings.cpp)
+# Build time (CONTRIBUTING.md, "Build time"): every module compiles the same
+# sources again, so the cost that counts is per module. The kernel sources of
+# a module are one unity translation unit (headers parsed and templates
+# instantiated once, not five times). bindings.cpp, pybind11 glue that runs
+# once per call from Python, is compiled at -O1 and outside link-time
+# optimisation, which otherwise spent most of each module's build on it; it is
+# linked last, so the kernel's own (LTO, -O3) copies of inline functions are
+# the ones the module uses.
+set_source_files_properties(cpp/bindings.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT LENTIS_SANITIZE)
+  set_source_files_properties(cpp/bindings.cpp PROPERTIES COMPILE_OPTIONS "-O1;-fno-lto")
+endif()
 # the flags of every translation unit of a module
 function(lentis_flags target isa real)
   target_include_directories(${target} PRIVATE cpp)
@@ -43,6 +55,7 @@ function(lentis_flags target isa real)
 endfunction()
 function(lentis_module name isa real)
   pybind11_add_module(${name} ${LENTIS_SOURCES})
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 0)
   lentis_flags(${name} ${isa} ${real} ${ARGN})
   target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name})
   target_link_libraries(${name} PRIVATE Threads::Threads)

@@ -2,9 +2,13 @@
 // sources for a wider instruction set, _core_avx512; see
 // CMakeLists.txt and lentis/_native.py).
 //
-// Python (lentis.scene) validates every field and builds a _core.Scene
-// through the add_* calls below; these re-check what crosses the boundary
-// (finite numbers, sizes, indices) and raise ValueError, never abort. Renders
+// Python (lentis.scene) validates every field, once, and builds a _core.Scene
+// through the add_* calls below. These only bind: they check what Python
+// cannot know or what would make the kernel read out of bounds (the range of
+// the module's Real, material indices, array shapes, the film size) and
+// raise ValueError for it, never abort; a value that is merely unphysical
+// (a negative radius or aperture, a fov of 200) is the dataclasses' to
+// refuse, and through this private API gives a wrong image, not a crash. Renders
 // run on worker threads with the GIL released; the calling thread polls for
 // KeyboardInterrupt and progress every 50 ms, and a cancelled or interrupted
 // render joins every worker before the exception propagates.
@@ -293,24 +297,18 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
         .def("set_camera", [](Scene& s, A3 pos, A3 fwd, A3 right, A3 up, int w, int h, Projection projection,
                               double tan_half_fov, double ortho_width, double aperture, double aperture_ratio,
                               double focus_distance, FocusSurface focus_surface, int blades, double blade_rotation) {
-            if (w < 1 || h < 1) throw py::value_error("width and height must be >= 1");
+            if (w < 1 || h < 1) throw py::value_error("width and height must be >= 1");  // tile loops
             Camera& c = s.camera;
             c.position = vec(pos, "camera.position");
             c.fwd = vec(fwd, "camera.fwd"); c.right = vec(right, "camera.right"); c.up = vec(up, "camera.up");
             c.width = w; c.height = h;
             c.projection = projection;
-            check_finite(tan_half_fov, "camera.fov");
-            if (!(tan_half_fov > 0)) throw py::value_error("camera.fov must be in (0, 180)");
             c.tan_half_fov = tan_half_fov;
             c.ortho_width = ortho_width;
-            if (!(aperture >= 0) || !std::isfinite(aperture)) throw py::value_error("camera.aperture must be >= 0");
             c.aperture = aperture;
             c.aperture_ratio = aperture_ratio;
-            if (!(focus_distance > 0) || !std::isfinite(focus_distance))
-                throw py::value_error("camera.focus_distance must be > 0");
             c.focus_distance = focus_distance;
             c.focus_surface = focus_surface;
-            if (blades != 0 && blades < 3) throw py::value_error("camera.blades must be 0 or >= 3");
             c.blades = blades;
             c.blade_rotation = blade_rotation;
         }, py::kw_only(), py::arg("position"), py::arg("fwd"), py::arg("right"), py::arg("up"), py::arg("width"),
@@ -331,7 +329,6 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
                                 vec(texture_frame[2], "material.texture_frame")};
             mt.specular = vec(specular, "material.specular");
             mt.shininess = shininess; mt.reflection = reflection; mt.transmission = transmission;
-            if (!(ior >= 0) || !std::isfinite(ior)) throw py::value_error("material.ior must be > 0");
             mt.ior = ior;
             mt.absorption = vec(absorption, "material.absorption");
             s.materials.push_back(mt);
@@ -342,8 +339,6 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
            py::arg("absorption"))
         .def("add_sphere", [](Scene& s, A3 c, double r, int mat, int id) {
             check_material(s, mat, "sphere.material");
-            check_finite(r, "sphere.radius");
-            if (!(r > 0)) throw py::value_error("sphere.radius must be > 0");
             const Real radius = real(r, "sphere.radius");
             s.shapes.spheres.push_back({vec(c, "sphere.center"), radius, mat, id, Real(1) / radius});
             s.dirty = true;
@@ -351,7 +346,6 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
         .def("add_plane", [](Scene& s, A3 p, A3 n, int mat, int id) {
             check_material(s, mat, "plane.material");
             Vec3 nn = normalize(vec(n, "plane.normal"));
-            if (length_sq(nn) == 0) throw py::value_error("plane.normal must be non-zero");
             s.shapes.planes.push_back({vec(p, "plane.point"), nn, mat, id});
             s.dirty = true;
         }, py::kw_only(), py::arg("point"), py::arg("normal"), py::arg("material"), py::arg("object_id"))
@@ -410,8 +404,6 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
                 e.kind = EnvKind::LatLong; e.height = int(img.shape(0)); e.width = int(img.shape(1));
             }
             e.texels.assign(img.data(), img.data() + img.size());
-            for (float v : e.texels)
-                if (!std::isfinite(v) || v < 0) throw py::value_error("environment image texels must be finite and >= 0");
             e.scale = scale;
             s.env = std::move(e);
         }, py::kw_only(), py::arg("image"), py::arg("cubemap"), py::arg("scale"))
@@ -424,7 +416,6 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
         }, py::kw_only(), py::arg("zenith"), py::arg("horizon"), py::arg("ground"), py::arg("sun_direction"),
            py::arg("sun_color"), py::arg("sun_cos"))
         .def("set_options", [](Scene& s, int max_depth, int rr_depth, SamplerKind sampler, ShadowMode shadows) {
-            if (max_depth < 1) throw py::value_error("max_depth must be >= 1");
             s.options.max_depth = max_depth; s.options.rr_depth = std::max(1, rr_depth);
             s.options.sampler = sampler; s.options.shadows = shadows;
         }, py::kw_only(), py::arg("max_depth"), py::arg("rr_depth"), py::arg("sampler"), py::arg("shadows"))
