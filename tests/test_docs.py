@@ -1,44 +1,104 @@
-"""The documentation lives in the repository and cannot go stale: the API
-reference is built from the docstrings with pdoc (into a temporary folder),
-every public name appears in it, the guides exist and name only files that
-exist, and no tracked file points to a document outside the repository."""
+"""The documentation lives in the repository and cannot go stale: Sphinx (with
+MyST for the Markdown pages and autodoc for the docstrings) builds it with
+warnings as errors, every public name has its entry in the API reference,
+every code block of every page runs (tests/docblocks.py), every page names
+only files that exist, every speed figure names the CPU it was measured on,
+and no tracked file points to a document outside the repository."""
 
 import re
+import shutil
 import subprocess
-import warnings
+import sys
 
 import pytest
 
 import lentis as lt
 
 from conftest import REPO
+from docblocks import check_lentis_command, check_python_block, fenced, lentis_commands, needs
 
-pdoc = pytest.importorskip("pdoc")
+pytest.importorskip("sphinx")
+pytest.importorskip("myst_parser")
 
-MODULES = ["lentis", "lentis.batch", "lentis.cli", "lentis.generators", "lentis.io", "lentis.render",
-           "lentis.scene", "lentis.scenefile", "lentis.tonemap", "lentis.tutorial_format", "lentis.studies",
-           "lentis.precision"]
+DOCS = REPO / "docs"
+PAGES = sorted(p for p in DOCS.rglob("*.md") if "_build" not in p.parts)
+GUIDE = ["scenes", "camera", "materials", "blobs", "rendering", "denoising", "batches", "cli", "notebooks"]
+CPU = re.compile(r"Xeon|EPYC|Ryzen|Core i\d|Apple M\d|Graviton|Neoverse")
+SPEED = re.compile(r"\d\.\d+x\b|µs|M samples/s|\d+\.\d+ s\b")
+
+
+def rel(p):
+    return str(p.relative_to(REPO))
 
 
 @pytest.fixture(scope="module")
-def api(tmp_path_factory):
-    out = tmp_path_factory.mktemp("api")
-    with warnings.catch_warnings():
-        # "lentis" already brings the submodules it exports under the same name (render, ...)
-        warnings.filterwarnings("ignore", message=".*has already been added", category=UserWarning)
-        pdoc.pdoc(*MODULES, output_directory=out)
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("html")
+    done = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-E", "-q", "-b", "html",
+                           str(DOCS), str(out)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-5000:]
     return out
 
 
-def test_api_reference_has_every_public_name(api):
-    page = (api / "lentis.html").read_text(encoding="utf-8")
-    missing = [name for name in lt.__all__ if f'id="{name}"' not in page and f"lentis/{name}.html" not in page]
+def test_the_docs_build_with_warnings_as_errors(built):
+    for page in ["index", "api", "conventions", "knobs", *(f"guide/{g}" for g in ["index", *GUIDE])]:
+        assert (built / f"{page}.html").is_file(), page
+    assert "Render a scene to a float32" in (built / "api.html").read_text(encoding="utf-8")
+
+
+def test_api_reference_has_every_public_name(built):
+    page = (built / "api.html").read_text(encoding="utf-8")
+    missing = [name for name in lt.__all__
+               if f'id="module-lentis.{name}"' not in page and not re.search(rf'id="lentis\.[\w.]*\.{name}"', page)]
     assert not missing, missing
-    # the docstrings themselves are there, not only the names
-    assert "Render a scene to a float32" in (api / "lentis" / "render.html").read_text(encoding="utf-8")
-    assert "Render many scenes in parallel" in (api / "lentis" / "batch.html").read_text(encoding="utf-8")
-    for mod in MODULES[1:]:
-        assert (api / "lentis" / f"{mod.split('.')[1]}.html").is_file(), mod
+    for mod in ["sweeps", "manifest", "executors", "optics", "kernel_scene", "batch", "render", "scene"]:
+        assert f'id="module-lentis.{mod}"' in page, mod
+
+
+def test_the_guide_covers_what_it_promises():
+    assert [p.stem for p in sorted((DOCS / "guide").glob("*.md")) if p.stem != "index"] == sorted(GUIDE)
+    toc = (DOCS / "index.md").read_text(encoding="utf-8")
+    for g in GUIDE:
+        assert f"guide/{g}" in toc, g
+
+
+BLOCKS = [(rel(p), b) for p in PAGES for b in fenced(p.read_text(encoding="utf-8"), "python")]
+COMMANDS = [(rel(p), c) for p in PAGES for c in lentis_commands(p.read_text(encoding="utf-8"), inline=False)]
+
+
+@pytest.fixture
+def folder(tmp_path):
+    shutil.copytree(REPO / "scenes", tmp_path / "scenes")
+    return tmp_path
+
+
+def test_the_pages_have_code_that_runs():
+    assert len(BLOCKS) >= 10 and len(COMMANDS) >= 8
+    assert {page for page, _ in BLOCKS} >= {f"docs/guide/{g}.md" for g in GUIDE[:7]}
+
+
+@pytest.mark.parametrize("page,block", BLOCKS, ids=[f"{p}:{b.strip().splitlines()[-1][:30]}" for p, b in BLOCKS])
+def test_python_block_runs_as_a_script(page, block, folder):
+    if needs(block):
+        pytest.skip(needs(block))
+    check_python_block(block, folder)
+
+
+@pytest.mark.parametrize("page,args", COMMANDS, ids=[f"{p}:{' '.join(a)[:40]}" for p, a in COMMANDS])
+def test_lentis_command_runs(page, args, folder):
+    if needs(" ".join(args)):
+        pytest.skip(needs(" ".join(args)))
+    check_lentis_command(args, folder)
+
+
+def test_the_batch_block_runs_in_the_repl(folder):
+    # an interactive session has no __main__ file, the case a process pool cannot serve
+    block = next(b for _, b in BLOCKS if "render_many(sweep" in b)
+    done = subprocess.run([sys.executable, "-i", "-q"], input=block + "\n", cwd=folder, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr[-3000:]
+    assert done.stdout.startswith("6 scenes,")
+    assert len((folder / "out" / "focus" / "manifest.jsonl").read_text().splitlines()) == 6
 
 
 def tracked_files():
@@ -58,21 +118,32 @@ def test_no_tracked_file_mentions_a_design_document_outside_the_repository():
     assert not hits, hits
 
 
-@pytest.mark.parametrize("doc", ["README.md", "docs/conventions.md", "docs/knobs.md"])
-def test_guides_name_only_files_that_exist(doc):
+@pytest.mark.parametrize("doc", ["README.md", "CONTRIBUTING.md", "CHANGELOG.md", *map(rel, PAGES)])
+def test_pages_name_only_files_that_exist(doc):
     text = (REPO / doc).read_text(encoding="utf-8")
     base = (REPO / doc).parent
-    links = re.findall(r"\]\(([^)#]+)\)", text)
-    paths = re.findall(r"`((?:scenes|benchmarks|tests|docs|notebooks|cpp|tools)/[\w./-]+)`", text)
-    assert links or paths
-    pending = {"scenes/codermind4.txt"}          # the tutorial-format scene, merged from its own branch
-    missing = [p for p in links if not (base / p).exists()] + [p for p in paths if not (REPO / p).exists()
-                                                                and p not in pending]
+    links = [p for p in re.findall(r"\]\(([^)#]+)\)", text) if "://" not in p]
+    paths = re.findall(r"`((?:scenes|benchmarks|tests|docs|notebooks|cpp|tools|python)/[\w./-]+)`", text)
+    missing = [p for p in links if not (base / p).exists()] + [p for p in paths if not (REPO / p).exists()]
     assert not missing, missing
 
 
+@pytest.mark.parametrize("doc", ["README.md", *map(rel, PAGES)])
+def test_every_speed_figure_names_its_cpu(doc):
+    """A page with measured speeds names the CPU in its opening or in the section of the figures."""
+    prose = re.sub(r"(?ms)^```.*?^```", "", (REPO / doc).read_text(encoding="utf-8"))   # not the code
+    sections = re.split(r"(?m)^#+ ", prose)
+    opening = sections[0] + (sections[1] if len(sections) > 1 else "")
+    bad = [s.splitlines()[0] for s in sections[1:] if SPEED.search(s) and not CPU.search(s) and not CPU.search(opening)]
+    assert not bad, bad
+
+
+def test_the_speed_check_sees_speeds():
+    assert SPEED.search("1.35x the baseline") and SPEED.search("0.41 µs") and not SPEED.search("over 2 s")
+
+
 def test_conventions_state_the_formulas_the_tests_use():
-    text = (REPO / "docs" / "conventions.md").read_text(encoding="utf-8")
+    text = (DOCS / "conventions.md").read_text(encoding="utf-8")
     for formula in ["fwd   = normalize(look_at - position)", "right = normalize(cross(fwd, up))",
                     "up'   = cross(right, fwd)",
                     "d = (2 px / W - 1) tan(fov/2) right + (1 - 2 py / H) tan(fov/2) (H / W) up' + fwd",

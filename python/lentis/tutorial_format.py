@@ -58,7 +58,7 @@ sections raise :class:`ValueError` (a :class:`lentis.scenefile.SceneFileError`)
 whose message starts with ``file:line``.
 
 Conversion to lentis (the choices of ``scenes/codermind4.toml``)
----------------------------------------------------------------
+----------------------------------------------------------------
 - Frame: the tutorial's camera sits at (W/2, H/2, 0) looking along +z with y
   up and x to the right, which is left-handed. Every point (x, y, z) becomes
   (x, y, -z) in lentis's right-handed world, so the picture is the
