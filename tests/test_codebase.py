@@ -18,10 +18,6 @@ from conftest import REPO
 
 PACKAGE = REPO / "python" / "lentis"
 MAX_LINES = 60
-# The one import edge left for the lead to change in a file this branch does
-# not own: lentis/_native.py imports __version__ from the package inside
-# build_info(); lentis._version has it (`from ._version import __version__`).
-PENDING_EDGES = {("lentis._native", "lentis")}
 # generators.py (another branch's file this round) frames its scenes with
 # tan(fov / 2) of its own; lentis.optics.film_distance is the one to use.
 PENDING_LENS_MATHS = {"generators.py"}
@@ -114,8 +110,6 @@ def cycles(g):
 
 def test_no_import_cycle():
     g = graph()
-    for a, b in PENDING_EDGES:
-        g[a].discard(b)
     assert not cycles(g), cycles(g)
 
 

@@ -203,7 +203,7 @@ def build_info() -> Dict[str, Any]:
     ``machine``; ``modules`` ({precision: the kernel module that renders a
     scene without blobs in it}); ``compiler``; ``version``.
     """
-    from . import __version__
+    from ._version import __version__
     return {
         "version": __version__,
         "isa": ISA,
