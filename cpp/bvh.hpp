@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <numeric>
+#include <thread>
 #include <vector>
 
 #include "math.hpp"
@@ -44,11 +45,17 @@ public:
                const std::vector<Real>& weights, int leaf = kLeaf) {
         leaf_ = std::max(1, leaf);
         nodes.clear();
-        order.resize(centers.size());
-        std::iota(order.begin(), order.end(), 0);
-        if (centers.empty()) return;
-        nodes.reserve(2 * centers.size() / leaf_ + 2);
-        build_node(0, int(centers.size()), centers, radii, weights, 0);
+        const size_t n = centers.size();
+        order.resize(n);
+        if (n == 0) return;
+        // The split works on the items themselves, moved into tree order as
+        // it goes (contiguous reads at every level; through the index array
+        // a million sources took 2.5 s, mostly cache misses).
+        std::vector<BuildItem> items(n);
+        for (size_t i = 0; i < n; ++i) items[i] = {centers[i], radii[i], weights[i], int(i)};
+        nodes.reserve(2 * n / leaf_ + 2);
+        build_root(items);
+        for (size_t k = 0; k < n; ++k) order[k] = items[k].index;
     }
 
     bool empty() const { return nodes.empty(); }
@@ -105,50 +112,98 @@ public:
 
 private:
     int leaf_ = kLeaf;
+    // trees this large build their two halves on two threads
+    static constexpr size_t kParallelMin = 1 << 16;
 
-    int build_node(int lo, int hi, const std::vector<Vec3>& centers, const std::vector<Real>& radii,
-                   const std::vector<Real>& weights, int depth) {
-        int index = int(nodes.size());
-        nodes.emplace_back();
+    struct BuildItem {
+        Vec3 c;
+        Real r, w;
+        int index;
+    };
+
+    // The root, then its two subtrees, the right one on a second thread when
+    // the tree is large: it is built into a vector of its own and appended,
+    // its links shifted, so the nodes are those of the one-thread build
+    // (same splits, same order: the same tree, bit for bit).
+    void build_root(std::vector<BuildItem>& items) {
+        const int n = int(items.size());
+        if (size_t(n) < kParallelMin) { build_node(items, 0, n, 0, nodes); return; }
+        int mid = 0;
+        if (!make_node(items, 0, n, 0, nodes, mid)) return;
+        std::vector<TreeNode> right_nodes;
+        right_nodes.reserve(2 * (n - mid) / leaf_ + 2);
+        bool threaded = false;
+        std::thread worker;
+        try {
+            worker = std::thread([&] { build_node(items, mid, n, 1, right_nodes); });
+            threaded = true;
+        } catch (...) {  // no thread to be had: build it here
+        }
+        build_node(items, 0, mid, 1, nodes);
+        if (threaded) worker.join();
+        else build_node(items, mid, n, 1, right_nodes);
+        const int offset = int(nodes.size());
+        nodes[0].right = offset;
+        for (TreeNode& nd : right_nodes) {
+            if (nd.count == 0) nd.right += offset;
+            nodes.push_back(nd);
+        }
+    }
+
+    // The node over items [lo, hi) appended to `out`; true (with the split
+    // `mid`, the items partitioned around it) if it is an inner node.
+    bool make_node(std::vector<BuildItem>& items, int lo, int hi, int depth, std::vector<TreeNode>& out,
+                   int& mid) const {
         // bounding boxes of centres and of spheres
         Vec3 blo{kInf, kInf, kInf}, bhi{-kInf, -kInf, -kInf};
         Vec3 plo = blo, phi = bhi;
         Real wpos = 0, wneg = 0;
         for (int k = lo; k < hi; ++k) {
-            int i = order[k];
-            for (int a = 0; a < 3; ++a) {
-                blo[a] = std::min(blo[a], centers[i][a] - radii[i]);
-                bhi[a] = std::max(bhi[a], centers[i][a] + radii[i]);
-                plo[a] = std::min(plo[a], centers[i][a]);
-                phi[a] = std::max(phi[a], centers[i][a]);
-            }
-            if (weights[i] > 0) wpos += weights[i]; else wneg -= weights[i];
+            const BuildItem& it = items[k];
+            blo.x = std::min(blo.x, it.c.x - it.r); bhi.x = std::max(bhi.x, it.c.x + it.r);
+            blo.y = std::min(blo.y, it.c.y - it.r); bhi.y = std::max(bhi.y, it.c.y + it.r);
+            blo.z = std::min(blo.z, it.c.z - it.r); bhi.z = std::max(bhi.z, it.c.z + it.r);
+            plo.x = std::min(plo.x, it.c.x); phi.x = std::max(phi.x, it.c.x);
+            plo.y = std::min(plo.y, it.c.y); phi.y = std::max(phi.y, it.c.y);
+            plo.z = std::min(plo.z, it.c.z); phi.z = std::max(phi.z, it.c.z);
+            if (it.w > 0) wpos += it.w; else wneg -= it.w;
         }
         TreeNode n;
         n.c = 0.5 * (blo + bhi);
         n.pc = 0.5 * (plo + phi);
+        Real pr2 = 0;  // (squared: sqrt is monotonic, so one root gives the largest distance)
         for (int k = lo; k < hi; ++k) {
-            int i = order[k];
-            n.r = std::max(n.r, length(centers[i] - n.c) + radii[i]);
-            n.pr = std::max(n.pr, length(centers[i] - n.pc));
+            const BuildItem& it = items[k];
+            n.r = std::max(n.r, length(it.c - n.c) + it.r);
+            pr2 = std::max(pr2, length_sq(it.c - n.pc));
         }
         // a hair of slack so that rounding never excludes a point on the boundary
-        n.r *= 1 + ulps_of(1e-12); n.pr *= 1 + ulps_of(1e-12);
+        n.r *= 1 + ulps_of(1e-12);
+        n.pr = std::sqrt(pr2) * (1 + ulps_of(1e-12));
         n.wpos = wpos; n.wneg = wneg;
         if (hi - lo <= leaf_ || depth >= kMaxDepth - 1) {
             n.first = lo; n.count = hi - lo;
-            nodes[index] = n;
-            return index;
+            out.push_back(n);
+            return false;
         }
-        Vec3 ext = phi - plo;
-        int axis = (ext.x >= ext.y && ext.x >= ext.z) ? 0 : (ext.y >= ext.z ? 1 : 2);
-        int mid = (lo + hi) / 2;
-        std::nth_element(order.begin() + lo, order.begin() + mid, order.begin() + hi,
-                         [&](int a, int b) { return centers[a][axis] < centers[b][axis]; });
-        nodes[index] = n;
-        build_node(lo, mid, centers, radii, weights, depth + 1);
-        int right = build_node(mid, hi, centers, radii, weights, depth + 1);
-        nodes[index].right = right;
+        out.push_back(n);
+        const Vec3 ext = phi - plo;
+        const int axis = (ext.x >= ext.y && ext.x >= ext.z) ? 0 : (ext.y >= ext.z ? 1 : 2);
+        mid = (lo + hi) / 2;
+        const Real Vec3::*a = axis == 0 ? &Vec3::x : (axis == 1 ? &Vec3::y : &Vec3::z);
+        std::nth_element(items.begin() + lo, items.begin() + mid, items.begin() + hi,
+                         [a](const BuildItem& p, const BuildItem& q) { return p.c.*a < q.c.*a; });
+        return true;
+    }
+
+    // The subtree over items [lo, hi), depth first into `out` (left child next, right linked).
+    int build_node(std::vector<BuildItem>& items, int lo, int hi, int depth, std::vector<TreeNode>& out) const {
+        const int index = int(out.size());
+        int mid = 0;
+        if (!make_node(items, lo, hi, depth, out, mid)) return index;
+        build_node(items, lo, mid, depth + 1, out);
+        const int right = build_node(items, mid, hi, depth + 1, out);
+        out[index].right = right;
         return index;
     }
 };
