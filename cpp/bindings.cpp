@@ -373,6 +373,8 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
             blob_model::Spec spec;
             auto c = centers.unchecked<2>();
             auto st = strengths.unchecked<1>();
+            spec.centers.reserve(size_t(centers.shape(0)));
+            spec.strengths.reserve(size_t(centers.shape(0)));
             for (py::ssize_t i = 0; i < centers.shape(0); ++i) {
                 A3 ci{c(i, 0), c(i, 1), c(i, 2)};
                 vec(ci, "blob.centers");
@@ -387,7 +389,7 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
             spec.zones = zones;
             spec.method = method;
             spec.tolerance = tolerance;
-            s.shapes.blobs.emplace_back(spec, mat, id);
+            s.shapes.blobs.emplace_back(std::move(spec), mat, id);  // (moved: the Blob frees it before preparing)
             s.dirty = true;
         }, py::kw_only(), py::arg("centers"), py::arg("strengths"), py::arg("radius"), py::arg("threshold"),
            py::arg("zones"), py::arg("method"), py::arg("tolerance"), py::arg("material"), py::arg("object_id"))
@@ -555,5 +557,20 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
             const auto& blobs = s.shapes.blobs;
             if (blob < 0 || blob >= int(blobs.size())) throw py::value_error("blob index out of range");
             return blobs[blob].field(vec(p, "point")) * blobs[blob].threshold;
-        }, "The field (zone approximation or exact, per the blob's method) at a point.");
+        }, "The field (zone approximation or exact, per the blob's method) at a point.")
+        .def("far_field", [](const Scene& s, int blob, A3 p, double rel, bool gradient) {
+            const auto& blobs = s.shapes.blobs;
+            if (blob < 0 || blob >= int(blobs.size())) throw py::value_error("blob index out of range");
+            if (!(rel > 0) || !std::isfinite(rel)) throw py::value_error("rel must be > 0");
+            const blob_model::Far f = blobs[blob].far_query(vec(p, "point"), rel, gradient);
+            const double T = blobs[blob].threshold;
+            py::dict d;
+            d["f"] = f.f * T; d["f_err"] = f.f_err * T;
+            d["g"] = py::make_tuple(f.g[0] * T, f.g[1] * T, f.g[2] * T); d["g_err"] = f.g_err * T;
+            d["visits"] = f.visits; d["exact"] = f.exact;
+            return d;
+        }, "The TRUE field and its gradient at a point through the source tree (shapes/blob_far.hpp), "
+           "with bounds of their errors: nodes opened until the gradient (gradient=True) or the field "
+           "is within rel of its magnitude.", py::kw_only(), py::arg("blob"), py::arg("point"), py::arg("rel"),
+           py::arg("gradient") = true);
 }

@@ -109,20 +109,21 @@
 // surface intersected (the zone approximation's gradient for "zones"): ray
 // offsets and the side a ray leaves on use it, so a spawned ray starts on the
 // side of the surface it actually hit.
-// The shading normal is an O(N) SIMD sum over all sources (exact_gradient),
-// not a sum through the source tree. Per source the gradient is -2 w h(q),
-// h(q) = q / |q|^4; a node's monopole about its centroid is exact to first
-// order, and |d^2 h / de^2| = |q|^-5 |-8 cos(a) e - 4 q^ + 24 cos^2(a) q^| <=
-// 28 / |q|^5 bounds the rest by 28 S2 / (D - rho)^5. On a 10,000-source sheet
-// that bound came to 1.5e-3 of |grad F| at opening angle 0.2 (3e-5 rad
-// measured); the 1e-6 rad the normals promise needs an angle near 0.01,
-// where the tree visits about every source: the plain loop is cheaper.
+// The shading normal is the gradient through the source tree with a rigorous
+// bound (blob_far.hpp: per-sign monopoles about the weight centroids, bounded
+// by the second-order Taylor remainder, nodes opened largest bound first
+// until |error| <= kNormalRel |grad F|), so its direction is within
+// kNormalRel rad of the true one; blobs under kFarMin sources, and points
+// where the tree would cost more, take the O(N) SIMD sum (exact to
+// rounding). The exact method's test of a ray's start point (inside or out)
+// goes the same way, deciding F against 1 through the tree.
 //
 // Thread safety: intersect() is const; the per-ray lists (zone events, the
 // exact method's bound lists and near list) live in a caller-owned BlobScratch
 // whose capacity is reused between rays: no allocation per ray after warm-up.
 #pragma once
 
+#include <utility>
 #include <vector>
 
 #include "../bvh.hpp"
@@ -146,9 +147,10 @@ struct alignas(64) BlobNodeSide {
     Real rho = 0;     // bound of |c - m|
     Real dip = 0;     // bound of the dipole moment about the rounded centroid
     int link = 0;       // inner node: right child; leaf: first source (tree order)
-    int count = 0;      // leaf: number of sources; 0 for an inner node
+    short count = 0;    // leaf: number of sources; 0 for an inner node (leaves hold at most kExactLeaf)
     bool other = false; // the node has weights of the other sign too
 };
+static_assert(sizeof(BlobNodeSide) == 64, "one cache line a node side (two per tree node, both methods)");
 
 struct Blob {
     std::vector<Vec3> centers;
@@ -200,11 +202,14 @@ struct Blob {
     static constexpr Real kDefaultTolerance = 1e-8;
 
     Blob() = default;
-    // the blob of a spec's sources and knobs, prepared
-    Blob(const blob_model::Spec& spec, int material_, int object_id_)
-        : strengths(spec.strengths), radius(spec.radius), threshold(spec.threshold), zones(spec.zones),
+    // the blob of a spec's sources and knobs, prepared; the spec's arrays are
+    // taken over or freed first (a million sources: 32 MB less at the peak)
+    Blob(blob_model::Spec&& spec, int material_, int object_id_)
+        : strengths(std::move(spec.strengths)), radius(spec.radius), threshold(spec.threshold), zones(spec.zones),
           method(spec.method), tolerance(spec.tolerance), material(material_), object_id(object_id_) {
+        centers.reserve(spec.centers.size());
         for (const auto& c : spec.centers) centers.push_back({c[0], c[1], c[2]});
+        std::vector<blob_model::D3>().swap(spec.centers);
         prepare();
     }
 
@@ -334,10 +339,43 @@ struct Blob {
     }
 
     // Outward shading normal: minus the gradient of the TRUE field, for both
-    // methods (the tutorial's n ~ sum_i s_i R^2 (p - c_i) / |p - c_i|^4).
-    // Summed over every source (the SoA loop of exact_gradient), so it is
-    // the true gradient to rounding; see the header for why not a tree sum.
-    Vec3 shading_normal(Vec3 p) const { return normalize(-exact_gradient(p)); }
+    // methods (the tutorial's n ~ sum_i s_i R^2 (p - c_i) / |p - c_i|^4),
+    // through the source tree within kNormalRel of its magnitude (blob_far.hpp).
+    Vec3 shading_normal(Vec3 p) const;
+
+    // ------------------------------------------------------------ far field
+    // F and grad F at a point with bounds of their errors (blob_far.hpp)
+    struct FarTerm {
+        Real f = 0;
+        Vec3 g;
+        Real f_err = 0, g_err = 0;  // |F~ - F| <= f_err, |grad~ - grad F| <= g_err
+        Real f_mag = 0, g_mag = 0;  // sums of |terms| (the rounding allowance)
+        int visits = 0;             // tree nodes visited (0: the O(N) sum answered)
+        bool exact = false;         // the O(N) sum answered (exact to rounding)
+        void add(const FarTerm& o);
+    };
+    static constexpr int kFarF = 1, kFarG = 2, kFarBounds = 4;  // what the O(N) fallback computes
+    static constexpr Real kFarOpen = 0.5;   // a node is bounded whole if rho < kFarOpen * distance
+    // A node visit (two signs' monopoles and bounds, a heap push) costs about
+    // kFarCost sources of the O(N) SIMD sum (measured: 30-50 ns against
+    // 1.5 ns), so the tree may visit N / kFarCost nodes before the O(N) sum
+    // answers; blobs under kFarMin sources go to the O(N) sum directly: at
+    // 100 sources the tree's first descent cost 5x the sum, and on the
+    // same-shape cloud of 10,000 the 1e-3 normal needs up to ~500 visits,
+    // about what the sum costs (benchmarks/results/blob_scaling.md).
+    static constexpr int kFarMin = 16384;
+    static constexpr int kFarHeap = 256;    // nodes bounded whole at once, at most
+    static constexpr int kFarCost = 24;
+    // the shading normal's gradient error, relative to its magnitude (~ rad)
+    static constexpr Real kNormalRel = 1e-3;
+    // Opens nodes (largest key first) until done(total) or the O(N) sum is
+    // cheaper; `done` is one of the BlobFar* requests of blob_far.hpp.
+    template <class Done>
+    FarTerm far_field(Vec3 p, Done&& done) const;
+    // F > 1 at p (the exact method's start point), decided through the tree where it can be
+    bool exact_inside(Vec3 p) const;
+    // far_field as the bindings see it (tests, benchmarks): bounds and O(N) fallback included
+    blob_model::Far far_query(Vec3 p, double rel, bool gradient) const;
 
     bool bounding_sphere(Vec3& c, Real& r) const {
         c = bound_center;
@@ -481,6 +519,13 @@ private:
     // the gradient of the exact normalised field at p
     Vec3 exact_gradient(Vec3 p) const;
 
+    // a node's monopoles with their bounds at p; false if a sign's rho >= kFarOpen D
+    bool far_node(Vec3 p, int k, FarTerm& t) const;
+    // a leaf's sources summed exactly into t
+    void far_leaf(Vec3 p, const TreeNode& leaf, FarTerm& t) const;
+    // the O(N) sums (what `needs` asks for), with the rounding allowance if kFarBounds
+    FarTerm far_exact(Vec3 p, int needs) const;
+
     // A window [wa, wb] of the ray near the surface. The sources within
     // kNear (wb - wa) of it (the near list, in the scratch) are summed
     // exactly at every evaluation; the others (the far field) through their
@@ -544,3 +589,4 @@ LENTIS_NAMESPACE_END
 
 #include "blob_zones.hpp"
 #include "blob_exact.hpp"
+#include "blob_far.hpp"

@@ -48,7 +48,7 @@ inline void Blob::prepare_moments() {
                     Real d2 = length_sq(Vec3{ex[q], ey[q], ez[q]} - m);
                     S2 += part(q) * d2; rho = std::max(rho, std::sqrt(d2));
                 }
-                M.link = nd.first; M.count = nd.count;
+                M.link = nd.first; M.count = short(nd.count);
             } else {
                 const BlobNodeSide& L = side[s][k + 1];
                 const BlobNodeSide& R = side[s][nd.right];
@@ -594,7 +594,7 @@ inline Real Blob::intersect_exact(const Ray& r, Real t, Real t_end, bool outside
     if (whole.proved) return kInf;
     int sg = +1;
     if (!outside_known && !proves_point(r, t, +1, sc))
-        sg = proves_point(r, t, -1, sc) || exact_field(r.at(t)) > Real(1.0) ? -1 : +1;
+        sg = proves_point(r, t, -1, sc) || exact_inside(r.at(t)) ? -1 : +1;
     if (sg < 0) {  // inside: the bounds of -F
         sc.bound_src.clear();
         sc.bound_node.clear();

@@ -27,7 +27,7 @@ Vec3 vec(const D3& a) { return {a[0], a[1], a[2]}; }
 D3 d3(Vec3 a) { return {a.x, a.y, a.z}; }
 }  // namespace
 
-ModelPtr prepare(const Spec& spec) { return ModelPtr(new Model{Blob(spec, 0, 0)}, ModelDeleter{}); }
+ModelPtr prepare(Spec&& spec) { return ModelPtr(new Model{Blob(std::move(spec), 0, 0)}, ModelDeleter{}); }
 
 ScratchPtr make_scratch() { return ScratchPtr(new Scratch); }
 
@@ -58,6 +58,8 @@ Surface fill(const Model& m, const D3& o, const D3& d, double t) {
 }
 
 double field(const Model& m, const D3& p) { return m.blob.field(vec(p)); }
+
+Far far_field(const Model& m, const D3& p, double rel, bool gradient) { return m.blob.far_query(vec(p), rel, gradient); }
 
 bool contains(const Model& m, const D3& p) { return m.blob.contains(vec(p)); }
 

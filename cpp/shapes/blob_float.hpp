@@ -13,6 +13,7 @@
 #pragma once
 
 #include <cmath>
+#include <utility>
 
 #include "blob_model.hpp"
 #include "hit.hpp"
@@ -28,8 +29,9 @@ struct Blob {
     int material = 0;
     int object_id = 0;
 
-    Blob(const blob_model::Spec& spec, int material_, int object_id_)
-        : model(blob_model::prepare(spec)), threshold(spec.threshold), material(material_), object_id(object_id_) {}
+    Blob(blob_model::Spec&& spec, int material_, int object_id_)
+        : model(blob_model::prepare(std::move(spec))), threshold(spec.threshold), material(material_),
+          object_id(object_id_) {}  // (prepare takes the spec's arrays; its numbers stay)
 
     // The double sphere, rounded to float and widened by two float ulps of
     // its magnitude, so that the rounded sphere still contains it.
@@ -67,6 +69,9 @@ struct Blob {
 
     bool contains(Vec3 p) const { return blob_model::contains(*model, d3(p)); }
     double field(Vec3 p) const { return blob_model::field(*model, d3(p)); }
+    blob_model::Far far_query(Vec3 p, double rel, bool gradient) const {
+        return blob_model::far_field(*model, d3(p), rel, gradient);
+    }
 
 private:
     static blob_model::D3 d3(Vec3 a) { return {double(a.x), double(a.y), double(a.z)}; }

@@ -65,7 +65,7 @@ struct ScratchDeleter { void operator()(Scratch* s) const; };
 using ModelPtr = std::shared_ptr<const Model>;
 using ScratchPtr = std::unique_ptr<Scratch, ScratchDeleter>;
 
-ModelPtr prepare(const Spec& spec);
+ModelPtr prepare(Spec&& spec);  // takes the spec's arrays
 ScratchPtr make_scratch();
 // rays an exact march gave up on (returned as misses)
 long long unresolved(const Scratch& s);
@@ -80,6 +80,17 @@ struct Surface {
     double scale = 0, err = 0;
 };
 Surface fill(const Model& m, const D3& o, const D3& d, double t);
+// The field and its gradient through the source tree (shapes/blob_far.hpp),
+// divided by the threshold, with bounds of their errors: nodes opened until
+// the gradient (gradient = true) or the field is within rel of its magnitude.
+struct Far {
+    double f = 0;
+    D3 g{};
+    double f_err = 0, g_err = 0;
+    int visits = 0;      // tree nodes visited
+    bool exact = false;  // the O(N) sum answered
+};
+Far far_field(const Model& m, const D3& p, double rel, bool gradient);
 // the field the blob intersects, divided by its threshold (Blob::field)
 double field(const Model& m, const D3& p);
 bool contains(const Model& m, const D3& p);
