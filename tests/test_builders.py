@@ -161,8 +161,11 @@ def test_replace_copies_and_normalises(codermind4):
     assert isinstance(t.objects, tuple) and len(t.lights) == 1
     c = codermind4.camera.replace(position=np.array([320, 240, 10]))
     assert c.position == (320.0, 240.0, 10.0) and all(type(x) is float for x in c.position)
-    b = codermind4.objects[3].replace(centers=np.zeros((2, 3)))
+    b = codermind4.objects[3].replace(centers=[[0, 0, 0], [0, 0, 0]])
     assert b.centers == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    # blob sources given as an array stay a read-only float64 array (issue 30), equal in value
+    a = codermind4.objects[3].replace(centers=np.zeros((2, 3), dtype=np.int64))
+    assert a.centers.dtype == np.float64 and not a.centers.flags.writeable and a == b
 
 
 # --------------------------------------------------------------------------

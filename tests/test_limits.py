@@ -19,7 +19,7 @@ from conftest import REPO, SANITIZED, TIME_SCALE
 
 def test_defaults_are_generous_and_stated():
     lim = _validate.Limits()
-    assert lim.file_bytes == 32 << 20 and lim.sources == 100_000
+    assert lim.file_bytes == 32 << 20 and lim.sources == 10_000_000
     assert lim.pixels == 1 << 28 and lim.image_pixels == 1 << 27 and lim.memory_bytes is None
     # every shipped scene is far inside them
     for p in (REPO / "scenes").glob("*.toml"):

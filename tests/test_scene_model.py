@@ -118,8 +118,13 @@ def test_normalisation_of_fields():
     assert m.diffuse == (0.5, 0.5, 0.5) and m.specular == (1.0, 1.0, 1.0)
     s = lt.Sphere(center=np.array([1, 2, 3]), radius=2)
     assert s.center == (1.0, 2.0, 3.0) and type(s.center[0]) is float and type(s.radius) is float
-    b = lt.Blob(centers=np.array([[0, 0, 0], [1, 1, 1]]), strengths=np.array([1, 2]))
+    # blob sources given as lists stay tuples; given as arrays they stay
+    # (read-only float64) arrays, equal in value to the tuple blob (issue 30)
+    b = lt.Blob(centers=[[0, 0, 0], [1, 1, 1]], strengths=[1, 2])
     assert b.centers == ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)) and b.strengths == (1.0, 2.0)
+    a = lt.Blob(centers=np.array([[0, 0, 0], [1, 1, 1]]), strengths=np.array([1, 2]))
+    assert a.centers.dtype == np.float64 and not a.centers.flags.writeable and a.strengths.dtype == np.float64
+    assert np.array_equal(a.centers, b.centers) and np.array_equal(a.strengths, b.strengths) and a == b
     # an environment image is read-only (the scene is immutable)
     env = lt.Environment.latlong(np.ones((2, 4, 3)))
     assert env.image.dtype == np.float32 and not env.image.flags.writeable

@@ -154,6 +154,49 @@ def point(value: Any, field: str) -> Vec3:
     return p
 
 
+def source_array(value: Any, field: str, columns: Optional[int]) -> np.ndarray:
+    """Blob sources as a float64 array, validated vectorised: shape (N, columns)
+    (or (N,) for ``columns=None``), numbers, finite, within +-MAX_COORDINATE.
+    Errors name the field and, for a bad value, its index
+    (``blob.centers[12][1]: must be finite, got nan``)."""
+    shape = "(N, 3)" if columns == 3 else f"(N, {columns})" if columns else "(N,)"
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            fail(field, f"must be an array of numbers of shape {shape}, got dtype {value.dtype}")
+        a = value
+    else:
+        try:
+            a = np.asarray(value)
+        except (ValueError, TypeError):  # ragged: find the bad entry the slow way
+            a = None
+        if a is None or a.dtype.kind not in "iuf":
+            _first_bad(value, field, columns)
+            fail(field, f"must be numbers of shape {shape}")
+    if (columns and (a.ndim != 2 or a.shape[1] != columns)) or (not columns and a.ndim != 1):
+        fail(field, f"must have shape {shape}, got {a.shape}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = np.array(a, dtype=np.float64, order="C", copy=True)
+    ok = np.isfinite(a)
+    if not ok.all():
+        i = np.unravel_index(int(np.argmin(ok)), a.shape)
+        fail(field + "".join(f"[{k}]" for k in i), f"must be finite, got {a[i]}")
+    big = np.abs(a) > MAX_COORDINATE
+    if big.any():
+        i = np.unravel_index(int(np.argmax(big)), a.shape)
+        fail(field + "".join(f"[{k}]" for k in i),
+             f"must be within +-{MAX_COORDINATE:g} (the range in which double precision can intersect: "
+             f"squares of coordinates must stay finite), got {a[i]:g}")
+    a += 0.0  # -0.0 as 0.0: equal values hash alike
+    a.setflags(write=False)
+    return a
+
+
+def _first_bad(value: Any, field: str, columns: Optional[int]) -> None:
+    """The per-entry message for a list numpy cannot read as numbers."""
+    for i, x in enumerate(value):
+        (vec3 if columns else real)(x, f"{field}[{i}]")
+
+
 #: Largest radiance-carrying value (light power, environment radiance): far
 #: below float32's 3.4e38, so that sums of samples and the float32 image stay finite.
 MAX_RADIANCE = 1e30
@@ -178,7 +221,9 @@ class Limits:
     file_bytes : int
         Largest scene file (TOML or tutorial text) read, 32 MiB; checked before reading.
     sources : int
-        Most metaball sources in one scene, 100 000 (the blob benchmark goes to 10 000).
+        Most metaball sources in one blob, ten million; a blob is also refused
+        when its sources would need more memory than the machine has
+        (:data:`BLOB_BYTES_PER_SOURCE` a source, checked on construction).
     pixels : int
         Most pixels of one image, 2^28 (16384 x 16384).
     image_pixels : int
@@ -192,7 +237,7 @@ class Limits:
     """
 
     file_bytes: int = 32 << 20
-    sources: int = 100_000
+    sources: int = 10_000_000
     pixels: int = 1 << 28
     image_pixels: int = 1 << 27
     memory_bytes: Optional[int] = None
@@ -234,6 +279,26 @@ limits = Limits.from_environment()
 #: image); render_aovs measured 20 (depth, normal, object).
 RENDER_BYTES_PER_PIXEL = 120
 AOV_BYTES_PER_PIXEL = 24
+
+
+#: Bytes a blob source costs at its peak, from the dataclass to the prepared
+#: kernel scene: the dataclass's float64 copies (centres 24, strengths 8), the
+#: bindings' hand-over (32), the kernel's centres, strengths, weights and
+#: per-source scales (48), its tree-ordered SoA copies (40), the tree (nodes
+#: of both sizes, per-sign moments) and the build's temporaries. Measured peak
+#: RSS growth on a million sources: see benchmarks/results/particles.md.
+BLOB_BYTES_PER_SOURCE = 300
+
+
+def check_sources(n: int, field: str) -> None:
+    """ValueError naming ``field`` when ``n`` blob sources are over
+    ``limits.sources`` or need more memory than a render may use."""
+    if n > limits.sources:
+        fail(field, f"{n} sources, over the limit of {limits.sources} (lentis.limits.sources, LENTIS_LIMIT_SOURCES)")
+    need, have = n * BLOB_BYTES_PER_SOURCE, limits.memory()
+    if need > have:
+        fail(field, f"{n} sources need about {need / 2**30:.3g} GiB ({BLOB_BYTES_PER_SOURCE} bytes a source), "
+                    f"more than the {have / 2**30:.3g} GiB this machine has (lentis.limits.memory_bytes)")
 
 
 def check_memory(nbytes: int, what: str) -> None:

@@ -106,11 +106,13 @@ def _blob(o: Blob) -> Extent:
     """The blob's reach (as its kernel bounds it) and its smallest source sphere."""
     s = o.strength_array()
     live = s != 0                                   # the kernel drops null sources
-    s, centers = s[live], np.asarray(o.centers, dtype=float)[live]
+    centers = np.asarray(o.centers, dtype=float)
+    if not live.all():  # (masking copies: a million sources' centres are 24 MB)
+        s, centers = s[live], centers[live]
     n_pos = int(np.count_nonzero(s > 0))
     spread = o.zones if o.method == "zones" else n_pos
     reach = o.radius * math.sqrt(spread * float(s.max()) / o.threshold)
-    magnitude = float(np.abs(centers).max()) + reach
+    magnitude = max(-float(centers.min()), float(centers.max())) + reach
     feature = o.radius * math.sqrt(float(np.abs(s).min()) / o.threshold)
     return magnitude, feature
 

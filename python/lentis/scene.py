@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence, Union
@@ -408,11 +409,14 @@ class Blob(_Replace):
 
     Parameters
     ----------
-    centers : (N, 3) float
-        Source positions, N >= 1.
+    centers : (N, 3) float array, or a list of (x, y, z) points
+        Source positions, N >= 1 (up to ``lentis.limits.sources``, ten
+        million, where memory suffices). A numpy array is kept as a read-only
+        float64 array and handed to the kernel without per-source Python
+        objects; a list is kept as a tuple of tuples, as before.
     radius : float
         R: one source of strength ``threshold`` alone is a sphere of radius R.
-    strengths : (N,) float or None
+    strengths : (N,) float array or list, one float for all, or None
         s_i (default all 1); negative strengths subtract.
     threshold : float > 0
     zones : int in [2, 4096]
@@ -423,40 +427,46 @@ class Blob(_Replace):
     tolerance : float or None
         Distance tolerance of "exact" (default 1e-8 of the smallest source
         radius R sqrt(|s|/threshold), that radius floored at 1e-6 of the largest).
+    points : str or None
+        The particle file the sources were read from, an absolute path
+        (:meth:`from_points`, a scene file's ``points = "..."``):
+        :func:`lentis.save_scene` writes it, relative to the scene file,
+        instead of the centres (and of array strengths, taken as the file's).
+
+    Equality and hashing compare the values (arrays and tuples alike).
     """
 
-    centers: tuple[Vec3, ...] = ((0.0, 0.0, 0.0),)
+    centers: Union[tuple[Vec3, ...], np.ndarray] = ((0.0, 0.0, 0.0),)
     radius: float = 1.0
-    strengths: Optional[tuple[float, ...]] = None
+    strengths: Union[tuple[float, ...], np.ndarray, float, None] = None
     threshold: float = 1.0
     zones: int = 10
     method: str = "zones"
     tolerance: Optional[float] = None
     material: str = "default"
     name: Optional[str] = None
+    points: Optional[str] = None
 
     def __post_init__(self) -> None:
         c = self.centers
         if isinstance(c, (str, bytes, Mapping)) or not hasattr(c, "__len__") or len(c) == 0:
             v.fail("blob.centers", "must be a non-empty list of (x, y, z) points")
-        if len(c) > v.limits.sources:
-            v.fail("blob.centers", f"{len(c)} sources, over the limit of {v.limits.sources} "
-                                   "(lentis.limits.sources, LENTIS_LIMIT_SOURCES)")
-        if isinstance(c, np.ndarray):
-            if c.ndim != 2 or c.shape[1] != 3:
-                v.fail("blob.centers", f"must have shape (N, 3), got {c.shape}")
-            c = c.tolist()
-        _set(self, "centers", tuple(v.point(p, f"blob.centers[{i}]") for i, p in enumerate(c)))
+        v.check_sources(len(c), "blob.centers")
+        arrays = isinstance(c, np.ndarray)
+        ca = v.source_array(c, "blob.centers", 3)
+        _set(self, "centers", ca if arrays else tuple(map(tuple, ca.tolist())))
         _set(self, "radius", v.coord(self.radius, "blob.radius", lo=0, lo_open=True))
-        if self.strengths is not None:
-            s = self.strengths
-            if isinstance(s, np.ndarray):
-                s = s.tolist()
-            if not hasattr(s, "__len__") or len(s) != len(self.centers):
-                v.fail("blob.strengths", f"must have one value per centre ({len(self.centers)})")
-            s = tuple(v.real(x, f"blob.strengths[{i}]") for i, x in enumerate(s))
-            if not any(x > 0 for x in s):
-                v.fail("blob.strengths", "at least one strength must be > 0")
+        s = self.strengths
+        if s is not None:
+            if isinstance(s, (numbers.Real, np.floating, np.integer)) and not isinstance(s, bool):
+                s = v.real(s, "blob.strengths", lo=0, lo_open=True)
+            else:
+                if isinstance(s, (str, bytes, Mapping)) or not hasattr(s, "__len__") or len(s) != len(ca):
+                    v.fail("blob.strengths", f"must have one value per centre ({len(ca)})")
+                sa = v.source_array(s, "blob.strengths", None)
+                if not (sa > 0).any():
+                    v.fail("blob.strengths", "at least one strength must be > 0")
+                s = sa if isinstance(s, np.ndarray) else tuple(sa.tolist())
             _set(self, "strengths", s)
         _set(self, "threshold", v.real(self.threshold, "blob.threshold", lo=0, lo_open=True))
         self._check_extent()
@@ -466,22 +476,74 @@ class Blob(_Replace):
             _set(self, "tolerance", v.real(self.tolerance, "blob.tolerance", lo=0, lo_open=True))
         v.name(self.material, "blob.material")
         v.name(self.name, "blob.name")
+        if self.points is not None:
+            _set(self, "points", v.name(str(self.points) if isinstance(self.points, Path) else self.points,
+                                        "blob.points"))
+
+    @classmethod
+    def from_points(cls, source: Any, *, strengths: Any = None, **fields: Any) -> "Blob":
+        """A blob whose sources are particles: an (N, 3) array (or (N, 4), the
+        fourth column the strengths), or a particle file (``.npy``, ``.npz``,
+        ``.csv``, ``.ply``; :func:`lentis.particles.load_points`). ``strengths``
+        given here override the file's; other keywords are Blob fields."""
+        from .particles import load_points, split_columns
+        if isinstance(source, (str, Path)):
+            centers, file_strengths = load_points(source)
+            fields.setdefault("points", str(Path(source).resolve()))
+        else:
+            centers, file_strengths = split_columns(np.asarray(source), "points")
+        if strengths is None:
+            strengths = file_strengths
+        return cls(centers=centers, strengths=strengths, **fields)
 
     def _check_extent(self) -> None:
         """The largest source's sphere, R sqrt(max s / threshold), within MAX_COORDINATE."""
-        s_max = max(abs(x) for x in self.strengths) if self.strengths is not None else 1.0
+        s_max = float(np.abs(self.strength_array()).max())
         extent = self.radius * math.sqrt(s_max) / math.sqrt(self.threshold)
         if not extent <= v.MAX_COORDINATE:
             v.fail("blob.threshold", f"gives a source of radius R sqrt(s / threshold) = {extent:g}, beyond "
                                      f"{v.MAX_COORDINATE:g} (the range double precision can intersect)")
 
+    def center_array(self) -> np.ndarray:
+        """The centres as a read-only (N, 3) float64 array (no copy for array blobs)."""
+        c = self.centers
+        if isinstance(c, np.ndarray):
+            return c
+        a = np.array(c, dtype=np.float64)
+        a.setflags(write=False)
+        return a
+
     def strength_array(self) -> np.ndarray:
-        if self.strengths is None:
-            return np.ones(len(self.centers))
-        return np.asarray(self.strengths, dtype=float)
+        """s_i as an (N,) float64 array."""
+        s, n = self.strengths, len(self.centers)
+        if s is None:
+            return np.ones(n)
+        if isinstance(s, float):
+            return np.full(n, s)
+        return s if isinstance(s, np.ndarray) else np.asarray(s, dtype=float)
 
     def centroid(self) -> Vec3:
-        return tuple(np.mean(np.asarray(self.centers), axis=0).tolist())  # type: ignore[return-value]
+        return tuple(np.mean(self.center_array(), axis=0).tolist())  # type: ignore[return-value]
+
+    # Values, not identities: numpy arrays make the generated __eq__ raise
+    def _key(self) -> tuple:
+        out = []
+        for f in dataclasses.fields(self):
+            x = getattr(self, f.name)
+            if f.name == "centers":
+                x = self.center_array()
+            elif f.name == "strengths" and x is not None and not isinstance(x, float):
+                x = self.strength_array()
+            out.append(("array", x.shape, x.tobytes()) if isinstance(x, np.ndarray) else x)
+        return tuple(out)
+
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return self is other or self._key() == other._key()  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash(self._key())
 
 
 Shape = Union[Sphere, Plane, Blob]

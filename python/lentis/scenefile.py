@@ -44,6 +44,8 @@ import sys
 from pathlib import Path
 from typing import Any, Optional, Union
 
+import numpy as np
+
 from . import _validate as v
 from ._validate import SceneFileError
 from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
@@ -158,12 +160,36 @@ def _objects(ctx: _Ctx, obj_list: Any) -> list[Any]:
                             key="type", section="objects", nth=i)
         cls = _SHAPES[kind]
         _check_keys(ctx, od, _fields(cls), f"objects[{i}]", "objects", nth=i)
+        if cls is Blob and "points" in od:
+            od = _blob_points(ctx, od, i)
         try:
             objects.append(cls(**od))
         except ValueError as e:
             raise ctx.wrap(ValueError(f"objects[{i}].{str(e).split('.', 1)[-1]}"), section="objects",
                            nth=i, inner=str(e)) from None
     return objects
+
+
+def _blob_points(ctx: _Ctx, od: dict, i: int) -> dict:
+    """A blob's ``points = "file"`` (beside the scene file): its centres and,
+    unless the table gives them, its strengths, from the particle file."""
+    from .particles import load_points
+
+    name = od["points"]
+    err = dict(key="points", section="objects", nth=i)
+    if "centers" in od:
+        raise ctx.error(f"objects[{i}].points", "give either points (a particle file) or centers, not both", **err)
+    if not isinstance(name, str) or not name:
+        raise ctx.error(f"objects[{i}].points", f"must be a particle file name, got {name!r}", **err)
+    path = (ctx.base / name).resolve()
+    try:
+        centers, strengths = load_points(path)
+    except (OSError, ValueError) as e:
+        raise ctx.error(f"objects[{i}].points", str(e), **err) from None
+    out = dict(od, centers=centers, points=str(path))
+    if "strengths" not in od and strengths is not None:
+        out["strengths"] = strengths
+    return out
 
 
 def _lights(ctx: _Ctx, light_list: Any) -> list[PointLight]:
@@ -309,19 +335,21 @@ def _changed(obj: Any, skip: tuple[str, ...] = ()) -> dict[str, Any]:
         value = getattr(obj, f.name)
         default = f.default if f.default is not dataclasses.MISSING else (
             f.default_factory() if f.default_factory is not dataclasses.MISSING else dataclasses.MISSING)  # type: ignore[misc]
-        if value is None or value == default:
+        if value is None or (not isinstance(value, np.ndarray) and value == default):
             continue
         out[f.name] = _plain(value)
     return out
 
 
 def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
     if isinstance(value, tuple):
         return [_plain(x) for x in value]
     return value
 
 
-def scene_to_dict(scene: Scene, *, env_writer: Any = None) -> dict[str, Any]:
+def scene_to_dict(scene: Scene, *, env_writer: Any = None, base: Optional[Path] = None) -> dict[str, Any]:
     """The TOML structure of a scene, holding only non-default values."""
     d: dict[str, Any] = {}
     for k in _TOP_KEYS:
@@ -337,7 +365,15 @@ def scene_to_dict(scene: Scene, *, env_writer: Any = None) -> dict[str, Any]:
         objs = []
         for o in scene.objects:
             kind = next(k for k, c in _SHAPES.items() if isinstance(o, c))
-            objs.append({"type": kind, **_changed(o)})
+            # a blob read from a particle file names the file (relative to
+            # the new scene file) instead of listing its centres; array
+            # strengths are taken as the file's
+            skip = ("centers", "points") + (("strengths",) if isinstance(o.strengths, np.ndarray) else ()) \
+                if isinstance(o, Blob) and o.points is not None else ()
+            od = {"type": kind, **_changed(o, skip=skip)}
+            if skip:
+                od["points"] = o.points if base is None else os.path.relpath(o.points, base)
+            objs.append(od)
         d["objects"] = objs
     if scene.lights:
         d["lights"] = [_changed(light) for light in scene.lights]
@@ -387,5 +423,5 @@ def save_scene(scene: Scene, path: PathLike) -> None:
             names.append(out.name)
         return {"paths": names}
 
-    data = scene_to_dict(scene, env_writer=env_writer)
+    data = scene_to_dict(scene, env_writer=env_writer, base=p.parent.resolve())
     p.write_text(tomli_w.dumps(data), encoding="utf-8")
