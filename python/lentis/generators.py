@@ -13,7 +13,7 @@ import numpy as np
 from . import _validate as v
 from .scene import Blob, Camera, Environment, Material, Plane, PointLight, Scene, Sphere
 
-__all__ = ["random_blob", "random_blobs", "focus_row", "glass_grid"]
+__all__ = ["random_blob", "random_blobs", "focus_row", "glass_grid", "splash_particles", "splash_blob", "splash_scene"]
 
 
 def random_blob(n: int, seed: int = 0, *, radius: float = 0.25, spacing: float = 4.0,
@@ -55,6 +55,98 @@ def random_cloud(n: int, seed: int = 0, *, radius: float = 0.25, method: str = "
     p = rng.normal(size=(n, 3))
     p *= (rng.uniform(0, 1, size=(n, 1)) ** (1 / 3)) / np.linalg.norm(p, axis=1, keepdims=True)
     return Blob(centers=p, radius=r / math.sqrt(n), zones=zones, method=method, material=material)
+
+
+def splash_particles(n: int, seed: int = 0, *, time: float = 0.4, column_radius: float = 0.22,
+                     column_height: float = 0.9, drop: float = 0.35, steps: int = 48,
+                     gravity: float = 9.81) -> np.ndarray:
+    """Positions (n, 3) of a column of water particles that fell onto the floor
+    y = 0, ``time`` seconds after release: a deterministic ballistic model of a
+    splash (same n and seed, same bits).
+
+    The column (radius ``column_radius``, height ``column_height``, its foot
+    ``drop`` above the floor) is released at rest and falls under gravity,
+    every particle integrated exactly between events (semi-implicit Euler in
+    ``steps`` steps). A particle reaching the floor keeps its energy as a
+    splash does to first order: its downward speed u turns into an outward
+    radial speed of u (0.6..1.1, the sheet) and a rebound of u (0..0.45, the
+    crown and droplets), so the particles that land first form the sheet
+    racing outward and lift its rim; sliding particles lose speed to
+    friction (rate 1.5 / s). What the model leaves out (pressure between
+    particles, surface tension) would smooth the sheet; the isosurface does
+    that in the render.
+    """
+    n = v.integer(n, "n", lo=1, hi=10_000_000)
+    t_end = v.real(time, "time", lo=0)
+    steps = v.integer(steps, "steps", lo=1, hi=100_000)
+    a = v.real(column_radius, "column_radius", lo=0, lo_open=True)
+    h = v.real(column_height, "column_height", lo=0, lo_open=True)
+    y0 = v.real(drop, "drop", lo=0)
+    g = v.real(gravity, "gravity", lo=0)
+    rng = np.random.default_rng(v.integer(seed, "seed", lo=0))
+    r = a * np.sqrt(rng.uniform(0, 1, n))
+    phi = rng.uniform(0, 2 * np.pi, n)
+    pos = np.stack([r * np.cos(phi), y0 + h * rng.uniform(0, 1, n), r * np.sin(phi)], axis=1)
+    vel = np.zeros((n, 3))
+    spread = rng.uniform(0.6, 1.1, n)
+    bounce = rng.uniform(0.0, 0.45, n) ** 2 / 0.45
+    # outward direction: from the axis (a random one for particles on it)
+    out = pos[:, [0, 2]] / np.maximum(r, 1e-12)[:, None]
+    dt = t_end / steps
+    for _ in range(steps):
+        vel[:, 1] -= g * dt
+        pos += vel * dt
+        hit = pos[:, 1] < 0
+        if hit.any():
+            u = -vel[hit, 1]
+            vel[hit, 0] += out[hit, 0] * u * spread[hit]
+            vel[hit, 2] += out[hit, 1] * u * spread[hit]
+            vel[hit, 1] = u * bounce[hit]
+            pos[hit, 1] = -pos[hit, 1] * bounce[hit]
+        sliding = pos[:, 1] <= 1e-9
+        vel[sliding, 0] *= 1 - 1.5 * dt
+        vel[sliding, 2] *= 1 - 1.5 * dt
+    pos[:, 1] = np.maximum(pos[:, 1], 0.0)
+    return pos
+
+
+def splash_blob(n: int, seed: int = 0, *, spacings: float = 1.2, threshold: float = 4.0, method: str = "zones",
+                zones: int = 10, material: str = "water", particles: Optional[np.ndarray] = None,
+                **motion) -> Blob:
+    """The splash of :func:`splash_particles` as a blob of unit sources whose
+    radius is ``spacings`` times the particles' spacing in the column,
+    (pi a^2 h / n)^(1/3), at ``threshold`` (a lone droplet is a sphere of
+    radius R / sqrt(threshold)). With zones each source's field ends at
+    sqrt(zones) R, a compact kernel, so the surface is a density estimate
+    that keeps its shape from 10^4 to 10^7 particles while its detail gets
+    finer (the exact field's 1/r^2 tails would sum to more as n grows).
+    ``particles`` (n, 3) are used instead of simulating them again."""
+    n = v.integer(n, "n", lo=1, hi=10_000_000)
+    a = motion.get("column_radius", 0.22)
+    h = motion.get("column_height", 0.9)
+    spacing = (math.pi * a * a * h / n) ** (1 / 3)
+    p = splash_particles(n, seed, **motion) if particles is None else particles
+    k = v.real(spacings, "spacings", lo=0, lo_open=True)
+    return Blob(centers=p, radius=k * spacing, threshold=threshold, zones=zones, method=method, material=material,
+                name="splash")
+
+
+def splash_scene(n: int = 20_000, seed: int = 0, *, width: int = 640, height: int = 480, method: str = "zones",
+                 zones: int = 10, blob: Optional[Blob] = None) -> Scene:
+    """A water splash (:func:`splash_blob`) on a grey floor under a sky, seen
+    from slightly above: the particle scene of the benchmarks."""
+    b = blob if blob is not None else splash_blob(n, seed, method=method, zones=zones)
+    return Scene(
+        width=width, height=height,
+        camera=Camera(position=(0.0, 0.9, -2.4), look_at=(0.0, 0.12, 0.0), fov=45.0),
+        materials={"water": Material(diffuse=(0.0, 0.0, 0.0), specular=0.6, shininess=300.0, reflection=1.0,
+                                     transmission=1.0, ior=1.33, absorption=(0.35, 0.08, 0.04)),
+                   "floor": Material(diffuse=(0.55, 0.55, 0.52))},
+        objects=[Plane(point=(0.0, 0.0, 0.0), material="floor", name="floor"), b],
+        lights=[PointLight(position=(2.0, 4.0, -3.0), intensity=1.0)],
+        environment=Environment.sky(),
+        shadows="transmissive",
+    )
 
 
 def _framing_camera(points: np.ndarray, margin: float, d: float, width: int, height: int,
