@@ -218,22 +218,20 @@ struct Blob {
         drop_null_sources();
         prepare_zone_table();
         prepare_weights();
-        // Where the surface can be. Zones: inside the outer knot spheres of
-        // the positive sources (outside them the approximate field of
-        // positive sources is zero). Exact: F >= T needs some positive
-        // source with s_i R^2/d^2 >= T / n_pos.
+        // The tree over the sources: around their outer zone spheres (zones)
+        // or their centres (exact); the radii are dropped once it is built
+        // (a million sources: 8 MB less at the peak, which prepare_moments sets).
         const size_t n = centers.size();
-        std::vector<Real> reach(n, 0.0), tree_r(n, 0.0);
-        for (size_t i = 0; i < n; ++i) {
-            if (method == BlobMethod::Zones) tree_r[i] = std::sqrt(zones / inv_k[i]);
-            if (strengths[i] > 0)
-                reach[i] = method == BlobMethod::Zones ? tree_r[i] : std::sqrt(Real(n_pos) / inv_k[i]);
+        {
+            std::vector<Real> tree_r(n, 0.0);
+            if (method == BlobMethod::Zones)
+                for (size_t i = 0; i < n; ++i) tree_r[i] = std::sqrt(zones / inv_k[i]);
+            tree.build(centers, tree_r, w, method == BlobMethod::Exact ? kExactLeaf : SphereTree::kLeaf);
         }
-        tree.build(centers, tree_r, w, method == BlobMethod::Exact ? kExactLeaf : SphereTree::kLeaf);
         prepare_moments();  // both methods: shading normals use the true field
         prepare_step_scale();
         if (n_pos == 0) { bound_radius = -1; return; }
-        prepare_bound(reach);
+        prepare_bound();
         if (tolerance <= 0) tolerance = kDefaultTolerance * (std::isfinite(r_min) ? r_min : radius);
     }
 
@@ -279,20 +277,28 @@ struct Blob {
 
     // A sphere around every positive source's reach, and the scale of the
     // hit points' rounding.
-    void prepare_bound(const std::vector<Real>& reach) {
+    // Where the surface can be. Zones: inside the outer knot spheres of the
+    // positive sources (outside them the approximate field of positive
+    // sources is zero). Exact: F >= T needs some positive source with
+    // s_i R^2 / d^2 >= T / n_pos.
+    Real reach(size_t i) const {
+        return std::sqrt((method == BlobMethod::Zones ? Real(zones) : Real(n_pos)) / inv_k[i]);
+    }
+
+    void prepare_bound() {
         Vec3 lo{kInf, kInf, kInf}, hi{-kInf, -kInf, -kInf};
         for (size_t i = 0; i < centers.size(); ++i) {
             if (strengths[i] <= 0) continue;
             for (int a = 0; a < 3; ++a) {
-                lo[a] = std::min(lo[a], centers[i][a] - reach[i]);
-                hi[a] = std::max(hi[a], centers[i][a] + reach[i]);
+                lo[a] = std::min(lo[a], centers[i][a] - reach(i));
+                hi[a] = std::max(hi[a], centers[i][a] + reach(i));
             }
         }
         bound_center = 0.5 * (lo + hi);
         bound_radius = 0;
         for (size_t i = 0; i < centers.size(); ++i)
             if (strengths[i] > 0)
-                bound_radius = std::max(bound_radius, length(centers[i] - bound_center) + reach[i]);
+                bound_radius = std::max(bound_radius, length(centers[i] - bound_center) + reach(i));
         bound_radius *= 1 + ulps_of(1e-9);  // margin over the rounding of the entry point
         scale = max_abs(bound_center) + bound_radius;
     }
