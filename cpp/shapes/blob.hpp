@@ -361,7 +361,12 @@ struct Blob {
         void add(const FarTerm& o);
     };
     static constexpr int kFarF = 1, kFarG = 2, kFarBounds = 4;  // what the O(N) fallback computes
-    static constexpr Real kFarOpen = 0.5;   // a node is bounded whole if rho < kFarOpen * distance
+    // a node is bounded whole if rho < kFarOpen * distance. The first descent
+    // (every node too close opened) sets most of the cost: on the same-shape
+    // cloud's hits it took ~1,100 visits at 0.5 on 10^5 sources, ~530 at 0.7
+    // (then 3x faster than the O(N) sum; 20x on 10^6); the larger remainder
+    // bounds at 0.7 (J = 5.8 against 1.8) cost few openings.
+    static constexpr Real kFarOpen = 0.7;
     // A node visit (two signs' monopoles and bounds, a heap push) costs about
     // kFarCost sources of the O(N) SIMD sum (measured: 30-50 ns against
     // 1.5 ns), so the tree may visit N / kFarCost nodes before the O(N) sum
@@ -370,7 +375,7 @@ struct Blob {
     // same-shape cloud of 10,000 the 1e-3 normal needs up to ~500 visits,
     // about what the sum costs (benchmarks/results/blob_scaling.md).
     static constexpr int kFarMin = 16384;
-    static constexpr int kFarHeap = 256;    // nodes bounded whole at once, at most
+    static constexpr int kFarHeap = 2048;   // nodes bounded whole at once, at most (16 bytes each, on the stack)
     static constexpr int kFarCost = 24;
     // the shading normal's gradient error, relative to its magnitude (~ rad)
     static constexpr Real kNormalRel = 1e-3;
