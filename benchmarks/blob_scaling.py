@@ -121,11 +121,17 @@ def main() -> dict:
     for r in rows:
         r["relative_to_1"] = r["us_per_ray"] / base[r["method"]]
     cloud = measure_cloud()
-    record = {"date": date.today().isoformat(), "machine": platform.machine(),
-              "processor": platform.processor(), "threads": 1, "rows": rows, "cloud": cloud}
+    images = measure_cloud_images()
+    from benchmarks.particles import cpu_model, kernel_module
+    record = {"date": date.today().isoformat(), "machine": platform.machine(), "cpu": cpu_model(),
+              "module": kernel_module(),
+              "processor": platform.processor(), "threads": 1, "rows": rows, "cloud": cloud,
+              "cloud_images": images}
     OUT.mkdir(exist_ok=True)
     (OUT / "blob_scaling.json").write_text(json.dumps(record, indent=2))
     lines = [f"# Blob cost versus sources ({record['date']}, {record['machine']}, 1 thread)", "",
+             f"CPU: {record['cpu']}; kernel module {record['module']}; the machine was "
+             "shared with other work (ratios are within one run).", "",
              "Zones: 20000 rays per row, exact: 4000; times are medians of 5 repeats on a shared machine.",
              "",
              "| sources | method | us / ray | us / hit ray | us / missed ray | x (1 source) | hit fraction "
@@ -142,6 +148,11 @@ def main() -> dict:
     for r in cloud:
         lines.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['us_per_hit']:.2f} "
                      f"| {r['us_per_miss']:.2f} | {r['relative_to_100']:.1f} | {r['hit_fraction']:.3f} |")
+    lines += ["", f"Same-shape cloud, whole image ({IMAGE_SIZE[0]}x{IMAGE_SIZE[1]}, {IMAGE_SPP} spp, one thread: "
+              "camera rays, shading normals, shadow rays; median of 3):", "",
+              "| sources | method | image (s) | x (100 sources) |", "|---:|---|---:|---:|"]
+    for r in images:
+        lines.append(f"| {r['sources']} | {r['method']} | {r['image_s']:.3f} | {r['relative_to_100']:.2f} |")
     (OUT / "blob_scaling.md").write_text("\n".join(lines) + "\n")
     plot(rows)
     return record
@@ -161,6 +172,42 @@ def measure_cloud() -> list:
     for r in rows:
         first = next(x for x in rows if x["method"] == r["method"])
         r["relative_to_100"] = r["us_per_ray"] / first["us_per_ray"]
+    return rows
+
+
+IMAGE_SIZE = (160, 120)
+IMAGE_SPP = 4
+
+
+def cloud_scene(n: int, method: str) -> lt.Scene:
+    """The same-shape cloud seen along the rays of cloud_rays, framed by the
+    image (its disc fills the frame's height), diffuse under one point light."""
+    blob = random_cloud(n, seed=1, method=method, material="blob")
+    return lt.Scene(width=IMAGE_SIZE[0], height=IMAGE_SIZE[1],
+                    camera=lt.Camera(position=(3.0, 2.0, -10.0), look_at=(0.0, 0.0, 0.0), fov=16.0),
+                    materials={"blob": lt.Material(diffuse=(0.8, 0.5, 0.3), specular=0.3, shininess=40.0)},
+                    objects=[blob], lights=[lt.PointLight(position=(6.0, 8.0, -8.0))],
+                    environment=lt.Environment.constant((0.2, 0.25, 0.3)), precision="double")
+
+
+def measure_cloud_images(repeats: int = 3) -> list:
+    """Render time of the same-shape cloud's image (IMAGE_SIZE, IMAGE_SPP spp,
+    one thread, camera rays and shadow rays): the acceptance's per-image cost."""
+    rows = []
+    for n in CLOUD_SIZES:
+        for method in ("zones", "exact"):
+            scene = cloud_scene(n, method)
+            lt.render(scene.replace(width=16, height=12), spp=1, threads=1)  # warm up
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                lt.render(scene, spp=IMAGE_SPP, threads=1)
+                times.append(time.perf_counter() - t0)
+            rows.append({"sources": n, "method": method, "image_s": float(np.median(times))})
+            print(f"cloud image {n:6d} {method:6s} {rows[-1]['image_s']:.3f} s")
+    for r in rows:
+        first = next(x for x in rows if x["method"] == r["method"])
+        r["relative_to_100"] = r["image_s"] / first["image_s"]
     return rows
 
 
