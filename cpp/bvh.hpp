@@ -12,6 +12,7 @@
 #pragma once
 
 #include <algorithm>
+#include <exception>
 #include <numeric>
 #include <thread>
 #include <vector>
@@ -133,15 +134,28 @@ private:
         std::vector<TreeNode> right_nodes;
         right_nodes.reserve(2 * (n - mid) / leaf_ + 2);
         bool threaded = false;
+        std::exception_ptr failed;  // (an exception may not leave a thread: it would abort the process)
         std::thread worker;
         try {
-            worker = std::thread([&] { build_node(items, mid, n, 1, right_nodes); });
+            worker = std::thread([&] {
+                try {
+                    build_node(items, mid, n, 1, right_nodes);
+                } catch (...) {
+                    failed = std::current_exception();
+                }
+            });
             threaded = true;
         } catch (...) {  // no thread to be had: build it here
         }
-        build_node(items, 0, mid, 1, nodes);
+        try {
+            build_node(items, 0, mid, 1, nodes);
+        } catch (...) {
+            if (threaded) worker.join();
+            throw;
+        }
         if (threaded) worker.join();
         else build_node(items, mid, n, 1, right_nodes);
+        if (failed) std::rethrow_exception(failed);  // (out of memory: a Python MemoryError, not an abort)
         const int offset = int(nodes.size());
         nodes[0].right = offset;
         for (TreeNode& nd : right_nodes) {

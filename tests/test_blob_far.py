@@ -48,10 +48,12 @@ def probe_points(rng, c, m):
     return np.concatenate([near, inside, out])
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(5))
 @pytest.mark.parametrize("method", ["zones", "exact"])
 def test_far_field_bounds_hold_against_the_direct_sum(seed, method):
-    n = [20_000, 30_000, 17_000, 45_000][seed]  # (the tree answers from 16,384 sources: Blob::kFarMin)
+    # (the tree answers from 16,384 sources: Blob::kFarMin; from 65,536 its
+    # halves are built on two threads: SphereTree::kParallelMin)
+    n = [20_000, 30_000, 17_000, 45_000, 70_000][seed]
     c, s = signed_cloud(seed, n)
     R, T = 0.05, 1.3
     blob = lt.Blob(centers=c, strengths=s, radius=R, threshold=T, method=method)
