@@ -18,9 +18,6 @@ from conftest import REPO
 
 PACKAGE = REPO / "python" / "lentis"
 MAX_LINES = 60
-# generators.py (another branch's file this round) frames its scenes with
-# tan(fov / 2) of its own; lentis.optics.film_distance is the one to use.
-PENDING_LENS_MATHS = {"generators.py"}
 
 
 def modules():
@@ -141,7 +138,7 @@ def test_the_lens_formulas_are_written_once():
     for p in PACKAGE.glob("*.py"):
         for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
             code = line.split("#")[0]
-            if ("math.atan(" in code or "tan(math.radians" in code) and p.name not in ("optics.py", "kernel_scene.py", *PENDING_LENS_MATHS):
+            if ("math.atan(" in code or "tan(math.radians" in code) and p.name not in ("optics.py", "kernel_scene.py"):
                 hits.append(f"{p.name}:{i}")
     assert not hits, hits
 

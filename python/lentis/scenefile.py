@@ -50,7 +50,7 @@ import numpy as np
 
 from . import _validate as v
 from ._validate import SceneFileError
-from .scene import SHAPES, Camera, Environment, Material, PointLight, Scene
+from .scene import SHAPES, Blob, Camera, Environment, Material, PointLight, Scene
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -162,12 +162,36 @@ def _objects(ctx: _Ctx, obj_list: Any) -> list[Any]:
                             key="type", section="objects", nth=i)
         cls = _SHAPES[kind]
         _check_keys(ctx, od, _fields(cls), f"objects[{i}]", "objects", nth=i)
+        if cls is Blob and "points" in od:
+            od = _blob_points(ctx, od, i)
         try:
             objects.append(cls(**od))
         except ValueError as e:
             raise ctx.wrap(ValueError(f"objects[{i}].{str(e).split('.', 1)[-1]}"), section="objects",
                            nth=i, inner=str(e)) from None
     return objects
+
+
+def _blob_points(ctx: _Ctx, od: dict, i: int) -> dict:
+    """A blob's ``points = "file"`` (beside the scene file): its centres and,
+    unless the table gives them, its strengths, from the particle file."""
+    from .particles import load_points
+
+    name = od["points"]
+    err = dict(key="points", section="objects", nth=i)
+    if "centers" in od:
+        raise ctx.error(f"objects[{i}].points", "give either points (a particle file) or centers, not both", **err)
+    if not isinstance(name, str) or not name:
+        raise ctx.error(f"objects[{i}].points", f"must be a particle file name, got {name!r}", **err)
+    path = (ctx.base / name).resolve()
+    try:
+        centers, strengths = load_points(path)
+    except (OSError, ValueError) as e:
+        raise ctx.error(f"objects[{i}].points", str(e), **err) from None
+    out = dict(od, centers=centers, points=str(path))
+    if "strengths" not in od and strengths is not None:
+        out["strengths"] = strengths
+    return out
 
 
 def _lights(ctx: _Ctx, light_list: Any) -> list[PointLight]:
@@ -313,19 +337,21 @@ def _changed(obj: Any, skip: tuple[str, ...] = ()) -> dict[str, Any]:
         value = getattr(obj, f.name)
         default = f.default if f.default is not dataclasses.MISSING else (
             f.default_factory() if f.default_factory is not dataclasses.MISSING else dataclasses.MISSING)  # type: ignore[misc]
-        if value is None or value == default:
+        if value is None or (not isinstance(value, np.ndarray) and value == default):
             continue
         out[f.name] = _plain(value)
     return out
 
 
 def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
     if isinstance(value, tuple):
         return [_plain(x) for x in value]
     return value
 
 
-def scene_to_dict(scene: Scene, *, env_writer: Any = None) -> dict[str, Any]:
+def scene_to_dict(scene: Scene, *, env_writer: Any = None, base: Optional[Path] = None) -> dict[str, Any]:
     """The TOML structure of a scene, holding only non-default values."""
     d: dict[str, Any] = {}
     for k in _TOP_KEYS:
@@ -340,7 +366,15 @@ def scene_to_dict(scene: Scene, *, env_writer: Any = None) -> dict[str, Any]:
     if scene.objects:
         objs = []
         for o in scene.objects:
-            objs.append({"type": o.type_name, **_changed(o)})
+            # a blob read from a particle file names the file (relative to
+            # the new scene file) instead of listing its centres; array
+            # strengths are taken as the file's
+            skip = ("centers", "points") + (("strengths",) if isinstance(o.strengths, np.ndarray) else ()) \
+                if isinstance(o, Blob) and o.points is not None else ()
+            od = {"type": o.type_name, **_changed(o, skip=skip)}
+            if skip:
+                od["points"] = o.points if base is None else os.path.relpath(o.points, base)
+            objs.append(od)
         d["objects"] = objs
     if scene.lights:
         d["lights"] = [_changed(light) for light in scene.lights]
@@ -409,5 +443,5 @@ def save_scene(scene: Scene, path: PathLike) -> None:
             names.append(out.name)
         return {"paths": names}
 
-    data = scene_to_dict(scene, env_writer=env_writer)
+    data = scene_to_dict(scene, env_writer=env_writer, base=p.parent.resolve())
     p.write_text(tomli_w.dumps(data), encoding="utf-8")
