@@ -14,7 +14,7 @@ import pytest
 import lentis as lt
 from lentis import _validate
 
-from conftest import LIVENESS, REPO, SANITIZED, TIME_SCALE
+from conftest import LIVENESS, REPO, SANITIZED
 
 
 def test_defaults_are_generous_and_stated():
@@ -71,13 +71,14 @@ def test_source_count_limit(monkeypatch):
 
 
 def test_source_limit_is_checked_before_each_source(monkeypatch):
-    """1,310,720 sources took 13.5 s to load; the count is refused before validating any."""
+    """1,310,720 sources took 13.5 s to load; the count is refused before validating any:
+    a bad value among them is not what the error names."""
     monkeypatch.setattr(lt.limits, "sources", 1000)
     centers = np.zeros((1_310_720, 3))
-    t0 = time.perf_counter()
-    with pytest.raises(ValueError, match="1310720 sources"):
+    centers[5, 1] = np.nan
+    with pytest.raises(ValueError, match="1310720 sources") as e:
         lt.Blob(centers=centers)
-    assert time.perf_counter() - t0 < 0.5 * TIME_SCALE
+    assert "finite" not in str(e.value)
 
 
 def test_pixel_limit():
