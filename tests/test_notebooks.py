@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import LIVENESS
+
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
@@ -160,7 +162,7 @@ def test_progress_bar_and_interrupt(kernel_env):
     assert any("rendered (36, 64, 3)" in o.get("text", "") for o in nb.cells[1].outputs)
     errs = [o for o in nb.cells[2].outputs if o.output_type == "error"]
     assert [e.ename for e in errs] == ["KeyboardInterrupt"], nb.cells[2].outputs
-    assert stopped_after < 15, f"the interrupted render took {stopped_after:.1f} s to stop"
+    assert stopped_after < LIVENESS, f"the interrupted render took {stopped_after:.1f} s to stop"
     text = "".join(o.get("text", "") for o in nb.cells[3].outputs)
     assert "alive" in text and text.split("\n")[0].endswith(" 1 True"), text
     assert "still renders 2" in text

@@ -12,7 +12,7 @@ import pytest
 
 import lentis as lt
 
-from conftest import latlong_lookup, tol
+from conftest import LIVENESS, latlong_lookup, tol
 
 
 def _os_threads():
@@ -154,7 +154,7 @@ def test_keyboard_interrupt_stops_the_render(codermind4):
     finally:
         timer.cancel()
         timer.join()
-    assert latency < 1.0
+    assert latency < LIVENESS     # stopped, not run to the end (minutes)
     assert r.spp == 0 and not r.image.any()  # nothing of the interrupted step is kept
     assert threading.active_count() == py_threads
     assert _wait_threads(base) == base  # the C++ workers are gone too
@@ -193,7 +193,9 @@ def test_keyboard_interrupt_is_prompt_at_high_spp(codermind4):
     finally:
         timer.cancel()
         timer.join()
-    assert latency < 1.0
+    # relative to this CPU's own speed: the interrupt lands inside the pixel's
+    # sample loop, well before the end of its work (once it waited for all of it)
+    assert latency < 0.5 * (spp * per_sample - 0.3), (latency, spp * per_sample)
 
 
 # --------------------------------------------------------------------------
