@@ -115,7 +115,8 @@ def test_the_cycle_check_finds_cycles():
     assert "lentis.explore" in g["lentis.notebook"]           # the edge that stays
     g["lentis.explore"].add("lentis.notebook")                # the edge that was removed
     assert ["lentis.explore", "lentis.notebook"] in cycles(g)
-    assert any("lentis" in c for c in cycles({**g, "lentis.cli": g["lentis.cli"] | {"lentis"}}))
+    assert "lentis._native" in g["lentis"]                     # the package imports the kernel modules' loader
+    assert any("lentis" in c for c in cycles({**g, "lentis._native": g["lentis._native"] | {"lentis"}}))
 
 
 def test_one_scene_hash():
