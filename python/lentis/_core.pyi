@@ -297,6 +297,10 @@ class Scene:
         """
         Environment radiance along many directions (unit-normalised), (N, 3) float64.
         """
+    def far_field(self, *, blob: typing.SupportsInt | typing.SupportsIndex, point: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"], rel: typing.SupportsFloat | typing.SupportsIndex, gradient: bool = True) -> dict:
+        """
+        The TRUE field and its gradient at a point through the source tree (shapes/blob_far.hpp), with bounds of their errors: nodes opened until the gradient (gradient=True) or the field is within rel of its magnitude.
+        """
     def field(self, arg0: typing.SupportsInt | typing.SupportsIndex, arg1: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(3)"]) -> float:
         """
         The field (zone approximation or exact, per the blob's method) at a point.
