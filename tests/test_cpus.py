@@ -89,6 +89,11 @@ loaded = sorted(m.split(".")[-1] for m in sys.modules if m.startswith("lentis._c
 """
 
 
+def _modules_of(isas) -> set:
+    """The kernel module names of these instruction sets, in every precision."""
+    return {_native.MODULES[i, p] for i in isas for p in _native.PRECISIONS}
+
+
 def _env() -> dict:
     return {k: v for k, v in os.environ.items() if k != "LENTIS_ISA"}
 
@@ -161,7 +166,7 @@ def test_lentis_imports_and_names_the_emulated_cpu(emulated):
     assert level in info["cpu_extensions"]
     higher = {"x86-64-v2": ("x86-64-v3", "x86-64-v4"), "x86-64-v3": ("x86-64-v4",)}[level]
     assert not set(higher) & set(info["cpu_extensions"]), info["cpu_extensions"]
-    assert info["isas_supported"] == [i for i in isas if i in dict((n, 0) for n, _, _ in _native.ISAS)]
+    assert info["isas_supported"] == [i for i in isas if i in {n for n, _, _ in _native.ISAS}]
     assert info["isa"] == [i for i in info["isas_built"] if i in info["isas_supported"]][-1]
     assert info["cpu"] and info["modules"]["double"].startswith("lentis._core")
 
@@ -169,7 +174,7 @@ def test_lentis_imports_and_names_the_emulated_cpu(emulated):
 def test_no_module_the_cpu_lacks_is_imported(emulated):
     cpu, _, got = emulated
     supported = set(got["info"]["isas_supported"])
-    allowed = {_native.MODULES[i, p] for i in supported for p in _native.PRECISIONS}
+    allowed = _modules_of(supported)
     assert got["loaded"] and set(got["loaded"]) <= allowed, (cpu, got["loaded"])
     assert set(got["ran"].values()) <= supported
 
@@ -228,5 +233,5 @@ def test_imported_modules_are_all_supported_here():
         lt.render(lt.Scene(width=4, height=3, precision=p), spp=1, progress=False)
     supported = set(_native.isas_supported())
     loaded = {m.split(".")[-1] for m in sys.modules if m.startswith("lentis._core")}
-    allowed = {_native.MODULES[i, p] for i in supported for p in _native.PRECISIONS}
+    allowed = _modules_of(supported)
     assert loaded and loaded <= allowed, loaded
