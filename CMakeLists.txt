@@ -26,19 +26,23 @@ find_package(Threads REQUIRED)
 # -ffp-contract=off everywhere: no module fuses a*b+c on its own, so all of
 # them compute bit-identical images (tests/test_build.py).
 option(LENTIS_SANITIZE "Build with address and undefined-behaviour sanitisers" OFF)
-set(LENTIS_SOURCES cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cpp cpp/render.cpp cpp/bindings.cpp)
-# Build time (CONTRIBUTING.md, "Build time"): every module compiles the same
-# sources again, so the cost that counts is per module. The kernel sources of
-# a module are one unity translation unit (headers parsed and templates
-# instantiated once, not five times). bindings.cpp, pybind11 glue that runs
-# once per call from Python, is compiled at -O1 and outside link-time
-# optimisation, which otherwise spent most of each module's build on it; it is
-# linked last, so the kernel's own (LTO, -O3) copies of inline functions are
-# the ones the module uses.
-set_source_files_properties(cpp/bindings.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+set(LENTIS_SOURCES cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cpp cpp/render.cpp)
+# Build time (CONTRIBUTING.md, "Build time"): every module compiles the
+# kernel's sources again, so the cost that counts is per module. The kernel
+# sources of a module are one unity translation unit (headers parsed and
+# templates instantiated once, not five times). bindings.cpp, the pybind11
+# glue that runs once per call from Python, is compiled once per precision,
+# for the baseline instruction set, at -O1 and outside link-time
+# optimisation, and linked into every module of its precision (its types'
+# layout is checked against the kernel's when a module loads: cpp/layout.hpp);
+# it is linked after the kernel, so the kernel's own (-O3, the module's
+# instruction set) copies of inline functions are the ones the module uses.
+# Each module adds only module.cpp, its init.
+set(LENTIS_GLUE_OPTIONS "")
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT LENTIS_SANITIZE)
-  set_source_files_properties(cpp/bindings.cpp PROPERTIES COMPILE_OPTIONS "-O1;-fno-lto")
+  set(LENTIS_GLUE_OPTIONS -O1 -fno-lto)
 endif()
+set_source_files_properties(cpp/module.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON COMPILE_OPTIONS "${LENTIS_GLUE_OPTIONS}")
 # the flags of every translation unit of a module
 function(lentis_flags target isa real)
   target_include_directories(${target} PRIVATE cpp)
@@ -53,21 +57,47 @@ function(lentis_flags target isa real)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   endif()
 endfunction()
+# the bindings of a precision (see above), compiled once for all its modules
+function(lentis_bindings real)
+  add_library(lentis_bindings_${real} OBJECT cpp/bindings.cpp)
+  lentis_flags(lentis_bindings_${real} baseline ${real})
+  target_compile_options(lentis_bindings_${real} PRIVATE ${LENTIS_GLUE_OPTIONS})
+  target_link_libraries(lentis_bindings_${real} PRIVATE pybind11::module)
+  set_target_properties(lentis_bindings_${real} PROPERTIES POSITION_INDEPENDENT_CODE ON
+                        CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+endfunction()
+lentis_bindings(double)
+lentis_bindings(float)
+# an object library of a module's kernel code, in the module's flags
+function(lentis_kernel_objects target isa real)
+  add_library(${target} OBJECT ${ARGN})
+  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON
+                        CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+  lentis_flags(${target} ${isa} ${real} ${LENTIS_ISA_FLAGS})
+endfunction()
 function(lentis_module name isa real)
-  pybind11_add_module(${name} ${LENTIS_SOURCES})
-  set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 0)
-  lentis_flags(${name} ${isa} ${real} ${ARGN})
-  target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name})
-  target_link_libraries(${name} PRIVATE Threads::Threads)
+  set(LENTIS_ISA_FLAGS ${ARGN})
+  lentis_kernel_objects(${name}_kernel ${isa} ${real} ${LENTIS_SOURCES})
+  set_target_properties(${name}_kernel PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 0)
+  # link-time optimisation of the kernel (pybind11's flags), which inlines
+  # what a translation unit alone must keep callable (8 % fewer instructions
+  # on scene A, float: callgrind)
+  target_link_libraries(${name}_kernel PRIVATE pybind11::lto)
+  set(objects $<TARGET_OBJECTS:${name}_kernel>)
   if(real STREQUAL "float")
     # blobs are computed in double in every module (cpp/shapes/blob_model.hpp):
     # the float modules link the double Blob, built in its own precision
-    add_library(${name}_blob_f64 OBJECT cpp/shapes/blob_f64.cpp)
-    lentis_flags(${name}_blob_f64 ${isa} double ${ARGN})
-    set_target_properties(${name}_blob_f64 PROPERTIES POSITION_INDEPENDENT_CODE ON
-                          CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
-    target_sources(${name} PRIVATE $<TARGET_OBJECTS:${name}_blob_f64>)
+    lentis_kernel_objects(${name}_blob_f64 ${isa} double cpp/shapes/blob_f64.cpp)
+    list(APPEND objects $<TARGET_OBJECTS:${name}_blob_f64>)
   endif()
+  # The kernel's objects are linked first: where the kernel and the bindings
+  # both emit an inline function, the linker keeps the first copy, and it
+  # must be the kernel's (-O3, the module's instruction set), which the
+  # kernel's own calls then use too.
+  pybind11_add_module(${name} ${objects} $<TARGET_OBJECTS:lentis_bindings_${real}> cpp/module.cpp)
+  lentis_flags(${name} ${isa} ${real} ${ARGN})
+  target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name})
+  target_link_libraries(${name} PRIVATE Threads::Threads)
   if(LENTIS_SANITIZE)
     target_link_options(${name} PRIVATE -fsanitize=address,undefined)
   endif()

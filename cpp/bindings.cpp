@@ -1,6 +1,15 @@
-// bindings.cpp - the pybind11 module lentis._core (and, built from the same
-// sources for a wider instruction set, _core_avx512; see
-// CMakeLists.txt and lentis/_native.py).
+// bindings.cpp - the Python API of the kernel: bind_kernel() defines every
+// function and class of a module lentis._core* (module.cpp creates the module;
+// CMakeLists.txt and lentis/_native.py say which modules there are).
+//
+// Compiled once per precision, for the baseline instruction set, and linked
+// into every module of that precision: it runs once per call from Python, so
+// the wider instruction sets would gain it nothing, and compiling it once per
+// module was most of the build. What depends on a module's instruction set
+// (its name, its vector extensions) is module.cpp's, compiled with the
+// module's flags. The kernel's types must therefore have one layout whatever
+// the flags: layout.hpp's fingerprint, compiled into both, is compared when
+// the module loads.
 //
 // Python (lentis.scene) validates every field, once, and builds a _core.Scene
 // through the add_* calls below. These only bind: they check what Python
@@ -21,6 +30,8 @@
 #include <string>
 
 #include "aovs.hpp"
+#include "bind.hpp"
+#include "layout.hpp"
 #include "queries.hpp"
 #include "render.hpp"
 
@@ -181,13 +192,13 @@ py::dict cpu_features() {
     py::dict f;
 #if (defined(__x86_64__) || defined(_M_X64)) && (defined(__GNUC__) || defined(__clang__))
     __builtin_cpu_init();
-    const bool sse42 = __builtin_cpu_supports("sse4.2"), popcnt = __builtin_cpu_supports("popcnt");
+    [[maybe_unused]] const bool sse42 = __builtin_cpu_supports("sse4.2"), popcnt = __builtin_cpu_supports("popcnt");
     const bool avx = __builtin_cpu_supports("avx"), avx2 = __builtin_cpu_supports("avx2");
-    const bool fma = __builtin_cpu_supports("fma"), bmi = __builtin_cpu_supports("bmi");
+    [[maybe_unused]] const bool fma = __builtin_cpu_supports("fma"), bmi = __builtin_cpu_supports("bmi");
     const bool bmi2 = __builtin_cpu_supports("bmi2");
     const bool f512 = __builtin_cpu_supports("avx512f"), bw = __builtin_cpu_supports("avx512bw");
     const bool dq = __builtin_cpu_supports("avx512dq"), vl = __builtin_cpu_supports("avx512vl");
-    const bool cd = __builtin_cpu_supports("avx512cd");
+    [[maybe_unused]] const bool cd = __builtin_cpu_supports("avx512cd");
     f["sse2"] = bool(__builtin_cpu_supports("sse2"));
     f["sse4.2"] = sse42;
     f["avx"] = avx;
@@ -215,35 +226,11 @@ py::dict cpu_features() {
     return f;
 }
 
-// The vector extensions this module was compiled for (what it may execute).
-py::list compiled_extensions() {
-    py::list l;
-#ifdef __SSE2__
-    l.append("sse2");
-#endif
-#ifdef __AVX2__
-    l.append("avx2");
-#endif
-#ifdef __FMA__
-    l.append("fma");
-#endif
-#ifdef __AVX512F__
-    l.append("avx512f");
-#endif
-#ifdef __ARM_NEON
-    l.append("neon");
-#endif
-    return l;
-}
-
 }  // namespace
 
-#ifndef LENTIS_MODULE
-#define LENTIS_MODULE _core
-#define LENTIS_ISA "baseline"
-#endif
+namespace {
 
-PYBIND11_MODULE(LENTIS_MODULE, m) {
+void bind_kernel(py::module_& m) {
     m.doc() = "lentis ray-tracing kernel";
     // Every type is module-local: the per-ISA modules register the same C++
     // types and may be loaded side by side (lentis picks one per scene). A
@@ -262,11 +249,9 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
             PyErr_SetString(cancelled_type(), e.what());
         }
     });
-    m.attr("ISA") = LENTIS_ISA;
     m.attr("PRECISION") = kPrecisionName;
     m.attr("PACKETS") = packets_built();
     m.attr("COMPILER") = compiler_name();
-    m.attr("VECTOR_EXTENSIONS") = compiled_extensions();
     m.def("cpu_features", &cpu_features,
           "The vector extensions this CPU and its operating system support, as {name: bool}.");
 
@@ -587,4 +572,28 @@ PYBIND11_MODULE(LENTIS_MODULE, m) {
            "with bounds of their errors: nodes opened until the gradient (gradient=True) or the field "
            "is within rel of its magnitude.", py::kw_only(), py::arg("blob"), py::arg("point"), py::arg("rel"),
            py::arg("gradient") = true);
+}
+
+}  // namespace
+
+// What PYBIND11_MODULE would write, for a name given at run time: the
+// Python version check, then a single-phase module.
+PyObject* lentis::create_module(const char* name, const char* isa, const char* const* extensions) {
+    PYBIND11_CHECK_PYTHON_VERSION
+    try {
+        py::detail::get_internals();
+        if (kernel_layout() != layout_fingerprint())
+            throw py::import_error(std::string(name) + ": its bindings were compiled with another layout of "
+                                   "the kernel's types than its kernel (cpp/layout.hpp)");
+        static PyModuleDef def;  // (one per module: each links its own copy of this file)
+        auto m = py::module_::create_extension_module(name, nullptr, &def);
+        bind_kernel(m);
+        m.attr("ISA") = isa;
+        py::list ext;
+        for (const char* const* e = extensions; *e; ++e) ext.append(*e);
+        m.attr("VECTOR_EXTENSIONS") = ext;
+        return m.ptr();
+    }
+    PYBIND11_CATCH_INIT_EXCEPTIONS
+    return nullptr;
 }

@@ -1,5 +1,7 @@
 #include "render.hpp"
 
+#include "layout.hpp"
+
 #include <chrono>
 
 #ifdef LENTIS_VECTOR_EXT
@@ -120,5 +122,7 @@ void RenderJob::work(ThreadScratch& scratch) {
         tile_done();
     }
 }
+
+uint64_t kernel_layout() { return layout_fingerprint(); }
 
 LENTIS_NAMESPACE_END
