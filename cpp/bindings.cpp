@@ -250,6 +250,7 @@ void bind_kernel(py::module_& m) {
         }
     });
     m.attr("PRECISION") = kPrecisionName;
+    m.attr("LAYOUT") = kernel_layout();  // (cpp/layout.hpp; tests/test_build.py compiles it for every ISA)
     m.attr("PACKETS") = packets_built();
     m.attr("COMPILER") = compiler_name();
     m.def("cpu_features", &cpu_features,

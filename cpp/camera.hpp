@@ -91,4 +91,27 @@ struct Camera {
     }
 };
 
+// The sample dimensions of a camera ray, in the one order every tracer draws
+// them: 0-1 the film point in the pixel, 2-3 the lens point, skipped by a
+// pinhole (`lens` false: the lens point is then 0), so that a path's own
+// dimensions, from 4 on, are the same with and without a lens. S is a
+// sampler of one path (Sampler) or of a packet's lanes (packet.cpp), and T
+// what its get() gives (Real or vreal).
+template <class T>
+struct CameraSample {
+    T film_x, film_y, lens_u, lens_v;
+};
+template <class S>
+auto camera_sample(S& sampler, bool lens) {
+    using T = decltype(sampler.get());
+    CameraSample<T> c{sampler.get(), sampler.get(), T{}, T{}};  // (braces: drawn left to right)
+    if (lens) {
+        c.lens_u = sampler.get();
+        c.lens_v = sampler.get();
+    } else {
+        sampler.skip(2);
+    }
+    return c;
+}
+
 LENTIS_NAMESPACE_END

@@ -138,12 +138,10 @@ PrimRef prim_at(const Scene& scene, long long order) {
     return size_t(order) < nb ? scene.bounded[order] : scene.unbounded[order - nb];
 }
 
-// camera_ray() of every lane: film dimensions 0-1, lens 2-3.
+// camera_ray() of every lane (camera_sample's dimensions).
 LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sampler) {
-    vreal fx = sampler.get(), fy = sampler.get(), lu = {}, lv = {};
-    if (lens) { lu = sampler.get(); lv = sampler.get(); }
-    else sampler.skip(2);
-    const vreal px = Real(x) + fx, py = Real(y) + fy;
+    const CameraSample<vreal> c = camera_sample(sampler, lens);
+    const vreal px = Real(x) + c.film_x, py = Real(y) + c.film_y, lu = c.lens_u, lv = c.lens_v;
     LaneRays r;
     if (cam.projection == Projection::Orthographic || cam.blades >= 3) {
         for (int l = 0; l < kLanes; ++l) r.set(l, cam.generate(px[l], py[l], lu[l], lv[l]));

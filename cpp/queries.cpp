@@ -21,9 +21,8 @@ Color trace_camera_path(const Scene& scene, Real px, Real py, uint64_t seed, uin
     const Camera& c = scene.camera;
     const uint64_t pixel = uint64_t(py) * uint64_t(c.width) + uint64_t(px);
     Sampler sampler(scene.options.sampler, seed, pixel, sample);
-    sampler.skip(2);  // the film jitter: the film point is given
-    Real lu = sampler.get(), lv = sampler.get();
-    Ray r = c.generate(px, py, lu, lv);
+    const CameraSample<Real> cs = camera_sample(sampler, c.uses_lens());  // (its film point is given)
+    Ray r = c.generate(px, py, cs.lens_u, cs.lens_v);
     ThreadScratch scratch;
     return trace(scene, r, sampler, scratch, media_at(scene, c.position), &record);
 }

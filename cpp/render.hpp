@@ -33,16 +33,13 @@ struct PassSettings {
 // adaptive pass leaves only a few pixels active, large enough to be cheap.
 constexpr int kTile = 8;
 
-// The camera ray of a sample: film dimensions 0-1 (fixed at the pixel
-// centre when !jitter), lens dimensions 2-3 (skipped by a pinhole: the
-// path's dimensions do not depend on the lens). Every pass uses this one
+// The camera ray of a sample (camera_sample's dimensions; the film point
+// fixed at the pixel centre when !jitter). Every pass uses this one
 // sequence, so their samples are the same.
 inline Ray camera_ray(const Camera& cam, bool lens, int x, int y, Sampler& sampler, bool jitter = true) {
-    Real fx = sampler.get(), fy = sampler.get(), lu = 0, lv = 0;
-    if (lens) { lu = sampler.get(); lv = sampler.get(); }
-    else sampler.skip(2);
-    if (!jitter) fx = fy = 0.5;
-    return cam.generate(x + fx, y + fy, lu, lv);
+    const CameraSample<Real> c = camera_sample(sampler, lens);
+    const Real fx = jitter ? c.film_x : Real(0.5), fy = jitter ? c.film_y : Real(0.5);
+    return cam.generate(x + fx, y + fy, c.lens_u, c.lens_v);
 }
 
 // The worker threads of a tiled pass: tile counter, progress, cancellation

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import lentis as lt
+from conftest import LIVENESS, REPO
 from lentis import _native
 from lentis.generators import random_blob
 
@@ -114,3 +115,27 @@ def test_a_bad_lentis_isa_is_a_clear_error():
     out = _import_with("avx1024")
     assert out.returncode != 0
     assert "ValueError: LENTIS_ISA='avx1024': must be one of auto, baseline, avx512" in out.stderr
+
+
+# The -march of every module (the x86-64 level it is compiled for; none for the baseline).
+MODULE_FLAGS = {name: [f"-march={level}"] if level else [] for name, _, level in _native.ISAS}
+
+
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="x86-64 modules")
+@pytest.mark.parametrize("isa", sorted(MODULE_FLAGS))
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_the_kernel_types_have_the_bindings_layout_under_every_modules_flags(isa, precision):
+    """bindings.cpp is compiled once per precision, for the baseline, and
+    linked into every module of that precision (cpp/layout.hpp): the kernel's
+    types must have one layout under each module's -march. The baseline
+    module's layout fingerprint must hold, as a static_assert, when the
+    kernel's headers are compiled with each module's flags (compiled only, so
+    this CPU need not run them)."""
+    core = _native.load("baseline", precision)
+    src = REPO / "cpp" / "layout.hpp"
+    code = f'#include "{src}"\nstatic_assert(lentis::layout_fingerprint() == {core.LAYOUT}ull, "layout");\n'
+    cxx = os.environ.get("CXX", "c++")
+    r = subprocess.run([cxx, "-std=c++17", "-fsyntax-only", f"-DLENTIS_REAL={precision}", f"-I{REPO / 'cpp'}",
+                        *MODULE_FLAGS[isa], "-x", "c++", "-"], input=code, capture_output=True, text=True,
+                       timeout=LIVENESS)
+    assert r.returncode == 0, r.stderr[-2000:]

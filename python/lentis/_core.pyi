@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['BlobMethod', 'COMPILER', 'FocusSurface', 'ISA', 'PACKETS', 'PRECISION', 'Projection', 'SamplerKind', 'Scene', 'ShadowMode', 'TextureKind', 'VECTOR_EXTENSIONS', 'cpu_features', 'fresnel', 'hardware_threads', 'perlin_noise', 'turbulence', 'zone_table']
+__all__: list[str] = ['BlobMethod', 'COMPILER', 'FocusSurface', 'ISA', 'LAYOUT', 'PACKETS', 'PRECISION', 'Projection', 'SamplerKind', 'Scene', 'ShadowMode', 'TextureKind', 'VECTOR_EXTENSIONS', 'cpu_features', 'fresnel', 'hardware_threads', 'perlin_noise', 'turbulence', 'zone_table']
 class Projection:
     """
     Members:
@@ -369,6 +369,7 @@ def zone_table(zones: typing.SupportsInt | typing.SupportsIndex) -> tuple[list[f
     """
 COMPILER: str
 ISA: str
+LAYOUT: int
 PACKETS: bool
 PRECISION: str
 VECTOR_EXTENSIONS: list
