@@ -59,7 +59,7 @@ function(lentis_flags target isa real)
 endfunction()
 # the bindings of a precision (see above), compiled once for all its modules
 function(lentis_bindings real)
-  add_library(lentis_bindings_${real} OBJECT cpp/bindings.cpp)
+  add_library(lentis_bindings_${real} OBJECT cpp/bindings.cpp cpp/cpu.cpp)
   lentis_flags(lentis_bindings_${real} baseline ${real})
   target_compile_options(lentis_bindings_${real} PRIVATE ${LENTIS_GLUE_OPTIONS})
   target_link_libraries(lentis_bindings_${real} PRIVATE pybind11::module)

@@ -30,6 +30,7 @@
 #include <string>
 
 #include "aovs.hpp"
+#include "cpu.hpp"
 #include "bind.hpp"
 #include "layout.hpp"
 #include "queries.hpp"
@@ -182,55 +183,13 @@ std::string compiler_name() {
 #endif
 }
 
-// What lentis._native needs to pick a module and lt.build_info() reports:
-// the x86-64 micro-architecture levels ("x86-64-v2" .. "x86-64-v4", the
-// exact feature sets of -march=x86-64-vN, which the modules are compiled
-// for) and the vector extensions. GCC's and Clang's __builtin_cpu_supports
-// check the OS's XSAVE state for AVX and AVX-512 too. Only this, the
-// baseline module's, is asked: it runs on every CPU of its architecture.
-py::dict cpu_features() {
-    py::dict f;
-#if (defined(__x86_64__) || defined(_M_X64)) && (defined(__GNUC__) || defined(__clang__))
-    __builtin_cpu_init();
-    [[maybe_unused]] const bool sse42 = __builtin_cpu_supports("sse4.2"), popcnt = __builtin_cpu_supports("popcnt");
-    const bool avx = __builtin_cpu_supports("avx"), avx2 = __builtin_cpu_supports("avx2");
-    [[maybe_unused]] const bool fma = __builtin_cpu_supports("fma"), bmi = __builtin_cpu_supports("bmi");
-    const bool bmi2 = __builtin_cpu_supports("bmi2");
-    const bool f512 = __builtin_cpu_supports("avx512f"), bw = __builtin_cpu_supports("avx512bw");
-    const bool dq = __builtin_cpu_supports("avx512dq"), vl = __builtin_cpu_supports("avx512vl");
-    [[maybe_unused]] const bool cd = __builtin_cpu_supports("avx512cd");
-    f["sse2"] = bool(__builtin_cpu_supports("sse2"));
-    f["sse4.2"] = sse42;
-    f["avx"] = avx;
-    f["avx2"] = avx2;
-    f["fma"] = fma;
-    f["bmi2"] = bmi2;
-    f["avx512f"] = f512;
-    f["avx512bw"] = bw;
-    f["avx512dq"] = dq;
-    f["avx512vl"] = vl;
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
-    // the compiler's own definition of each level (F16C, LZCNT, MOVBE, XSAVE, ... included)
-    const bool v2 = __builtin_cpu_supports("x86-64-v2"), v3 = __builtin_cpu_supports("x86-64-v3");
-    const bool v4 = __builtin_cpu_supports("x86-64-v4");
-#else
-    // the levels' defining extensions that __builtin_cpu_supports names everywhere
-    const bool v2 = sse42 && popcnt && __builtin_cpu_supports("ssse3");
-    const bool v3 = v2 && avx && avx2 && fma && bmi && bmi2;
-    const bool v4 = v3 && f512 && bw && dq && vl && cd;
-#endif
-    f["x86-64-v2"] = v2;
-    f["x86-64-v3"] = v3;
-    f["x86-64-v4"] = v4;
-#endif
-    return f;
-}
 
 }  // namespace
 
 namespace {
 
-void bind_kernel(py::module_& m) {
+// The module's state: the cancelled-render type, the build's constants, the CPU.
+void bind_module_state(py::module_& m) {
     m.doc() = "lentis ray-tracing kernel";
     // Every type is module-local: the per-ISA modules register the same C++
     // types and may be loaded side by side (lentis picks one per scene). A
@@ -253,9 +212,16 @@ void bind_kernel(py::module_& m) {
     m.attr("LAYOUT") = kernel_layout();  // (cpp/layout.hpp; tests/test_build.py compiles it for every ISA)
     m.attr("PACKETS") = packets_built();
     m.attr("COMPILER") = compiler_name();
-    m.def("cpu_features", &cpu_features,
+    m.def("cpu_features", [] {
+        py::dict f;
+        for (const auto& [name, on] : cpu_features()) f[name.c_str()] = on;
+        return f;
+    },
           "The vector extensions this CPU and its operating system support, as {name: bool}.");
+}
 
+// The optics and texture functions that tests compare with their references.
+void bind_functions(py::module_& m) {
     m.def("fresnel", [](double cos_i, double n1, double n2) {
         check_finite(cos_i, "cos_i");
         if (!(n1 > 0) || !(n2 > 0) || !std::isfinite(n1) || !std::isfinite(n2))
@@ -285,7 +251,9 @@ void bind_kernel(py::module_& m) {
        "The tutorial's turbulence sum (levels 1-9 of |noise(level freq q)| / level) at each texture-space row.");
 
     m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
+}
 
+void bind_enums(py::module_& m) {
     py::enum_<Projection>(m, "Projection", py::module_local())
         .value("perspective", Projection::Perspective).value("orthographic", Projection::Orthographic);
     py::enum_<FocusSurface>(m, "FocusSurface", py::module_local())
@@ -297,8 +265,11 @@ void bind_kernel(py::module_& m) {
     py::enum_<TextureKind>(m, "TextureKind", py::module_local())
         .value("none", TextureKind::None).value("turbulence", TextureKind::Turbulence)
         .value("marble", TextureKind::Marble);
+}
 
-    py::class_<Scene>(m, "Scene", py::module_local())
+// Scene: the camera and the materials.
+void bind_scene_setup(py::class_<Scene>& c) {
+    c
         .def(py::init<>())
         .def_property("packets", [](const Scene& s) { return s.options.packets; },
                       [](Scene& s, bool on) { s.options.packets = on; },
@@ -345,7 +316,12 @@ void bind_kernel(py::module_& m) {
         }, py::kw_only(), py::arg("diffuse"), py::arg("diffuse2"), py::arg("texture"), py::arg("texture_scale"),
            py::arg("texture_frame"), py::arg("bump"), py::arg("bump_scale"), py::arg("specular"),
            py::arg("shininess"), py::arg("reflection"), py::arg("transmission"), py::arg("ior"),
-           py::arg("absorption"))
+           py::arg("absorption"));
+}
+
+// Scene: the shapes and the lights.
+void bind_scene_objects(py::class_<Scene>& c) {
+    c
         .def("add_sphere", [](Scene& s, A3 c, double r, int mat, int id) {
             check_material(s, mat, "sphere.material");
             const Real radius = real(r, "sphere.radius");
@@ -398,7 +374,12 @@ void bind_kernel(py::module_& m) {
            py::arg("zones"), py::arg("method"), py::arg("tolerance"), py::arg("material"), py::arg("object_id"))
         .def("add_light", [](Scene& s, A3 p, A3 power, bool inverse_square) {
             s.lights.push_back({vec(p, "light.position"), vec(power, "light.color"), inverse_square});
-        }, py::kw_only(), py::arg("position"), py::arg("power"), py::arg("inverse_square"))
+        }, py::kw_only(), py::arg("position"), py::arg("power"), py::arg("inverse_square"));
+}
+
+// Scene: the environment (set and looked up) and the transport options.
+void bind_scene_environment(py::class_<Scene>& c) {
+    c
         .def("set_environment_constant", [](Scene& s, A3 c) {
             s.env = Environment{}; s.env.kind = EnvKind::Constant; s.env.color = vec(c, "environment.color");
         }, py::kw_only(), py::arg("color"))
@@ -430,6 +411,27 @@ void bind_kernel(py::module_& m) {
             s.options.max_depth = max_depth; s.options.rr_depth = std::max(1, rr_depth);
             s.options.sampler = sampler; s.options.shadows = shadows;
         }, py::kw_only(), py::arg("max_depth"), py::arg("rr_depth"), py::arg("sampler"), py::arg("shadows"))
+        .def("environment_many", [](const Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> d) {
+            if (d.ndim() != 2 || d.shape(1) != 3) throw py::value_error("directions must have shape (N, 3)");
+            const py::ssize_t n = d.shape(0);
+            const double* dp = d.data();
+            for (py::ssize_t i = 0; i < 3 * n; ++i)
+                if (!std::isfinite(dp[i])) throw py::value_error("directions must be finite");
+            py::array_t<double> out({n, py::ssize_t(3)});
+            double* o = out.mutable_data();
+            for (py::ssize_t i = 0; i < n; ++i) {
+                Vec3 u = normalize(Vec3{Real(dp[3 * i]), Real(dp[3 * i + 1]), Real(dp[3 * i + 2])});
+                if (length_sq(u) == 0) throw py::value_error("directions must be non-zero");
+                Color c = s.env.eval(u);
+                o[3 * i] = c.x; o[3 * i + 1] = c.y; o[3 * i + 2] = c.z;
+            }
+            return out;
+        }, "Environment radiance along many directions (unit-normalised), (N, 3) float64.");
+}
+
+// Scene: render passes (images and AOVs).
+void bind_scene_rendering(py::class_<Scene>& c) {
+    c
         .def("render_pass", [](Scene& s, py::array_t<double, py::array::c_style> accum,
                                uint32_t sample_begin, uint32_t sample_end, uint64_t seed, int threads,
                                py::object progress, py::object active, py::object accum_even) {
@@ -447,54 +449,6 @@ void bind_kernel(py::module_& m) {
         }, py::arg("accum"), py::kw_only(), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
            py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),
            py::arg("accum_even") = py::none())
-        .def("intersect", [](Scene& s, A3 o, A3 d) -> py::object {
-            if (s.dirty) s.prepare();
-            Ray r{vec(o, "origin"), normalize(vec(d, "direction"))};
-            if (length_sq(r.d) == 0) throw py::value_error("direction must be non-zero");
-            ThreadScratch scratch;
-            Hit h;
-            if (!s.intersect(r, kInf, h, scratch)) return py::none();
-            return py::make_tuple(h.t, s.object_of(h), to_tuple(h.p), to_tuple(h.ng));
-        }, "Closest hit (t, object_id, point, outward normal) of a ray, or None.")
-        .def("intersect_many", [](Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> o,
-                                  py::array_t<double, py::array::c_style | py::array::forcecast> d,
-                                  bool report) -> py::tuple {
-            if (s.dirty) s.prepare();
-            if (o.ndim() != 2 || o.shape(1) != 3 || d.ndim() != 2 || d.shape(1) != 3 || o.shape(0) != d.shape(0))
-                throw py::value_error("origins and directions must both have shape (N, 3)");
-            const py::ssize_t n = o.shape(0);
-            py::array_t<double> t(n);
-            py::array_t<int32_t> obj(n);
-            const double* op = o.data(); const double* dp = d.data();
-            for (py::ssize_t i = 0; i < 3 * n; ++i)
-                if (!std::isfinite(op[i]) || !std::isfinite(dp[i])) throw py::value_error("rays must be finite");
-            double* tp = t.mutable_data(); int32_t* ob = obj.mutable_data();
-            long long unresolved = 0;
-            {
-                py::gil_scoped_release release;
-                unresolved = intersect_rays(s, op, dp, size_t(n), tp, ob);
-            }
-            if (report) return py::make_tuple(t, obj, unresolved);
-            return py::make_tuple(t, obj);
-        }, py::arg("origins"), py::arg("directions"), py::arg("report") = false,
-           "Closest-hit distances (inf on a miss) and object ids of many rays (unit-normalised directions); "
-           "with report=True also the number of rays an exact blob gave up on (returned as misses).")
-        .def("environment_many", [](const Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> d) {
-            if (d.ndim() != 2 || d.shape(1) != 3) throw py::value_error("directions must have shape (N, 3)");
-            const py::ssize_t n = d.shape(0);
-            const double* dp = d.data();
-            for (py::ssize_t i = 0; i < 3 * n; ++i)
-                if (!std::isfinite(dp[i])) throw py::value_error("directions must be finite");
-            py::array_t<double> out({n, py::ssize_t(3)});
-            double* o = out.mutable_data();
-            for (py::ssize_t i = 0; i < n; ++i) {
-                Vec3 u = normalize(Vec3{Real(dp[3 * i]), Real(dp[3 * i + 1]), Real(dp[3 * i + 2])});
-                if (length_sq(u) == 0) throw py::value_error("directions must be non-zero");
-                Color c = s.env.eval(u);
-                o[3 * i] = c.x; o[3 * i + 1] = c.y; o[3 * i + 2] = c.z;
-            }
-            return out;
-        }, "Environment radiance along many directions (unit-normalised), (N, 3) float64.")
         .def("render_aovs", [](Scene& s, bool features) {
             if (s.dirty) s.prepare();
             const Camera& c = s.camera;
@@ -533,7 +487,44 @@ void bind_kernel(py::module_& m) {
         }, py::arg("accum"), py::arg("aov"), py::kw_only(), py::arg("sample_begin"), py::arg("sample_end"),
            py::arg("seed"), py::arg("threads"), py::arg("jitter"), py::arg("first_normal"),
            py::arg("progress") = py::none(), py::arg("active") = py::none(), py::arg("accum_even") = py::none(),
-           "render_pass that also adds each sample's AOV features (aovs.hpp) into `aov`.")
+           "render_pass that also adds each sample's AOV features (aovs.hpp) into `aov`.");
+}
+
+// Scene: rays and paths asked from Python.
+void bind_scene_queries(py::class_<Scene>& c) {
+    c
+        .def("intersect", [](Scene& s, A3 o, A3 d) -> py::object {
+            if (s.dirty) s.prepare();
+            Ray r{vec(o, "origin"), normalize(vec(d, "direction"))};
+            if (length_sq(r.d) == 0) throw py::value_error("direction must be non-zero");
+            ThreadScratch scratch;
+            Hit h;
+            if (!s.intersect(r, kInf, h, scratch)) return py::none();
+            return py::make_tuple(h.t, s.object_of(h), to_tuple(h.p), to_tuple(h.ng));
+        }, "Closest hit (t, object_id, point, outward normal) of a ray, or None.")
+        .def("intersect_many", [](Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> o,
+                                  py::array_t<double, py::array::c_style | py::array::forcecast> d,
+                                  bool report) -> py::tuple {
+            if (s.dirty) s.prepare();
+            if (o.ndim() != 2 || o.shape(1) != 3 || d.ndim() != 2 || d.shape(1) != 3 || o.shape(0) != d.shape(0))
+                throw py::value_error("origins and directions must both have shape (N, 3)");
+            const py::ssize_t n = o.shape(0);
+            py::array_t<double> t(n);
+            py::array_t<int32_t> obj(n);
+            const double* op = o.data(); const double* dp = d.data();
+            for (py::ssize_t i = 0; i < 3 * n; ++i)
+                if (!std::isfinite(op[i]) || !std::isfinite(dp[i])) throw py::value_error("rays must be finite");
+            double* tp = t.mutable_data(); int32_t* ob = obj.mutable_data();
+            long long unresolved = 0;
+            {
+                py::gil_scoped_release release;
+                unresolved = intersect_rays(s, op, dp, size_t(n), tp, ob);
+            }
+            if (report) return py::make_tuple(t, obj, unresolved);
+            return py::make_tuple(t, obj);
+        }, py::arg("origins"), py::arg("directions"), py::arg("report") = false,
+           "Closest-hit distances (inf on a miss) and object ids of many rays (unit-normalised directions); "
+           "with report=True also the number of rays an exact blob gave up on (returned as misses).")
         .def("trace_path", [](Scene& s, double px, double py_, uint64_t seed, uint32_t sample) {
             if (s.dirty) s.prepare();
             const Camera& c = s.camera;
@@ -552,7 +543,12 @@ void bind_kernel(py::module_& m) {
                 out.append(d);
             }
             return py::make_tuple(to_tuple(L), out);
-        })
+        });
+}
+
+// Scene: a blob's field, summed or through its source tree.
+void bind_scene_fields(py::class_<Scene>& c) {
+    c
         .def("field", [](const Scene& s, int blob, A3 p) {
             const auto& blobs = s.shapes.blobs;
             if (blob < 0 || blob >= int(blobs.size())) throw py::value_error("blob index out of range");
@@ -573,6 +569,16 @@ void bind_kernel(py::module_& m) {
            "with bounds of their errors: nodes opened until the gradient (gradient=True) or the field "
            "is within rel of its magnitude.", py::kw_only(), py::arg("blob"), py::arg("point"), py::arg("rel"),
            py::arg("gradient") = true);
+}
+
+void bind_kernel(py::module_& m) {
+    bind_module_state(m);
+    bind_functions(m);
+    bind_enums(m);
+    py::class_<Scene> scene(m, "Scene", py::module_local());
+    for (auto bind : {bind_scene_setup, bind_scene_objects, bind_scene_environment, bind_scene_rendering,
+                      bind_scene_queries, bind_scene_fields})
+        bind(scene);
 }
 
 }  // namespace
