@@ -2,6 +2,8 @@
 
 #include "lanes.hpp"
 
+#include <algorithm>
+
 LENTIS_NAMESPACE_BEGIN
 
 // Packets need wide vectors. Measured against the baseline module
@@ -109,7 +111,8 @@ vreal plane_distance(const Plane& p, const LaneRays& r, vreal tmax) {
 }
 
 // Scene::distance(p, r, tmax) in every lane, for the kinds lanes_testable()
-// admits (spheres and planes).
+// admits (spheres and planes: a scene with any other kind asks
+// Scene::intersect lane by lane).
 vreal lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, vreal tmax) {
     return p.kind == ShapeKind::Sphere ? sphere_distance(scene.shapes.spheres[p.index], r, tmax)
                                        : plane_distance(scene.shapes.planes[p.index], r, tmax);
@@ -163,12 +166,16 @@ LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sa
     return r;
 }
 
-// Whether closest_hits() answers the scene's closest-hit query: spheres and
-// planes, with the bounded ones few enough that Scene::intersect tests them
+// Whether closest_hits() answers the scene's closest-hit query: only
+// spheres and planes (by kind, so that a new shape is never taken for a
+// plane), with the bounded ones few enough that Scene::intersect tests them
 // in list order (so that ties resolve alike). Otherwise each lane asks
 // Scene::intersect (the object tree, blobs).
 bool lanes_testable(const Scene& scene) {
-    return scene.shapes.blobs.empty() && int(scene.bounded.size()) <= Scene::kDirect;
+    auto in_lanes = [](PrimRef p) { return p.kind == ShapeKind::Sphere || p.kind == ShapeKind::Plane; };
+    return int(scene.bounded.size()) <= Scene::kDirect &&
+           std::all_of(scene.bounded.begin(), scene.bounded.end(), in_lanes) &&
+           std::all_of(scene.unbounded.begin(), scene.unbounded.end(), in_lanes);
 }
 
 // The lanes' paths between vertices: rays and throughputs in lanes, the
