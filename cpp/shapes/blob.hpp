@@ -97,9 +97,10 @@
 //  a miss and counted in BlobScratch::unresolved.
 //
 // Acceleration: a bounding-sphere tree over the sources (bvh.hpp). For
-// "zones" it finds the sources whose outer zone sphere a ray meets, so a ray
-// costs what the sources along it cost, not all of them; for "exact" it
-// carries the moments above. Exact field values and normals are O(N) SoA
+// "zones" it is collapsed into a 4-wide tree of boxes (blob_boxes.hpp), which
+// finds the sources whose outer zone sphere a ray may meet, so a ray costs
+// what the sources along it cost, not all of them; for "exact" it carries the
+// moments above. Exact field values and normals are O(N) SoA
 // loops.
 //
 // Two normals (docs/conventions.md). The SHADING normal is the normalised
@@ -128,6 +129,7 @@
 
 #include "../bvh.hpp"
 #include "../simd.hpp"
+#include "blob_boxes.hpp"
 #include "blob_model.hpp"
 #include "hit.hpp"
 #include "scratch.hpp"
@@ -169,6 +171,7 @@ struct Blob {
     std::vector<Real> inv_k;      // per source T/(|s_i| R^2): y = inv_k |p-c|^2
     std::vector<Real> w;          // per source s_i R^2 / T (normalised weight)
     SphereTree tree;                // over sources: outer zone spheres (zones) or points (exact)
+    BlobBoxTree boxes;              // zones: the same tree as 4-wide boxes, for culling rays (blob_boxes.hpp)
     Vec3 bound_center;
     Real bound_radius = 0;        // sphere containing every zone / bracket sphere
     Real scale = 0;
@@ -232,6 +235,8 @@ struct Blob {
         prepare_step_scale();
         if (n_pos == 0) { bound_radius = -1; return; }
         prepare_bound();
+        if (method == BlobMethod::Zones)
+            boxes.build(tree, centers, [&](int i) { return std::sqrt(zones / inv_k[i]); }, scale);
         if (tolerance <= 0) tolerance = kDefaultTolerance * (std::isfinite(r_min) ? r_min : radius);
     }
 

@@ -34,7 +34,7 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
     auto& ex = scratch.exits;
     ev.clear();
     scratch.blocks.clear();
-    tree.traverse(r, tmin, tmax, [&](int i) {
+    auto add = [&](int i) {
         Real s = strengths[i];
         Real sg = s > 0 ? 1.0 : -1.0, k = inv_k[i];
         Vec3 oc = r.o - centers[i];
@@ -61,7 +61,11 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
         }
         ev.insert(ev.end(), ex.rbegin(), ex.rend());
         if (ev.size() > start) scratch.blocks.push_back(start);
-    });
+    };
+    // the sources whose outer zone box the ray may meet, in the sphere tree's
+    // order (blobs too large for float boxes: through the sphere tree itself)
+    if (!boxes.empty()) boxes.traverse(r, tmin, tmax, [&](int q) { add(tree.order[q]); });
+    else tree.traverse(r, tmin, tmax, add);
     if (ev.size() < 2) return kInf;
     const auto& blocks = scratch.blocks;
     const size_t nb = blocks.size();
