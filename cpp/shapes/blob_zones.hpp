@@ -31,7 +31,7 @@ inline Real Blob::zone_value(int i, Vec3 p) const {
 
 inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratch& scratch) const {
     auto& ev = scratch.events;
-    auto& ex = scratch.exits;
+    auto& exits = scratch.exits;
     ev.clear();
     scratch.blocks.clear();
     auto add = [&](int i) {
@@ -44,7 +44,7 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
         // y(t) = k (t^2 + 2 bb t + cc)
         Real prev_slope = 0, prev_icept = 0;
         const size_t start = ev.size();
-        ex.clear();
+        exits.clear();
         for (size_t j = 0; j < knot_y.size(); ++j) {
             Real r2 = knot_y[j] / k;
             Real disc = r2 - perp2;
@@ -57,14 +57,28 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
             // contribution increment ds * y(t) + di as a quadratic in t
             BlobEvent e{t0, ds * k, ds * k * 2 * bb, ds * k * cc + di};
             ev.push_back(e);
-            ex.push_back({t1, -e.a, -e.b, -e.c});
+            exits.push_back({t1, -e.a, -e.b, -e.c});
         }
-        ev.insert(ev.end(), ex.rbegin(), ex.rend());
+        ev.insert(ev.end(), exits.rbegin(), exits.rend());
         if (ev.size() > start) scratch.blocks.push_back(start);
     };
     // the sources whose outer zone box the ray may meet, in the sphere tree's
     // order (blobs too large for float boxes: through the sphere tree itself)
-    if (!boxes.empty()) boxes.traverse(r, tmin, tmax, [&](int q) { add(tree.order[q]); });
+    // A source of a leaf the ray reaches is first tested on the tree-order
+    // copies (ex, ey, ez, eaw: contiguous, where centers[i] is a random
+    // access): a ray that passes its centre farther than the outer zone sphere
+    // (perp2 > N / inv_k = N |w|) adds no crossing in add() either. perp2 is
+    // computed as add() computes it, from the same doubles; N |w| and N /
+    // inv_k differ by a few ulps, so only sources past it by a relative 1e-12
+    // are skipped here, and add() decides the rest.
+    const Real reach2 = Real(zones) * (1 + ulps_of(1e-12));
+    if (!boxes.empty())
+        boxes.traverse(r, tmin, tmax, [&](int q) {
+            const Vec3 oc = r.o - Vec3{ex[q], ey[q], ez[q]};
+            const Real bb = dot(oc, r.d);
+            if (length_sq(oc - bb * r.d) > reach2 * eaw[q]) return;
+            add(tree.order[q]);
+        });
     else tree.traverse(r, tmin, tmax, add);
     if (ev.size() < 2) return kInf;
     const auto& blocks = scratch.blocks;
