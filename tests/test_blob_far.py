@@ -51,7 +51,7 @@ def probe_points(rng, c, m):
 @pytest.mark.parametrize("seed", range(5))
 @pytest.mark.parametrize("method", ["zones", "exact"])
 def test_far_field_bounds_hold_against_the_direct_sum(seed, method):
-    # (the tree answers from 16,384 sources: Blob::kFarMin; from 65,536 its
+    # (the tree answers from 8,192 sources: Blob::kFarMin; from 65,536 its
     # halves are built on two threads: SphereTree::kParallelMin)
     n = [20_000, 30_000, 17_000, 45_000, 70_000][seed]
     c, s = signed_cloud(seed, n)
@@ -108,7 +108,7 @@ def test_far_field_bound_is_a_bound_not_a_guess():
 def test_large_blob_shading_normals_are_the_true_gradient(method):
     """A 20,000-source signed cloud (the tree answers the normals): the normal
     AOV is the normalised true gradient at the hit within the stated 1e-3 rad
-    (Blob::kNormalRel; blobs under 16,384 sources are summed exactly)."""
+    (Blob::kNormalRel; blobs under 8,192 sources are summed exactly)."""
     rng = np.random.default_rng(4)
     n = 20_000
     c = rng.normal(size=(n, 3)) * 0.5

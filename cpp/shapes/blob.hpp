@@ -372,16 +372,27 @@ struct Blob {
     // (then 3x faster than the O(N) sum; 20x on 10^6); the larger remainder
     // bounds at 0.7 (J = 5.8 against 1.8) cost few openings.
     static constexpr Real kFarOpen = 0.7;
-    // A node visit (two signs' monopoles and bounds, a heap push) costs about
-    // kFarCost sources of the O(N) SIMD sum (measured: 30-50 ns against
-    // 1.5 ns), so the tree may visit N / kFarCost nodes before the O(N) sum
-    // answers; blobs under kFarMin sources go to the O(N) sum directly: at
-    // 100 sources the tree's first descent cost 5x the sum, and on the
-    // same-shape cloud of 10,000 the 1e-3 normal needs up to ~500 visits,
-    // about what the sum costs (benchmarks/results/blob_scaling.md).
-    static constexpr int kFarMin = 16384;
+    // A node visit (two signs' monopoles and bounds, a heap push and pop)
+    // costs about what kFarCost sources of the O(N) SIMD sum cost, so the
+    // tree may visit N / kFarCost nodes before the O(N) sum answers; blobs
+    // under kFarMin sources go to the O(N) sum directly. Measured on the
+    // same-shape cloud's image (160x120, 4 spp, one thread, AMD EPYC, CPU
+    // time): with the terms kept and small subtrees summed (below), the 1e-3
+    // normal at 10,000 sources takes ~300 visits (at most ~470) and the image
+    // costs 0.95x the O(N) sum's; at 1,000 sources 1.2-1.9x. Hence kFarMin
+    // 8,192 (it was 16,384 when a normal through the tree took ~3x the
+    // instructions it takes now: callgrind, 190k against 64k per normal), and
+    // kFarCost 16: the budget then covers the visits the 1e-3 normal takes
+    // there (625 at 10,000 sources; at 24 some normals ran out and paid both).
+    static constexpr int kFarMin = 8192;
+    static constexpr int kFarCost = 16;
+    // Nodes over at most this many sources are summed exactly rather than
+    // opened: near p the tree's last levels were most of the visits (opening
+    // a node of 16 sources takes up to 6 visits, each costing about what
+    // summing 4-8 sources costs). On the cloud of 10,000 sources this cut
+    // the normal's instructions by 25% (callgrind).
+    static constexpr int kFarSum = 16;
     static constexpr int kFarHeap = 2048;   // nodes bounded whole at once, at most (16 bytes each, on the stack)
-    static constexpr int kFarCost = 24;
     // the shading normal's gradient error, relative to its magnitude (~ rad)
     static constexpr Real kNormalRel = 1e-3;
     // Opens nodes (largest key first) until done(total) or the O(N) sum is
@@ -539,6 +550,11 @@ private:
     bool far_node(Vec3 p, int k, FarTerm& t) const;
     // a leaf's sources summed exactly into t
     void far_leaf(Vec3 p, const TreeNode& leaf, FarTerm& t) const;
+    // the sources [lo, hi) (tree order) summed exactly into t
+    void far_sum(Vec3 p, int lo, int hi, FarTerm& t) const;
+    // node k's sources, if k is a leaf or an inner node over at most kFarSum
+    // sources (tree order is contiguous under a node): their range, else false
+    bool small_subtree(int k, int& lo, int& hi) const;
     // the O(N) sums (what `needs` asks for), with the rounding allowance if kFarBounds
     FarTerm far_exact(Vec3 p, int needs) const;
 

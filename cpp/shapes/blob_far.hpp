@@ -43,7 +43,8 @@
 //
 // Adaptive opening. The root's children are visited first; a node is
 // bounded whole when both signs satisfy rho < kFarOpen D, else opened (its
-// children visited; a leaf's sources summed exactly). The nodes bounded
+// children visited; a leaf's sources, or those of a node over at most
+// kFarSum, summed exactly). The nodes bounded
 // whole wait in a heap by their bound, and the largest is opened until the
 // caller's request is met (the gradient within `rel` of its own magnitude,
 // or the field decided against the surface), or until the visits would cost
@@ -51,12 +52,16 @@
 // result always satisfies the request: the tree only decides the cost.
 //
 // Rounding. The monopoles and the leaf sums round like any sum of the same
-// terms: an allowance (visits + 16) u sum |term| (u = 2^-53, inflated) is
-// added to each bound, as the O(N) sums' allowance (N + 16) u sum |term|.
+// terms: a recursive sum of m terms is within (m - 1) u sum |term| of the
+// sum of the computed terms, and each term (a few operations) within ~5u of
+// its own value, so an allowance (m + 16) u sum |term| (u = 2^-53, inflated)
+// is added to each bound, m counting the node visits plus the sources summed
+// exactly (each adds at most one term), as the O(N) sums' (N + 16) u sum |term|.
 #pragma once
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "blob.hpp"
 
@@ -90,7 +95,11 @@ inline bool Blob::far_node(Vec3 p, int k, FarTerm& t) const {
 }
 
 inline void Blob::far_leaf(Vec3 p, const TreeNode& leaf, FarTerm& t) const {
-    for (int q = leaf.first; q < leaf.first + leaf.count; ++q) {
+    far_sum(p, leaf.first, leaf.first + leaf.count, t);
+}
+
+inline void Blob::far_sum(Vec3 p, int lo, int hi, FarTerm& t) const {
+    for (int q = lo; q < hi; ++q) {
         const Real qx = p.x - ex[q], qy = p.y - ey[q], qz = p.z - ez[q];
         const Real inv = 1 / (qx * qx + qy * qy + qz * qz);
         const Real fv = ew[q] * inv, c = -2 * fv * inv;
@@ -99,6 +108,23 @@ inline void Blob::far_leaf(Vec3 p, const TreeNode& leaf, FarTerm& t) const {
         t.f_mag += std::fabs(fv);
         t.g_mag += std::fabs(c) * std::sqrt(qx * qx + qy * qy + qz * qz);
     }
+}
+
+inline bool Blob::small_subtree(int k, int& lo, int& hi) const {
+    // the leftmost and the rightmost leaf under k, a few levels down at most
+    // (leaves of >= 4 sources: kFarSum = 16 is within 2 levels)
+    int a = k, b = k;
+    for (int depth = 0; tree.nodes[a].count == 0; ++depth) {
+        if (depth == 3) return false;
+        a = a + 1;
+    }
+    for (int depth = 0; tree.nodes[b].count == 0; ++depth) {
+        if (depth == 3) return false;
+        b = tree.nodes[b].right;
+    }
+    lo = tree.nodes[a].first;
+    hi = tree.nodes[b].first + tree.nodes[b].count;
+    return hi - lo <= kFarSum || k == a;
 }
 
 inline Blob::FarTerm Blob::far_exact(Vec3 p, int needs) const {
@@ -128,15 +154,33 @@ template <class Done>
 inline Blob::FarTerm Blob::far_field(Vec3 p, Done&& done) const {
     const size_t n = ex.size();
     if (n <= size_t(kFarMin) || tree.empty()) return far_exact(p, done.needs);
-    struct Item { Real key; int node; };  // (trivial: the array is not initialised; a
-    Item heap[kFarHeap];                   //  node's term is recomputed when it is needed again)
+    // Every node bounded whole keeps its term (in `terms`, thread-local so
+    // that its capacity is reused and no call allocates after warm-up); the
+    // heap orders their indices by key. A node opened is marked (node -1),
+    // and the result is the sum of the terms still live plus the leaves' exact
+    // sums: summed from its parts, never through subtractions, and no term
+    // computed twice (its recomputation was two thirds of the node visits).
+    struct Item { Real key; int index; };
+    struct Kept { FarTerm t; int node; };
+    thread_local std::vector<Kept> terms;
+    terms.clear();
+    Item heap[kFarHeap];  // (trivial: not initialised)
     int hn = 0;
     auto by_key = [](const Item& a, const Item& b) { return a.key < b.key; };
     FarTerm leaves;       // exact sums of opened leaves
     FarTerm run;          // running total of the heap's terms (for the stopping test only)
-    long visits = 0;
+    long visits = 0;   // node visits, a summed source counting 1/4 (the cost, against the budget)
+    long summed = 0;   // sources summed exactly (terms of the result, for the rounding allowance)
     const long budget = long(n / kFarCost);
     bool overflow = false;
+    auto sum_small = [&](int k) {  // a leaf, or a node over <= kFarSum sources: summed exactly
+        int lo, hi;
+        if (!small_subtree(k, lo, hi)) return false;
+        far_sum(p, lo, hi, leaves);
+        visits += (hi - lo) / 4;
+        summed += hi - lo;
+        return true;
+    };
     auto visit = [&](int root) {  // bound `root` whole, or open it down to nodes that can be
         int stack[SphereTree::kMaxDepth + 4];
         int sp = 0;
@@ -148,44 +192,43 @@ inline Blob::FarTerm Blob::far_field(Vec3 p, Done&& done) const {
             FarTerm t;
             if (far_node(p, k, t)) {
                 if (hn == kFarHeap) { overflow = true; return; }
-                heap[hn++] = {done.key(t), k};
+                heap[hn++] = {done.key(t), int(terms.size())};
                 std::push_heap(heap, heap + hn, by_key);
+                terms.push_back({t, k});
                 run.add(t);
                 continue;
             }
-            if (nd.count > 0) { far_leaf(p, nd, leaves); visits += nd.count / 4; continue; }
+            if (sum_small(k)) continue;
             stack[sp++] = nd.right;
             stack[sp++] = k + 1;
         }
     };
+    const Real allow = ulps_of(Real(2.3e-16));  // the rounding allowance per term (header)
     visit(0);
     while (!overflow && visits <= budget) {  // (visits > budget: visit() stopped short)
         FarTerm now = run;
         now.add(leaves);
-        now.f_err += (Real(visits) + 16) * ulps_of(Real(2.3e-16)) * now.f_mag;
-        now.g_err += (Real(visits) + 16) * ulps_of(Real(2.3e-16)) * now.g_mag;
+        now.f_err += (Real(visits + summed) + 16) * allow * now.f_mag;
+        now.g_err += (Real(visits + summed) + 16) * allow * now.g_mag;
         if (hn == 0 || done(now)) break;
         std::pop_heap(heap, heap + hn, by_key);
-        const Item it = heap[--hn];
-        FarTerm t;
-        far_node(p, it.node, t);
+        Kept& top = terms[size_t(heap[--hn].index)];
+        const FarTerm& t = top.t;
         run.f -= t.f; run.g = run.g - t.g; run.f_err -= t.f_err; run.g_err -= t.g_err;
         run.f_mag -= t.f_mag; run.g_mag -= t.g_mag;
-        const TreeNode& nd = tree.nodes[it.node];
-        if (nd.count > 0) { far_leaf(p, nd, leaves); visits += nd.count / 4; continue; }
-        visit(it.node + 1);
+        const int k = top.node;
+        top.node = -1;  // opened: no longer part of the result
+        const TreeNode& nd = tree.nodes[k];
+        if (sum_small(k)) continue;
+        visit(k + 1);
         if (!overflow && visits <= budget) visit(nd.right);
     }
     if (overflow || visits > budget) return far_exact(p, done.needs);
-    // the result re-summed from its parts (the running total has seen subtractions)
     FarTerm out = leaves;
-    for (int i = 0; i < hn; ++i) {
-        FarTerm t;
-        far_node(p, heap[i].node, t);
-        out.add(t);
-    }
-    out.f_err += (Real(visits) + 16) * ulps_of(Real(2.3e-16)) * out.f_mag;
-    out.g_err += (Real(visits) + 16) * ulps_of(Real(2.3e-16)) * out.g_mag;
+    for (const Kept& kt : terms)
+        if (kt.node >= 0) out.add(kt.t);
+    out.f_err += (Real(visits + summed) + 16) * allow * out.f_mag;
+    out.g_err += (Real(visits + summed) + 16) * allow * out.g_mag;
     out.visits = int(visits);
     return out;
 }
