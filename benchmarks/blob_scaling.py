@@ -149,10 +149,13 @@ def main() -> dict:
         lines.append(f"| {r['sources']} | {r['method']} | {r['us_per_ray']:.2f} | {r['us_per_hit']:.2f} "
                      f"| {r['us_per_miss']:.2f} | {r['relative_to_100']:.1f} | {r['hit_fraction']:.3f} |")
     lines += ["", f"Same-shape cloud, whole image ({IMAGE_SIZE[0]}x{IMAGE_SIZE[1]}, {IMAGE_SPP} spp, one thread: "
-              "camera rays, shading normals, shadow rays; median of 3):", "",
-              "| sources | method | image (s) | x (100 sources) |", "|---:|---|---:|---:|"]
+              "camera rays, shading normals, shadow rays, and the kernel scene's build; median of "
+              f"{images[0]['repeats']} repeats interleaved over the rows; wall time and the process's CPU time):", "",
+              "| sources | method | image, wall (s) | x (100 sources) | image, CPU (s) | x (100 sources) |",
+              "|---:|---|---:|---:|---:|---:|"]
     for r in images:
-        lines.append(f"| {r['sources']} | {r['method']} | {r['image_s']:.3f} | {r['relative_to_100']:.2f} |")
+        lines.append(f"| {r['sources']} | {r['method']} | {r['image_s']:.3f} | {r['relative_to_100']:.2f} "
+                     f"| {r['image_cpu_s']:.3f} | {r['cpu_relative_to_100']:.2f} |")
     (OUT / "blob_scaling.md").write_text("\n".join(lines) + "\n")
     plot(rows)
     return record
@@ -190,24 +193,34 @@ def cloud_scene(n: int, method: str) -> lt.Scene:
                     environment=lt.Environment.constant((0.2, 0.25, 0.3)), precision="double")
 
 
-def measure_cloud_images(repeats: int = 3) -> list:
+def measure_cloud_images(repeats: int = 5) -> list:
     """Render time of the same-shape cloud's image (IMAGE_SIZE, IMAGE_SPP spp,
-    one thread, camera rays and shadow rays): the acceptance's per-image cost."""
+    one thread, camera rays and shadow rays): the acceptance's per-image cost.
+    The repeats are interleaved over the sizes and methods (a shared machine's
+    load then falls on all of them alike), and both the wall time and the
+    process's CPU time are kept (one render thread: CPU time leaves out the
+    time the machine gave to other work)."""
+    scenes = {(n, m): cloud_scene(n, m) for n in CLOUD_SIZES for m in ("zones", "exact")}
+    for scene in scenes.values():
+        lt.render(scene.replace(width=16, height=12), spp=1, threads=1)  # warm up
+    wall = {k: [] for k in scenes}
+    cpu = {k: [] for k in scenes}
+    for _ in range(repeats):
+        for k, scene in scenes.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            lt.render(scene, spp=IMAGE_SPP, threads=1)
+            wall[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
     rows = []
-    for n in CLOUD_SIZES:
-        for method in ("zones", "exact"):
-            scene = cloud_scene(n, method)
-            lt.render(scene.replace(width=16, height=12), spp=1, threads=1)  # warm up
-            times = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                lt.render(scene, spp=IMAGE_SPP, threads=1)
-                times.append(time.perf_counter() - t0)
-            rows.append({"sources": n, "method": method, "image_s": float(np.median(times))})
-            print(f"cloud image {n:6d} {method:6s} {rows[-1]['image_s']:.3f} s")
+    for (n, method) in scenes:
+        rows.append({"sources": n, "method": method, "image_s": float(np.median(wall[(n, method)])),
+                     "image_cpu_s": float(np.median(cpu[(n, method)])), "repeats": repeats})
+        print(f"cloud image {n:6d} {method:6s} {rows[-1]['image_s']:.3f} s wall, "
+              f"{rows[-1]['image_cpu_s']:.3f} s CPU")
     for r in rows:
         first = next(x for x in rows if x["method"] == r["method"])
         r["relative_to_100"] = r["image_s"] / first["image_s"]
+        r["cpu_relative_to_100"] = r["image_cpu_s"] / first["image_cpu_s"]
     return rows
 
 
