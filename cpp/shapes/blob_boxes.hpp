@@ -15,7 +15,7 @@
 // same order, and its events, hence its bits, are those of the sphere tree.
 //
 // The boxes and the slab tests are in float, four children per SSE vector:
-// half the bytes of double boxes (a million sources: 21 bytes a source for
+// half the bytes of double boxes (with leaves of 4, ~11 bytes a source for
 // the tree) and a quarter of the slab instructions of scalar double code.
 //
 // Rigour (a box must never cull a sphere the ray meets). The exact test: the
@@ -66,51 +66,25 @@ public:
     bool empty() const { return nodes.empty(); }
 
     // Over `tree` (its leaves in tree order), each source i of radius r(i); `scale` as in the header.
+    // The boxes are made as the nodes are (depth first, a node's box the
+    // union of its slots'), with no array of them: the nodes alone are the
+    // memory (~11 bytes a source with leaves of 4).
     template <class Radius>
     void build(const SphereTree& tree, const std::vector<Vec3>& centers, Radius&& radius, Real scale) {
-        nodes.clear();
+        nodes = std::vector<Node>();
         if (tree.empty()) return;
-        const int nn = int(tree.nodes.size());
-        // every binary node's box, bottom-up (children have larger indices)
-        std::vector<Real> box(size_t(nn) * 6);
-        for (int k = nn - 1; k >= 0; --k) {
-            const TreeNode& nd = tree.nodes[k];
-            Real* b = &box[size_t(k) * 6];
-            for (int a = 0; a < 3; ++a) { b[a] = kInf; b[3 + a] = -kInf; }
-            if (nd.count > 0) {
-                for (int q = nd.first; q < nd.first + nd.count; ++q) {
-                    const int i = tree.order[q];
-                    const Real r = radius(i);
-                    for (int a = 0; a < 3; ++a) {
-                        b[a] = std::min(b[a], centers[i][a] - r);
-                        b[3 + a] = std::max(b[3 + a], centers[i][a] + r);
-                    }
-                }
-            } else {
-                const Real* l = &box[size_t(k + 1) * 6];
-                const Real* rr = &box[size_t(nd.right) * 6];
-                for (int a = 0; a < 3; ++a) {
-                    b[a] = std::min(l[a], rr[a]);
-                    b[3 + a] = std::max(l[3 + a], rr[3 + a]);
-                }
-            }
-        }
-        for (int k = 0; k < nn; ++k) {  // grown by delta (header)
-            Real* b = &box[size_t(k) * 6];
-            Real mag = 0;
-            for (int a = 0; a < 6; ++a) mag = std::max(mag, std::fabs(b[a]));
-            const Real delta = Real(1e-6) * (mag + scale);
-            if (!(mag + scale + delta < Real(1e30))) return;  // (float's range: the sphere tree answers)
-            for (int a = 0; a < 3; ++a) { b[a] -= delta; b[3 + a] += delta; }
-        }
-        nodes.reserve(size_t(nn) / 3 + 2);
+        bool ok = true;
+        Box box;
         if (tree.nodes[0].count > 0) {  // a single leaf
             nodes.emplace_back();
             init(nodes[0]);
-            set(nodes[0], 0, tree, box, 0);
-            return;
+            box = leaf_box(tree, centers, radius, 0);
+            set(nodes[0], 0, tree.nodes[0], box, scale, ok);
+        } else {
+            nodes.reserve(size_t(count(tree, 0)));
+            collapse(tree, centers, radius, scale, 0, box, ok);
         }
-        collapse(tree, box, 0);
+        if (!ok) nodes = std::vector<Node>();  // (float's range: the sphere tree answers)
     }
 
     // Calls leaf(q) for the tree-order index q of every source whose box the
@@ -167,6 +141,8 @@ private:
         return Real(f) < x ? std::nextafter(f, HUGE_VALF) : f;
     }
 
+    struct Box { Real lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf}; };
+
     static void init(Node& n) {
         for (int c = 0; c < 4; ++c) {
             n.count[c] = -1;
@@ -174,34 +150,74 @@ private:
             for (int a = 0; a < 3; ++a) { n.lo[a][c] = 0; n.hi[a][c] = 0; }  // (empty slots are skipped by count)
         }
     }
-    static void set(Node& n, int c, const SphereTree& tree, const std::vector<Real>& box, int k) {
-        const Real* b = &box[size_t(k) * 6];
-        for (int a = 0; a < 3; ++a) { n.lo[a][c] = down(b[a]); n.hi[a][c] = up(b[3 + a]); }
+    template <class Radius>
+    static Box leaf_box(const SphereTree& tree, const std::vector<Vec3>& centers, Radius& radius, int k) {
+        Box b;
         const TreeNode& nd = tree.nodes[k];
+        for (int q = nd.first; q < nd.first + nd.count; ++q) {
+            const int i = tree.order[q];
+            const Real r = radius(i);
+            for (int a = 0; a < 3; ++a) {
+                b.lo[a] = std::min(b.lo[a], centers[i][a] - r);
+                b.hi[a] = std::max(b.hi[a], centers[i][a] + r);
+            }
+        }
+        return b;
+    }
+    // slot c of n: binary node nd with box b, grown by delta (header) and rounded outwards
+    static void set(Node& n, int c, const TreeNode& nd, const Box& b, Real scale, bool& ok) {
+        Real mag = 0;
+        for (int a = 0; a < 3; ++a) mag = std::max({mag, std::fabs(b.lo[a]), std::fabs(b.hi[a])});
+        const Real delta = Real(1e-6) * (mag + scale);
+        if (!(mag + scale + delta < Real(1e30))) ok = false;
+        for (int a = 0; a < 3; ++a) { n.lo[a][c] = down(b.lo[a] - delta); n.hi[a][c] = up(b.hi[a] + delta); }
         n.count[c] = nd.count > 0 ? nd.count : 0;
         n.child[c] = nd.count > 0 ? nd.first : -1;  // (inner: linked by collapse)
     }
-
-    // The 4-wide node of binary inner node k: its grandchildren (a child that
-    // is a leaf stays one slot), appended depth first; returns its index.
-    int collapse(const SphereTree& tree, const std::vector<Real>& box, int k) {
-        const TreeNode& nd = tree.nodes[k];
-        int kids[4], nk = 0;
-        for (int ch : {k + 1, nd.right}) {
+    // binary inner node k's slots: its grandchildren (a child that is a leaf stays one slot)
+    static int kids_of(const SphereTree& tree, int k, int kids[4]) {
+        int nk = 0;
+        for (int ch : {k + 1, tree.nodes[k].right}) {
             const TreeNode& c = tree.nodes[ch];
             if (c.count > 0) { kids[nk++] = ch; continue; }
             kids[nk++] = ch + 1;
             kids[nk++] = c.right;
         }
+        return nk;
+    }
+    // the 4-wide nodes collapse(k) makes
+    static long count(const SphereTree& tree, int k) {
+        int kids[4];
+        const int nk = kids_of(tree, k, kids);
+        long n = 1;
+        for (int i = 0; i < nk; ++i)
+            if (tree.nodes[kids[i]].count == 0) n += count(tree, kids[i]);
+        return n;
+    }
+    // The 4-wide node of binary inner node k, appended depth first, with its
+    // subtree; returns its index, and its box (unioned, not grown) in `box`.
+    template <class Radius>
+    int collapse(const SphereTree& tree, const std::vector<Vec3>& centers, Radius& radius, Real scale, int k,
+                 Box& box, bool& ok) {
+        int kids[4];
+        const int nk = kids_of(tree, k, kids);
         const int self = int(nodes.size());
         nodes.emplace_back();
         init(nodes[self]);
-        for (int i = 0; i < nk; ++i) set(nodes[self], i, tree, box, kids[i]);
-        for (int i = 0; i < nk; ++i)
-            if (tree.nodes[kids[i]].count == 0) {
-                const int idx = collapse(tree, box, kids[i]);
-                nodes[self].child[i] = idx;
+        box = Box{};
+        for (int i = 0; i < nk; ++i) {
+            const TreeNode& nd = tree.nodes[kids[i]];
+            Box b;
+            int idx = -1;
+            if (nd.count > 0) b = leaf_box(tree, centers, radius, kids[i]);
+            else idx = collapse(tree, centers, radius, scale, kids[i], b, ok);
+            set(nodes[self], i, nd, b, scale, ok);
+            if (idx >= 0) nodes[self].child[i] = idx;
+            for (int a = 0; a < 3; ++a) {
+                box.lo[a] = std::min(box.lo[a], b.lo[a]);
+                box.hi[a] = std::max(box.hi[a], b.hi[a]);
             }
+        }
         return self;
     }
 };
