@@ -80,7 +80,7 @@ function(lentis_module name isa real)
   lentis_kernel_objects(${name}_kernel ${isa} ${real} ${LENTIS_SOURCES})
   set_target_properties(${name}_kernel PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 0)
   # link-time optimisation of the kernel (pybind11's flags), which inlines
-  # what a translation unit alone must keep callable (8 % fewer instructions
+  # what a translation unit alone must keep callable (12 % fewer instructions
   # on scene A, float: callgrind)
   target_link_libraries(${name}_kernel PRIVATE pybind11::lto)
   set(objects $<TARGET_OBJECTS:${name}_kernel>)
