@@ -17,12 +17,11 @@ find_package(Threads REQUIRED)
 # instead of eight); Scene(precision=...) chooses (python/lentis/precision.py).
 # Instruction sets: the
 # baseline `_core` (SSE2 on x86-64, the only one elsewhere) and, on x86-64,
-# `_core_avx512` (x86-64-v4: AVX-512 F/BW/DQ/VL). lentis._native picks the
-# widest the CPU runs at import time, so one build runs on any x86-64 CPU
-# with no -march=native. The AVX-512 module traces packets (cpp/packet.hpp);
-# the baseline, one path at a time. An x86-64-v3 (AVX2) module was built and
-# measured (benchmarks/results/isa.md at commit c1b7eca): 0.81-1.04x the
-# baseline's speed with packets, so it is not built.
+# `_core_avx2` (x86-64-v3: AVX2, FMA, BMI) and `_core_avx512` (x86-64-v4:
+# AVX-512 F/BW/DQ/VL). lentis._native picks the widest the CPU runs at
+# import time, so one build runs on any x86-64 CPU with no -march=native.
+# Each module's vector is its instruction set's register (cpp/simd.hpp), and
+# every module with four lanes or more traces packets (cpp/packet.hpp).
 # -ffp-contract=off everywhere: no module fuses a*b+c on its own, so all of
 # them compute bit-identical images (tests/test_build.py).
 option(LENTIS_SANITIZE "Build with address and undefined-behaviour sanitisers" OFF)
@@ -107,6 +106,8 @@ endfunction()
 lentis_module(_core baseline double)
 lentis_module(_core_f32 baseline float)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  lentis_module(_core_avx2 avx2 double -march=x86-64-v3 -mtune=generic)
+  lentis_module(_core_avx2_f32 avx2 float -march=x86-64-v3 -mtune=generic)
   lentis_module(_core_avx512 avx512 double -march=x86-64-v4 -mtune=generic)
   lentis_module(_core_avx512_f32 avx512 float -march=x86-64-v4 -mtune=generic)
 endif()

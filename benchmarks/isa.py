@@ -1,11 +1,11 @@
 """The kernel modules per instruction set against each other, in one run.
 
-Each module the CPU runs (lentis._native: baseline SSE2, AVX-512)
-renders the Mitsuba comparison's scenes A and A2 (a glass sphere in a
+Each module the CPU runs (lentis._native: baseline SSE2, AVX2, AVX-512), in
+each precision built, renders the Mitsuba comparison's scenes A and A2 (a glass sphere in a
 lat-long environment, pinhole and thin lens: packets in the wider modules),
 the bundled scenes (codermind4, dof, glass and blobs: also in packets there,
 each lane asking the scene for its closest hit where it has blobs or more
-than eight bounded objects) and casts rays at the same-shape exact-blob cloud
+than eight bounded objects; blobs only in double) and casts rays at the same-shape exact-blob cloud
 of blob_scaling, in its own Python process (LENTIS_ISA),
 alternating modules for `--rounds` rounds and keeping the least CPU time of
 each (one thread, so the other core's load matters little). Images are
@@ -45,9 +45,13 @@ scenes = [(n, lentis_scene(n, 160, 120)) for n in ("A", "A2")]
 scenes += [(n, lt.load_scene(f"{sys.argv[1]}/scenes/{n}.toml").replace(width=160, height=120))
            for n in ("codermind4", "dof", "glass", "blobs")]
 for name, sc in scenes:
-    dt, (img, st) = cpu(lambda: lt.render(sc, spp=16, threads=1, progress=False, return_stats=True))
-    out["rows"][name] = {"us_per_sample": dt / (160 * 120 * 16) * 1e6, "kernel": st["kernel"],
-                         "hash": hashlib.sha1(img.tobytes()).hexdigest()[:12]}
+    for precision in lt.build_info()["precisions_built"]:
+        if precision == "float" and lt.precision.float_unable(sc):
+            continue
+        s = sc.replace(precision=precision)
+        dt, (img, st) = cpu(lambda: lt.render(s, spp=16, threads=1, progress=False, return_stats=True))
+        out["rows"][f"{name} {precision}"] = {"us_per_sample": dt / (160 * 120 * 16) * 1e6, "kernel": st["kernel"],
+                                               "hash": hashlib.sha1(img.tobytes()).hexdigest()[:12]}
 o, d = cloud_rays(1000, 7)
 for n in (100, 1000, 10000):
     cs = build_core_scene(lt.Scene(objects=[random_cloud(n, seed=1, method="exact").replace(material="default")]))
@@ -95,9 +99,10 @@ def main(rounds: int = 3) -> dict:
                  + " | ".join(f"{t[0] / x:.2f}x" for x in t[1:]) + " | "
                  + ", ".join(best[i][n]["kernel"] for i in isas) + f" | {'yes' if same else 'NO'} |")
     L += ["", "Speed-ups are baseline time / module time (µs per sample, or per ray for the cloud). \"packet\": "
-          "the camera paths traced eight at a time with the camera rays, samples, closest hits, specular "
+          "the camera paths traced as many at a time as the module's vector holds (four floats or two doubles for "
+          "SSE2, twice that for AVX2, four times for AVX-512; two-lane modules do not trace packets) with the camera rays, samples, closest hits, specular "
           "vertices, local shading with its shadow rays and one environment lookup per packet in vector lanes "
-          "(cpp/packet.hpp); \"scalar\": one path at a time, where only the eight-lane "
+          "(cpp/packet.hpp); \"scalar\": one path at a time, where only the 64-byte "
           "sums over exact-blob sources are vector code, so the wider modules gain little there. Each module is "
           "forced here (LENTIS_ISA); by default a scene with blobs renders in the baseline module "
           "(lentis._native.core_for), the others in the widest."]

@@ -6,13 +6,15 @@
 
 LENTIS_NAMESPACE_BEGIN
 
-// Packets need wide vectors. Measured against the baseline module
-// (benchmarks/results/isa.md at commit c1b7eca): the x86-64-v4 module, eight doubles a
-// vector, 1.39-1.43x / 1.47-1.49x on scenes A / A2 (a glass sphere in a
-// lat-long environment, pinhole / thin lens), 1.16x on dof, 1.05x on glass; an
-// x86-64-v3 one, four doubles a vector, 0.81-1.04x (so none is built); the
-// SSE2 one would gain nothing (0.90-0.99x), so it traces one path at a time.
-#if defined(LENTIS_VECTOR_EXT) && defined(__AVX512F__)
+// Packets need at least four lanes (simd.hpp's vreal is the instruction
+// set's register): every float module (four, eight or sixteen lanes) and the
+// double modules of AVX2 and AVX-512 (four, eight). The baseline double
+// module, two doubles a vector, traces one path at a time. Measured on an
+// AMD EPYC (Zen 1), float, 160x120, 16 spp, 1 thread, packets against one
+// path at a time in the same module: 1.52x / 1.55x on scenes A / A2 (a glass
+// sphere in a lat-long environment, pinhole / thin lens) with SSE2's four
+// lanes, 2.08x / 2.09x with AVX2's eight (benchmarks/results/isa.md).
+#if defined(LENTIS_VECTOR_EXT) && (LENTIS_VECTOR_BYTES >= 32 || !LENTIS_DOUBLE)
 #define LENTIS_PACKETS 1
 #endif
 

@@ -2,9 +2,8 @@
 //
 // The first stage of the batched kernel: the paths of a pixel's consecutive
 // samples share every stage of a vertex, so the stages whose arithmetic is
-// the same for every lane run in vector lanes (simd.hpp: kLanes = eight
-// doubles or sixteen floats, as
-// wide as the instruction set allows):
+// the same for every lane run in vector lanes (simd.hpp: kLanes, the
+// instruction set's register: four to sixteen floats, four or eight doubles):
 //   * the camera rays (pinhole, round thin lens) and every sample dimension
 //     (the Sobol sampler's group key is the pixel's: one per packet);
 //   * the closest hits against spheres and planes, when the scene has only
@@ -32,7 +31,7 @@
 LENTIS_NAMESPACE_BEGIN
 
 // Whether this build traces packets (packet.cpp: modules with at least four
-// doubles a vector instruction; the others trace one path at a time).
+// lanes a vector; the others trace one path at a time).
 bool packets_built();
 
 // Radiance of samples s0 .. s0 + n - 1 (n <= kLanes) of pixel (x, y) for

@@ -1,14 +1,16 @@
-// simd.hpp - 64 bytes of Reals as one value (eight doubles or sixteen
-// floats: kLanes), through GCC/Clang vector extensions, for the packet
-// tracer's lanes and the O(N) loops over SoA source copies (exact blobs and
-// the true-field gradient).
-//
-// The width is fixed at 64 bytes whatever the instruction set: the compiler
-// lowers one vreal operation to four SSE2, two AVX2 or one AVX-512
-// instruction, so each per-ISA module (CMakeLists.txt) of one precision runs
-// the same loop at its own speed and, summing lane j over the elements j,
-// j + kLanes, ... in the same order and the lanes in the same tree (hsum),
-// gets the same bits. Without the extensions those loops run scalar.
+// simd.hpp - Reals as one value through GCC/Clang vector extensions, at two
+// widths:
+// - vreal, the instruction set's own register (kLanes: 16 bytes for SSE2 and
+//   the baseline elsewhere, 32 for AVX2, 64 for AVX-512): the packet
+//   tracer's lanes (packet.hpp), one path a lane. Each lane computes what the
+//   scalar code computes, so the width changes speed, not bits.
+// - vsum, 64 bytes whatever the instruction set (kSumLanes): the O(N) loops
+//   over SoA source copies (exact blobs and the true-field gradient). The
+//   compiler lowers one vsum operation to four SSE2, two AVX2 or one AVX-512
+//   instruction, so every module of one precision sums lane j over the
+//   elements j, j + kSumLanes, ... in the same order and the lanes in the
+//   same tree (hsum), and gets the same bits.
+// Without the extensions those loops run scalar.
 #pragma once
 
 #include <cstring>
@@ -23,25 +25,41 @@ LENTIS_NAMESPACE_BEGIN
 
 #if defined(__GNUC__) || defined(__clang__)
 #define LENTIS_VECTOR_EXT 1
-constexpr int kLanes = 64 / sizeof(Real);
-typedef Real vreal __attribute__((vector_size(64)));
-// kLanes adjacent (unaligned) Reals
-inline vreal load_n(const Real* a) {
-    vreal v;
+#if defined(__AVX512F__)
+#define LENTIS_VECTOR_BYTES 64
+#elif defined(__AVX__)
+#define LENTIS_VECTOR_BYTES 32
+#else
+#define LENTIS_VECTOR_BYTES 16
+#endif
+constexpr int kLanes = LENTIS_VECTOR_BYTES / sizeof(Real);
+typedef Real vreal __attribute__((vector_size(LENTIS_VECTOR_BYTES)));
+constexpr int kSumLanes = 64 / sizeof(Real);
+typedef Real vsum __attribute__((vector_size(64)));
+// the lanes of V: kLanes for vreal, kSumLanes for vsum
+template <class V>
+constexpr int lanes_of = sizeof(V) / sizeof(Real);
+// lanes_of<V> adjacent (unaligned) Reals
+template <class V = vreal>
+inline V load_n(const Real* a) {
+    V v;
     __builtin_memcpy(&v, a, sizeof v);
     return v;
 }
-inline vreal splat_n(Real x) {
-    vreal v;
-    for (int i = 0; i < kLanes; ++i) v[i] = x;  // (one broadcast; x + {} would turn -0 into +0)
+template <class V = vreal>
+inline V splat_n(Real x) {
+    V v;
+    for (int i = 0; i < lanes_of<V>; ++i) v[i] = x;  // (one broadcast; x + {} would turn -0 into +0)
     return v;
 }
 // the lanes' sum, in a fixed tree: adjacent pairs, then pairs of pairs
 // (for eight lanes ((v0 + v1) + (v2 + v3)) + ((v4 + v5) + (v6 + v7)))
-inline Real hsum(vreal v) {
-    Real s[kLanes];
-    for (int i = 0; i < kLanes; ++i) s[i] = v[i];
-    for (int w = kLanes / 2; w >= 1; w /= 2)
+template <class V>
+inline Real hsum(V v) {
+    constexpr int n = lanes_of<V>;
+    Real s[n];
+    for (int i = 0; i < n; ++i) s[i] = v[i];
+    for (int w = n / 2; w >= 1; w /= 2)
         for (int i = 0; i < w; ++i) s[i] = s[2 * i] + s[2 * i + 1];
     return s[0];
 }

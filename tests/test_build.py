@@ -63,17 +63,21 @@ def test_build_info_names_the_module_that_runs():
     assert info["precision"] == info["precisions_built"] == _native.precisions_built()
     assert info["precision"][0] == "double" and set(info["precision"]) <= {"double", "float"}
     assert info["kernel"] == ("packet" if info["isa"] != "baseline" else "scalar")
+    # four lanes or more trace packets: every float module, the double ones but the baseline's (two)
+    assert info["kernels"] == {p: info["kernel"] if p == "double" else "packet" for p in info["precision"]}
     if platform.machine().lower() in ("x86_64", "amd64"):
         # the build's promise on x86-64: all three, and baseline SSE2 always runs
-        assert info["isas_built"] == ["baseline", "avx512"]
+        assert info["isas_built"] == ["baseline", "avx2", "avx512"]
         assert info["cpu_features"]["sse2"] is True
         assert info["isa"] == info["isas_supported"][-1] or info["forced"]
         assert ("avx512f" in info["vector_extensions"]) == (info["isa"] == "avx512")
+        assert ("avx2" in info["vector_extensions"]) == (info["isa"] in ("avx2", "avx512"))
 
 
 def test_render_stats_say_how_the_paths_were_traced():
     scene = lt.Scene(width=4, height=3, objects=[lt.Sphere(center=(0, 0, 0), radius=1.0)])
-    kernel = lt.build_info()["kernel"]
+    from lentis.precision import resolve
+    kernel = lt.build_info()["kernels"][resolve(scene)]
     assert lt.render(scene, spp=8, progress=False, return_stats=True)[1]["kernel"] == kernel
     # the AOV pass traces one path at a time
     res = lt.render_with_aovs(scene, 8, aovs=("albedo",), progress=False)
@@ -114,7 +118,7 @@ def test_lentis_isa_forces_a_module():
 def test_a_bad_lentis_isa_is_a_clear_error():
     out = _import_with("avx1024")
     assert out.returncode != 0
-    assert "ValueError: LENTIS_ISA='avx1024': must be one of auto, baseline, avx512" in out.stderr
+    assert "ValueError: LENTIS_ISA='avx1024': must be one of auto, baseline, avx2, avx512" in out.stderr
 
 
 # The -march of every module (the x86-64 level it is compiled for; none for the baseline).

@@ -283,10 +283,11 @@ def test_build_info_lists_the_precisions_built():
     assert info["precision"][0] == "double"
     assert ("float" in info["precision"]) == (importlib.util.find_spec("lentis._core_f32") is not None)
     assert info["auto_precision"] == _native.AUTO_PRECISION in ("auto", "float", "double")
-    for key in ("isa", "kernel", "isas_built", "isas_supported", "forced", "compiler", "version"):
+    for key in ("isa", "kernel", "kernels", "isas_built", "isas_supported", "forced", "compiler", "version"):
         assert key in info, key
-    assert _native.MODULES == {("baseline", "double"): "_core", ("avx512", "double"): "_core_avx512",
-                               ("baseline", "float"): "_core_f32", ("avx512", "float"): "_core_avx512_f32"}
+    assert _native.MODULES == {("baseline", "double"): "_core", ("avx2", "double"): "_core_avx2",
+                               ("avx512", "double"): "_core_avx512", ("baseline", "float"): "_core_f32",
+                               ("avx2", "float"): "_core_avx2_f32", ("avx512", "float"): "_core_avx512_f32"}
 
 
 def test_every_query_builds_its_kernel_scene_in_the_resolved_precision(float_built, monkeypatch):

@@ -23,5 +23,5 @@ def test_the_stubs_declare_the_kernel_api():
         assert name in text, name
     assert "gcc" not in text and "baseline'" not in text       # nothing of the machine that made them
     assert (REPO / "python" / "lentis" / "py.typed").is_file()
-    for other in ("_core_f32", "_core_avx512", "_core_avx512_f32"):     # one API: they re-export it
+    for other in ("_core_f32", "_core_avx2", "_core_avx2_f32", "_core_avx512", "_core_avx512_f32"):     # one API: they re-export it
         assert "from ._core import *" in (REPO / "python" / "lentis" / f"{other}.pyi").read_text(), other

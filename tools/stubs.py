@@ -23,7 +23,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "python" / "lentis"
 #: stub file -> the module it is generated from
-STUBS = {"_core": "_core", "_core_avx512": "_core", "_core_f32": "_core_f32", "_core_avx512_f32": "_core_f32"}
+STUBS = {"_core": "_core", "_core_avx2": "_core", "_core_avx512": "_core",
+         "_core_f32": "_core_f32", "_core_avx2_f32": "_core_f32", "_core_avx512_f32": "_core_f32"}
 CONSTANT = re.compile(r"^([A-Z][A-Z0-9_]*): ([\w\[\], ]+) = .*$", re.M)
 
 

@@ -111,18 +111,18 @@ inline bool Blob::node_bound(const Ray& r, Real ta, Real tb, int k, int P, BlobB
 inline void Blob::taylor_range(Vec3 p, Vec3 d, size_t lo, size_t hi, Taylor& out) const {
     size_t i = lo;
 #ifdef LENTIS_VECTOR_EXT
-    const vreal px = splat_n(p.x), py = splat_n(p.y), pz = splat_n(p.z);
-    const vreal dx = splat_n(d.x), dy = splat_n(d.y), dz = splat_n(d.z);
-    vreal f = {}, f1 = {}, f2 = {}, ab = {};
-    for (; i + kLanes <= hi; i += kLanes) {
-        vreal qx = px - load_n(&ex[i]), qy = py - load_n(&ey[i]), qz = pz - load_n(&ez[i]);
-        vreal inv = 1.0 / (qx * qx + qy * qy + qz * qz);
-        vreal tau = qx * dx + qy * dy + qz * dz;
-        vreal wi = load_n(&ew[i]) * inv;
+    const vsum px = splat_n<vsum>(p.x), py = splat_n<vsum>(p.y), pz = splat_n<vsum>(p.z);
+    const vsum dx = splat_n<vsum>(d.x), dy = splat_n<vsum>(d.y), dz = splat_n<vsum>(d.z);
+    vsum f = {}, f1 = {}, f2 = {}, ab = {};
+    for (; i + kSumLanes <= hi; i += kSumLanes) {
+        vsum qx = px - load_n<vsum>(&ex[i]), qy = py - load_n<vsum>(&ey[i]), qz = pz - load_n<vsum>(&ez[i]);
+        vsum inv = 1.0 / (qx * qx + qy * qy + qz * qz);
+        vsum tau = qx * dx + qy * dy + qz * dz;
+        vsum wi = load_n<vsum>(&ew[i]) * inv;
         f += wi;
         f1 -= 2.0 * wi * tau * inv;
         f2 += wi * inv * (8.0 * tau * tau * inv - 2.0);
-        ab += load_n(&eaw[i]) * inv;
+        ab += load_n<vsum>(&eaw[i]) * inv;
     }
     out.f += hsum(f);
     out.f1 += hsum(f1);
@@ -146,11 +146,11 @@ inline Real Blob::exact_field(Vec3 p) const {
     size_t i = 0;
     Real f = 0;
 #ifdef LENTIS_VECTOR_EXT
-    const vreal px = splat_n(p.x), py = splat_n(p.y), pz = splat_n(p.z);
-    vreal acc = {};
-    for (; i + kLanes <= n; i += kLanes) {
-        vreal qx = px - load_n(&ex[i]), qy = py - load_n(&ey[i]), qz = pz - load_n(&ez[i]);
-        acc += load_n(&ew[i]) / (qx * qx + qy * qy + qz * qz);
+    const vsum px = splat_n<vsum>(p.x), py = splat_n<vsum>(p.y), pz = splat_n<vsum>(p.z);
+    vsum acc = {};
+    for (; i + kSumLanes <= n; i += kSumLanes) {
+        vsum qx = px - load_n<vsum>(&ex[i]), qy = py - load_n<vsum>(&ey[i]), qz = pz - load_n<vsum>(&ez[i]);
+        acc += load_n<vsum>(&ew[i]) / (qx * qx + qy * qy + qz * qz);
     }
     f = hsum(acc);
 #endif
@@ -166,12 +166,12 @@ inline Vec3 Blob::exact_gradient(Vec3 p) const {
     size_t i = 0;
     Vec3 g;
 #ifdef LENTIS_VECTOR_EXT
-    const vreal px = splat_n(p.x), py = splat_n(p.y), pz = splat_n(p.z);
-    vreal gx = {}, gy = {}, gz = {};
-    for (; i + kLanes <= n; i += kLanes) {
-        vreal qx = px - load_n(&ex[i]), qy = py - load_n(&ey[i]), qz = pz - load_n(&ez[i]);
-        vreal d2 = qx * qx + qy * qy + qz * qz;
-        vreal c = -2.0 * load_n(&ew[i]) / (d2 * d2);
+    const vsum px = splat_n<vsum>(p.x), py = splat_n<vsum>(p.y), pz = splat_n<vsum>(p.z);
+    vsum gx = {}, gy = {}, gz = {};
+    for (; i + kSumLanes <= n; i += kSumLanes) {
+        vsum qx = px - load_n<vsum>(&ex[i]), qy = py - load_n<vsum>(&ey[i]), qz = pz - load_n<vsum>(&ez[i]);
+        vsum d2 = qx * qx + qy * qy + qz * qz;
+        vsum c = -2.0 * load_n<vsum>(&ew[i]) / (d2 * d2);
         gx += c * qx; gy += c * qy; gz += c * qz;
     }
     g = Vec3{hsum(gx), hsum(gy), hsum(gz)};

@@ -2,18 +2,19 @@
 and precision.
 
 The build compiles the same C++ sources into ``_core`` (baseline: SSE2 on
-x86-64, the only module on other architectures) and ``_core_avx512``
-(x86-64-v4: AVX-512 F/BW/DQ/VL), in double precision, and, where built, into
-``_core_f32`` and ``_core_avx512_f32`` with ``Real = float`` (MODULES; each
-module says its own ``PRECISION``). At import the widest instruction set that
-this CPU (and its operating system) supports is chosen;
-``LENTIS_ISA=baseline|avx512`` forces one, ``auto`` (or unset) chooses. (An
-AVX2 module measured slower than the baseline with packets: docs/knobs.md.)
-All modules of one precision compute bit-identical images (no fused
-multiply-add is formed by the compiler), so the choice of instruction set
-changes speed only: the AVX-512 modules trace the camera paths in packets of
-eight, sixteen in float (cpp/packet.hpp), the baseline ones one path at a time, and scenes
-with blobs render in the baseline module (core_for).
+x86-64, the only module on other architectures), ``_core_avx2`` (x86-64-v3:
+AVX2, FMA) and ``_core_avx512`` (x86-64-v4: AVX-512 F/BW/DQ/VL), in double
+precision, and, where built, into ``_core_f32``, ``_core_avx2_f32`` and
+``_core_avx512_f32`` with ``Real = float`` (MODULES; each module says its
+own ``PRECISION``). At import the widest instruction set that this CPU (and
+its operating system) supports is chosen; ``LENTIS_ISA=baseline|avx2|avx512``
+forces one, ``auto`` (or unset) chooses. All modules of one precision
+compute bit-identical images (no fused multiply-add is formed by the
+compiler), so the choice of instruction set changes speed only: a module
+whose vector holds four lanes or more traces the camera paths in packets
+as wide as its vector (four to sixteen paths: cpp/packet.hpp), the baseline
+double module one path at a time, and scenes with blobs render in the
+baseline module (core_for).
 
 Which precision renders a scene is the scene's (``Scene.precision``, resolved
 by lentis.precision); ``LENTIS_PRECISION=auto|float|double``, read here once
@@ -40,6 +41,7 @@ from . import _core as _baseline
 #: imported on a CPU that could fault in its static initialisers.
 ISAS = (
     ("baseline", "_core", None),
+    ("avx2", "_core_avx2", "x86-64-v3"),
     ("avx512", "_core_avx512", "x86-64-v4"),
 )
 ENV_VAR = "LENTIS_ISA"
@@ -185,11 +187,13 @@ def _cpu_name() -> str:
 def build_info() -> Dict[str, Any]:
     """Which kernel runs here, and what it could have been.
 
-    Keys: ``isa`` (the module chosen: "baseline" or "avx512";
+    Keys: ``isa`` (the module chosen: "baseline", "avx2" or "avx512";
     scenes with blobs render in the baseline one unless it is forced, see
     core_for);
-    ``kernel`` ("packet": eligible scenes are traced in packets of eight
-    paths (sixteen in float), the rest one path at a time; "scalar": one path at a time);
+    ``kernel`` (of the chosen double module: "packet", eligible scenes are
+    traced in packets as wide as the module's vector, the rest one path at
+    a time; "scalar", one path at a time) and ``kernels`` (the same by
+    precision, of the modules in ``modules``);
     ``precision`` and ``precisions_built`` (the same list: the precisions
     this build has kernel modules for, ["double"] or ["double", "float"];
     which one renders a scene is the scene's, see lentis.precision);
@@ -208,6 +212,8 @@ def build_info() -> Dict[str, Any]:
         "version": __version__,
         "isa": ISA,
         "kernel": "packet" if core.PACKETS else "scalar",
+        "kernels": {p: "packet" if core_for(blobs=False, precision=p).PACKETS else "scalar"
+                    for p in precisions_built()},
         "precision": precisions_built(),
         "precisions_built": precisions_built(),
         "auto_precision": AUTO_PRECISION,
