@@ -65,6 +65,7 @@ Writes ``benchmarks/results/mitsuba.json``, ``mitsuba.md`` and
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -272,15 +273,17 @@ def cpu_seconds() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def render_lentis(scene: lt.Scene, spp: int, seed: int, threads: int = 2,
-                  sampler: str = "sobol", precision: Optional[str] = None) -> tuple[np.ndarray, float, float]:
+def render_lentis(scene: lt.Scene, spp: int, seed: int, threads: int = 2, sampler: str = "sobol",
+                  precision: Optional[str] = None, isa: Optional[str] = None) -> tuple[np.ndarray, float, float]:
     """(image, wall seconds, CPU seconds) of the render pass and image readout; scene build excluded.
 
     ``precision`` ("float" or "double") overrides ``scene.precision``; the
-    kernel must then render in it (checked)."""
+    kernel must then render in it (checked). ``isa`` renders in that
+    instruction set's module (default: the one lentis chose)."""
     if precision is not None and scene.precision != precision:
         scene = scene.replace(precision=precision)
-    r = lt.Renderer(scene, seed=seed, threads=threads, sampler=sampler)
+    with _native.using(isa) if isa else contextlib.nullcontext():
+        r = lt.Renderer(scene, seed=seed, threads=threads, sampler=sampler)
     if precision is not None and r.precision != precision:
         raise RuntimeError(f"asked for a {precision} render, the kernel renders in {r.precision}")
     c0, t0 = cpu_seconds(), time.perf_counter()
@@ -495,14 +498,29 @@ def lentis_label(precision: str = HEADLINE_PRECISION, threads: int = 2, sampler:
     return label(lentis_engine(precision, threads), sampler)
 
 
-def parse_lentis_engine(engine: str) -> tuple[str, int]:
-    """(precision, threads) of a lentis engine name."""
+def parse_lentis_engine(engine: str) -> tuple[str, int, Optional[str]]:
+    """(precision, threads, instruction set or None for the chosen one) of a lentis engine name."""
+    engine, _, isa = engine.partition("@")
     _, precision, t = engine.split("_")
-    return precision, int(t.removeprefix("t"))
+    return precision, int(t.removeprefix("t")), isa or None
+
+
+# every kernel module this CPU runs, the chosen one (lentis._native.ISA) first:
+# its engines are the plain lentis_<precision>_t<threads>; another instruction
+# set's carry "@<isa>" (rendered through lentis._native.using)
+MODULE_ISAS = (_native.ISA,) + tuple(i for i in reversed(_native.runnable()) if i != _native.ISA)
+
+
+def module_label(isa: str, precision: str, threads: int) -> str:
+    """The throughput label of lentis in ``isa``'s module, Sobol."""
+    engine = lentis_engine(precision, threads) + ("" if isa == _native.ISA else f"@{isa}")
+    return label(engine, "sobol")
 
 
 MITSUBA = tuple((f"mitsuba_{v}", smp) for v in VARIANTS for smp in MITSUBA_SAMPLERS)
-LENTIS = tuple((lentis_engine(p, t), "sobol") for p in LENTIS_PRECISIONS for t in (2, 1))
+LENTIS = tuple((lentis_engine(p, t) + ("" if isa == _native.ISA else f"@{isa}"), "sobol")
+               for isa in MODULE_ISAS for p in LENTIS_PRECISIONS for t in (2, 1)
+               if isa in _native.runnable(p))
 RENDERERS = LENTIS + MITSUBA                                                     # throughput rounds
 CURVE_RENDERERS = tuple((lentis_engine(HEADLINE_PRECISION, 2), smp) for smp in ("sobol", "random")) \
     + tuple((lentis_engine(p, 2), "sobol") for p in LENTIS_PRECISIONS[1:]) + MITSUBA   # error curves
@@ -543,9 +561,9 @@ class Bench:
     def run(self, engine: str, spp: int, seed: int, sampler: str = "sobol") -> tuple[np.ndarray, float, float]:
         """One timed render; for Mitsuba ``spp`` must be one ``sampler`` takes (``fitted_spp``)."""
         if engine.startswith("lentis_"):
-            precision, threads = parse_lentis_engine(engine)
+            precision, threads, isa = parse_lentis_engine(engine)
             return render_lentis(self.lscenes[precision], spp, seed, threads=threads, sampler=sampler,
-                                 precision=precision)
+                                 precision=precision, isa=isa)
         variant = engine.removeprefix("mitsuba_")
         # splitting into calls keeps the estimator only for independent samples
         # (the stratifying samplers spread their pattern over one call's count)
@@ -615,6 +633,12 @@ RATIOS = {"ratio_lentis_t2_vs_scalar": (HEAD_T2, SCALAR_I), "ratio_lentis_t2_vs_
 if "float" in LENTIS_PRECISIONS:
     RATIOS.update(ratio_float_vs_double_t2=(lentis_label("float", 2), DOUBLE_T2),
                   ratio_float_vs_double_t1=(lentis_label("float", 1), DOUBLE_T1))
+# every module in every precision: per sample against llvm_ad_rgb, 2 threads / 1
+for _isa in MODULE_ISAS:
+    for _p in LENTIS_PRECISIONS:
+        if _isa in _native.runnable(_p):
+            RATIOS[f"ratio_{_isa}_{_p}_t2_vs_llvm"] = (module_label(_isa, _p, 2), LLVM_I)
+            RATIOS[f"ratio_{_isa}_{_p}_t2_vs_t1"] = (module_label(_isa, _p, 2), module_label(_isa, _p, 1))
 
 
 def throughput_summary(rows: list[dict], scene: str, rounds: int) -> dict:
@@ -839,9 +863,10 @@ def cold_compile_seconds(name: str, size: tuple[int, int], spp: int) -> Optional
 # report
 # --------------------------------------------------------------------------
 
-# per-sample targets (issue 14: 1.5x llvm_ad_rgb, 2/1 threads 1.85x; the 5x scalar_rgb one is older)
-TARGETS = {"ratio_lentis_t2_vs_scalar": 5.0, "ratio_lentis_t2_vs_llvm": 1.5, "ratio_lentis_t2_vs_t1": 1.85}
-EQUAL_ERROR_TARGET = 2.0   # Mitsuba llvm_ad_rgb (its best sampler) time to equal error / lentis's
+# per-sample targets (issue 27: 1.0x llvm_ad_rgb for the AVX2 and AVX-512 modules, 1.5x the goal
+# after it; 2/1 threads 1.85x; the 5x scalar_rgb one is older)
+TARGETS = {"ratio_lentis_t2_vs_scalar": 5.0, "ratio_lentis_t2_vs_llvm": 1.0, "ratio_lentis_t2_vs_t1": 1.85}
+EQUAL_ERROR_TARGET = 1.0   # Mitsuba llvm_ad_rgb (its best sampler) time to equal error / lentis's (issue 27)
 
 
 def machine_info() -> dict:
@@ -888,7 +913,8 @@ def write_markdown(res: dict, path: Path) -> None:
          "Ratios are only taken within this one run.", ""]
     L += md_agreement(res["agreement"])
     if "speed" in res:
-        L += md_fair(res) + md_precision(res) + md_throughput(res) + md_curves(res["speed"]) + why_missed(res)
+        L += (md_fair(res) + md_modules(res) + md_precision(res) + md_throughput(res) + md_curves(res["speed"])
+              + why_missed(res))
     if res.get("notes"):
         L += ["## Notes", ""] + [f"- {n}" for n in res["notes"]] + [""]
     path.write_text("\n".join(L) + "\n")
@@ -1070,6 +1096,42 @@ def md_throughput(res: dict) -> list[str]:
                 f"{sm[label('mitsuba_' + v, smp)]['median'] / 1e6:.2f} ({sm[label('mitsuba_' + v, smp)]['spp']})"
                 for smp in MITSUBA_SAMPLERS) + " |")
     return L + [""] + md_scaling_and_jit(s)
+
+
+def md_modules(res: dict) -> list[str]:
+    """Every kernel module this CPU runs, in both precisions, against llvm_ad_rgb:
+    per sample (same rounds) and to equal error (its best sampler; the modules
+    of a precision render the same bits, so the spp to the target is the
+    precision's and only the samples/s differ)."""
+    s = res["speed"]
+    W, H = s["size"]
+    L = ["## Every kernel module", "",
+         "Each kernel module this CPU runs (lentis._native.runnable: the chosen one first), in each precision, "
+         "in the same interleaved rounds as above. Per sample: the median of same-round ratios of its samples/s "
+         "(2 threads) over Mitsuba `llvm_ad_rgb` with `independent` (target "
+         f"{TARGETS['ratio_lentis_t2_vs_llvm']:g}, the goal after it 1.5). To equal error: Mitsuba `llvm_ad_rgb` "
+         "with its best sampler, its time to the target RMSE over the module's (the precision's spp to target "
+         f"x pixels / the module's median samples/s; target {EQUAL_ERROR_TARGET:g}). Above 1 lentis is faster.",
+         "", "| scene | module | traced as | samples/s 2 thr | per sample / llvm | to equal error / llvm best | "
+         "2 thr / 1 thr (target 1.85) |", "|---|---|---|---:|---:|---:|---:|"]
+    for name, sm in s["throughput"]["summary"].items():
+        c = s["curves"][name]
+        best = c["best_mitsuba"]["llvm_ad_rgb"]
+        for isa in MODULE_ISAS:
+            for p in LENTIS_PRECISIONS:
+                if isa not in _native.runnable(p):
+                    continue
+                mod = _native.load(isa, p)
+                rate = sm[module_label(isa, p, 2)]["median"]
+                spp = c["time_to_target"][lentis_label(p, 2)]["spp"]
+                eq = best["seconds"] / (spp * W * H / rate) if (best.get("seconds") and spp) else None
+                per, sc = sm[f"ratio_{isa}_{p}_t2_vs_llvm"]["median"], sm[f"ratio_{isa}_{p}_t2_vs_t1"]["median"]
+                L.append(f"| {name} | `{mod.__name__.rsplit('.', 1)[-1]}` | "
+                         f"{'packets of ' + str(mod.LANES) if mod.PACKETS else 'one path at a time'} | "
+                         f"{rate / 1e6:.2f} M/s | {per:.2f} ({_verdict(per, TARGETS['ratio_lentis_t2_vs_llvm'])}) | "
+                         f"{_f(eq)}{'' if eq is None else ' (' + _verdict(eq, EQUAL_ERROR_TARGET) + ')'} | "
+                         f"{sc:.2f} ({_verdict(sc, 1.85)}) |")
+    return L + [""]
 
 
 def md_scaling_and_jit(s: dict) -> list[str]:
@@ -1298,10 +1360,10 @@ def speed_part(cfg: dict, cache: Path, out: Path) -> dict:
 
 def _kernel_phrase(precision: str = HEADLINE_PRECISION) -> str:
     """How lentis traced A and A2 in ``precision``: its module and kernel
-    (packets are 64 bytes of lanes, cpp/simd.hpp: 8 doubles or 16 floats)."""
+    (a packet is the module's vector of lanes, cpp/simd.hpp)."""
     mod = _native.core_for(blobs=False, precision=precision)
     if mod.PACKETS:
-        return f"module `{mod.__name__.rsplit('.', 1)[-1]}`, {64 // (8 if precision == 'double' else 4)} paths a packet"
+        return f"module `{mod.__name__.rsplit('.', 1)[-1]}`, {mod.LANES} paths a packet"
     return f"module `{mod.__name__.rsplit('.', 1)[-1]}`, one path at a time"
 
 

@@ -1,9 +1,8 @@
 """lentis in float against lentis in double: speed, agreement and error.
 
-The kernel is built in two precisions (lentis._native): ``_core`` and
-``_core_avx512`` compute in double, the reference; ``_core_f32`` and
-``_core_avx512_f32`` in float, the fast path (16 lanes per AVX-512 vector
-instead of 8). ``Scene(precision="auto")`` picks float unless the scene's scale
+The kernel is built in two precisions (lentis._native): ``_core``,
+``_core_avx2`` and ``_core_avx512`` compute in double, the reference; their
+``_f32`` builds in float, the fast path (twice the lanes a vector). ``Scene(precision="auto")`` picks float unless the scene's scale
 needs double (lentis.precision). Here each scene (the Mitsuba comparison's A
 and A2, and scenes/codermind4, dof, glass, blobs) renders in both, forced with
 ``scene.replace(precision=...)``:

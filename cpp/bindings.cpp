@@ -211,6 +211,7 @@ void bind_module_state(py::module_& m) {
     m.attr("PRECISION") = kPrecisionName;
     m.attr("LAYOUT") = kernel_layout();  // (cpp/layout.hpp; tests/test_build.py compiles it for every ISA)
     m.attr("PACKETS") = packets_built();
+    m.attr("LANES") = packet_lanes();  // (the kernel's, not this file's: compiled for the baseline)
     m.attr("COMPILER") = compiler_name();
     m.def("cpu_features", [] {
         py::dict f;
@@ -445,6 +446,8 @@ void bind_scene_rendering(py::class_<Scene>& c) {
             RenderJob job(s, accum.mutable_data(), st);
             py::dict out = run_job(job, progress);
             out["packets"] = job.packets();
+            out["packets_at_depth"] = job.packets_at();          // (empty without packets)
+            out["lanes_alive_at_depth"] = job.lanes_alive_at();
             return out;
         }, py::arg("accum"), py::kw_only(), py::arg("sample_begin"), py::arg("sample_end"), py::arg("seed"),
            py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),

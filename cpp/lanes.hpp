@@ -1,11 +1,12 @@
-// lanes.hpp - the optics of a specular path vertex in eight lanes: Vec3,
+// lanes.hpp - the optics of a specular path vertex in vector lanes: Vec3,
 // ray offsets (math.hpp), Fresnel, mirror and Snell directions
 // (material.hpp) over vreal (simd.hpp), for the packet tracer (packet.cpp).
 //
 // Each function computes in every lane exactly what its scalar namesake
-// computes, operation for operation (the same order; no module fuses
-// multiply-adds, CMakeLists.txt), with the scalar code's branches as
-// selects, so that a lane gives trace()'s bits (tests/test_packet.py). The
+// computes, operation for operation (the same order), with the scalar
+// code's branches as selects, so that a lane gives trace()'s bits where the
+// module does not fuse multiply-adds, and its value within rounding where it
+// does (CMakeLists.txt; tests/test_packet.py). The
 // scalar functions are kept apart rather than made templates over the lane
 // type: as selects they would compute every branch (a square root and four
 // divisions of fresnel_dielectric) for the one-path-at-a-time kernel too.

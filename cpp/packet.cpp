@@ -447,6 +447,7 @@ void packet_vertex(const Scene& scene, bool testable, int depth, vreal ub, vreal
 }  // namespace
 
 bool packets_built() { return true; }
+int packet_lanes() { return kLanes; }
 
 void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t seed, PixelKeys& keys,
                   ThreadScratch& scratch, const MediumStack& start, Color* out) {
@@ -463,6 +464,7 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     for (int depth = 0; depth < scene.options.max_depth && pk.n_alive > 0; ++depth) {
         // two sample dimensions per vertex, consumed by every lane and drawn
         // for the live ones (a lane's dimensions depend only on the depth)
+        scratch.count_packet(depth, pk.n_alive);
         const vreal ub = sampler.get(pk.alive, pk.n_alive), ur = sampler.get(pk.alive, pk.n_alive);
         packet_vertex(scene, testable, depth, ub, ur, pk, scratch);
     }
@@ -489,6 +491,7 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
 #else
 
 bool packets_built() { return false; }
+int packet_lanes() { return 1; }
 void trace_packet(const Scene&, int, int, uint32_t, int, uint64_t, PixelKeys&, ThreadScratch&, const MediumStack&,
                   Color*) {}
 

@@ -22,8 +22,10 @@
 // tangent rays) is advance() of integrator.hpp, lane by lane; the rays and
 // throughputs stay in lanes between vertices. Every
 // lane computes what trace() computes, operation for operation, so a
-// packet's radiance is trace()'s to the bit (tests/test_packet.py), and the
-// pixel sums its lanes in sample order.
+// packet's radiance is trace()'s: to the bit in a module that does not fuse
+// multiply-adds, within rounding in one that does (the compiler fuses the
+// lane code and the scalar code apart: tests/test_packet.py), and the pixel
+// sums its lanes in sample order.
 #pragma once
 
 #include "integrator.hpp"
@@ -33,6 +35,8 @@ LENTIS_NAMESPACE_BEGIN
 // Whether this build traces packets (packet.cpp: modules with at least four
 // lanes a vector; the others trace one path at a time).
 bool packets_built();
+// The paths a packet holds: the kernel's vector lanes (1 without packets).
+int packet_lanes();
 
 // Radiance of samples s0 .. s0 + n - 1 (n <= kLanes) of pixel (x, y) for
 // `seed`, each the path of render.hpp's camera_ray() and trace() from the

@@ -56,6 +56,16 @@ void TiledJob::run() {
         ThreadScratch scratch;
         work(scratch);
         unresolved_.fetch_add(scratch.unresolved());
+        std::lock_guard<std::mutex> lock(counts_mutex_);
+        const size_t n = scratch.packets_at.size();
+        if (n > packets_at_.size()) {
+            packets_at_.resize(n);
+            lanes_alive_at_.resize(n);
+        }
+        for (size_t d = 0; d < n; ++d) {
+            packets_at_[d] += scratch.packets_at[d];
+            lanes_alive_at_[d] += scratch.lanes_alive_at[d];
+        }
     } catch (...) {
         bool expected = false;
         if (has_error_.compare_exchange_strong(expected, true)) error_ = std::current_exception();

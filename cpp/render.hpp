@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cstdint>
 #include <exception>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -63,6 +64,10 @@ public:
     int64_t nonfinite() const { return nonfinite_.load(); }
     // rays that an exact blob gave up on (its iteration cap) and treated as misses
     int64_t unresolved() const { return unresolved_.load(); }
+    // by depth, the packets that reached it and their live lanes (ThreadScratch::count_packet),
+    // every worker's summed; read after join
+    const std::vector<int64_t>& packets_at() const { return packets_at_; }
+    const std::vector<int64_t>& lanes_alive_at() const { return lanes_alive_at_; }
 
 protected:
     virtual void work(ThreadScratch& scratch) = 0;
@@ -79,6 +84,8 @@ private:
     std::atomic<int> next_{0}, done_{0}, running_{0};
     std::atomic<bool> cancel_{false};
     std::atomic<int64_t> unresolved_{0};
+    std::mutex counts_mutex_;
+    std::vector<int64_t> packets_at_, lanes_alive_at_;
     std::vector<std::thread> threads_;
     std::exception_ptr error_;
     std::atomic<bool> has_error_{false};

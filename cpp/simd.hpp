@@ -9,7 +9,8 @@
 //   compiler lowers one vsum operation to four SSE2, two AVX2 or one AVX-512
 //   instruction, so every module of one precision sums lane j over the
 //   elements j, j + kSumLanes, ... in the same order and the lanes in the
-//   same tree (hsum), and gets the same bits.
+//   same tree (hsum): the same bits in the modules that fuse multiply-adds
+//   alike (CMakeLists.txt), whatever their width.
 // Without the extensions those loops run scalar.
 #pragma once
 

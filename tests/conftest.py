@@ -31,7 +31,7 @@ def suite_precision():
     else double, the reference whose numerics the analytic tests pin to
     1e-9..1e-12. The float kernel is tested where a test names it:
     tests/test_precision.py (the rule, float against double), the packet and
-    instruction-set bit checks of tests/test_packet.py and tests/test_build.py
+    instruction-set checks of tests/test_packet.py and tests/test_build.py
     in both precisions. Session-scoped, so that module-scoped fixtures (the
     reference images some tests compare against) render in it too, and set
     in the environment as well, so that the processes tests start (process

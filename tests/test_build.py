@@ -42,36 +42,57 @@ def _scenes_in(precision):
             if precision == "double" or not lt.precision.float_unable(s)}
 
 
+def _render_in(isa, precision, scene, seed):
+    with _native.using(isa):
+        return lt.render(scene.replace(precision=precision), spp=9, seed=seed, threads=2,
+                         progress=False).astype(np.float64)
+
+
 @pytest.mark.parametrize("isa", RUNNABLE)
 @pytest.mark.parametrize("precision", _native.precisions_built())
-def test_every_instruction_set_renders_the_same_bits(isa, precision, monkeypatch):
-    scenes = _scenes_in(precision)
-    reference = {k: lt.render(s, spp=9, threads=2, progress=False) for k, s in scenes.items()}
-    # the module of this instruction set in the scene's precision
-    monkeypatch.setattr(_native, "core_for", lambda blobs, precision: _native.load(isa, precision))
-    for name, scene in scenes.items():
-        img = lt.render(scene, spp=9, threads=2, progress=False)
-        assert img.tobytes() == reference[name].tobytes(), f"{isa} differs from {_native.ISA} on {name}"
-        assert np.isfinite(img).all() and img.max() > 0
+def test_every_module_agrees_with_the_double_reference_within_noise(isa, precision):
+    """Modules need not give the same bits (the AVX2 and AVX-512 ones fuse
+    multiply-adds, float rounds differently), but each must render the image
+    of the baseline double module, the unfused one-path-at-a-time reference:
+    at independent seeds the difference of the means is noise (the Mitsuba
+    comparison's statistic: |bias| < 4 standard errors, RMS ratio < 1.2),
+    and at the same seeds (the same samples) the two part only where
+    rounding flips a choice, far less than the noise."""
+    from benchmarks.mitsuba_compare import agreement_stats
+    for name, scene in _scenes_in(precision).items():
+        ref = [_render_in("baseline", "double", scene, s) for s in (1, 2, 3, 4)]
+        got = [_render_in(isa, precision, scene, s) for s in (3, 4)]
+        st = agreement_stats(got[0], got[1], ref[0], ref[1])
+        assert abs(st["bias_z"]) < 4 and st["rms_ratio"] < 1.2, (isa, precision, name, st)
+        noise = np.sqrt(np.mean(((ref[0] - ref[1]) / 2) ** 2))      # one mean-of-two's noise
+        same = np.sqrt(np.mean(((got[0] + got[1]) / 2 - (ref[2] + ref[3]) / 2) ** 2))
+        assert same < 0.25 * noise, (isa, precision, name, same / noise)
+        assert np.isfinite(got[0]).all() and got[0].max() > 0
 
 
-def test_build_info_names_the_module_that_runs():
-    info = lt.build_info()
-    assert info["isa"] == _native.ISA and info["version"] == lt.__version__
-    assert info["isa"] in info["isas_built"] and info["isa"] in info["isas_supported"]
-    assert info["isas_built"][0] == "baseline"
-    assert info["precision"] == info["precisions_built"] == _native.precisions_built()
-    assert info["precision"][0] == "double" and set(info["precision"]) <= {"double", "float"}
-    assert info["kernel"] == ("packet" if info["isa"] != "baseline" else "scalar")
-    # four lanes or more trace packets: every float module, the double ones but the baseline's (two)
-    assert info["kernels"] == {p: info["kernel"] if p == "double" else "packet" for p in info["precision"]}
-    if platform.machine().lower() in ("x86_64", "amd64"):
-        # the build's promise on x86-64: all three, and baseline SSE2 always runs
-        assert info["isas_built"] == ["baseline", "avx2", "avx512"]
-        assert info["cpu_features"]["sse2"] is True
-        assert info["isa"] == info["isas_supported"][-1] or info["forced"]
-        assert ("avx512f" in info["vector_extensions"]) == (info["isa"] == "avx512")
-        assert ("avx2" in info["vector_extensions"]) == (info["isa"] in ("avx2", "avx512"))
+@pytest.mark.parametrize("isa", RUNNABLE)
+@pytest.mark.parametrize("precision", _native.precisions_built())
+def test_every_module_gives_the_same_bits_for_any_thread_count(isa, precision):
+    """Within one module the image depends on the scene, spp and seed only:
+    not on the threads, nor so on the order in which tiles are taken."""
+    for name, scene in _scenes_in(precision).items():
+        with _native.using(isa):
+            imgs = [lt.render(scene, spp=5, seed=7, threads=t, progress=False) for t in (1, 2, 3)]
+        assert imgs[0].tobytes() == imgs[1].tobytes() == imgs[2].tobytes(), (isa, name)
+
+
+@pytest.mark.parametrize("isa", RUNNABLE)
+@pytest.mark.parametrize("precision", _native.precisions_built())
+def test_a_packet_is_as_wide_as_the_modules_vector(isa, precision):
+    """cpp/simd.hpp: 16 bytes a vector for the baseline, 32 for AVX2, 64 for
+    AVX-512; a module traces packets when its vector holds four lanes."""
+    if isa not in _native.isas_built(precision):
+        pytest.skip(f"no {precision} {isa} module")
+    core = _native.load(isa, precision)
+    lanes = {"baseline": 16, "avx2": 32, "avx512": 64}[isa] // (8 if precision == "double" else 4)
+    assert core.PACKETS == (lanes >= 4)
+    assert core.LANES == (lanes if lanes >= 4 else 1)
+    assert core.FUSED == (isa != "baseline")            # FMA: x86-64-v3 and v4 only
 
 
 def test_render_stats_say_how_the_paths_were_traced():

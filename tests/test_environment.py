@@ -6,7 +6,7 @@ x, then y), (s, t) = ((sc / ma + 1) / 2, (tc / ma + 1) / 2), texel
 coordinates s S - 0.5, t S - 0.5 clamped to the face, bilinear; the sky's
 horizon blended towards the zenith by sqrt(d.y) above the horizon and towards
 the ground by min(1, -8 d.y) below it, plus the sun's colour within its disc.
-The kernel (environment_many: Environment::eval, whose eight-lane instance
+The kernel (environment_many: Environment::eval, whose vector-lane instance
 the packet tracer runs, tests/test_packet.py) must agree to rounding.
 """
 

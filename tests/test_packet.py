@@ -1,8 +1,12 @@
 """The packet tracer (cpp/packet.hpp) against one path at a time.
 
-Every lane of a packet computes what trace() computes, so the two must give
-the same bits on every scene the packets take: cameras, samplers,
-environments, materials, lights and media.
+Every lane of a packet computes what trace() computes, so on every scene
+the packets take (cameras, samplers, environments, materials, lights and
+media) the two trace the same paths, in every module that traces packets:
+to the bit where the module does not fuse multiply-adds (the baseline float
+one, four lanes), and where it does (AVX2, AVX-512: the compiler fuses the
+lane code and the scalar code apart) within rounding, their difference a
+small fraction of the noise.
 """
 
 import numpy as np
@@ -10,13 +14,15 @@ import pytest
 
 import lentis as lt
 from lentis import _native
-from lentis import build_info
 from lentis.render import build_core_scene
 
 from conftest import gradient_latlong
 
-pytestmark = pytest.mark.skipif(build_info()["kernel"] != "packet",
-                                reason="this module traces one path at a time (baseline ISA)")
+#: (instruction set, precision) of every module here that traces packets
+PACKET_MODULES = [(isa, p) for p in _native.precisions_built() for isa in _native.runnable(p)
+                  if _native.load(isa, p).PACKETS]
+MODULE_IDS = [f"{isa}-{p}" for isa, p in PACKET_MODULES]
+pytestmark = pytest.mark.skipif(not PACKET_MODULES, reason="no module here traces packets")
 
 GLASS = lt.Material(ior=1.5, reflection=1.0, transmission=1.0)
 TINTED = lt.Material(ior=1.33, reflection=1.0, transmission=1.0, absorption=(0.4, 0.1, 0.0))
@@ -98,56 +104,73 @@ CASES = {
 }
 
 
-def _pass(scene, packets, sampler="sobol", begin=3, end=22, mask=None):
-    cs = build_core_scene(scene, sampler)
+def _pass(scene, packets, module, sampler="sobol", begin=3, end=22, mask=None, seed=11):
+    """One render pass of `scene` in `module` (instruction set, precision), with or without packets."""
+    isa, precision = module
+    with _native.using(isa):
+        cs = build_core_scene(scene.replace(precision=precision), sampler)
+    assert type(cs).__module__ == f"lentis.{_native.MODULES[module]}"
     cs.packets = packets
     buf = np.zeros((scene.height, scene.width, 3))
     even = np.zeros_like(buf)
-    stats = cs.render_pass(buf, sample_begin=begin, sample_end=end, seed=11, threads=2, active=mask,
+    stats = cs.render_pass(buf, sample_begin=begin, sample_end=end, seed=seed, threads=2, active=mask,
                            accum_even=even)
     return buf, even, stats
 
 
+def _assert_same_paths(scene, module, sampler="sobol", **kw):
+    """Packets against one path at a time in `module`: the same bits where it
+    does not fuse multiply-adds; where it does, the same paths within
+    rounding: the RMS difference under a tenth of the seed-to-seed noise of
+    one render (measured on CASES in the AVX2 modules: at most 0.04, most
+    below 1e-5) and the means within 1e-3. Returns the packets' image."""
+    a, ae, sa = _pass(scene, True, module, sampler, **kw)
+    b, be, sb = _pass(scene, False, module, sampler, **kw)
+    assert sa["packets"] and not sb["packets"]
+    assert np.isfinite(a).all() and sa["nonfinite"] == 0
+    if not _native.load(*module).FUSED:
+        assert a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes()
+        return a
+    c, _, _ = _pass(scene, False, module, sampler, **dict(kw, seed=12))
+    # (a floor of rounding for images without noise: an environment seen along one direction)
+    tol = max(0.1 * np.sqrt(np.mean((b - c) ** 2)), 1e-5 * np.abs(b).max())
+    assert np.sqrt(np.mean((a - b) ** 2)) <= tol, (module, np.sqrt(np.mean((a - b) ** 2)), tol)
+    assert abs(a.sum() - b.sum()) <= 1e-3 * abs(b.sum())
+    assert np.sqrt(np.mean((ae - be) ** 2)) <= tol
+    return a
+
+
 @pytest.mark.parametrize("name", list(CASES))
 @pytest.mark.parametrize("sampler", ["sobol", "random"])
-@pytest.mark.parametrize("precision", _native.precisions_built())
-def test_packets_give_the_bits_of_one_path_at_a_time(name, sampler, precision):
-    # in float the packets are sixteen lanes (cpp/simd.hpp): every lane again
-    # gives trace()'s bits in its own precision
-    scene = CASES[name].replace(precision=precision)
-    a, ae, sa = _pass(scene, True, sampler)
-    b, be, sb = _pass(scene, False, sampler)
-    assert sa["packets"] and not sb["packets"]
-    assert a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes()
-    assert a.max() > 0 and np.isfinite(a).all() and sa["nonfinite"] == 0
+@pytest.mark.parametrize("module", PACKET_MODULES, ids=MODULE_IDS)
+def test_packets_trace_the_paths_of_one_path_at_a_time(name, sampler, module):
+    # four to sixteen lanes (cpp/simd.hpp): every lane traces trace()'s path in its own precision
+    a = _assert_same_paths(CASES[name], module, sampler)
+    assert a.max() > 0
 
 
-def test_packets_under_an_adaptive_mask_and_odd_sample_ranges():
+@pytest.mark.parametrize("module", PACKET_MODULES, ids=MODULE_IDS)
+def test_packets_under_an_adaptive_mask_and_odd_sample_ranges(module):
     scene = CASES["thin lens"]
     mask = (np.random.default_rng(2).random((scene.height, scene.width)) < 0.4).astype(np.uint8)
     for begin, end in ((0, 1), (5, 6), (7, 30)):
-        a, ae, _ = _pass(scene, True, begin=begin, end=end, mask=mask)
-        b, be, _ = _pass(scene, False, begin=begin, end=end, mask=mask)
-        assert a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes()
+        a = _assert_same_paths(scene, module, begin=begin, end=end, mask=mask)
         assert (a[mask == 0] == 0).all() and a[mask == 1].max() > 0
 
 
 @pytest.mark.parametrize("method", ["zones", "exact"])
-def test_packets_whose_lanes_ask_the_scene(method, monkeypatch):
+@pytest.mark.parametrize("module", PACKET_MODULES, ids=MODULE_IDS)
+def test_packets_whose_lanes_ask_the_scene(method, module):
     # blobs, and more bounded objects than are tested in list order: each
     # lane's closest hit is Scene::intersect's (the object tree). Blob scenes
     # render in the baseline module by default (lentis._native.core_for);
-    # here in the packet module.
-    from lentis import _native
-    monkeypatch.setattr(_native, "core_for", lambda blobs, precision: _native.load(_native.ISA, precision))
+    # here in each packet module.
     blob = _scene(objects=[lt.Blob(centers=[(0, 0, 0), (1, 0, 0)], radius=0.8, method=method, material="glass"),
                            lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="marble")])
     crowd = _scene(objects=[lt.Sphere(center=(0.6 * i - 3, 0, 0), radius=0.3, material=m)
                             for i, m in enumerate(["glass", "mirror", "tinted"] * 4)])
     for scene in (blob, crowd):
-        a, ae, sa = _pass(scene, True)
-        b, be, _ = _pass(scene, False)
-        assert sa["packets"] and a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes() and a.max() > 0
+        assert _assert_same_paths(scene, module).max() > 0
 
 
 # Environments seen directly: no objects, so every camera ray escapes at
@@ -185,34 +208,34 @@ def _centre_directions(scene):
     return (d / np.linalg.norm(d, axis=-1, keepdims=True)).reshape(-1, 3)
 
 
-def _assert_packets_match(scene):
-    a, ae, sa = _pass(scene, True, begin=0, end=9)
-    b, be, _ = _pass(scene, False, begin=0, end=9)
-    assert sa["packets"] and a.tobytes() == b.tobytes() and ae.tobytes() == be.tobytes()
-    assert a.min() > 0 and np.isfinite(a).all()
+def _assert_packets_match(scene, module):
+    a = _assert_same_paths(scene, module, begin=0, end=9)
+    assert a.min() > 0
     return a
 
 
-def test_cube_map_lanes_give_the_bits_of_one_path_at_a_time_on_every_face():
+@pytest.mark.parametrize("module", PACKET_MODULES, ids=MODULE_IDS)
+def test_cube_map_lanes_trace_the_paths_of_one_path_at_a_time_on_every_face(module):
     wide = [_seen_directly(CUBE, _wide(c)) for c in ((1, 1, 1), (-1, -1, -1))]
     d = np.concatenate([_centre_directions(s) for s in wide])
     major = np.abs(d).argmax(axis=1)
     faces = 2 * major + (d[np.arange(len(d)), major] < 0)
     assert set(faces.tolist()) == set(range(6))       # the two views see all six faces
     for scene in wide:
-        _assert_packets_match(scene)
+        _assert_packets_match(scene, module)
     for t in TIES:
-        img = _assert_packets_match(_seen_directly(CUBE, _along(t), size=(4, 3)))
+        img = _assert_packets_match(_seen_directly(CUBE, _along(t), size=(4, 3)), module)
         assert (img == img[0, 0]).all()               # one direction: one colour
 
 
-def test_sky_lanes_give_the_bits_of_one_path_at_a_time_around_the_horizon_and_sun():
+@pytest.mark.parametrize("module", PACKET_MODULES, ids=MODULE_IDS)
+def test_sky_lanes_trace_the_paths_of_one_path_at_a_time_around_the_horizon_and_sun(module):
     wide = _seen_directly(SUNNY, _wide((0, 0, 1), fov=120), size=(32, 24))
     d = _centre_directions(wide)
     sun = np.array(SUN_LOW) / np.linalg.norm(SUN_LOW)
     in_disc = d @ sun >= np.cos(np.radians(SUNNY.sun_size))
     assert (d[:, 1] > 0).any() and (d[:, 1] < 0).any() and 10 < in_disc.sum() < len(d) - 10
-    img = _assert_packets_match(wide)
+    img = _assert_packets_match(wide, module)
     assert img.max() > SUNNY.sun_color[0]              # the disc is in the image
     for t in [(0, 0, 1), (1, 0, 0), (0, 1, 0), (0, -1, 0), (1, -1, 0), (0, 1, 1), SUN_LOW]:
-        _assert_packets_match(_seen_directly(SUNNY, _along(t), size=(4, 3)))
+        _assert_packets_match(_seen_directly(SUNNY, _along(t), size=(4, 3)), module)

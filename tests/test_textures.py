@@ -73,8 +73,9 @@ def test_noise_equals_perlins_reference_at_10000_points():
 
 def test_turbulence_is_the_tutorial_sum_in_every_kernel_module():
     """Levels 1-9 of |noise(level f q)| / level; the AVX-512 module takes eight levels in
-    vector lanes, and must give the baseline module's bits (coordinates past 2^51, where the
-    lattice index leaves the integer path, go through the scalar sum in both)."""
+    vector lanes. Every module gives the sum to 1e-12, and an unfused one the baseline's
+    bits (coordinates past 2^51, where the lattice index leaves the integer path, go
+    through the scalar sum in every module)."""
     from lentis import _native
     rng = np.random.default_rng(12)
     pts = np.concatenate([rng.uniform(-40, 40, size=(3000, 3)), rng.uniform(-1, 1, size=(500, 3)),
@@ -85,7 +86,8 @@ def test_turbulence_is_the_tutorial_sum_in_every_kernel_module():
            for isa in _native.isas_built() if isa in _native.isas_supported()}
     for isa, g in got.items():
         np.testing.assert_allclose(g[:-1], want[:-1], rtol=0, atol=1e-12, err_msg=isa)
-        assert g.tobytes() == got["baseline"].tobytes(), isa
+        if not _native.load(isa).FUSED:           # (the fused modules round their own way)
+            assert g.tobytes() == got["baseline"].tobytes(), isa
     assert want.max() > 1.0  # the sum passes 1 (the tutorial extrapolates)
 
 

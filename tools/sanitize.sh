@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # tools/sanitize.sh - build lentis's kernel modules (_core and, on x86-64,
-# _core_avx512) with AddressSanitizer + UBSan into a separate venv and run the
-# test suite under the sanitisers. The tests run the module lentis._native
-# picks for this CPU (LENTIS_ISA=baseline|avx512 picks another: the packet
-# tracer is only in the AVX-512 one).
+# _core_avx2 and _core_avx512) with AddressSanitizer + UBSan into a separate
+# venv and run the test suite under the sanitisers. The tests run the module
+# lentis._native picks for this CPU (LENTIS_ISA=baseline|avx2|avx512 picks
+# another; the packet tracer runs in every float module and the wider double
+# ones).
 #
 # usage: tools/sanitize.sh [VENV_DIR] [-- PYTEST_ARGS...]
 #   VENV_DIR     where the sanitised venv goes (default /tmp/lentis-asan-venv);

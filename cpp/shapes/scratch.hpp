@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "../real.hpp"
@@ -62,6 +63,17 @@ struct ThreadScratch {
     blob_model::ScratchPtr blob = blob_model::make_scratch();  // the double Blob's (shapes/blob_float.hpp)
     long long unresolved() const { return blob_model::unresolved(*blob); }
 #endif
+    // The packet tracer's lane occupancy (packet.cpp): by depth, the packets
+    // that reached it and their live lanes summed.
+    std::vector<int64_t> packets_at, lanes_alive_at;
+    void count_packet(int depth, int alive) {
+        if (depth >= int(packets_at.size())) {
+            packets_at.resize(depth + 1);
+            lanes_alive_at.resize(depth + 1);
+        }
+        ++packets_at[depth];
+        lanes_alive_at[depth] += alive;
+    }
 };
 
 LENTIS_NAMESPACE_END

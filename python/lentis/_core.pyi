@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['BlobMethod', 'COMPILER', 'FocusSurface', 'ISA', 'LAYOUT', 'PACKETS', 'PRECISION', 'Projection', 'SamplerKind', 'Scene', 'ShadowMode', 'TextureKind', 'VECTOR_EXTENSIONS', 'cpu_features', 'fresnel', 'hardware_threads', 'perlin_noise', 'turbulence', 'zone_table']
+__all__: list[str] = ['BlobMethod', 'COMPILER', 'FUSED', 'FocusSurface', 'ISA', 'LANES', 'LAYOUT', 'PACKETS', 'PRECISION', 'Projection', 'SamplerKind', 'Scene', 'ShadowMode', 'TextureKind', 'VECTOR_EXTENSIONS', 'cpu_features', 'fresnel', 'hardware_threads', 'perlin_noise', 'turbulence', 'zone_table']
 class Projection:
     """
     Members:
@@ -368,7 +368,9 @@ def zone_table(zones: typing.SupportsInt | typing.SupportsIndex) -> tuple[list[f
     The zone table for N zones: squared normalised radii of the N-1 zone spheres (N/k) and the slope and intercept of the piecewise-linear approximation of 1/y inside each.
     """
 COMPILER: str
+FUSED: bool
 ISA: str
+LANES: int
 LAYOUT: int
 PACKETS: bool
 PRECISION: str

@@ -25,12 +25,13 @@ is treated like a missing ``_core_avx512``: "auto" then renders in double.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib
 import importlib.util
 import os
 import platform
-from typing import Any, Dict, List
+from typing import Any, Dict, Iterator, List, Optional
 
 from . import _core as _baseline
 
@@ -148,6 +149,28 @@ _baseline._set_cancelled_type(RenderCancelled)
 AUTO_PRECISION = _choose_precision(os.environ.get(PRECISION_ENV_VAR, "auto").strip().lower() or "auto")
 
 
+_USING: Optional[str] = None  # the instruction set of a `using` block
+
+
+@contextlib.contextmanager
+def using(isa: str) -> Iterator[None]:
+    """Within the block, kernel scenes are built in instruction set `isa`'s
+    modules, as if LENTIS_ISA named it (so that a benchmark compares modules
+    in one process: benchmarks/mitsuba_compare.py). A scene keeps the module
+    it was built in. ValueError if this build or CPU lacks `isa`."""
+    global _USING
+    for p in precisions_built():
+        if isa in isas_built(p):
+            load(isa, p)  # (checks the CPU)
+    if isa not in isas_built():
+        raise ValueError(f"this build has no {isa} module (built: {', '.join(isas_built())})")
+    before, _USING = _USING, isa
+    try:
+        yield
+    finally:
+        _USING = before
+
+
 def core_for(*, blobs: bool, precision: str = "double") -> Any:
     """The module that renders a scene in `precision` ("double" or "float"):
     the chosen instruction set's, except that a scene with blobs renders in
@@ -164,10 +187,12 @@ def core_for(*, blobs: bool, precision: str = "double") -> Any:
     if precision not in precisions_built():
         raise ValueError(f"precision {precision!r}: this build has no {precision} module "
                          f"(built: {', '.join(precisions_built())})")
-    isa = "baseline" if blobs and not FORCED else ISA
+    forced = FORCED or _USING is not None
+    isa = _USING or ("baseline" if blobs and not FORCED else ISA)
     if isa not in isas_built(precision):
-        if FORCED:
-            raise ValueError(f"{ENV_VAR}={_WANT!r}: this build has no {precision}-precision {isa} module "
+        if forced:
+            why = f"{ENV_VAR}={_WANT!r}" if _USING is None else f"using({isa!r})"
+            raise ValueError(f"{why}: this build has no {precision}-precision {isa} module "
                              f"(built: {', '.join(isas_built(precision))})")
         isa = "baseline"
     return load(isa, precision)

@@ -419,7 +419,7 @@ def render(scene: Scene, spp: int = 64, seed: int = 0, threads: Optional[int] = 
         Also return a dict with ``spp`` (per-pixel sample counts, (H, W)),
         ``error`` (the per-pixel error estimate), ``seconds``, ``nonfinite``,
         ``unresolved`` (see :class:`Renderer`), ``kernel`` ("packet" when
-        the camera paths were traced in packets of eight, else "scalar";
+        the camera paths were traced in packets, as wide as the module's vector, else "scalar";
         :func:`lentis.build_info`), ``precision`` (the kernel's, "float" or
         "double": :attr:`Renderer.precision`) and
         ``samples_per_second`` (and ``denoise_seconds`` when denoised).
