@@ -35,15 +35,17 @@ set(LENTIS_SOURCES cpp/aovs.cpp cpp/integrator.cpp cpp/packet.cpp cpp/queries.cp
 # sources of a module are one unity translation unit (headers parsed and
 # templates instantiated once, not five times). bindings.cpp, the pybind11
 # glue that runs once per call from Python, is compiled once per precision,
-# for the baseline instruction set, at -O1 and outside link-time
+# for the baseline instruction set, unoptimised and outside link-time
 # optimisation, and linked into every module of its precision (its types'
-# layout is checked against the kernel's when a module loads: cpp/layout.hpp);
-# it is linked after the kernel, so the kernel's own (-O3, the module's
-# instruction set) copies of inline functions are the ones the module uses.
-# Each module adds only module.cpp, its init.
+# layout is checked against the kernel's when a module loads: cpp/layout.hpp).
+# It calls the kernel only through functions the kernel defines
+# (cpp/queries.hpp, render.hpp, aovs.hpp), so no kernel loop runs in its
+# code; it is linked after the kernel, so where both emit an inline function
+# the kernel's own copy (-O3, the module's instruction set) is the one the
+# module uses. Each module adds only module.cpp, its init.
 set(LENTIS_GLUE_OPTIONS "")
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT LENTIS_SANITIZE)
-  set(LENTIS_GLUE_OPTIONS -O1 -fno-lto)
+  set(LENTIS_GLUE_OPTIONS -O0 -fno-lto)
 endif()
 set_source_files_properties(cpp/module.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON COMPILE_OPTIONS "${LENTIS_GLUE_OPTIONS}")
 # the flags of every translation unit of a module

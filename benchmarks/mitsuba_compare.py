@@ -869,6 +869,20 @@ TARGETS = {"ratio_lentis_t2_vs_scalar": 5.0, "ratio_lentis_t2_vs_llvm": 1.0, "ra
 EQUAL_ERROR_TARGET = 1.0   # Mitsuba llvm_ad_rgb (its best sampler) time to equal error / lentis's (issue 27)
 
 
+def drjit_llvm_width() -> Optional[int]:
+    """Float lanes per instruction in Dr.Jit's LLVM kernels on this CPU, read from the
+    IR of a tiny kernel (a fresh process with Dr.Jit's trace log)."""
+    code = ("import drjit as dr\ndr.set_log_level(dr.LogLevel.Trace)\n"
+            "x = dr.llvm.Float(1, 2, 3) + 1\ndr.eval(x)\n")
+    try:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    import re
+    m = re.search(r"<(\d+) x float>", p.stdout + p.stderr)
+    return int(m.group(1)) if m else None
+
+
 def machine_info() -> dict:
     mi = _mi()
     import drjit as dr

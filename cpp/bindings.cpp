@@ -81,15 +81,12 @@ void check_material(const Scene& s, int m, const char* field) {
 
 py::tuple to_tuple(Vec3 v) { return py::make_tuple(v.x, v.y, v.z); }
 
-// f at every (x, y, z) row of an (N, 3) array, as a float64 array of N
+// f(points, n, out) of the (x, y, z) rows of an (N, 3) array, into a float64 array of N
 template <class F>
 py::array_t<double> map_points(const py::array_t<double, py::array::c_style | py::array::forcecast>& p, F&& f) {
     if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("points must have shape (N, 3)");
-    const py::ssize_t n = p.shape(0);
-    py::array_t<double> out(n);
-    const double* a = p.data();
-    double* o = out.mutable_data();
-    for (py::ssize_t i = 0; i < n; ++i) o[i] = f(Vec3{Real(a[3 * i]), Real(a[3 * i + 1]), Real(a[3 * i + 2])});
+    py::array_t<double> out(p.shape(0));
+    f(p.data(), size_t(p.shape(0)), out.mutable_data());
     return out;
 }
 
@@ -243,11 +240,11 @@ void bind_functions(py::module_& m) {
        "slope and intercept of the piecewise-linear approximation of 1/y inside each.");
 
     m.def("perlin_noise", [](py::array_t<double, py::array::c_style | py::array::forcecast> p) {
-        return map_points(p, [](Vec3 q) { return perlin_noise(q.x, q.y, q.z); });
+        return map_points(p, noise_points);
     }, py::arg("points"), "Perlin's improved noise at each (x, y, z) row, as textures evaluate it.");
 
     m.def("turbulence", [](py::array_t<double, py::array::c_style | py::array::forcecast> p, double freq) {
-        return map_points(p, [freq](Vec3 q) { return turbulence(q, freq); });
+        return map_points(p, [freq](const double* q, size_t n, double* o) { turbulence_points(q, n, freq, o); });
     }, py::arg("points"), py::arg("freq"),
        "The tutorial's turbulence sum (levels 1-9 of |noise(level freq q)| / level) at each texture-space row.");
 
@@ -369,7 +366,7 @@ void bind_scene_objects(py::class_<Scene>& c) {
             spec.zones = zones;
             spec.method = method;
             spec.tolerance = tolerance;
-            s.shapes.blobs.emplace_back(std::move(spec), mat, id);  // (moved: the Blob frees it before preparing)
+            add_blob(s, std::move(spec), mat, id);
             s.dirty = true;
         }, py::kw_only(), py::arg("centers"), py::arg("strengths"), py::arg("radius"), py::arg("threshold"),
            py::arg("zones"), py::arg("method"), py::arg("tolerance"), py::arg("material"), py::arg("object_id"))
@@ -420,12 +417,10 @@ void bind_scene_environment(py::class_<Scene>& c) {
                 if (!std::isfinite(dp[i])) throw py::value_error("directions must be finite");
             py::array_t<double> out({n, py::ssize_t(3)});
             double* o = out.mutable_data();
-            for (py::ssize_t i = 0; i < n; ++i) {
-                Vec3 u = normalize(Vec3{Real(dp[3 * i]), Real(dp[3 * i + 1]), Real(dp[3 * i + 2])});
-                if (length_sq(u) == 0) throw py::value_error("directions must be non-zero");
-                Color c = s.env.eval(u);
-                o[3 * i] = c.x; o[3 * i + 1] = c.y; o[3 * i + 2] = c.z;
-            }
+            for (py::ssize_t i = 0; i < n; ++i)
+                if (length_sq(normalize(Vec3{Real(dp[3 * i]), Real(dp[3 * i + 1]), Real(dp[3 * i + 2])})) == 0)
+                    throw py::value_error("directions must be non-zero");
+            environment_rays(s, dp, size_t(n), o);
             return out;
         }, "Environment radiance along many directions (unit-normalised), (N, 3) float64.");
 }
@@ -436,7 +431,7 @@ void bind_scene_rendering(py::class_<Scene>& c) {
         .def("render_pass", [](Scene& s, py::array_t<double, py::array::c_style> accum,
                                uint32_t sample_begin, uint32_t sample_end, uint64_t seed, int threads,
                                py::object progress, py::object active, py::object accum_even) {
-            if (s.dirty) s.prepare();
+            if (s.dirty) prepare_scene(s);
             const Camera& c = s.camera;
             PassBuffers bufs = pass_buffers(c, accum, sample_begin, sample_end, active, accum_even);
             PassSettings st;
@@ -453,7 +448,7 @@ void bind_scene_rendering(py::class_<Scene>& c) {
            py::arg("threads"), py::arg("progress") = py::none(), py::arg("active") = py::none(),
            py::arg("accum_even") = py::none())
         .def("render_aovs", [](Scene& s, bool features) {
-            if (s.dirty) s.prepare();
+            if (s.dirty) prepare_scene(s);
             const Camera& c = s.camera;
             py::array_t<float> depth({c.height, c.width});
             py::array_t<float> normal({c.height, c.width, 3});
@@ -476,7 +471,7 @@ void bind_scene_rendering(py::class_<Scene>& c) {
                                    py::array_t<double, py::array::c_style> aov, uint32_t sample_begin,
                                    uint32_t sample_end, uint64_t seed, int threads, bool jitter, bool first_normal,
                                    py::object progress, py::object active, py::object accum_even) {
-            if (s.dirty) s.prepare();
+            if (s.dirty) prepare_scene(s);
             const Camera& c = s.camera;
             if (aov.ndim() != 3 || aov.shape(0) != c.height || aov.shape(1) != c.width || aov.shape(2) != kAovChannels)
                 throw py::value_error("AOV buffer must have shape (height, width, " + std::to_string(kAovChannels) + ")");
@@ -497,18 +492,17 @@ void bind_scene_rendering(py::class_<Scene>& c) {
 void bind_scene_queries(py::class_<Scene>& c) {
     c
         .def("intersect", [](Scene& s, A3 o, A3 d) -> py::object {
-            if (s.dirty) s.prepare();
+            if (s.dirty) prepare_scene(s);
             Ray r{vec(o, "origin"), normalize(vec(d, "direction"))};
             if (length_sq(r.d) == 0) throw py::value_error("direction must be non-zero");
-            ThreadScratch scratch;
             Hit h;
-            if (!s.intersect(r, kInf, h, scratch)) return py::none();
+            if (!intersect_ray(s, r, h)) return py::none();
             return py::make_tuple(h.t, s.object_of(h), to_tuple(h.p), to_tuple(h.ng));
         }, "Closest hit (t, object_id, point, outward normal) of a ray, or None.")
         .def("intersect_many", [](Scene& s, py::array_t<double, py::array::c_style | py::array::forcecast> o,
                                   py::array_t<double, py::array::c_style | py::array::forcecast> d,
                                   bool report) -> py::tuple {
-            if (s.dirty) s.prepare();
+            if (s.dirty) prepare_scene(s);
             if (o.ndim() != 2 || o.shape(1) != 3 || d.ndim() != 2 || d.shape(1) != 3 || o.shape(0) != d.shape(0))
                 throw py::value_error("origins and directions must both have shape (N, 3)");
             const py::ssize_t n = o.shape(0);
@@ -529,7 +523,7 @@ void bind_scene_queries(py::class_<Scene>& c) {
            "Closest-hit distances (inf on a miss) and object ids of many rays (unit-normalised directions); "
            "with report=True also the number of rays an exact blob gave up on (returned as misses).")
         .def("trace_path", [](Scene& s, double px, double py_, uint64_t seed, uint32_t sample) {
-            if (s.dirty) s.prepare();
+            if (s.dirty) prepare_scene(s);
             const Camera& c = s.camera;
             if (!(px >= 0 && px < c.width && py_ >= 0 && py_ < c.height))
                 throw py::value_error("pixel must lie on the film");
@@ -555,13 +549,13 @@ void bind_scene_fields(py::class_<Scene>& c) {
         .def("field", [](const Scene& s, int blob, A3 p) {
             const auto& blobs = s.shapes.blobs;
             if (blob < 0 || blob >= int(blobs.size())) throw py::value_error("blob index out of range");
-            return blobs[blob].field(vec(p, "point")) * blobs[blob].threshold;
+            return blob_field(s, blob, vec(p, "point")) * blobs[blob].threshold;
         }, "The field (zone approximation or exact, per the blob's method) at a point.")
         .def("far_field", [](const Scene& s, int blob, A3 p, double rel, bool gradient) {
             const auto& blobs = s.shapes.blobs;
             if (blob < 0 || blob >= int(blobs.size())) throw py::value_error("blob index out of range");
             if (!(rel > 0) || !std::isfinite(rel)) throw py::value_error("rel must be > 0");
-            const blob_model::Far f = blobs[blob].far_query(vec(p, "point"), rel, gradient);
+            const blob_model::Far f = blob_far_field(s, blob, vec(p, "point"), rel, gradient);
             const double T = blobs[blob].threshold;
             py::dict d;
             d["f"] = f.f * T; d["f_err"] = f.f_err * T;

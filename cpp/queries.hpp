@@ -1,6 +1,9 @@
 // queries.hpp - batch and single-path queries behind lentis's optics checks
 // and studies: the closest hits of many rays, and one camera path with the
-// record of its vertices. The bindings only convert arrays.
+// record of its vertices; and every other kernel call the bindings make. The
+// bindings only convert arrays and call these (compiled with the kernel, in
+// its module's instruction set), so that bindings.cpp, compiled once per
+// precision for all modules, compiles none of the kernel's inline code.
 #pragma once
 
 #include <cstddef>
@@ -23,5 +26,23 @@ long long intersect_rays(const Scene& scene, const double* o, const double* d, s
 // radiance, and its vertices appended to `record`.
 Color trace_camera_path(const Scene& scene, Real px, Real py, uint64_t seed, uint32_t sample,
                         std::vector<PathVertex>& record);
+
+// Scene::prepare (the object hierarchy), before any query.
+void prepare_scene(Scene& scene);
+// The closest hit of one ray (unit direction) with t in (0, inf); false on a miss.
+bool intersect_ray(const Scene& scene, const Ray& r, Hit& h);
+// The environment radiance along n non-zero directions d (xyz interleaved,
+// normalised here): rgb interleaved in out.
+void environment_rays(const Scene& scene, const double* d, size_t n, double* out);
+// Adds a blob of `spec` (moved) to the scene's shapes.
+void add_blob(Scene& scene, blob_model::Spec&& spec, int material, int object_id);
+// Blob `blob`'s field by its method, in units of its threshold (Blob::field),
+// and its true field through the source tree (Blob::far_query).
+double blob_field(const Scene& scene, int blob, Vec3 p);
+blob_model::Far blob_far_field(const Scene& scene, int blob, Vec3 p, double rel, bool gradient);
+// Perlin's noise, and the tutorial's turbulence sum at `freq`, at n points
+// (xyz interleaved).
+void noise_points(const double* p, size_t n, double* out);
+void turbulence_points(const double* p, size_t n, double freq, double* out);
 
 LENTIS_NAMESPACE_END
