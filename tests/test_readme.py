@@ -39,7 +39,7 @@ def test_the_set_up_commands_are_kept_as_ci_reads_them():
 
 def test_the_speed_headline_names_its_cpu():
     section = README.split("## Speed", 1)[1].split("\n## ", 1)[0]
-    assert "2.0 GHz Intel Xeon with AVX-512" in section and "benchmarks/REPORT.md" in section
+    assert "AMD EPYC (Zen 1) with AVX2" in section and "benchmarks/REPORT.md" in section
     assert len(re.findall(r"\d\.\d+x", section)) == 2          # one headline, not a table
 
 
