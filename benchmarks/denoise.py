@@ -354,7 +354,7 @@ def markdown(rec: dict) -> str:
          "shared with other work: timings from one run, compare ratios). RMSE of linear radiance against a "
          f"{REF_SPP}-spp reference, corrected for its noise; SSIM (scikit-image) of the linear image clipped "
          "to [0, 1]. Raw: a plain `lt.render` (its time without the feature passes). "
-         "Denoised: `lt.render_with_aovs(..., denoise=True)` (the same samples, bit for bit, plus the passes), guided by the albedo and feature "
+         "Denoised: `lt.render_with_aovs(..., denoise=True)` (the same samples, plus the passes), guided by the albedo and feature "
          "normal passes of the same pass (`denoise=True`, 'preview'); colour only: `lt.denoise(raw)`; final: "
          "the passes prefiltered (`denoise='final'`, `lt.denoise(..., prefilter=True)`). Denoise times "
          "are the steady state: the first call of a process also builds Open Image Denoise's device and "

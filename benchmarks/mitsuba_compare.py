@@ -1115,8 +1115,9 @@ def md_throughput(res: dict) -> list[str]:
 def md_modules(res: dict) -> list[str]:
     """Every kernel module this CPU runs, in both precisions, against llvm_ad_rgb:
     per sample (same rounds) and to equal error (its best sampler; the modules
-    of a precision render the same bits, so the spp to the target is the
-    precision's and only the samples/s differ)."""
+    of a precision render the same image within noise, so the spp to the
+    target is taken from the precision's curve and only the samples/s
+    differ)."""
     s = res["speed"]
     W, H = s["size"]
     L = ["## Every kernel module", "",

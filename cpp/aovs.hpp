@@ -6,7 +6,9 @@
 //   object as before; albedo and feature normal from that ray's chain);
 // - AovJob: a render pass that traces exactly the camera rays and paths of
 //   RenderJob (camera_ray: 0-1 film, 2-3 lens, then the path), adds their
-//   radiance to the same accumulation buffer, bit-identical to RenderJob,
+//   radiance to the same accumulation buffer, bit-identical to RenderJob
+//   where its module does not both trace packets and fuse multiply-adds
+//   (there, within rounding: tests/test_aovs.py),
 //   and adds each sample's features to an AOV buffer, so the feature passes
 //   are blurred by the lens and anti-aliased like the image.
 //

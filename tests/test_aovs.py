@@ -1,6 +1,8 @@
 """AOVs through the lens (lt.render_aovs with spp, lt.render_with_aovs) and the
 denoiser's feature passes: albedo and feature_normal follow the specular chain."""
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -13,10 +15,26 @@ def _dof(aperture=None, w=64, h=48):
     return scene if aperture is None else scene.replace(camera=scene.camera.replace(aperture=aperture))
 
 
-def test_the_image_of_the_aov_pass_is_the_render_bit_for_bit():
+def _assert_the_render(img, ref, scene):
+    """The AOV pass traces one path at a time, the render in packets where its
+    module has them: the same bits, unless the module also fuses
+    multiply-adds (the compiler fuses the two tracers' code apart); then the
+    same paths within rounding: at most 1 % of the values off by more than
+    1e-5 relative (measured on dof in float: 0.6 % off, by at most 2e-7),
+    the means within 1e-5."""
+    from lentis.render import build_core_scene
+    core = sys.modules[type(build_core_scene(scene)).__module__]
+    if not (core.FUSED and core.PACKETS):
+        assert np.array_equal(img, ref)
+        return
+    off = ~np.isclose(img, ref, rtol=1e-5, atol=1e-7)
+    assert off.mean() <= 0.01 and abs(img.mean() - ref.mean()) <= 1e-5 * abs(ref.mean())
+
+
+def test_the_image_of_the_aov_pass_is_the_render():
     scene = _dof()
     res = lt.render_with_aovs(scene, 8, ("albedo", "depth"), seed=3, threads=2, progress=False)
-    assert np.array_equal(res.image, lt.render(scene, 8, seed=3, threads=2, progress=False))
+    _assert_the_render(res.image, lt.render(scene, 8, seed=3, threads=2, progress=False), scene)
     assert res.noisy is None and set(res.aovs) == {"albedo", "depth"}
     one = lt.render_aovs(scene, lt.render.__globals__["AOVS"], spp=8, seed=3, threads=1)
     three = lt.render_aovs(scene, lt.render.__globals__["AOVS"], spp=8, seed=3, threads=3)
@@ -107,7 +125,8 @@ def test_adaptive_sampling_averages_each_pixel_over_its_own_samples():
     scene = _dof()
     res = lt.render_with_aovs(scene, 64, ("albedo", "depth"), tolerance=0.2, progress=False)
     ref, stats = lt.render(scene, 64, tolerance=0.2, progress=False, return_stats=True)
-    assert np.array_equal(res.image, ref) and stats["spp"].min() < stats["spp"].max()
+    _assert_the_render(res.image, ref, scene)
+    assert stats["spp"].min() < stats["spp"].max()
     assert np.array_equal(res.stats["spp"], stats["spp"])
     assert res.aovs["albedo"].min() >= 0 and res.aovs["albedo"].max() <= 1     # means, not sums
     full = lt.render_aovs(scene, ("albedo",), spp=64)["albedo"]

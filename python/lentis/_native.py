@@ -8,13 +8,14 @@ precision, and, where built, into ``_core_f32``, ``_core_avx2_f32`` and
 ``_core_avx512_f32`` with ``Real = float`` (MODULES; each module says its
 own ``PRECISION``). At import the widest instruction set that this CPU (and
 its operating system) supports is chosen; ``LENTIS_ISA=baseline|avx2|avx512``
-forces one, ``auto`` (or unset) chooses. All modules of one precision
-compute bit-identical images (no fused multiply-add is formed by the
-compiler), so the choice of instruction set changes speed only: a module
-whose vector holds four lanes or more traces the camera paths in packets
-as wide as its vector (four to sixteen paths: cpp/packet.hpp), the baseline
-double module one path at a time, and scenes with blobs render in the
-baseline module (core_for).
+forces one, ``auto`` (or unset) chooses. The modules' images agree within
+noise, not to the bit (the AVX2 and AVX-512 modules fuse multiply-adds,
+the baseline does not: tests/test_build.py checks each against the
+baseline double one), so the choice of instruction set changes speed, not
+the image: a module whose vector holds four lanes or more traces the camera
+paths in packets as wide as its vector (four to sixteen paths:
+cpp/packet.hpp), the baseline double module one path at a time, and scenes
+with blobs render in the baseline module (core_for).
 
 Which precision renders a scene is the scene's (``Scene.precision``, resolved
 by lentis.precision); ``LENTIS_PRECISION=auto|float|double``, read here once
@@ -179,9 +180,10 @@ def core_for(*, blobs: bool, precision: str = "double") -> Any:
     (benchmarks/results/isa.md: the blobs scene 0.78x, codermind4 0.84x),
     where packets speed up only a blob scene's camera rays, samples,
     environment lookups and its vertices on spheres and planes. Every module
-    of a precision gives the same bits, so the choice changes speed only;
-    hence a float build without the chosen instruction set's float module
-    renders in the baseline one, unless LENTIS_ISA forced that set. A
+    of a precision renders the same image within noise, so the choice
+    changes speed only; hence a float build without the chosen instruction
+    set's float module renders in the baseline one, unless LENTIS_ISA forced
+    that set. A
     precision with no module at all is a ValueError (lentis.precision.resolve
     turns "auto" into a built one first)."""
     if precision not in precisions_built():
