@@ -80,7 +80,7 @@ function(lentis_kernel_objects target isa real)
                         CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
   lentis_flags(${target} ${isa} ${real} ${LENTIS_ISA_FLAGS})
 endfunction()
-function(lentis_module name isa real)
+function(lentis_module name isa real blob)
   set(LENTIS_ISA_FLAGS ${ARGN})
   lentis_kernel_objects(${name}_kernel ${isa} ${real} ${LENTIS_SOURCES})
   set_target_properties(${name}_kernel PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 0)
@@ -88,18 +88,12 @@ function(lentis_module name isa real)
   # what a translation unit alone must keep callable (12 % fewer instructions
   # on scene A, float: callgrind)
   target_link_libraries(${name}_kernel PRIVATE pybind11::lto)
-  set(objects $<TARGET_OBJECTS:${name}_kernel>)
-  if(real STREQUAL "float")
-    # blobs are computed in double in every module (cpp/shapes/blob_model.hpp):
-    # the float modules link the double Blob, built in its own precision
-    lentis_kernel_objects(${name}_blob_f64 ${isa} double cpp/shapes/blob_f64.cpp)
-    list(APPEND objects $<TARGET_OBJECTS:${name}_blob_f64>)
-  endif()
   # The kernel's objects are linked first: where the kernel and the bindings
   # both emit an inline function, the linker keeps the first copy, and it
   # must be the kernel's (-O3, the module's instruction set), which the
   # kernel's own calls then use too.
-  pybind11_add_module(${name} ${objects} $<TARGET_OBJECTS:lentis_bindings_${real}> cpp/module.cpp)
+  pybind11_add_module(${name} $<TARGET_OBJECTS:${name}_kernel> $<TARGET_OBJECTS:${blob}>
+                      $<TARGET_OBJECTS:lentis_bindings_${real}> cpp/module.cpp)
   lentis_flags(${name} ${isa} ${real} ${ARGN})
   target_compile_definitions(${name} PRIVATE LENTIS_MODULE=${name})
   target_link_libraries(${name} PRIVATE Threads::Threads)
@@ -108,15 +102,22 @@ function(lentis_module name isa real)
   endif()
   install(TARGETS ${name} LIBRARY DESTINATION lentis)
 endfunction()
+# The two modules of an instruction set (ARGN: its flags). Blobs are computed
+# in double in every module (cpp/shapes/blob_model.hpp), so the double Blob
+# is compiled once per instruction set, a part of its own with names of its
+# own (cpp/real.hpp), and linked into both modules.
+function(lentis_isa suffix isa)
+  set(LENTIS_ISA_FLAGS ${ARGN})
+  lentis_kernel_objects(lentis_blob_${isa} ${isa} double cpp/shapes/blob_model.cpp)
+  lentis_module(_core${suffix} ${isa} double lentis_blob_${isa} ${ARGN})
+  lentis_module(_core${suffix}_f32 ${isa} float lentis_blob_${isa} ${ARGN})
+endfunction()
 
-lentis_module(_core baseline double)
-lentis_module(_core_f32 baseline float)
+lentis_isa("" baseline)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   set(fused -ffp-contract=fast -DLENTIS_FUSED=1)
-  lentis_module(_core_avx2 avx2 double -march=x86-64-v3 -mtune=generic ${fused})
-  lentis_module(_core_avx2_f32 avx2 float -march=x86-64-v3 -mtune=generic ${fused})
-  lentis_module(_core_avx512 avx512 double -march=x86-64-v4 -mtune=generic ${fused})
-  lentis_module(_core_avx512_f32 avx512 float -march=x86-64-v4 -mtune=generic ${fused})
+  lentis_isa(_avx2 avx2 -march=x86-64-v3 -mtune=generic ${fused})
+  lentis_isa(_avx512 avx512 -march=x86-64-v4 -mtune=generic ${fused})
 endif()
 
 # the bundled scenes, so that `lentis render` works from any directory

@@ -20,12 +20,18 @@
 // Every name that depends on Real lives in an inline namespace named for it,
 // lentis::in_double or lentis::in_float (the way libc++ versions its ABI), so
 // that code is written as lentis::Vec3, and a module can still link a part
-// built in the other precision (the float modules' blobs, shapes/blob_f64.cpp)
-// without two definitions of one name. Headers open it with these macros
-// (Mitsuba writes NAMESPACE_BEGIN(mitsuba) for the same reason).
+// built apart without two definitions of one name. Such a part names itself
+// with LENTIS_PART before its first include: the blob of every module is one
+// (shapes/blob_model.cpp, lentis::in_double_blob), built once per
+// instruction set and linked into both precisions' modules. Headers open the
+// namespace with these macros (Mitsuba writes NAMESPACE_BEGIN(mitsuba) for
+// the same reason).
+#ifndef LENTIS_PART
+#define LENTIS_PART
+#endif
 #define LENTIS_PASTE_(a, b) a##b
 #define LENTIS_PASTE(a, b) LENTIS_PASTE_(a, b)
-#define LENTIS_NAMESPACE_BEGIN namespace lentis { inline namespace LENTIS_PASTE(in_, LENTIS_REAL) {
+#define LENTIS_NAMESPACE_BEGIN namespace lentis { inline namespace LENTIS_PASTE(LENTIS_PASTE(in_, LENTIS_REAL), LENTIS_PART) {
 #define LENTIS_NAMESPACE_END } }
 // 1 in a double build, 0 in a float one, for the preprocessor (#if LENTIS_DOUBLE)
 #define LENTIS_IS_DOUBLE_double 1

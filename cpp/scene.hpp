@@ -9,11 +9,7 @@
 #include "camera.hpp"
 #include "environment.hpp"
 #include "material.hpp"
-#if LENTIS_DOUBLE
-#include "shapes/blob.hpp"
-#else
-#include "shapes/blob_float.hpp"  // the double Blob, fed float rays
-#endif
+#include "shapes/blob_shape.hpp"  // the double Blob, fed the module's rays
 #include "shapes/sphere.hpp"
 
 LENTIS_NAMESPACE_BEGIN

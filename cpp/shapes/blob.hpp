@@ -132,13 +132,13 @@
 #include "blob_boxes.hpp"
 #include "blob_model.hpp"
 #include "hit.hpp"
-#include "scratch.hpp"
+#include "blob_scratch.hpp"
 
 LENTIS_NAMESPACE_BEGIN
 
-// Blobs are computed in double in every module: the float modules reach this
-// Blob through shapes/blob_model.hpp (why there).
-static_assert(kDouble, "shapes/blob.hpp is built in double only; float modules use shapes/blob_float.hpp");
+// Blobs are computed in double in every module, which reaches this Blob
+// through shapes/blob_model.hpp (why there) and shapes/blob_shape.hpp.
+static_assert(kDouble, "shapes/blob.hpp is built in double only, in shapes/blob_model.cpp");
 
 // exact: one sign's weights (0 positive, 1 negative, as magnitudes) of a
 // tree node, with what a traversal needs on one cache line
@@ -411,9 +411,8 @@ struct Blob {
     }
 
     // out of line: see LENTIS_NOINLINE (math.hpp)
-    LENTIS_NOINLINE Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
+    LENTIS_NOINLINE Real intersect(const Ray& r, Real tmin, Real tmax, BlobScratch& scratch) const {
         if (bound_radius < 0) return kInf;
-        BlobScratch& scratch = thread.blob;
         // reject rays that miss the bounding sphere
         Vec3 oc = r.o - bound_center;
         Real b = dot(oc, r.d);

@@ -1,6 +1,6 @@
 // blob_model.hpp - a blob's precision-free face: its method, and a Blob
 // prepared in double precision behind an interface of doubles, which is how
-// the float modules intersect blobs (shapes/blob_float.hpp).
+// every module intersects blobs (shapes/blob_shape.hpp).
 //
 // Why double inside a float kernel: the marches find their roots on
 // quadratics (zones) and on rigorous bounds of the field (exact) whose
@@ -14,8 +14,9 @@
 // 2^-24 of its magnitude, the offset 2^-18; cpp/math.hpp).
 //
 // Nothing here depends on Real, so it is declared once, in namespace
-// lentis itself, for both precisions; shapes/blob_f64.cpp, compiled with
-// LENTIS_REAL=double into the float modules, defines it.
+// lentis itself, for both precisions; shapes/blob_model.cpp, compiled with
+// LENTIS_REAL=double once per instruction set, defines it for the double
+// and the float module of that set.
 #pragma once
 
 #include <array>

@@ -1,8 +1,12 @@
-// blob_float.hpp - the float modules' Blob: the double Blob of
+// blob_shape.hpp - the Blob of every module's scene: the double Blob of
 // shapes/blob_model.hpp (why double there) behind the interface every shape
-// has (shapes/sphere.hpp), fed float rays and returning float hits.
+// has (shapes/sphere.hpp), fed the module's rays and returning its hits. The
+// double Blob is compiled once per instruction set (shapes/blob_model.cpp)
+// for both precisions' modules, and its march is a per-ray stage either way,
+// so the call across costs nothing measurable against the march.
 //
-// Error bound of the hit. The march finds the crossing at t* in double; the
+// Error bound of the hit (float; in double every term below is zero or
+// double's own rounding). The march finds the crossing at t* in double; the
 // shape table passes distances in Real, so the hit is filled at t = fl(t*),
 // |t - t*| <= u t (u = 2^-24), i.e. at a point of the ray up to u t from the
 // surface. Hit::err carries that distance (plus the march's own tolerance),
@@ -20,8 +24,6 @@
 #include "scratch.hpp"
 
 LENTIS_NAMESPACE_BEGIN
-
-static_assert(!kDouble, "shapes/blob_float.hpp is the float modules' Blob; double modules use shapes/blob.hpp");
 
 struct Blob {
     blob_model::ModelPtr model;

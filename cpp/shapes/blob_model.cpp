@@ -1,14 +1,17 @@
-// blob_f64.cpp - shapes/blob_model.hpp's interface over the double Blob.
-// Built with LENTIS_REAL=double into the float modules (CMakeLists.txt), so
-// its lentis names are lentis::in_double's and never meet the module's float
-// ones.
+// blob_model.cpp - shapes/blob_model.hpp's interface over the double Blob.
+// Built once per instruction set, with LENTIS_REAL=double, and linked into
+// both precisions' modules of that set (CMakeLists.txt). As a part of its
+// own (real.hpp) its lentis names are lentis::in_double_blob's: they never
+// meet a module's, not even the double modules' lentis::Blob, which is
+// shapes/blob_shape.hpp's handle on this one.
+#define LENTIS_PART _blob
 #include "blob_model.hpp"
 
 #include <cmath>
 
 #include "blob.hpp"
 
-static_assert(lentis::kDouble, "shapes/blob_f64.cpp is the double Blob: build it with LENTIS_REAL=double");
+static_assert(lentis::kDouble, "shapes/blob_model.cpp is the double Blob: build it with LENTIS_REAL=double");
 
 namespace lentis::blob_model {
 
@@ -16,7 +19,7 @@ struct Model {
     Blob blob;
 };
 struct Scratch {
-    ThreadScratch thread;
+    BlobScratch lists;
 };
 
 void ModelDeleter::operator()(const Model* m) const { delete m; }
@@ -31,7 +34,7 @@ ModelPtr prepare(Spec&& spec) { return ModelPtr(new Model{Blob(std::move(spec), 
 
 ScratchPtr make_scratch() { return ScratchPtr(new Scratch); }
 
-long long unresolved(const Scratch& s) { return s.thread.unresolved(); }
+long long unresolved(const Scratch& s) { return s.lists.unresolved; }
 
 bool bounding_sphere(const Model& m, D3& center, double& radius) {
     Vec3 c;
@@ -40,12 +43,13 @@ bool bounding_sphere(const Model& m, D3& center, double& radius) {
     return bounded;
 }
 
-// The march takes unit directions: a float direction is unit only to float's
-// rounding, so it is normalised here, and the distances are converted.
+// The march takes unit directions: a float module's direction is unit only
+// to float's rounding, so it is normalised here, and the distances are
+// converted (a double module's is unit to double's: len is 1 within an ulp).
 double intersect(const Model& m, const D3& o, const D3& d, double tmin, double tmax, Scratch& s) {
     Vec3 dir = vec(d);
     double len = length(dir);
-    double t = m.blob.intersect(Ray{vec(o), dir / len}, tmin * len, tmax * len, s.thread);
+    double t = m.blob.intersect(Ray{vec(o), dir / len}, tmin * len, tmax * len, s.lists);
     return t < kInf ? t / len : kInf;
 }
 
