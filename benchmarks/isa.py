@@ -128,7 +128,7 @@ def main(rounds: int = 3) -> dict:
           "vertices, local shading with its shadow rays and one environment lookup per packet in vector lanes "
           "(cpp/packet.hpp); \"scalar\": one path at a time, where only the 64-byte "
           "sums over exact-blob sources are vector code, so the wider modules gain little there. Each module is "
-          "forced here (LENTIS_ISA); by default a scene with blobs renders in the baseline module "
+          "forced here (LENTIS_ISA); by default a scene with blobs renders in the widest module up to AVX2 "
           "(lentis._native.core_for), the others in the widest."]
     L += ["", "## Lane occupancy", "",
           "By depth (path vertex), on 320x240 at 16 spp, one render in each module that traces packets: the "

@@ -105,14 +105,30 @@ def test_render_stats_say_how_the_paths_were_traced():
     assert res.stats["kernel"] == "scalar"
 
 
-def test_scenes_with_blobs_render_in_the_baseline_module():
+def test_scenes_with_blobs_render_in_a_module_no_wider_than_avx2():
     from lentis.render import build_core_scene
     spheres, blob = _scenes()["glass"], _scenes()["exact blob"]
     from lentis.precision import resolve
     module = lambda scene: type(build_core_scene(scene)).__module__
     assert module(spheres) == f"lentis.{_native.MODULES[_native.ISA, resolve(spheres)]}"
-    isa = "baseline" if not lt.build_info()["forced"] else _native.ISA
+    isa = _native.ISA
+    if not lt.build_info()["forced"] and isa == "avx512":
+        isa = "avx2" if "avx2" in _native.isas_built(resolve(blob)) else "baseline"
     assert module(blob) == f"lentis.{_native.MODULES[isa, resolve(blob)]}"
+
+
+def test_an_avx512_cpu_renders_blobs_in_the_avx2_module(monkeypatch):
+    # the rule on an AVX-512 CPU, wherever the suite runs: blob scenes go to
+    # the AVX2 module (a CPU with AVX-512 runs it), others stay in AVX-512's
+    if "avx2" not in _native.runnable():
+        pytest.skip("this CPU runs no AVX2 module")
+    monkeypatch.setattr(_native, "ISA", "avx512")
+    monkeypatch.setattr(_native, "FORCED", False)
+    assert _native.core_for(blobs=True).__name__ == "lentis._core_avx2"
+    monkeypatch.setattr(_native, "ISA", "avx2")
+    assert _native.core_for(blobs=True).__name__ == "lentis._core_avx2"
+    monkeypatch.setattr(_native, "ISA", "baseline")
+    assert _native.core_for(blobs=True).__name__ == "lentis._core"
 
 
 @pytest.mark.parametrize("scene", ["glass", "exact blob"])

@@ -15,7 +15,7 @@ baseline double one), so the choice of instruction set changes speed, not
 the image: a module whose vector holds four lanes or more traces the camera
 paths in packets as wide as its vector (four to sixteen paths:
 cpp/packet.hpp), the baseline double module one path at a time, and scenes
-with blobs render in the baseline module (core_for).
+with blobs render in a module no wider than AVX2 (core_for).
 
 Which precision renders a scene is the scene's (``Scene.precision``, resolved
 by lentis.precision); ``LENTIS_PRECISION=auto|float|double``, read here once
@@ -172,26 +172,35 @@ def using(isa: str) -> Iterator[None]:
         _USING = before
 
 
+#: the widest instruction set a scene with blobs renders in by default.
+#: Blob marches are per-path code (cpp/shapes/blob_model.hpp), in the
+#: AVX-512 module measured slower than in the baseline one (on a Xeon: the
+#: blobs scene 0.78x, codermind4 0.84x), in the AVX2 module faster (AMD EPYC
+#: Zen 1: blobs 1.04x / 1.11x, codermind4 1.11x / 1.46x, double / float;
+#: Zen 3: 1.02x / 1.03x and 1.04x / 1.05x; benchmarks/results/isa.md), and
+#: a CPU that runs AVX-512 runs AVX2 too.
+BLOB_ISA = "avx2"
+
+
 def core_for(*, blobs: bool, precision: str = "double") -> Any:
     """The module that renders a scene in `precision` ("double" or "float"):
     the chosen instruction set's, except that a scene with blobs renders in
-    the baseline module unless LENTIS_ISA forces one. Blob marches are
-    per-path code, measured slower in the AVX-512 module
-    (benchmarks/results/isa.md: the blobs scene 0.78x, codermind4 0.84x),
-    where packets speed up only a blob scene's camera rays, samples,
-    environment lookups and its vertices on spheres and planes. Every module
-    of a precision renders the same image within noise, so the choice
-    changes speed only; hence a float build without the chosen instruction
-    set's float module renders in the baseline one, unless LENTIS_ISA forced
-    that set. A
-    precision with no module at all is a ValueError (lentis.precision.resolve
-    turns "auto" into a built one first)."""
+    an instruction set no wider than BLOB_ISA (why there) unless LENTIS_ISA
+    forces one. Every module of a precision renders the same image within
+    noise, so the choice changes speed only; hence a float build without
+    the chosen instruction set's float module renders in the baseline one,
+    unless LENTIS_ISA forced that set. A precision with no module at all is
+    a ValueError (lentis.precision.resolve turns "auto" into a built one
+    first)."""
     if precision not in precisions_built():
         raise ValueError(f"precision {precision!r}: this build has no {precision} module "
                          f"(built: {', '.join(precisions_built())})")
     forced = FORCED or _USING is not None
-    isa = _USING or ("baseline" if blobs and not FORCED else ISA)
-    if isa not in isas_built(precision):
+    isa = _USING or ISA
+    if blobs and not forced:
+        names = [n for n, _, _ in ISAS]
+        isa = names[min(names.index(isa), names.index(BLOB_ISA))]
+    if isa not in isas_built(precision) or (not forced and isa not in isas_supported()):
         if forced:
             why = f"{ENV_VAR}={_WANT!r}" if _USING is None else f"using({isa!r})"
             raise ValueError(f"{why}: this build has no {precision}-precision {isa} module "
