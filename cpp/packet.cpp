@@ -219,16 +219,75 @@ struct LaneHits {
     }
 };
 
-// How lane l's hit h is computed, with its entry in `s`. In lanes: a sphere
-// or plane (shading normal = geometric normal, no error beyond rounding),
-// no bump, a medium that does not absorb, not tangent; the specular vertex
-// for a material that can reflect or refract, else local shading when
-// `shade_in_lanes` (opaque shadows among spheres and planes in list order).
-LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, const Hit& h, bool shade_in_lanes,
-                    int l, LaneHits& s) {
-    if (h.kind == ShapeKind::Blob || st.media.absorbing()) return LaneVertex::General;
+// Scene::fill_hit of the lanes `on` (their closest hits, from closest_hits():
+// spheres and planes only) in lanes: Sphere::fill and Plane::fill operation
+// for operation, the point, geometric normal and error scale into `s`, and
+// each lane's primitive into `prim`. The lanes' Hit records are written
+// only where a lane takes advance() (hit_from_lanes).
+void fill_lanes(const Scene& scene, const LaneRays& r, vreal t, const vmask& found, vmask on, PrimRef* prim,
+                LaneHits& s) {
+    const vreal zero = splat_n(0), one = splat_n(1);
+    VecN c{zero, zero, zero}, n{zero, zero, zero};   // sphere centre or plane point; plane normal
+    vreal radius = one, inv = one;
+    vmask sphere = {}, finite = {};
+    for (int l = 0; l < kLanes; ++l) {
+        if (!on[l]) continue;
+        prim[l] = prim_at(scene, found[l]);
+        if (prim[l].kind == ShapeKind::Sphere) {
+            const Sphere& sp = scene.shapes.spheres[prim[l].index];
+            c.x[l] = sp.center.x; c.y[l] = sp.center.y; c.z[l] = sp.center.z;
+            radius[l] = sp.radius; inv[l] = sp.inv_radius;
+            sphere[l] = -1;
+            finite[l] = std::isfinite(sp.inv_radius) ? -1 : 0;
+        } else {
+            const Plane& pl = scene.shapes.planes[prim[l].index];
+            c.x[l] = pl.point.x; c.y[l] = pl.point.y; c.z[l] = pl.point.z;
+            n.x[l] = pl.normal.x; n.y[l] = pl.normal.y; n.z[l] = pl.normal.z;
+        }
+    }
+    const VecN o = r.origin(), d = r.direction();
+    const VecN p = o + (on ? t : zero) * d;  // r.at(t)
+    s.p = p; s.ng = d; s.scale = zero;       // (lanes not `on` are not read)
+    const vmask spheres = on & sphere, planes = on & ~sphere;
+    if (any_n(spheres)) {
+        const VecN pc = p - c;
+        VecN ns = select(finite, renormalize(inv * pc), normalize(pc));
+        ns = select(dot(ns, ns) == 0.0, -d, ns);
+        s.p = select(spheres, c + radius * ns, s.p);
+        s.ng = select(spheres, ns, s.ng);
+        s.scale = spheres ? max_abs(c) + radius : s.scale;
+    }
+    if (any_n(planes)) {
+        s.p = select(planes, p - dot(p - c, n) * n, s.p);
+        s.ng = select(planes, n, s.ng);
+        s.scale = planes ? max_n(max_abs(c), max_abs(o)) : s.scale;
+    }
+}
+
+// Lane l's Hit as Scene::fill_hit would have written it, from fill_lanes().
+void hit_from_lanes(const LaneHits& s, vreal t, PrimRef prim, int l, Hit& h) {
+    h.t = t[l];
+    h.p = {s.p.x[l], s.p.y[l], s.p.z[l]};
+    h.ng = h.ns = {s.ng.x[l], s.ng.y[l], s.ng.z[l]};
+    h.scale = s.scale[l];
+    h.err = 0;
+    h.kind = prim.kind;
+    h.prim = prim.index;
+}
+
+// How lane l's hit is computed, with its entry in `s`: the hit's kind, its
+// primitive's material and object, and its geometric normal (the point and
+// the error scale are in `s` already). In lanes: a sphere or plane (shading
+// normal = geometric normal, no error beyond rounding), no bump, a medium
+// that does not absorb, not tangent; the specular vertex for a material that
+// can reflect or refract, else local shading when `shade_in_lanes` (opaque
+// shadows among spheres and planes in list order).
+LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, PrimRef prim, const Vec3& ng,
+                    bool shade_in_lanes, int l, LaneHits& s) {
+    if (prim.kind == ShapeKind::Blob || st.media.absorbing()) return LaneVertex::General;
+    const Hit h{kInf, {}, ng, ng, 0, 0, prim.kind, prim.index};  // (what material_of and object_of read)
     const Material& m = scene.materials[scene.material_of(h)];
-    const Real cos_g = dot(d, h.ng);
+    const Real cos_g = dot(d, ng);
     const int obj = scene.object_of(h);
     if (m.bump > 0 || touches(m, st.media, obj, cos_g)) return LaneVertex::General;
     const bool specular = m.dielectric() || m.reflection > 0;
@@ -236,9 +295,6 @@ LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, cons
     s.entering[l] = cos_g < 0;
     s.object[l] = obj;
     s.mat[l] = &m;
-    s.p.x[l] = h.p.x; s.p.y[l] = h.p.y; s.p.z[l] = h.p.z;
-    s.ng.x[l] = h.ng.x; s.ng.y[l] = h.ng.y; s.ng.z[l] = h.ng.z;
-    s.scale[l] = h.scale;
     if (!specular) return LaneVertex::Shade;
     s.reflection[l] = m.reflection;
     s.transmission[l] = m.transmission;
@@ -381,16 +437,29 @@ struct Packet {
 
 // The closest hits of the live lanes, and how each vertex is computed
 // (escaped lanes are ended, their directions kept for the environment).
+// Where closest_hits() answers, the hits are filled in lanes too, and a
+// lane's Hit is written only for advance(); otherwise each lane asks
+// Scene::intersect, and its hit is copied into `s`.
 void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packet& pk, ThreadScratch& scratch,
                    LaneHits& s) {
     const LaneRays& r = pk.lanes.r;
     vreal best = splat_n(kInf);
-    vmask found = vmask{} - 1;
+    vmask found = vmask{} - 1, alive = {};
+    for (int l = 0; l < kLanes; ++l) alive[l] = pk.alive[l] ? -1 : 0;
+    PrimRef prim[kLanes];
     if (testable) {
         closest_hits(scene, r, best, found);
+        fill_lanes(scene, r, best, found, alive & (found >= 0), prim, s);
     } else {
-        for (int l = 0; l < kLanes; ++l)
-            if (pk.alive[l] && scene.intersect(r.get(l), kInf, pk.hits[l], scratch)) found[l] = 0;
+        for (int l = 0; l < kLanes; ++l) {
+            if (!pk.alive[l] || !scene.intersect(r.get(l), kInf, pk.hits[l], scratch)) continue;
+            const Hit& h = pk.hits[l];
+            found[l] = 0;
+            prim[l] = {h.kind, h.prim};
+            s.p.x[l] = h.p.x; s.p.y[l] = h.p.y; s.p.z[l] = h.p.z;
+            s.ng.x[l] = h.ng.x; s.ng.y[l] = h.ng.y; s.ng.z[l] = h.ng.z;
+            s.scale[l] = h.scale;
+        }
     }
     for (int l = 0; l < kLanes; ++l) {
         if (!pk.alive[l]) continue;
@@ -403,9 +472,11 @@ void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packe
             pk.end(l);
             continue;
         }
-        const Ray ray = r.get(l);
-        if (testable) scene.fill_hit(ray, best[l], prim_at(scene, found[l]), pk.hits[l]);
-        s.kind[l] = classify(scene, pk.st[l], ray.d, pk.hits[l], shade_in_lanes, l, s);
+        const Vec3 d{r.dx[l], r.dy[l], r.dz[l]}, ng{s.ng.x[l], s.ng.y[l], s.ng.z[l]};
+        s.kind[l] = classify(scene, pk.st[l], d, prim[l], ng, shade_in_lanes, l, s);
+        // (a specular lane whose roulette shades takes advance() unless shading is in lanes)
+        if (testable && (s.kind[l] == LaneVertex::General || (s.kind[l] == LaneVertex::Specular && !shade_in_lanes)))
+            hit_from_lanes(s, best, prim[l], l, pk.hits[l]);
     }
 }
 

@@ -6,10 +6,11 @@
 // instruction set's register: four to sixteen floats, four or eight doubles):
 //   * the camera rays (pinhole, round thin lens) and every sample dimension
 //     (the Sobol sampler's group key is the pixel's: one per packet);
-//   * the closest hits against spheres and planes, when the scene has only
-//     those and few enough bounded ones that Scene::intersect tests them in
-//     list order (so ties resolve alike); otherwise each lane asks
-//     Scene::intersect (the object tree, blobs);
+//   * the closest hits against spheres and planes and their surface data
+//     (Scene::fill_hit), when the scene has only those and few enough
+//     bounded ones that Scene::intersect tests them in list order (so ties
+//     resolve alike); otherwise each lane asks Scene::intersect (the object
+//     tree, blobs);
 //   * the environment lookups of the paths that escape (every kind:
 //     environment.hpp's eval_n), one for the whole packet once its paths
 //     have ended;
