@@ -3,6 +3,7 @@
 #include "lanes.hpp"
 
 #include <algorithm>
+#include <new>
 
 LENTIS_NAMESPACE_BEGIN
 
@@ -422,16 +423,38 @@ void finish_specular(const LaneHits& s, int l, bool transmit, PathState& st) {
     else st.media.remove(s.object[l]);
 }
 
-// One packet of paths in flight: their lanes, states and hits.
+// Storage for N objects of type T that their owner constructs (Packet::start).
+template <class T, int N>
+struct Slots {
+    union { T v[N]; };
+    Slots() {}
+    T& operator[](int i) { return v[i]; }
+    const T& operator[](int i) const { return v[i]; }
+};
+
+// One packet of paths in flight: their lanes, states and hits. Its path
+// states are constructed by start(), lane by lane, with only their live
+// media copied: as a member array with its initialisers, a packet on the
+// stack was zero-filled whole (7-14 KB, one `rep stos` a packet: 6 % of
+// scene A's time, perf, AVX2 float module).
 struct Packet {
     LanePaths lanes;
-    PathState st[kLanes];
-    bool alive[kLanes] = {};
+    Slots<PathState, kLanes> st;
+    bool alive[kLanes];
     int n_alive = 0;
-    Hit hits[kLanes];  // (filled whole by Scene::fill_hit: one initialisation, not one a vertex)
+    Hit hits[kLanes];  // (every field written before it is read: Scene::fill_hit, hit_from_lanes)
     vreal edx = {}, edy = {}, edz = {};  // the escaped lanes' directions
-    bool escaped[kLanes] = {};
+    bool escaped[kLanes];
 
+    // the first n lanes' paths start in the media `media`, the others are dead
+    void start(const MediumStack& media, int n) {
+        for (int l = 0; l < kLanes; ++l) {
+            new (&st[l]) PathState{Ray{}, media};  // (a PathState is 0.9 KB, mostly media slots)
+            alive[l] = l < n;
+            escaped[l] = false;
+        }
+        n_alive = n;
+    }
     void end(int l) { alive[l] = false; --n_alive; }
 };
 
@@ -525,12 +548,8 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     const uint64_t pixel = uint64_t(y) * scene.camera.width + x;
     LaneSampler sampler(scene.options.sampler, seed, pixel, s0, keys);
     Packet pk;
+    pk.start(start, n);
     pk.lanes.r = camera_rays(scene.camera, scene.camera.uses_lens(), x, y, sampler);
-    for (int l = 0; l < kLanes; ++l) {
-        pk.st[l].media = start;  // (in place: a PathState is 0.9 KB)
-        pk.alive[l] = l < n;
-    }
-    pk.n_alive = n;
     const bool testable = lanes_testable(scene);
     for (int depth = 0; depth < scene.options.max_depth && pk.n_alive > 0; ++depth) {
         // two sample dimensions per vertex, consumed by every lane and drawn
