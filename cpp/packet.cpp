@@ -265,15 +265,11 @@ void fill_lanes(const Scene& scene, const LaneRays& r, vreal t, const vmask& fou
     }
 }
 
-// Lane l's Hit as Scene::fill_hit would have written it, from fill_lanes().
+// Lane l's Hit as Scene::fill_hit would have written it, from fill_lanes(),
+// constructed in `h` (a Packet's hits are storage: Packet).
 void hit_from_lanes(const LaneHits& s, vreal t, PrimRef prim, int l, Hit& h) {
-    h.t = t[l];
-    h.p = {s.p.x[l], s.p.y[l], s.p.z[l]};
-    h.ng = h.ns = {s.ng.x[l], s.ng.y[l], s.ng.z[l]};
-    h.scale = s.scale[l];
-    h.err = 0;
-    h.kind = prim.kind;
-    h.prim = prim.index;
+    const Vec3 ng{s.ng.x[l], s.ng.y[l], s.ng.z[l]};
+    new (&h) Hit{t[l], {s.p.x[l], s.p.y[l], s.p.z[l]}, ng, ng, s.scale[l], 0, prim.kind, prim.index};
 }
 
 // How lane l's hit is computed, with its entry in `s`: the hit's kind, its
@@ -434,15 +430,15 @@ struct Slots {
 
 // One packet of paths in flight: their lanes, states and hits. Its path
 // states are constructed by start(), lane by lane, with only their live
-// media copied: as a member array with its initialisers, a packet on the
-// stack was zero-filled whole (7-14 KB, one `rep stos` a packet: 6 % of
-// scene A's time, perf, AVX2 float module).
+// media copied, and a lane's hit where the lane's closest-hit query writes
+// it (find_vertices): member arrays with their initialisers were filled
+// for every packet, the hits by a `rep stos` (perf, AVX2 float module).
 struct Packet {
     LanePaths lanes;
     Slots<PathState, kLanes> st;
     bool alive[kLanes];
     int n_alive = 0;
-    Hit hits[kLanes];  // (every field written before it is read: Scene::fill_hit, hit_from_lanes)
+    Slots<Hit, kLanes> hits;  // (advance() reads a lane's only where find_vertices constructed it)
     vreal edx = {}, edy = {}, edz = {};  // the escaped lanes' directions
     bool escaped[kLanes];
 
@@ -475,7 +471,7 @@ void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packe
         fill_lanes(scene, r, best, found, alive & (found >= 0), prim, s);
     } else {
         for (int l = 0; l < kLanes; ++l) {
-            if (!pk.alive[l] || !scene.intersect(r.get(l), kInf, pk.hits[l], scratch)) continue;
+            if (!pk.alive[l] || !scene.intersect(r.get(l), kInf, *new (&pk.hits[l]) Hit, scratch)) continue;
             const Hit& h = pk.hits[l];
             found[l] = 0;
             prim[l] = {h.kind, h.prim};
