@@ -91,7 +91,7 @@ import lentis as lt
 from lentis import _native
 from lentis import precision as lt_precision
 
-from benchmarks.machine import cpu_info
+from benchmarks.machine import cpu_generation, cpu_info
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results"
@@ -896,7 +896,8 @@ def machine_info() -> dict:
     except OSError:
         pass
     build = getattr(lt, "build_info", None)
-    return {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "cpu": cpu, "cpu_vector_flags": flags,
+    return {"date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "cpu": cpu,
+            "cpu_generation": cpu_generation(), "cpu_vector_flags": flags,
             "cores": nproc(), "platform": platform.platform(), "python": platform.python_version(),
             "lentis": getattr(lt, "__version__", None), "lentis_build": build() if callable(build) else None,
             "lentis_precisions": list(LENTIS_PRECISIONS), "lentis_headline_precision": HEADLINE_PRECISION,
@@ -913,7 +914,7 @@ def write_markdown(res: dict, path: Path) -> None:
     m = res["machine"]
     lanes = m.get("drjit_llvm_float_lanes")
     L = ["# lentis vs Mitsuba 3", "",
-         f"Machine: {m['cpu']}, {m['cores']} cores, vector extensions "
+         f"Machine: {m['cpu']}{' (' + m['cpu_generation'] + ')' if m.get('cpu_generation') else ''}, {m['cores']} cores, vector extensions "
          f"{', '.join(m.get('cpu_vector_flags') or []) or 'unknown'} (Dr.Jit's LLVM kernels here use "
          f"{lanes or '?'} float32 lanes), {m['platform']}; Python {m['python']}, Mitsuba {m['mitsuba']} "
          f"(Dr.Jit {m['drjit']}, {m['drjit_threads']} threads, LLVM `{m['libllvm']}`)"
@@ -980,7 +981,8 @@ def headline(res: dict) -> str:
     best = {n: c["best_mitsuba"]["llvm_ad_rgb"] for n, c in cv.items()}
     ratios = lambda key: " / ".join(f"{_f(b.get(key))}x" for b in best.values())
     agree = "agree within noise" if res["agreement"]["all_agree"] else "do NOT all agree"
-    text = (f"Headline numbers (2 cores, one run on an {m['cpu']} with "
+    gen = f" ({m['cpu_generation']})" if m.get("cpu_generation") else ""
+    text = (f"Headline numbers (2 cores, one run on an {m['cpu']}{gen} with "
             f"{', '.join(m.get('cpu_vector_flags') or []) or 'unknown vector extensions'}): "
             f"lentis and Mitsuba {m['mitsuba']} render the same images (the three comparison scenes {agree}). "
             f"Per sample, on a glass sphere in a lat-long environment at {W}x{H} and {s['spp']} spp (pinhole / "
