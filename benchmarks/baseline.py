@@ -37,20 +37,24 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = Path(__file__).parent / "results"
 SCENES = ("codermind4", "dof", "glass")
 SIZE, SPP = (320, 240), 16
-#: the issue's target for codermind4: this kernel's samples/s over 00db765's
-CODERMIND4_TARGET = 3.0
-#: where codermind4's time goes, measured (perf record, float baseline module
-#: with symbols, 1 thread, 320x240, 16 spp): why the target is missed
+#: the issue's target for codermind4: this kernel's samples/s over 00db765's,
+#: on the AVX2 module (issue 27)
+CODERMIND4_TARGET = 2.0
+#: where codermind4's time goes, measured (perf record, the AVX2 float module
+#: built with symbols, 1 thread, 320x240, 32 spp): why the target is missed
 CODERMIND4_PROFILE = (
-    "Profile of codermind4 in this kernel (perf, float baseline module, 1 thread, 320x240, 16 spp, "
-    "2026-12-20): the zone march of the glass blob 35 % (`Blob::intersect_zones` and its per-source "
-    "shell crossings), the blob's bounding test and set-up 5 %, its hit fill 5.5 % (the true-field "
-    "gradient is an O(N) sum, plus the zone normal), so about 46 % in the blob, which is a per-ray double "
-    "stage in either precision (shapes/blob_model.hpp); the Sobol samples 11 %, the closest-hit loop "
-    "7 %, Perlin noise 5 %, the vertex (`advance`, `trace`) 8 %. Scenes with a blob do not enter the "
-    "packet tracer (its closest hit covers spheres and planes only), so the rest is one path at a time "
-    "as in 00db765, in float (the double kernel took 1.07x the float kernel's samples in the same profile). Reaching 3x needs blob hits in the packets (a vector zone march over the lanes "
-    "that meet the blob) and a cheaper march per ray.")
+    "Profile of codermind4 in this kernel (perf, AVX2 float module, packets of 8, 1 thread, 320x240, "
+    "32 spp, AMD EPYC Zen 3, 2026-12-22; shares of the process's samples): the glass blob about 49 %, all "
+    "of it one ray at a time in double (shapes/blob_model.hpp): the zone march 34 % "
+    "(`Blob::intersect_zones`: each source's shell crossings, merged, and a quadratic solved per "
+    "segment), its bounding test and set-up 5.6 %, the call into the double Blob 5 % (the float ray "
+    "widened and normalised) and its hit fill 3.8 %, the true-field gradient 1.3 %; the object tree "
+    "(`Scene::intersect`, asked lane by lane in a blob scene) 6 %, the lanes' per-lane vertices "
+    "(`advance`: the blob's refractions, local shading with its shadow rays) 5.5 %, Perlin noise 5 %, "
+    "the packet loop 4 %, the Sobol samples 2.8 %. The packets help only the camera rays, samples and "
+    "vertices on spheres and planes, and 00db765's double march was already this one. Reaching 2x needs "
+    "the zone march in lanes (each zone shell is a quadratic in t, solved for the lanes that meet the "
+    "blob), and the blob's lanes' vertices in lanes.")
 
 # run in a fresh interpreter per kernel: prints samples/s at 1 and 2 threads
 PROBE = r"""
