@@ -1313,15 +1313,15 @@ def why_missed(res: dict) -> list[str]:
           "environment lookups in vector lanes and leave the rest of each vertex lane by lane (cpp/packet.hpp).",
           f"- **Against `scalar_rgb`**, lentis in {head} is faster per sample by the `lentis / scalar` column "
           "(against Mitsuba's float32; lentis in double: the \"Float against double\" table). The packet tracer's "
-          "profile on A (perf, x86-64-v4 module in double, before the float modules, 1 "
-          "thread, 64 spp, shares of the kernel's time, 2026-12-16): the per-lane vertex (advance: materials, "
-          "media, Fresnel, refraction, offsets) 30 %, the Sobol samples 30 % (their Owen hash is four dependent "
-          "32-bit multiplies a value), the packet loop 27 % (camera rays, lane gathers, the environment lookups), "
-          "the hit fills 5 %, the vector sphere test 5 %. What is left is per-lane scalar work and the gathers "
-          "around it: a vector roulette stage (Fresnel, reflection, refraction and offsets in lanes) measured "
-          "only 2 % faster, because each lane's 20 inputs are gathered from its path state. Float lanes (16 a "
-          "vector instead of 8) are now built; what they gain is in the \"Float against double\" table. Paths kept in "
-          "structure-of-arrays queues and compaction are the next steps."]
+          "profile on A (perf, AVX2 float module, packets of 8, 1 thread, 320x240, 256 spp, AMD EPYC Zen 3, "
+          "2026-12-22, shares of the process's samples): the packet loop 37 % (inlined: the closest hits and "
+          "their fill in lanes, each lane's classification of its vertex and its media, the specular vertex "
+          "in lanes, the escapes), flat, no line over 3 % of it; the Sobol samples 16 % (vectorised by the "
+          "compiler: a chain of dependent integer operations a value, the table lookups as lane inserts); "
+          "the per-pixel loop 4.5 %; the vector sphere test 3.7 %; escapes through advance() 3.3 %; the media "
+          "stack 2.8 %; the environment's atan2 2.7 %. What is left is per-lane scalar work between the vector "
+          "stages: paths kept in structure-of-arrays lanes from the camera to the escape (media included) and "
+          "the regeneration of finished lanes are the next steps."]
     return L + _why_equal_error(curves) + [""]
 
 

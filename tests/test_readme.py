@@ -2,6 +2,7 @@
 .ci/run parses, and every ```python block and ``lentis ...`` command in it
 running as written (tests/docblocks.py says how)."""
 
+import json
 import re
 import shutil
 import subprocess
@@ -37,10 +38,16 @@ def test_the_set_up_commands_are_kept_as_ci_reads_them():
         assert block and command in block.group(1), marker
 
 
-def test_the_speed_headline_names_its_cpu():
+def test_the_speed_headline_is_the_benchmarks_and_names_its_cpu():
+    # one headline, not a table: the per-sample ratios of the committed
+    # Mitsuba comparison (A, then A2: median of same-round ratios), on its CPU
     section = README.split("## Speed", 1)[1].split("\n## ", 1)[0]
-    assert "AMD EPYC (Zen 1) with AVX2" in section and "benchmarks/REPORT.md" in section
-    assert len(re.findall(r"\d\.\d+x", section)) == 2          # one headline, not a table
+    result = json.loads((REPO / "benchmarks" / "results" / "mitsuba.json").read_text())
+    machine, summary = result["machine"], result["speed"]["throughput"]["summary"]
+    assert f"{machine['cpu']} (" in section and machine["cpu_generation"] in section
+    assert "benchmarks/REPORT.md" in section
+    stated = [float(x) for x in re.findall(r"(\d\.\d+)x", section)]
+    assert stated == [round(summary[n]["ratio_lentis_t2_vs_llvm"]["median"], 2) for n in ("A", "A2")]
 
 
 @pytest.mark.parametrize("block", fenced(README, "python"), ids=lambda b: b.strip().splitlines()[-1][:40])
