@@ -42,6 +42,7 @@ public:
     vreal get(const bool* alive = nullptr, int n_alive = kLanes) {
         const uint32_t dim = dim_++;
         vreal out = {};
+        if (alive && n_alive == 0) return out;
         if (kind_ == SamplerKind::Random) {
             for (int l = 0; l < kLanes; ++l)
                 if (!alive || alive[l]) out[l] = to_unit(hash4(seed_, pixel_, index_[l], dim));
@@ -501,10 +502,15 @@ void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packe
 
 // One vertex of every live lane: the specular vertex and local shading in
 // lanes where classify() allows, advance() for the rest.
-void packet_vertex(const Scene& scene, bool testable, int depth, vreal ub, vreal ur, Packet& pk, ThreadScratch& scratch) {
+void packet_vertex(const Scene& scene, bool testable, int depth, LaneSampler& sampler, Packet& pk,
+                   ThreadScratch& scratch) {
     const bool shade_in_lanes = testable && scene.options.shadows == ShadowMode::Opaque;
     LaneHits s;
     find_vertices(scene, testable, shade_in_lanes, pk, scratch, s);
+    // the vertex's two sample dimensions, consumed by every lane and drawn
+    // for the lanes that hit something (a lane's dimensions depend only on
+    // the depth; an escape draws nothing)
+    const vreal ub = sampler.get(pk.alive, pk.n_alive), ur = sampler.get(pk.alive, pk.n_alive);
     const vmask specular = s.mask(LaneVertex::Specular);
     if (any_n(specular)) {
         vmask shade, transmit, next;
@@ -548,11 +554,8 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     pk.lanes.r = camera_rays(scene.camera, scene.camera.uses_lens(), x, y, sampler);
     const bool testable = lanes_testable(scene);
     for (int depth = 0; depth < scene.options.max_depth && pk.n_alive > 0; ++depth) {
-        // two sample dimensions per vertex, consumed by every lane and drawn
-        // for the live ones (a lane's dimensions depend only on the depth)
         scratch.count_packet(depth, pk.n_alive);
-        const vreal ub = sampler.get(pk.alive, pk.n_alive), ur = sampler.get(pk.alive, pk.n_alive);
-        packet_vertex(scene, testable, depth, ub, ur, pk, scratch);
+        packet_vertex(scene, testable, depth, sampler, pk, scratch);
     }
     // The environment along every escaped path's last ray, in lanes, once a
     // packet: a path escapes at most once and its escape only adds to its
