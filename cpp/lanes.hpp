@@ -45,7 +45,9 @@ inline VecN normalize(const VecN& a) {
 inline VecN renormalize(const VecN& a) {
     const vreal l2 = dot(a, a);
     const vreal e = l2 - 1.0;
-    return select(fabs_n(e) < kRenormalizeTol, (Real(1.5) - Real(0.5) * l2) * a, normalize(a));
+    const vmask near = fabs_n(e) < kRenormalizeTol;
+    const VecN fast = (Real(1.5) - Real(0.5) * l2) * a;
+    return any_n(~near) ? select(near, fast, normalize(a)) : fast;  // (the square root only where a lane needs it)
 }
 
 // offset_ray_origin(p, ng, w, scale) (err = 0: spheres and planes)

@@ -253,7 +253,8 @@ void fill_lanes(const Scene& scene, const LaneRays& r, vreal t, const vmask& fou
     const vmask spheres = on & sphere, planes = on & ~sphere;
     if (any_n(spheres)) {
         const VecN pc = p - c;
-        VecN ns = select(finite, renormalize(inv * pc), normalize(pc));
+        VecN ns = renormalize(inv * pc);
+        if (any_n(spheres & ~finite)) ns = select(finite, ns, normalize(pc));
         ns = select(dot(ns, ns) == 0.0, -d, ns);
         s.p = select(spheres, c + radius * ns, s.p);
         s.ng = select(spheres, ns, s.ng);
