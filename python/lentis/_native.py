@@ -177,7 +177,7 @@ def using(isa: str) -> Iterator[None]:
 #: AVX-512 module measured slower than in the baseline one (on a Xeon: the
 #: blobs scene 0.78x, codermind4 0.84x), in the AVX2 module faster (AMD EPYC
 #: Zen 1: blobs 1.04x / 1.11x, codermind4 1.11x / 1.46x, double / float;
-#: Zen 3: 1.02x / 1.03x and 1.04x / 1.05x; benchmarks/results/isa.md), and
+#: Zen 3: 1.03x / 1.03x and 1.07x / 1.03x; benchmarks/results/isa.md), and
 #: a CPU that runs AVX-512 runs AVX2 too.
 BLOB_ISA = "avx2"
 
