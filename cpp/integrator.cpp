@@ -144,12 +144,12 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
     MediumStack& media = st.media;
     // the path record, built only when asked for (a vertex is 200 bytes)
     auto log = [&](auto&& make) { if (record) record->push_back(make()); };
-    if (media.absorbing()) beta *= hit ? vexp(-h.t * media.sigma()) : Color{0, 0, 0};
     if (!hit) {
-        st.L += beta * (env ? *env : scene.env.eval(r.d));
+        escape(st, env ? *env : scene.env.eval(r.d));
         log([&] { return PathVertex{r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta}; });
         return false;
     }
+    if (media.absorbing()) beta *= vexp(-h.t * media.sigma());
     const Material& mat = scene.materials[scene.material_of(h)];
     const int obj = scene.object_of(h);
     const Real cos_g = dot(r.d, h.ng);

@@ -184,6 +184,14 @@ struct VertexSamples {
     Real branch, rr;
 };
 
+// A path that escapes: the environment's radiance `env` along its last ray
+// times its throughput, which an absorbing medium has taken to zero (the
+// segment is infinite). For advance() and the packet tracer's escaped lanes.
+inline void escape(PathState& st, const Color& env) {
+    if (st.media.absorbing()) st.beta *= Color{0, 0, 0};
+    st.L += st.beta * env;
+}
+
 // One vertex of a path given the closest-hit query's answer (h is read only
 // when hit): absorption up to it, then the escape (the environment, or
 // `env` when the caller has evaluated it), or the roulette at the surface

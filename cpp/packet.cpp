@@ -488,7 +488,8 @@ void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packe
             // escaped: its direction waits in its lane for the one
             // environment lookup of the packet (trace_packet)
             pk.edx[l] = r.dx[l]; pk.edy[l] = r.dy[l]; pk.edz[l] = r.dz[l];
-            pk.lanes.get(l, pk.st[l]);
+            const VecN& beta = pk.lanes.beta;
+            pk.st[l].beta = {beta.x[l], beta.y[l], beta.z[l]};  // (all that escape() reads of the lane)
             pk.escaped[l] = true;
             pk.end(l);
             continue;
@@ -568,12 +569,8 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     if (any) {
         vreal er, eg, eb;
         scene.env.eval_n(pk.edx, pk.edy, pk.edz, er, eg, eb);
-        const VertexSamples unused{0, 0, 0};  // an escape draws nothing
-        for (int l = 0; l < kLanes; ++l) {
-            if (!pk.escaped[l]) continue;
-            const Color env{er[l], eg[l], eb[l]};
-            advance(scene, pk.st[l], false, pk.hits[l], unused, scratch, nullptr, &env);
-        }
+        for (int l = 0; l < kLanes; ++l)
+            if (pk.escaped[l]) escape(pk.st[l], {er[l], eg[l], eb[l]});  // (advance() without a hit)
     }
     for (int l = 0; l < n; ++l) out[l] = pk.st[l].L;
 }
