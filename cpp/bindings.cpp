@@ -417,10 +417,7 @@ void bind_scene_environment(py::class_<Scene>& c) {
                 if (!std::isfinite(dp[i])) throw py::value_error("directions must be finite");
             py::array_t<double> out({n, py::ssize_t(3)});
             double* o = out.mutable_data();
-            for (py::ssize_t i = 0; i < n; ++i)
-                if (length_sq(normalize(Vec3{Real(dp[3 * i]), Real(dp[3 * i + 1]), Real(dp[3 * i + 2])})) == 0)
-                    throw py::value_error("directions must be non-zero");
-            environment_rays(s, dp, size_t(n), o);
+            if (!environment_rays(s, dp, size_t(n), o)) throw py::value_error("directions must be non-zero");
             return out;
         }, "Environment radiance along many directions (unit-normalised), (N, 3) float64.");
 }

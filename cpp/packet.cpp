@@ -284,10 +284,9 @@ void hit_from_lanes(const LaneHits& s, vreal t, PrimRef prim, int l, Hit& h) {
 LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, PrimRef prim, const Vec3& ng,
                     bool shade_in_lanes, int l, LaneHits& s) {
     if (prim.kind == ShapeKind::Blob || st.media.absorbing()) return LaneVertex::General;
-    const Hit h{kInf, {}, ng, ng, 0, 0, prim.kind, prim.index};  // (what material_of and object_of read)
-    const Material& m = scene.materials[scene.material_of(h)];
+    const Material& m = scene.materials[scene.material_of(prim)];
     const Real cos_g = dot(d, ng);
-    const int obj = scene.object_of(h);
+    const int obj = scene.object_of(prim);
     if (m.bump > 0 || touches(m, st.media, obj, cos_g)) return LaneVertex::General;
     const bool specular = m.dielectric() || m.reflection > 0;
     if (!specular && !shade_in_lanes) return LaneVertex::General;

@@ -23,11 +23,14 @@ bool intersect_ray(const Scene& scene, const Ray& r, Hit& h) {
     return scene.intersect(r, kInf, h, scratch);
 }
 
-void environment_rays(const Scene& scene, const double* d, size_t n, double* out) {
+bool environment_rays(const Scene& scene, const double* d, size_t n, double* out) {
     for (size_t i = 0; i < n; ++i) {
-        const Color c = scene.env.eval(normalize(Vec3{Real(d[3 * i]), Real(d[3 * i + 1]), Real(d[3 * i + 2])}));
+        const Vec3 u = normalize(Vec3{Real(d[3 * i]), Real(d[3 * i + 1]), Real(d[3 * i + 2])});
+        if (length_sq(u) == 0) return false;
+        const Color c = scene.env.eval(u);
         out[3 * i] = c.x; out[3 * i + 1] = c.y; out[3 * i + 2] = c.z;
     }
+    return true;
 }
 
 void add_blob(Scene& scene, blob_model::Spec&& spec, int material, int object_id) {

@@ -31,9 +31,10 @@ Color trace_camera_path(const Scene& scene, Real px, Real py, uint64_t seed, uin
 void prepare_scene(Scene& scene);
 // The closest hit of one ray (unit direction) with t in (0, inf); false on a miss.
 bool intersect_ray(const Scene& scene, const Ray& r, Hit& h);
-// The environment radiance along n non-zero directions d (xyz interleaved,
-// normalised here): rgb interleaved in out.
-void environment_rays(const Scene& scene, const double* d, size_t n, double* out);
+// The environment radiance along n directions d (xyz interleaved,
+// normalised here): rgb interleaved in out; false at the first direction
+// that normalises to zero (out then partly written).
+bool environment_rays(const Scene& scene, const double* d, size_t n, double* out);
 // Adds a blob of `spec` (moved) to the scene's shapes.
 void add_blob(Scene& scene, blob_model::Spec&& spec, int material, int object_id);
 // Blob `blob`'s field by its method, in units of its threshold (Blob::field),

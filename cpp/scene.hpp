@@ -162,12 +162,10 @@ struct Scene {
         }
     }
 
-    int material_of(const Hit& h) const {
-        return shapes.visit({h.kind, h.prim}, [](const auto& shape) { return shape.material; });
-    }
-    int object_of(const Hit& h) const {
-        return shapes.visit({h.kind, h.prim}, [](const auto& shape) { return shape.object_id; });
-    }
+    int material_of(PrimRef p) const { return shapes.visit(p, [](const auto& shape) { return shape.material; }); }
+    int object_of(PrimRef p) const { return shapes.visit(p, [](const auto& shape) { return shape.object_id; }); }
+    int material_of(const Hit& h) const { return material_of({h.kind, h.prim}); }
+    int object_of(const Hit& h) const { return object_of({h.kind, h.prim}); }
 };
 
 LENTIS_NAMESPACE_END

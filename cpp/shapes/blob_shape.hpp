@@ -2,8 +2,10 @@
 // shapes/blob_model.hpp (why double there) behind the interface every shape
 // has (shapes/sphere.hpp), fed the module's rays and returning its hits. The
 // double Blob is compiled once per instruction set (shapes/blob_model.cpp)
-// for both precisions' modules, and its march is a per-ray stage either way,
-// so the call across costs nothing measurable against the march.
+// for both precisions' modules; its march is a per-ray stage either way. The
+// double modules pay for the crossing (the ray widened, normalised and
+// copied at each query): double blob scenes render 5-20 % slower than when
+// they compiled the Blob inline (AVX2, AMD EPYC Zen 3).
 //
 // Error bound of the hit (float; in double every term below is zero or
 // double's own rounding). The march finds the crossing at t* in double; the

@@ -200,7 +200,7 @@ def core_for(*, blobs: bool, precision: str = "double") -> Any:
     if blobs and not forced:
         names = [n for n, _, _ in ISAS]
         isa = names[min(names.index(isa), names.index(BLOB_ISA))]
-    if isa not in isas_built(precision) or (not forced and isa not in isas_supported()):
+    if isa not in isas_built(precision):
         if forced:
             why = f"{ENV_VAR}={_WANT!r}" if _USING is None else f"using({isa!r})"
             raise ValueError(f"{why}: this build has no {precision}-precision {isa} module "
