@@ -53,32 +53,46 @@ struct Material {
 
 // Unpolarised Fresnel reflectance for light meeting an interface from medium
 // n1 into medium n2 at incidence cosine cos_i in [0, 1] (exact, both
-// polarisations averaged). Returns 1 past the critical angle. At n1 == n2 the
-// result is exactly 0 (cos_t == cos_i), with no special case.
-inline Real fresnel_dielectric(Real cos_i, Real n1, Real n2, Real* cos_t_out = nullptr) {
-    cos_i = std::min(Real(1.0), std::max(Real(0.0), cos_i));
-    Real eta = n1 / n2;
+// polarisations averaged). Returns 1 past the critical angle, with cos_t =
+// 0. At n1 == n2 the result is exactly 0 (cos_t == cos_i), with no special
+// case. T is Real (one path) or vreal (lanes), as in math.hpp.
+template <class T>
+inline T fresnel_dielectric(T cos_i, T n1, T n2, T& cos_t_out) {
+    cos_i = vmin(bc<T>(1), vmax(bc<T>(0), cos_i));
+    const T eta = n1 / n2;
     // cos_t^2 = 1 - eta^2 sin_i^2 written as (1 - eta^2) + eta^2 cos_i^2: exact
     // (= cos_i^2) at eta = 1, so index-matched interfaces never report TIR,
     // even at grazing incidence
-    Real cos2_t = (1 - eta * eta) + eta * eta * cos_i * cos_i;
-    if (cos2_t < 0 || (cos2_t == 0 && eta != 1)) { if (cos_t_out) *cos_t_out = 0; return 1.0; }
-    Real cos_t = std::sqrt(cos2_t);
+    const T cos2_t = (Real(1) - eta * eta) + eta * eta * cos_i * cos_i;
+    const mask_t<T> tir = (cos2_t < Real(0)) | ((cos2_t == Real(0)) & (eta != Real(1)));
+    cos_t_out = bc<T>(0);
+    if (all_lanes(tir)) return bc<T>(1);
+    const T cos_t = vsqrt(cos2_t);
+    cos_t_out = vsel(tir, bc<T>(0), cos_t);
+    const T ds = eta * cos_i + cos_t;
+    const T rs = (eta * cos_i - cos_t) / ds;
+    const T rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    T F = Real(0.5) * (rs * rs + rp * rp);
+    F = vsel(ds > Real(0), F, bc<T>(1));       // cos_i = cos_t = 0: grazing limit
+    F = vsel(eta == Real(1), bc<T>(0), F);
+    return vsel(tir, bc<T>(1), F);
+}
+inline Real fresnel_dielectric(Real cos_i, Real n1, Real n2, Real* cos_t_out = nullptr) {
+    Real cos_t;
+    const Real F = fresnel_dielectric<Real>(cos_i, n1, n2, cos_t);
     if (cos_t_out) *cos_t_out = cos_t;
-    if (eta == 1) return 0.0;
-    if (!(eta * cos_i + cos_t > 0)) return 1.0;  // cos_i = cos_t = 0: grazing limit
-    Real rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
-    Real rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-    return Real(0.5) * (rs * rs + rp * rp);
+    return F;
 }
 
-// Mirror direction of unit d about unit n.
-inline Vec3 reflect(Vec3 d, Vec3 n) { return d - (2 * dot(d, n)) * n; }
+// Mirror direction of unit d about unit n (V: Vec3, or VecN for lanes).
+template <class V>
+inline V reflect(const V& d, const V& n) { return d - (Real(2) * dot(d, n)) * n; }
 
 // Snell refraction of unit d through unit normal n facing the incoming side
 // (dot(d, n) < 0), eta = n1 / n2, given cos_t from fresnel_dielectric.
-inline Vec3 refract(Vec3 d, Vec3 n, Real eta, Real cos_t) {
-    Real cos_i = -dot(d, n);
+template <class V, class T>
+inline V refract(const V& d, const V& n, T eta, T cos_t) {
+    const T cos_i = -dot(d, n);
     // unit in exact arithmetic (Snell), so only rounding is left to remove
     return renormalize(eta * d + (eta * cos_i - cos_t) * n);
 }

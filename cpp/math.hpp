@@ -57,12 +57,6 @@ inline Vec3 cross(Vec3 a, Vec3 b) {
 }
 inline Real length_sq(Vec3 a) { return dot(a, a); }
 inline Real length(Vec3 a) { return std::sqrt(dot(a, a)); }
-// Returns a unit vector, or the zero vector for a zero (or non-finite) input.
-// (One division and three products: within an ulp of dividing each component.)
-inline Vec3 normalize(Vec3 a) {
-    Real l = length(a);
-    return (l > 0 && std::isfinite(l)) ? (Real(1.0) / l) * a : Vec3{};
-}
 // floor(x) by integer truncation below 2^52 (without SSE4.1, std::floor is a
 // libm call); larger and non-finite x go through std::floor.
 inline Real fast_floor(Real x) {
@@ -80,11 +74,6 @@ inline Real fast_floor(Real x) {
 // exactly. The bound is below sqrt(u) so that e^2 stays under the unit
 // roundoff: 1e-8 in double (sqrt(u) = 1.1e-8), 2^-13 in float (2.4e-4).
 constexpr Real kRenormalizeTol = kDouble ? Real(1e-8) : Real(0x1p-13);
-inline Vec3 renormalize(Vec3 a) {
-    Real l2 = length_sq(a);
-    Real e = l2 - 1;
-    return std::fabs(e) < kRenormalizeTol ? (Real(1.5) - Real(0.5) * l2) * a : normalize(a);
-}
 inline Real max_abs(Vec3 a) { return std::max({std::fabs(a.x), std::fabs(a.y), std::fabs(a.z)}); }
 inline Real max_comp(Vec3 a) { return std::max({a.x, a.y, a.z}); }
 inline bool is_finite(Vec3 a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); }
@@ -131,6 +120,39 @@ inline vmask vsignbit(vreal x) { return (vmask)x < 0; }
 inline vmask visnan(vreal x) { return x != x; }
 inline vmask visfinite(vreal x) { return (x - x) == 0.0; }
 #endif
+// masks: bool for one path, vmask for lanes
+inline bool any_lane(bool m) { return m; }
+inline bool all_lanes(bool m) { return m; }
+inline bool mnot(bool m) { return !m; }
+inline Vec3 select(bool m, Vec3 a, Vec3 b) { return m ? a : b; }
+#ifdef LENTIS_VECTOR_EXT
+inline bool any_lane(vmask m) { return any_n(m); }
+inline bool all_lanes(vmask m) { return !any_n(~m); }
+inline vmask mnot(vmask m) { return ~m; }
+#endif
+// the mask type of a Real or a vreal
+template <class T>
+using mask_t = decltype(T{} < T{});
+
+// The vector operations below are written once over the lane type: V is
+// Vec3 (one path) or VecN (lanes.hpp: one path a lane), T its Real or vreal.
+// Each lane computes what one path computes, operation for operation.
+
+// Returns a unit vector, or the zero vector for a zero (or non-finite) input.
+// (One division and three products: within an ulp of dividing each component.)
+template <class V>
+inline V normalize(const V& a) {
+    const auto l = vsqrt(dot(a, a));
+    return select((l > Real(0)) & visfinite(l), (Real(1.0) / l) * a, V{});
+}
+// renormalize(): see kRenormalizeTol (the square root only where a lane needs it)
+template <class V>
+inline V renormalize(const V& a) {
+    const auto l2 = dot(a, a);
+    const auto near = vfabs(l2 - Real(1)) < kRenormalizeTol;
+    const V fast = (Real(1.5) - Real(0.5) * l2) * a;
+    return any_lane(mnot(near)) ? select(near, fast, normalize(a)) : fast;
+}
 
 // normalize() of a vector given by components, in place.
 template <class T>
@@ -195,10 +217,12 @@ static_assert(kOffsetRel > 6 * gamma_bound(5), "the offset must cover the re-pro
 // (max |coordinate| of the point and of the primitive it lies on); `err` is
 // an absolute error bound of the hit point beyond rounding (the distance
 // tolerance of an iteratively found surface), offset past fourfold.
-inline Vec3 offset_ray_origin(Vec3 p, Vec3 ng, Vec3 w, Real scale, Real err = 0) {
-    Real eps = std::max(kOffsetRel * std::max(scale, max_abs(p)), 4 * err);
-    if (eps == 0) eps = std::numeric_limits<Real>::min();
-    return dot(w, ng) > 0 ? p + eps * ng : p - eps * ng;
+// (V and T as for normalize: one path or lanes.)
+template <class V, class T>
+inline V offset_ray_origin(const V& p, const V& ng, const V& w, T scale, T err = T{}) {
+    T eps = vmax(kOffsetRel * vmax(scale, max_abs(p)), Real(4) * err);
+    eps = vsel(eps == Real(0), bc<T>(std::numeric_limits<Real>::min()), eps);
+    return select(dot(w, ng) > Real(0), p + eps * ng, p - eps * ng);
 }
 
 // An orthonormal basis around a unit vector n (Duff et al. 2017).
