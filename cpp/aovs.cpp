@@ -67,11 +67,9 @@ private:
                 continue;
             }
             const SurfaceSide side = surface_side(h, r.d, m);
-            Real n1 = media.ior(), n2 = media.ior(), F = 0, cos_t = 0;
-            if (m.dielectric()) {
-                interface_iors(media, m, obj, side.entering, n1, n2);
-                F = fresnel_dielectric(std::min(Real(1.0), std::max(Real(0.0), -dot(r.d, side.ns_f))), n1, n2, &cos_t);
-            }
+            Real n1 = media.ior(), n2 = media.ior(), cos_t;
+            if (m.dielectric()) interface_iors(media, m, obj, side.entering, n1, n2);
+            const Real F = interface_fresnel(r.d, side.ns_f, n1, n2, m.dielectric(), cos_t);
             const Real pr = m.p_reflect(F), pt = m.p_transmit(F), local = std::max(Real(0.0), 1 - pr - pt);
             f_.albedo += (w * local) * clamp01(m.albedo(h.p));
             f_.normal += (w * local) * side.ns_f;
@@ -80,8 +78,7 @@ private:
             if (pt <= 0) { r = refl; w *= pr; continue; }
             const Ray tr = refracted_ray(h, r.d, side, n1, n2, cos_t);
             MediumStack inside = media;
-            if (side.entering) inside.push({obj, m.ior, m.absorption});
-            else inside.remove(obj);
+            cross(inside, side.entering, obj, m);
             if (may_split) {
                 if (pr > 0) walk(refl, media, w * pr, depth + 1, false);
                 r = tr; media = inside; w *= pt; may_split = false;

@@ -33,12 +33,9 @@ Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, Real dist, cons
         const Material& m = scene.materials[scene.material_of(h)];
         if (!m.dielectric() || m.transmission <= 0) return {0, 0, 0};
         const int obj = scene.object_of(h);
-        if (dot(dir, h.ng) < 0) {
-            tr *= m.transmission;
-            media.push({obj, m.ior, m.absorption});
-        } else {
-            media.remove(obj);
-        }
+        const bool entering = dot(dir, h.ng) < 0;
+        if (entering) tr *= m.transmission;
+        cross(media, entering, obj, m);
         if (max_comp(tr) <= 0) return tr;
         Vec3 no = offset_ray_origin(h.p, h.ng, dir, h.scale, h.err);
         remaining -= length(no - r.o);
@@ -113,22 +110,17 @@ struct Scatter {
 Scatter scatter(const Material& mat, const Hit& h, const Ray& r, const SurfaceSide& side, int obj, Real u,
                 MediumStack& media) {
     Scatter out{PathEvent::Shade, r};
-    Real cos_t = 0;
-    if (mat.dielectric()) {
-        interface_iors(media, mat, obj, side.entering, out.n1, out.n2);
-        Real cos_i = std::min(Real(1.0), std::max(Real(0.0), -dot(r.d, side.ns_f)));
-        out.fresnel = fresnel_dielectric(cos_i, out.n1, out.n2, &cos_t);
-    } else {
-        out.n1 = out.n2 = media.ior();
-    }
-    const Real pr = mat.p_reflect(out.fresnel), pt = mat.p_transmit(out.fresnel);
-    if (u < pr) {
-        out.next = reflected_ray(h, r.d, side);
+    if (mat.dielectric()) interface_iors(media, mat, obj, side.entering, out.n1, out.n2);
+    else out.n1 = out.n2 = media.ior();
+    const SpecularChoice<Real, Vec3> c = choose_specular(r.d, side.ng_f, side.ns_f, out.n1, out.n2, mat.dielectric(),
+                                                         mat.reflection, mat.transmission, u, true);
+    out.fresnel = c.F;
+    if (!c.reflect && !c.transmit) return out;
+    out.next = {offset_ray_origin(h.p, h.ng, c.dir, h.scale, h.err), c.dir};
+    if (c.reflect) {
         out.event = mat.dielectric() ? PathEvent::Reflect : PathEvent::Mirror;
-    } else if (u < pr + pt) {
-        out.next = refracted_ray(h, r.d, side, out.n1, out.n2, cos_t);
-        if (side.entering) media.push({obj, mat.ior, mat.absorption});
-        else media.remove(obj);
+    } else {
+        cross(media, side.entering, obj, mat);
         out.event = PathEvent::Transmit;
     }
     return out;
@@ -176,12 +168,9 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
         return false;
     }
     r = sc.next;
-    if (u.depth + 1 >= opt.rr_depth) {
-        Real q = std::min(Real(1.0), max_comp(beta));
-        if (q < 1) {
-            if (u.rr >= q) { log(vertex(PathEvent::Terminate, {0, 0, 0})); return false; }
-            beta *= Real(1.0) / q;
-        }
+    if (u.depth + 1 >= opt.rr_depth && russian_roulette(beta, u.rr)) {
+        log(vertex(PathEvent::Terminate, {0, 0, 0}));
+        return false;
     }
     log(vertex(sc.event, beta));
     return max_comp(beta) > 0;

@@ -147,23 +147,93 @@ inline void interface_iors(const MediumStack& media, const Material& mat, int ob
     n2 = entering ? mat.ior : (listed ? media.ior_without(obj) : media.ior());
 }
 
-// The mirror and the refracted ray at a hit, with the geometric normal as the
-// fallback where the shading normal would send the ray through the wrong side;
-// cos_t from fresnel_dielectric(n1, n2).
+// The events of a vertex below are written once over the lane type (T Real
+// or vreal, V Vec3 or VecN, masks bool or vmask: math.hpp), for trace() and
+// the AOV walk one path at a time and for the packet tracer (packet.cpp) in
+// lanes; `on` marks the lanes the event is computed for.
+
+// Fresnel reflectance at the interface (0 in the lanes that are not
+// dielectric), and cos_t for the refracted direction.
+template <class T, class V, class M>
+inline T interface_fresnel(const V& d, const V& ns_f, T n1, T n2, M dielectric, T& cos_t) {
+    cos_t = bc<T>(0);
+    if (!any_lane(dielectric)) return bc<T>(0);
+    const T F = fresnel_dielectric(vmin(bc<T>(1), vmax(bc<T>(0), -dot(d, ns_f))), n1, n2, cos_t);
+    return vsel(dielectric, F, bc<T>(0));
+}
+
+// The mirror and the refracted direction, with the geometric normal as the
+// fallback where the shading normal would send the ray through the wrong
+// side; cos_t from interface_fresnel.
+template <class V, class M>
+inline V mirror_direction(const V& d, const V& ng_f, const V& ns_f, M on) {
+    const V r = reflect(d, ns_f);
+    const auto wrong = on & (dot(r, ng_f) <= Real(0));
+    return any_lane(wrong) ? select(wrong, reflect(d, ng_f), r) : r;
+}
+template <class V, class T, class M>
+inline V refracted_direction(const V& d, const V& ng_f, const V& ns_f, T n1, T n2, T cos_t, M on) {
+    const T eta = n1 / n2;
+    const V t = refract(d, ns_f, eta, cos_t);
+    const auto wrong = on & (dot(t, ng_f) >= Real(0));
+    if (!any_lane(wrong)) return t;
+    T ct;
+    fresnel_dielectric(vmax(bc<T>(0), -dot(d, ng_f)), n1, n2, ct);
+    return select(wrong, refract(d, ng_f, eta, ct), t);
+}
 inline Ray reflected_ray(const Hit& h, Vec3 d, const SurfaceSide& side) {
-    Vec3 dir = reflect(d, side.ns_f);
-    if (dot(dir, side.ng_f) <= 0) dir = reflect(d, side.ng_f);
+    const Vec3 dir = mirror_direction(d, side.ng_f, side.ns_f, true);
     return {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
 }
 inline Ray refracted_ray(const Hit& h, Vec3 d, const SurfaceSide& side, Real n1, Real n2, Real cos_t) {
-    const Real eta = n1 / n2;
-    Vec3 dir = refract(d, side.ns_f, eta, cos_t);
-    if (dot(dir, side.ng_f) >= 0) {
-        Real ct;
-        fresnel_dielectric(std::max(Real(0.0), -dot(d, side.ng_f)), n1, n2, &ct);
-        dir = refract(d, side.ng_f, eta, ct);
-    }
+    const Vec3 dir = refracted_direction(d, side.ng_f, side.ns_f, n1, n2, cos_t, true);
     return {offset_ray_origin(h.p, h.ng, dir, h.scale, h.err), dir};
+}
+
+// The page-4 roulette at a vertex (material.hpp): the mirror is followed
+// where u < P_r, the refracted ray where P_r <= u < P_r + P_t, and the
+// other lanes `on` shade locally. `dir` is the new direction where a ray is
+// followed.
+template <class T, class V>
+struct SpecularChoice {
+    mask_t<T> reflect, transmit;
+    V dir;
+    T F;  // Fresnel reflectance (0 where not dielectric)
+};
+template <class T, class V, class M>
+inline SpecularChoice<T, V> choose_specular(const V& d, const V& ng_f, const V& ns_f, T n1, T n2, M dielectric,
+                                            T reflection, T transmission, T u, M on) {
+    SpecularChoice<T, V> c;
+    T cos_t;
+    c.F = interface_fresnel(d, ns_f, n1, n2, dielectric, cos_t);
+    const T pr = reflect_probability(dielectric, reflection, c.F);
+    const T pt = transmit_probability(dielectric, transmission, c.F);
+    c.reflect = on & (u < pr);
+    c.transmit = on & mnot(c.reflect) & (u < pr + pt);
+    c.dir = V{};
+    if (any_lane(c.reflect)) c.dir = mirror_direction(d, ng_f, ns_f, c.reflect);
+    if (any_lane(c.transmit))
+        c.dir = select(c.transmit, refracted_direction(d, ng_f, ns_f, n1, n2, cos_t, c.transmit), c.dir);
+    return c;
+}
+
+// Russian roulette on the throughput: a path goes on with probability q =
+// min(1, max beta), its throughput divided by q. Returns the lanes whose
+// path ends (their throughput is left as it was).
+template <class T, class V>
+inline mask_t<T> russian_roulette(V& beta, T u) {
+    const T q = vmin(bc<T>(1), max_comp(beta));
+    const mask_t<T> rr = q < Real(1);
+    const mask_t<T> ends = rr & (u >= q);
+    beta = select(rr & mnot(ends), (Real(1.0) / q) * beta, beta);
+    return ends;
+}
+
+// A path crossing object obj's surface (a refraction, or a shadow ray
+// through it) enters its medium or leaves it.
+inline void cross(MediumStack& media, bool entering, int obj, const Material& m) {
+    if (entering) media.push({obj, m.ior, m.absorption});
+    else media.remove(obj);
 }
 
 // The media the camera position lies inside, outermost first.

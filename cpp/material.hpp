@@ -35,9 +35,10 @@ struct Material {
     bool dielectric() const { return ior > 0; }
 
     // Probabilities of the mirror and the refracted branch at a hit whose
-    // Fresnel reflectance is F (unused for opaque materials).
-    Real p_reflect(Real F) const { return dielectric() ? reflection * F : reflection; }
-    Real p_transmit(Real F) const { return dielectric() ? transmission * (1 - F) : Real(0.0); }
+    // Fresnel reflectance is F (unused for opaque materials): see the
+    // lane-generic reflect_probability / transmit_probability below.
+    Real p_reflect(Real F) const;
+    Real p_transmit(Real F) const;
 
     // The tutorial's blend w d1 + (1 - w) d2 with its unclamped turbulence
     // weight (w up to 2.83). Where that extrapolation turns a channel
@@ -50,6 +51,17 @@ struct Material {
         return {std::max(Real(0.0), c.x), std::max(Real(0.0), c.y), std::max(Real(0.0), c.z)};
     }
 };
+
+// The roulette's probabilities of the mirror and of the refracted branch
+// (header), in one path or in lanes (T Real or vreal, M its mask).
+template <class T, class M>
+inline T reflect_probability(M dielectric, T reflection, T F) { return vsel(dielectric, reflection * F, reflection); }
+template <class T, class M>
+inline T transmit_probability(M dielectric, T transmission, T F) {
+    return vsel(dielectric, transmission * (Real(1) - F), bc<T>(0));
+}
+inline Real Material::p_reflect(Real F) const { return reflect_probability(dielectric(), reflection, F); }
+inline Real Material::p_transmit(Real F) const { return transmit_probability(dielectric(), transmission, F); }
 
 // Unpolarised Fresnel reflectance for light meeting an interface from medium
 // n1 into medium n2 at incidence cosine cos_i in [0, 1] (exact, both

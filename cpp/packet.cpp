@@ -306,38 +306,26 @@ LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, Prim
 }
 
 // advance() in lanes at a specular vertex, for the lanes where the roulette
-// follows the mirror or the refracted ray: their new rays and throughputs
-// are set, `transmit` marks the refractions (whose media the caller
-// updates) and `alive` the paths that go on. The lanes where it chooses
-// local shading are left as they were, marked in `shade`. scatter() and
-// advance() step by step: with ns = ng, the fallbacks to the geometric
-// normal give the same directions, so they are left out.
+// follows the mirror or the refracted ray (choose_specular and
+// russian_roulette, integrator.hpp, as for one path): their new rays and
+// throughputs are set, `transmit` marks the refractions (whose media the
+// caller updates) and `alive` the paths that go on. The lanes where it
+// chooses local shading are left as they were, marked in `shade`.
 void specular_vertex(const LaneHits& s, LanePaths& lanes, vreal ub, vreal ur, bool roulette, vmask& shade,
                      vmask& transmit, vmask& alive) {
     const VecN d = lanes.r.direction();
-    const vmask entering = dot(d, s.ng) < 0.0;
-    const VecN n = select(entering, s.ng, -s.ng);  // ng_f = ns_f
-    vreal cos_t;
-    const vreal F = fresnel_dielectric(min_n(splat_n(1), max_n(splat_n(0), -dot(d, n))), s.n1, s.n2, cos_t);
-    const vreal pr = s.dielectric ? s.reflection * F : s.reflection;
-    const vreal pt = s.dielectric ? s.transmission * (1.0 - F) : splat_n(0);
-    const vmask reflect_m = ub < pr;
-    transmit = ~reflect_m & (ub < pr + pt);
+    const VecN n = select(dot(d, s.ng) < 0.0, s.ng, -s.ng);  // ng_f = ns_f
     const vmask on = s.mask(LaneVertex::Specular);
-    shade = on & ~reflect_m & ~transmit;
+    const SpecularChoice<vreal, VecN> c =
+        choose_specular(d, n, n, s.n1, s.n2, s.dielectric, s.reflection, s.transmission, ub, on);
+    transmit = c.transmit;
+    shade = on & ~c.reflect & ~c.transmit;
     const vmask go = on & ~shade;
-    const VecN dir = select(reflect_m, reflect(d, n), refract(d, n, s.n1 / s.n2, cos_t));
-    const VecN o = offset_ray_origin(s.p, s.ng, dir, s.scale);
+    const VecN o = offset_ray_origin(s.p, s.ng, c.dir, s.scale);
     lanes.r.ox = go ? o.x : lanes.r.ox; lanes.r.oy = go ? o.y : lanes.r.oy; lanes.r.oz = go ? o.z : lanes.r.oz;
-    lanes.r.dx = go ? dir.x : lanes.r.dx; lanes.r.dy = go ? dir.y : lanes.r.dy; lanes.r.dz = go ? dir.z : lanes.r.dz;
+    lanes.r.dx = go ? c.dir.x : lanes.r.dx; lanes.r.dy = go ? c.dir.y : lanes.r.dy; lanes.r.dz = go ? c.dir.z : lanes.r.dz;
     VecN beta = lanes.beta;
-    vmask ends = {};
-    if (roulette) {
-        const vreal q = min_n(splat_n(1), max_comp(beta));
-        const vmask rr = q < 1.0;
-        ends = rr & (ur >= q);
-        beta = select(rr & ~ends, (1.0 / q) * beta, beta);
-    }
+    const vmask ends = roulette ? russian_roulette(beta, ur) : vmask{};
     lanes.beta = select(go, beta, lanes.beta);
     alive = go & ~ends & (max_comp(beta) > 0.0);
 }
@@ -414,10 +402,7 @@ VecN local_shading(const Scene& scene, const VecN& d, const LaneHits& s, vmask o
 // The media of lane l after its specular vertex was computed in lanes: a
 // refraction enters or leaves the object's medium.
 void finish_specular(const LaneHits& s, int l, bool transmit, PathState& st) {
-    if (!transmit) return;
-    const Material& m = *s.mat[l];
-    if (s.entering[l]) st.media.push({s.object[l], m.ior, m.absorption});
-    else st.media.remove(s.object[l]);
+    if (transmit) cross(st.media, s.entering[l], s.object[l], *s.mat[l]);
 }
 
 // Storage for N objects of type T that their owner constructs (Packet::start).
