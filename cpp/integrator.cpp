@@ -66,33 +66,12 @@ MediumStack media_at(const Scene& scene, Vec3 p) {
 
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
                     Vec3 d, Real scale, Real err, const MediumStack& media, ThreadScratch& scratch) {
-    Color out{0, 0, 0};
-    if (scene.lights.empty()) return out;
-    Color albedo = mat.albedo(p);
-    bool has_spec = max_comp(mat.specular) > 0;
-    Vec3 o = offset_ray_origin(p, ng_f, ng_f, scale, err);
-    for (const PointLight& L : scene.lights) {
-        Vec3 lv = L.position - p;
-        Real dist2 = length_sq(lv);
-        if (!(dist2 > 0)) continue;
-        Real dist = std::sqrt(dist2);
-        Vec3 l = lv / dist;
-        Real cos_s = dot(ns_f, l);
-        if (cos_s <= 0 || dot(ng_f, l) <= 0) continue;
-        Vec3 to_light = L.position - o;
-        Real sdist = length(to_light);
-        Color tr = shadow_transmittance(scene, o, to_light / sdist, sdist, media, scratch);
-        if (max_comp(tr) <= 0) continue;
-        Real g = L.inverse_square ? Real(1.0) / dist2 : Real(1.0);
-        Color c = (cos_s * g) * (albedo * L.power);
-        if (has_spec) {
-            Vec3 h = normalize(l - d);
-            Real nh = std::max(Real(0.0), dot(ns_f, h));
-            c += (std::pow(nh, mat.shininess) * g) * (mat.specular * L.power);
-        }
-        out += tr * c;
-    }
-    return out;
+    if (scene.lights.empty()) return {0, 0, 0};
+    const Vec3 o = offset_ray_origin(p, ng_f, ng_f, scale, err);
+    return shade_locally<Real>(
+        scene, p, ng_f, ns_f, d, o, mat.albedo(p), mat.specular, max_comp(mat.specular) > 0, true,
+        [&](Vec3 dir, Real dist, bool) { return shadow_transmittance(scene, o, dir, dist, media, scratch); },
+        [&](Real nh, bool) { return std::pow(nh, mat.shininess); });
 }
 
 namespace {

@@ -21,6 +21,7 @@
 #pragma once
 
 #include <algorithm>
+#include <type_traits>
 #include <vector>
 
 #include "scene.hpp"
@@ -274,8 +275,55 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
 Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
             const MediumStack& start, std::vector<PathVertex>* record = nullptr);
 
-// Local shading at a hit: Lambert + Blinn-Phong from every unshadowed light.
-// `media` are the media at the shading point (for transmissive shadows).
+// Local shading at a hit: Lambert + Blinn-Phong from every unshadowed light,
+// written once over the lane type (as the events above) for the lanes `on`:
+// p the hit point, ng_f and ns_f the normals on the ray's side, d the
+// incoming direction, o the shadow rays' origin, the material's albedo and
+// specular colour (has_spec where it is not black). transmittance(dir, dist,
+// lit) is the light's transmittance along the shadow ray from o (zero where
+// it is blocked), or, for opaque shadows, the mask of the lanes where it is
+// blocked; phong(nh, lanes) is nh to the material's shininess. (Lanes that
+// pass one normal for both, ng_f = ns_f, test the light's side once.)
+template <class T, class V, class Transmittance, class Phong>
+V shade_locally(const Scene& scene, const V& p, const V& ng_f, const V& ns_f, const V& d, const V& o, const V& albedo,
+                const V& specular, mask_t<T> has_spec, mask_t<T> on, Transmittance&& transmittance, Phong&& phong) {
+    V out{};
+    const bool one_normal = &ng_f == &ns_f;
+    for (const PointLight& L : scene.lights) {
+        const V lp = splat3<V>(L.position), power = splat3<V>(L.power);
+        const V lv = lp - p;
+        const T dist2 = dot(lv, lv);
+        mask_t<T> lit = on & (dist2 > Real(0));
+        if (!any_lane(lit)) continue;
+        const T dist = vsqrt(dist2);
+        const V l = lv / dist;
+        const T cos_s = dot(ns_f, l);
+        lit = lit & mnot(cos_s <= Real(0));
+        if (!one_normal) lit = lit & mnot(dot(ng_f, l) <= Real(0));
+        if (!any_lane(lit)) continue;
+        const V to_light = lp - o;
+        const T sdist = vsqrt(dot(to_light, to_light));
+        const auto tr = transmittance(to_light / sdist, sdist, lit);
+        constexpr bool opaque = !std::is_same_v<std::decay_t<decltype(tr)>, V>;
+        if constexpr (opaque) lit = lit & mnot(tr);
+        else lit = lit & mnot(max_comp(tr) <= Real(0));
+        if (!any_lane(lit)) continue;
+        const T g = L.inverse_square ? Real(1.0) / dist2 : bc<T>(1);
+        V c = (cos_s * g) * (albedo * power);
+        const mask_t<T> spec = lit & has_spec;
+        if (any_lane(spec)) {
+            const V h = normalize(l - d);
+            const T nh = vmax(bc<T>(0), dot(ns_f, h));
+            c = select(spec, c + (phong(nh, spec) * g) * (specular * power), c);
+        }
+        if constexpr (opaque) out = select(lit, out + c, out);
+        else out = select(lit, out + tr * c, out);
+    }
+    return out;
+}
+
+// Local shading of one path at a hit (shade_locally). `media` are the media
+// at the shading point (for transmissive shadows).
 Color local_shading(const Scene& scene, const Material& mat, Vec3 p, Vec3 ng_f, Vec3 ns_f,
                     Vec3 d, Real scale, Real err, const MediumStack& media, ThreadScratch& scratch);
 

@@ -27,6 +27,8 @@ inline VecN operator*(Real s, const VecN& a) { return {s * a.x, s * a.y, s * a.z
 // std::max({a, b, c}) keeps the first of equals: max_n(max_n(a, b), c)
 inline vreal max_abs(const VecN& a) { return max_n(max_n(fabs_n(a.x), fabs_n(a.y)), fabs_n(a.z)); }
 inline vreal max_comp(const VecN& a) { return max_n(max_n(a.x, a.y), a.z); }
+template <>
+inline VecN splat3<VecN>(Vec3 v) { return {splat_n(v.x), splat_n(v.y), splat_n(v.z)}; }
 
 LENTIS_NAMESPACE_END
 

@@ -130,6 +130,11 @@ inline bool any_lane(vmask m) { return any_n(m); }
 inline bool all_lanes(vmask m) { return !any_n(~m); }
 inline vmask mnot(vmask m) { return ~m; }
 #endif
+// a Vec3 in every lane of V (Vec3 itself; VecN: lanes.hpp)
+template <class V>
+V splat3(Vec3 v);
+template <>
+inline Vec3 splat3<Vec3>(Vec3 v) { return v; }
 // the mask type of a Real or a vreal
 template <class T>
 using mask_t = decltype(T{} < T{});

@@ -353,8 +353,7 @@ vmask occluded(const Scene& scene, const VecN& o, const VecN& dir, vreal tmax, v
 // are computed lane by lane.
 VecN local_shading(const Scene& scene, const VecN& d, const LaneHits& s, vmask on) {
     const vreal zero = splat_n(0);
-    VecN out{zero, zero, zero};
-    if (scene.lights.empty()) return out;
+    if (scene.lights.empty()) return {zero, zero, zero};
     const VecN n = select(dot(d, s.ng) < 0.0, s.ng, -s.ng);  // ng_f = ns_f
     VecN albedo{zero, zero, zero}, specular{zero, zero, zero};
     vreal shininess = zero;
@@ -369,34 +368,15 @@ VecN local_shading(const Scene& scene, const VecN& d, const LaneHits& s, vmask o
         has_spec[l] = max_comp(m.specular) > 0 ? -1 : 0;
     }
     const VecN o = offset_ray_origin(s.p, n, n, s.scale);
-    auto splat3 = [](Vec3 v) { return VecN{splat_n(v.x), splat_n(v.y), splat_n(v.z)}; };
-    for (const PointLight& L : scene.lights) {
-        const VecN lp = splat3(L.position), power = splat3(L.power);
-        const VecN lv = lp - s.p;
-        const vreal dist2 = dot(lv, lv);
-        const vreal dist = sqrt_n(dist2);
-        const VecN l = lv / dist;
-        const vreal cos_s = dot(n, l);
-        vmask lit = on & (dist2 > 0.0) & ~(cos_s <= 0.0);  // (dot(ng_f, l) is cos_s)
-        if (!any_n(lit)) continue;
-        const VecN to_light = lp - o;
-        const vreal sdist = sqrt_n(dot(to_light, to_light));
-        lit &= ~occluded(scene, o, to_light / sdist, sdist, lit);
-        if (!any_n(lit)) continue;
-        const vreal g = L.inverse_square ? 1.0 / dist2 : splat_n(1);
-        VecN c = (cos_s * g) * (albedo * power);
-        const vmask spec = lit & has_spec;
-        if (any_n(spec)) {
-            const VecN h = normalize(l - d);
-            const vreal nh = max_n(zero, dot(n, h));
+    return shade_locally<vreal>(
+        scene, s.p, n, n, d, o, albedo, specular, has_spec, on,
+        [&](const VecN& dir, vreal dist, vmask lit) { return occluded(scene, o, dir, dist, lit); },
+        [&](vreal nh, vmask lanes) {
             vreal pw = zero;
             for (int i = 0; i < kLanes; ++i)
-                if (spec[i]) pw[i] = std::pow(nh[i], shininess[i]);
-            c = select(spec, c + (pw * g) * (specular * power), c);
-        }
-        out = select(lit, out + c, out);  // (tr * c with tr = 1)
-    }
-    return out;
+                if (lanes[i]) pw[i] = std::pow(nh[i], shininess[i]);
+            return pw;
+        });
 }
 
 // The media of lane l after its specular vertex was computed in lanes: a
