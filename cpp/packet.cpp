@@ -87,39 +87,18 @@ struct LaneRays {
     VecN direction() const { return {dx, dy, dz}; }
 };
 
-// Sphere::intersect(r, 0, tmax) in every lane.
-vreal sphere_distance(const Sphere& s, const LaneRays& r, vreal tmax) {
-    const vreal inf = splat_n(kInf), zero = splat_n(0);
-    vreal ocx = r.ox - s.center.x, ocy = r.oy - s.center.y, ocz = r.oz - s.center.z;
-    vreal b = ocx * r.dx + ocy * r.dy + ocz * r.dz;
-    vreal px = ocx - b * r.dx, py = ocy - b * r.dy, pz = ocz - b * r.dz;
-    const Real rr = s.radius * s.radius;
-    vreal disc = rr - (px * px + py * py + pz * pz);
-    vreal c = (ocx * ocx + ocy * ocy + ocz * ocz) - rr;
-    vreal q = -b - copysign_n(sqrt_n(disc), b);
-    vreal t0 = q, t1 = q != zero ? c / q : zero;
-    vmask swap = t0 > t1;
-    vreal lo = swap ? t1 : t0, hi = swap ? t0 : t1;
-    vreal t = (lo > zero) & (lo < tmax) ? lo : ((hi > zero) & (hi < tmax) ? hi : inf);
-    return disc < zero ? inf : t;
-}
-
-// Plane::intersect(r, 0, tmax) in every lane.
-vreal plane_distance(const Plane& p, const LaneRays& r, vreal tmax) {
-    const vreal inf = splat_n(kInf), zero = splat_n(0);
-    const Vec3 n = p.normal;
-    vreal denom = r.dx * n.x + r.dy * n.y + r.dz * n.z;
-    vreal t = ((p.point.x - r.ox) * n.x + (p.point.y - r.oy) * n.y + (p.point.z - r.oz) * n.z) / denom;
-    t = (t > zero) & (t < tmax) ? t : inf;
-    return denom == zero ? inf : t;
-}
-
 // Scene::distance(p, r, tmax) in every lane, for the kinds lanes_testable()
 // admits (spheres and planes: a scene with any other kind asks
-// Scene::intersect lane by lane).
+// Scene::intersect lane by lane), through the shapes' own lane-generic
+// intersections (shapes/sphere.hpp).
 vreal lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, vreal tmax) {
-    return p.kind == ShapeKind::Sphere ? sphere_distance(scene.shapes.spheres[p.index], r, tmax)
-                                       : plane_distance(scene.shapes.planes[p.index], r, tmax);
+    if (p.kind == ShapeKind::Sphere) {
+        const Sphere& s = scene.shapes.spheres[p.index];
+        return sphere_distance(splat3<VecN>(s.center), s.radius, r.origin(), r.direction(), splat_n(0), tmax);
+    }
+    const Plane& pl = scene.shapes.planes[p.index];
+    return plane_distance(splat3<VecN>(pl.point), splat3<VecN>(pl.normal), r.origin(), r.direction(), splat_n(0),
+                          tmax);
 }
 
 // Scene::intersect's choice in every lane (bounded list, then unbounded;
@@ -248,22 +227,24 @@ void fill_lanes(const Scene& scene, const LaneRays& r, vreal t, const vmask& fou
         }
     }
     const VecN o = r.origin(), d = r.direction();
-    const VecN p = o + (on ? t : zero) * d;  // r.at(t)
-    s.p = p; s.ng = d; s.scale = zero;       // (lanes not `on` are not read)
+    const vreal tt = on ? t : zero;
+    s.p = o + tt * d; s.ng = d; s.scale = zero;       // (lanes not `on` are not read)
     const vmask spheres = on & sphere, planes = on & ~sphere;
     if (any_n(spheres)) {
-        const VecN pc = p - c;
-        VecN ns = renormalize(inv * pc);
-        if (any_n(spheres & ~finite)) ns = select(finite, ns, normalize(pc));
-        ns = select(dot(ns, ns) == 0.0, -d, ns);
-        s.p = select(spheres, c + radius * ns, s.p);
+        VecN p, ns;
+        vreal scale;
+        sphere_fill(c, radius, inv, finite | ~spheres, o, d, tt, p, ns, scale);
+        s.p = select(spheres, p, s.p);
         s.ng = select(spheres, ns, s.ng);
-        s.scale = spheres ? max_abs(c) + radius : s.scale;
+        s.scale = spheres ? scale : s.scale;
     }
     if (any_n(planes)) {
-        s.p = select(planes, p - dot(p - c, n) * n, s.p);
+        VecN p;
+        vreal scale;
+        plane_fill(c, n, o, d, tt, p, scale);
+        s.p = select(planes, p, s.p);
         s.ng = select(planes, n, s.ng);
-        s.scale = planes ? max_n(max_abs(c), max_abs(o)) : s.scale;
+        s.scale = planes ? scale : s.scale;
     }
 }
 
