@@ -1309,8 +1309,9 @@ def why_missed(res: dict) -> list[str]:
           f"Mitsuba's own integrator on this machine. lentis ran in {head} ({_kernel_phrase(head)})"
           + (f" and in {ref} ({_kernel_phrase(ref)})" if head != ref else "") + ", so per sample it is compared "
           f"with a renderer whose inner loop does {lanes} float32 samples per instruction through the whole path; "
-          "lentis's packets put the camera rays, samples, closest hits, specular vertices, local shading and "
-          "environment lookups in vector lanes and leave the rest of each vertex lane by lane (cpp/packet.hpp).",
+          "lentis's packets put the camera rays, samples, closest hits, every vertex's events and the "
+          "environment lookups in vector lanes, with each lane's media stack, textures and the queries lanes "
+          "cannot answer together (the object tree, blobs) lane by lane (cpp/packet.hpp).",
           f"- **Against `scalar_rgb`**, lentis in {head} is faster per sample by the `lentis / scalar` column "
           "(against Mitsuba's float32; lentis in double: the \"Float against double\" table). The packet tracer's "
           "profile on A (perf, AVX2 float module, packets of 8, 1 thread, 320x240, 256 spp, AMD EPYC Zen 3, "

@@ -11,6 +11,8 @@ struct Closed {
     Medium m;
 };
 
+}  // namespace
+
 // Transmittance of a shadow ray to a light at distance `dist`: 0 or 1 with
 // opaque shadows; with transmissive shadows each dielectric entered
 // multiplies by its transmission, and Beer-Lambert attenuates every segment
@@ -44,8 +46,6 @@ Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, Real dist, cons
     }
     return tr;
 }
-
-}  // namespace
 
 MediumStack media_at(const Scene& scene, Vec3 p) {
     std::vector<Closed> inside;

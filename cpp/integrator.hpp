@@ -117,13 +117,14 @@ struct SurfaceSide {
     bool entering;
     Vec3 ng_f, ns_f;
 };
-inline SurfaceSide surface_side(const Hit& h, Vec3 d, const Material& mat) {
-    const bool entering = dot(d, h.ng) < 0;
-    const Vec3 ng_f = entering ? h.ng : -h.ng;
-    Vec3 ns_f = dot(h.ns, ng_f) >= 0 ? h.ns : -h.ns;
-    if (mat.bump > 0) ns_f = bump_normal(ns_f, h.p, mat.bump, mat.bump_scale, mat.texture_frame);
+inline SurfaceSide surface_side(Vec3 ng, Vec3 ns, Vec3 p, Vec3 d, const Material& mat) {
+    const bool entering = dot(d, ng) < 0;
+    const Vec3 ng_f = entering ? ng : -ng;
+    Vec3 ns_f = dot(ns, ng_f) >= 0 ? ns : -ns;
+    if (mat.bump > 0) ns_f = bump_normal(ns_f, p, mat.bump, mat.bump_scale, mat.texture_frame);
     return {entering, ng_f, ns_f};
 }
+inline SurfaceSide surface_side(const Hit& h, Vec3 d, const Material& mat) { return surface_side(h.ng, h.ns, h.p, d, mat); }
 
 // Whether the ray only touches the surface it hit, and goes on past the point
 // unchanged: when it is exactly tangent (cos_g = dot(d, n_g) = 0), or when it
@@ -321,6 +322,11 @@ V shade_locally(const Scene& scene, const V& p, const V& ng_f, const V& ns_f, co
     }
     return out;
 }
+
+// Transmittance of a shadow ray from o along unit dir to a light at distance
+// `dist`, from the media `start` (Options::shadows: 0 or 1 when opaque).
+Color shadow_transmittance(const Scene& scene, Vec3 o, Vec3 dir, Real dist, const MediumStack& start,
+                           ThreadScratch& s);
 
 // Local shading of one path at a hit (shade_locally). `media` are the media
 // at the shading point (for transmissive shadows).

@@ -162,32 +162,28 @@ bool lanes_testable(const Scene& scene) {
 }
 
 // The lanes' paths between vertices: rays and throughputs in lanes, the
-// rest (media, radiance) in each lane's PathState, which the lanes that
-// take advance() (below) read and write through get() and put().
+// rest (media, radiance) in each lane's PathState.
 struct LanePaths {
     LaneRays r;
     VecN beta{splat_n(1), splat_n(1), splat_n(1)};
-    void get(int l, PathState& st) const {
-        st.r = r.get(l);
-        st.beta = {beta.x[l], beta.y[l], beta.z[l]};
-    }
-    void put(int l, const PathState& st) {
-        r.set(l, st.r);
-        beta.x[l] = st.beta.x; beta.y[l] = st.beta.y; beta.z[l] = st.beta.z;
-    }
 };
 
-// How a lane's vertex is computed: the specular vertex or local shading in
-// lanes (below), or advance() lane by lane.
-enum class LaneVertex { General, Specular, Shade };
+// How a lane's vertex is computed: the ray only touches the surface (and
+// goes on past it: touches(), integrator.hpp), the specular vertex, or
+// local shading.
+enum class LaneVertex { Touch, Specular, Shade };
 
 // The lanes' hits at one vertex as the vector stages read them: point,
-// geometric normal and error scale (Scene::fill_hit's), the material and
-// its roulette, and the indices of refraction of the interface.
+// geometric normal, error scale and error bound (Scene::fill_hit's), both
+// normals on the ray's side (surface_side(): the shading normal bumped),
+// the material and its roulette, and the indices of refraction of the
+// interface. `bent` is set when some lane's shading normal is not its
+// geometric normal (bump, zone blobs).
 struct LaneHits {
-    VecN p, ng;
-    vreal scale = {}, n1 = splat_n(1), n2 = splat_n(1), reflection = {}, transmission = {};
+    VecN p, ng, ng_f, ns_f;
+    vreal scale = {}, err = {}, n1 = splat_n(1), n2 = splat_n(1), reflection = {}, transmission = {};
     vmask dielectric = {};
+    bool bent = false;
     LaneVertex kind[kLanes] = {};
     bool entering[kLanes];
     int object[kLanes];
@@ -198,13 +194,14 @@ struct LaneHits {
         for (int l = 0; l < kLanes; ++l) m[l] = kind[l] == k ? -1 : 0;
         return m;
     }
+    Vec3 at(const VecN& v, int l) const { return {v.x[l], v.y[l], v.z[l]}; }
+    static void set(VecN& v, int l, Vec3 a) { v.x[l] = a.x; v.y[l] = a.y; v.z[l] = a.z; }
 };
 
 // Scene::fill_hit of the lanes `on` (their closest hits, from closest_hits():
 // spheres and planes only) in lanes: Sphere::fill and Plane::fill operation
 // for operation, the point, geometric normal and error scale into `s`, and
-// each lane's primitive into `prim`. The lanes' Hit records are written
-// only where a lane takes advance() (hit_from_lanes).
+// each lane's primitive into `prim`.
 void fill_lanes(const Scene& scene, const LaneRays& r, vreal t, const vmask& found, vmask on, PrimRef* prim,
                 LaneHits& s) {
     const vreal zero = splat_n(0), one = splat_n(1);
@@ -248,33 +245,32 @@ void fill_lanes(const Scene& scene, const LaneRays& r, vreal t, const vmask& fou
     }
 }
 
-// Lane l's Hit as Scene::fill_hit would have written it, from fill_lanes(),
-// constructed in `h` (a Packet's hits are storage: Packet).
-void hit_from_lanes(const LaneHits& s, vreal t, PrimRef prim, int l, Hit& h) {
-    const Vec3 ng{s.ng.x[l], s.ng.y[l], s.ng.z[l]};
-    new (&h) Hit{t[l], {s.p.x[l], s.p.y[l], s.p.z[l]}, ng, ng, s.scale[l], 0, prim.kind, prim.index};
-}
-
-// How lane l's hit is computed, with its entry in `s`: the hit's kind, its
-// primitive's material and object, and its geometric normal (the point and
-// the error scale are in `s` already). In lanes: a sphere or plane (shading
-// normal = geometric normal, no error beyond rounding), no bump, a medium
-// that does not absorb, not tangent; the specular vertex for a material that
-// can reflect or refract, else local shading when `shade_in_lanes` (opaque
-// shadows among spheres and planes in list order).
-LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, PrimRef prim, const Vec3& ng,
-                    bool shade_in_lanes, int l, LaneHits& s) {
-    if (prim.kind == ShapeKind::Blob || st.media.absorbing()) return LaneVertex::General;
+// How lane l's vertex is computed, from its hit in `s` (point, geometric
+// normal and both normals on the ray's side, unbumped, with cos_g = d.ng)
+// at distance t, as advance() begins a vertex: the absorption of the
+// segment (into the lane's throughput), the touch (the lane's ray moved past
+// the point), else the bump of the shading normal and the material's data.
+LaneVertex classify(const Scene& scene, const PathState& st, PrimRef prim, Real t, Real cos_g, int l,
+                    LanePaths& lanes, LaneHits& s) {
     const Material& m = scene.materials[scene.material_of(prim)];
-    const Real cos_g = dot(d, ng);
     const int obj = scene.object_of(prim);
-    if (m.bump > 0 || touches(m, st.media, obj, cos_g)) return LaneVertex::General;
-    const bool specular = m.dielectric() || m.reflection > 0;
-    if (!specular && !shade_in_lanes) return LaneVertex::General;
-    s.entering[l] = cos_g < 0;
+    if (st.media.absorbing()) {
+        Color beta = s.at(lanes.beta, l);
+        beta *= vexp(-t * st.media.sigma());
+        LaneHits::set(lanes.beta, l, beta);
+    }
+    if (touches(m, st.media, obj, cos_g)) {
+        const Vec3 d{lanes.r.dx[l], lanes.r.dy[l], lanes.r.dz[l]}, p = s.at(s.p, l);
+        lanes.r.set(l, {p + (kOffsetRel * std::max(s.scale[l], max_abs(p))) * d, d});
+        return LaneVertex::Touch;
+    }
+    if (m.bump > 0) {  // surface_side()'s bump
+        LaneHits::set(s.ns_f, l, bump_normal(s.at(s.ns_f, l), s.at(s.p, l), m.bump, m.bump_scale, m.texture_frame));
+        s.bent = true;
+    }
     s.object[l] = obj;
     s.mat[l] = &m;
-    if (!specular) return LaneVertex::Shade;
+    if (!(m.dielectric() || m.reflection > 0)) return LaneVertex::Shade;
     s.reflection[l] = m.reflection;
     s.transmission[l] = m.transmission;
     if (m.dielectric()) {
@@ -286,23 +282,22 @@ LaneVertex classify(const Scene& scene, const PathState& st, const Vec3& d, Prim
     return LaneVertex::Specular;
 }
 
-// advance() in lanes at a specular vertex, for the lanes where the roulette
-// follows the mirror or the refracted ray (choose_specular and
-// russian_roulette, integrator.hpp, as for one path): their new rays and
-// throughputs are set, `transmit` marks the refractions (whose media the
-// caller updates) and `alive` the paths that go on. The lanes where it
-// chooses local shading are left as they were, marked in `shade`.
+// The specular vertex in lanes, for the lanes where the roulette follows
+// the mirror or the refracted ray (choose_specular and russian_roulette,
+// integrator.hpp, as for one path): their new rays and throughputs are set,
+// `transmit` marks the refractions (whose media the caller updates) and
+// `alive` the paths that go on. The lanes where it chooses local shading
+// are left as they were, marked in `shade`.
 void specular_vertex(const LaneHits& s, LanePaths& lanes, vreal ub, vreal ur, bool roulette, vmask& shade,
                      vmask& transmit, vmask& alive) {
     const VecN d = lanes.r.direction();
-    const VecN n = select(dot(d, s.ng) < 0.0, s.ng, -s.ng);  // ng_f = ns_f
     const vmask on = s.mask(LaneVertex::Specular);
-    const SpecularChoice<vreal, VecN> c =
-        choose_specular(d, n, n, s.n1, s.n2, s.dielectric, s.reflection, s.transmission, ub, on);
+    const SpecularChoice<vreal, VecN> c = choose_specular(d, s.ng_f, s.bent ? s.ns_f : s.ng_f, s.n1, s.n2,
+                                                          s.dielectric, s.reflection, s.transmission, ub, on);
     transmit = c.transmit;
     shade = on & ~c.reflect & ~c.transmit;
     const vmask go = on & ~shade;
-    const VecN o = offset_ray_origin(s.p, s.ng, c.dir, s.scale);
+    const VecN o = offset_ray_origin(s.p, s.ng, c.dir, s.scale, s.err);
     lanes.r.ox = go ? o.x : lanes.r.ox; lanes.r.oy = go ? o.y : lanes.r.oy; lanes.r.oz = go ? o.z : lanes.r.oz;
     lanes.r.dx = go ? c.dir.x : lanes.r.dx; lanes.r.dy = go ? c.dir.y : lanes.r.dy; lanes.r.dz = go ? c.dir.z : lanes.r.dz;
     VecN beta = lanes.beta;
@@ -328,42 +323,51 @@ vmask occluded(const Scene& scene, const VecN& o, const VecN& dir, vreal tmax, v
     return hit;
 }
 
-// local_shading() of integrator.cpp in the lanes `on` (Shade lanes of
-// classify(): ns_f = ng_f, no error beyond rounding, opaque shadows), with
-// the shadow rays in lanes; the albedo (textures) and Blinn-Phong's power
-// are computed lane by lane.
-VecN local_shading(const Scene& scene, const VecN& d, const LaneHits& s, vmask on) {
+// local_shading() of integrator.cpp in the lanes `on`, with shade_locally()
+// as for one path: the shadow rays in lanes where closest_hits() answers
+// and shadows are opaque, else each lane's Scene::occluded or, for
+// transmissive shadows, shadow_transmittance() through the lane's media;
+// the albedo (textures) and Blinn-Phong's power are computed lane by lane.
+VecN local_shading(const Scene& scene, bool testable, const VecN& d, const LaneHits& s, vmask on,
+                   const PathState* st, ThreadScratch& scratch) {
     const vreal zero = splat_n(0);
     if (scene.lights.empty()) return {zero, zero, zero};
-    const VecN n = select(dot(d, s.ng) < 0.0, s.ng, -s.ng);  // ng_f = ns_f
     VecN albedo{zero, zero, zero}, specular{zero, zero, zero};
     vreal shininess = zero;
     vmask has_spec = {};
     for (int l = 0; l < kLanes; ++l) {
         if (!on[l]) continue;
         const Material& m = *s.mat[l];
-        const Color a = m.albedo({s.p.x[l], s.p.y[l], s.p.z[l]});
-        albedo.x[l] = a.x; albedo.y[l] = a.y; albedo.z[l] = a.z;
-        specular.x[l] = m.specular.x; specular.y[l] = m.specular.y; specular.z[l] = m.specular.z;
+        LaneHits::set(albedo, l, m.albedo(s.at(s.p, l)));
+        LaneHits::set(specular, l, m.specular);
         shininess[l] = m.shininess;
         has_spec[l] = max_comp(m.specular) > 0 ? -1 : 0;
     }
-    const VecN o = offset_ray_origin(s.p, n, n, s.scale);
-    return shade_locally<vreal>(
-        scene, s.p, n, n, d, o, albedo, specular, has_spec, on,
-        [&](const VecN& dir, vreal dist, vmask lit) { return occluded(scene, o, dir, dist, lit); },
-        [&](vreal nh, vmask lanes) {
-            vreal pw = zero;
-            for (int i = 0; i < kLanes; ++i)
-                if (lanes[i]) pw[i] = std::pow(nh[i], shininess[i]);
-            return pw;
-        });
-}
-
-// The media of lane l after its specular vertex was computed in lanes: a
-// refraction enters or leaves the object's medium.
-void finish_specular(const LaneHits& s, int l, bool transmit, PathState& st) {
-    if (transmit) cross(st.media, s.entering[l], s.object[l], *s.mat[l]);
+    const VecN o = offset_ray_origin(s.p, s.ng_f, s.ng_f, s.scale, s.err);
+    auto phong = [&](vreal nh, vmask lanes) {
+        vreal pw = zero;
+        for (int i = 0; i < kLanes; ++i)
+            if (lanes[i]) pw[i] = std::pow(nh[i], shininess[i]);
+        return pw;
+    };
+    const VecN& ns_f = s.bent ? s.ns_f : s.ng_f;
+    if (scene.options.shadows == ShadowMode::Opaque) {
+        auto blocked = [&](const VecN& dir, vreal dist, vmask lit) {
+            if (testable) return occluded(scene, o, dir, dist, lit);
+            vmask b = {};
+            for (int l = 0; l < kLanes; ++l)
+                if (lit[l]) b[l] = scene.occluded({s.at(o, l), s.at(dir, l)}, dist[l], scratch) ? -1 : 0;
+            return b;
+        };
+        return shade_locally<vreal>(scene, s.p, s.ng_f, ns_f, d, o, albedo, specular, has_spec, on, blocked, phong);
+    }
+    auto transmittance = [&](const VecN& dir, vreal dist, vmask lit) {
+        VecN tr{zero, zero, zero};
+        for (int l = 0; l < kLanes; ++l)
+            if (lit[l]) LaneHits::set(tr, l, shadow_transmittance(scene, s.at(o, l), s.at(dir, l), dist[l], st[l].media, scratch));
+        return tr;
+    };
+    return shade_locally<vreal>(scene, s.p, s.ng_f, ns_f, d, o, albedo, specular, has_spec, on, transmittance, phong);
 }
 
 // Storage for N objects of type T that their owner constructs (Packet::start).
@@ -375,17 +379,15 @@ struct Slots {
     const T& operator[](int i) const { return v[i]; }
 };
 
-// One packet of paths in flight: their lanes, states and hits. Its path
-// states are constructed by start(), lane by lane, with only their live
-// media copied, and a lane's hit where the lane's closest-hit query writes
-// it (find_vertices): member arrays with their initialisers were filled
-// for every packet, the hits by a `rep stos` (perf, AVX2 float module).
+// One packet of paths in flight: their lanes and states. Its path states
+// are constructed by start(), lane by lane, with only their live media
+// copied: member arrays with their initialisers were filled for every
+// packet (perf, AVX2 float module).
 struct Packet {
     LanePaths lanes;
     Slots<PathState, kLanes> st;
     bool alive[kLanes];
     int n_alive = 0;
-    Slots<Hit, kLanes> hits;  // (advance() reads a lane's only where find_vertices constructed it)
     vreal edx = {}, edy = {}, edz = {};  // the escaped lanes' directions
     bool escaped[kLanes];
 
@@ -403,57 +405,63 @@ struct Packet {
 
 // The closest hits of the live lanes, and how each vertex is computed
 // (escaped lanes are ended, their directions kept for the environment).
-// Where closest_hits() answers, the hits are filled in lanes too, and a
-// lane's Hit is written only for advance(); otherwise each lane asks
-// Scene::intersect, and its hit is copied into `s`.
-void find_vertices(const Scene& scene, bool testable, bool shade_in_lanes, Packet& pk, ThreadScratch& scratch,
-                   LaneHits& s) {
+// Where closest_hits() answers, the hits are filled in lanes too; otherwise
+// each lane asks Scene::intersect, and its hit is copied into `s`.
+void find_vertices(const Scene& scene, bool testable, Packet& pk, ThreadScratch& scratch, LaneHits& s) {
     const LaneRays& r = pk.lanes.r;
     vreal best = splat_n(kInf);
     vmask found = vmask{} - 1, alive = {};
     for (int l = 0; l < kLanes; ++l) alive[l] = pk.alive[l] ? -1 : 0;
     PrimRef prim[kLanes];
+    VecN ns;
     if (testable) {
         closest_hits(scene, r, best, found);
         fill_lanes(scene, r, best, found, alive & (found >= 0), prim, s);
+        ns = s.ng;  // (spheres and planes)
     } else {
+        ns = r.direction();
         for (int l = 0; l < kLanes; ++l) {
-            if (!pk.alive[l] || !scene.intersect(r.get(l), kInf, *new (&pk.hits[l]) Hit, scratch)) continue;
-            const Hit& h = pk.hits[l];
+            Hit h;
+            if (!pk.alive[l] || !scene.intersect(r.get(l), kInf, h, scratch)) continue;
             found[l] = 0;
             prim[l] = {h.kind, h.prim};
-            s.p.x[l] = h.p.x; s.p.y[l] = h.p.y; s.p.z[l] = h.p.z;
-            s.ng.x[l] = h.ng.x; s.ng.y[l] = h.ng.y; s.ng.z[l] = h.ng.z;
+            best[l] = h.t;
+            LaneHits::set(s.p, l, h.p);
+            LaneHits::set(s.ng, l, h.ng);
+            LaneHits::set(ns, l, h.ns);
             s.scale[l] = h.scale;
+            s.err[l] = h.err;
+            s.bent |= !(h.ns.x == h.ng.x && h.ns.y == h.ng.y && h.ns.z == h.ng.z);
         }
     }
+    // surface_side() in lanes, the bump left to classify()
+    const VecN d = r.direction();
+    const vreal cos_g = dot(d, s.ng);
+    const vmask entering = cos_g < 0.0;
+    s.ng_f = select(entering, s.ng, -s.ng);
+    s.ns_f = s.bent ? select(dot(ns, s.ng_f) >= 0.0, ns, -ns) : s.ng_f;
     for (int l = 0; l < kLanes; ++l) {
         if (!pk.alive[l]) continue;
         if (found[l] < 0) {
             // escaped: its direction waits in its lane for the one
             // environment lookup of the packet (trace_packet)
             pk.edx[l] = r.dx[l]; pk.edy[l] = r.dy[l]; pk.edz[l] = r.dz[l];
-            const VecN& beta = pk.lanes.beta;
-            pk.st[l].beta = {beta.x[l], beta.y[l], beta.z[l]};  // (all that escape() reads of the lane)
+            pk.st[l].beta = s.at(pk.lanes.beta, l);  // (all that escape() reads of the lane)
             pk.escaped[l] = true;
             pk.end(l);
             continue;
         }
-        const Vec3 d{r.dx[l], r.dy[l], r.dz[l]}, ng{s.ng.x[l], s.ng.y[l], s.ng.z[l]};
-        s.kind[l] = classify(scene, pk.st[l], d, prim[l], ng, shade_in_lanes, l, s);
-        // (a specular lane whose roulette shades takes advance() unless shading is in lanes)
-        if (testable && (s.kind[l] == LaneVertex::General || (s.kind[l] == LaneVertex::Specular && !shade_in_lanes)))
-            hit_from_lanes(s, best, prim[l], l, pk.hits[l]);
+        s.entering[l] = entering[l];
+        s.kind[l] = classify(scene, pk.st[l], prim[l], best[l], cos_g[l], l, pk.lanes, s);
     }
 }
 
-// One vertex of every live lane: the specular vertex and local shading in
-// lanes where classify() allows, advance() for the rest.
+// One vertex of every live lane, in lanes: the specular vertex, then local
+// shading (advance() of integrator.hpp, event for event).
 void packet_vertex(const Scene& scene, bool testable, int depth, LaneSampler& sampler, Packet& pk,
                    ThreadScratch& scratch) {
-    const bool shade_in_lanes = testable && scene.options.shadows == ShadowMode::Opaque;
     LaneHits s;
-    find_vertices(scene, testable, shade_in_lanes, pk, scratch, s);
+    find_vertices(scene, testable, pk, scratch, s);
     // the vertex's two sample dimensions, consumed by every lane and drawn
     // for the lanes that hit something (a lane's dimensions depend only on
     // the depth; an escape draws nothing)
@@ -464,26 +472,19 @@ void packet_vertex(const Scene& scene, bool testable, int depth, LaneSampler& sa
         specular_vertex(s, pk.lanes, ub, ur, depth + 1 >= scene.options.rr_depth, shade, transmit, next);
         for (int l = 0; l < kLanes; ++l) {
             if (!specular[l]) continue;
-            if (shade[l]) { s.kind[l] = shade_in_lanes ? LaneVertex::Shade : LaneVertex::General; continue; }
-            finish_specular(s, l, transmit[l], pk.st[l]);
+            if (shade[l]) { s.kind[l] = LaneVertex::Shade; continue; }
+            if (transmit[l]) cross(pk.st[l].media, s.entering[l], s.object[l], *s.mat[l]);
             if (!next[l]) pk.end(l);
         }
     }
     const vmask shade = s.mask(LaneVertex::Shade);
     if (any_n(shade)) {
-        const VecN c = local_shading(scene, pk.lanes.r.direction(), s, shade);
-        const VecN& beta = pk.lanes.beta;
+        const VecN c = local_shading(scene, testable, pk.lanes.r.direction(), s, shade, &pk.st[0], scratch);
         for (int l = 0; l < kLanes; ++l) {
             if (!shade[l]) continue;
-            pk.st[l].L += Color{beta.x[l], beta.y[l], beta.z[l]} * Color{c.x[l], c.y[l], c.z[l]};
+            pk.st[l].L += s.at(pk.lanes.beta, l) * s.at(c, l);
             pk.end(l);
         }
-    }
-    for (int l = 0; l < kLanes; ++l) {
-        if (!pk.alive[l] || s.kind[l] != LaneVertex::General) continue;
-        pk.lanes.get(l, pk.st[l]);
-        if (!advance(scene, pk.st[l], true, pk.hits[l], {depth, ub[l], ur[l]}, scratch)) pk.end(l);
-        pk.lanes.put(l, pk.st[l]);
     }
 }
 

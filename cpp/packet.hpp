@@ -14,19 +14,21 @@
 //   * the environment lookups of the paths that escape (every kind:
 //     environment.hpp's eval_n), one for the whole packet once its paths
 //     have ended;
-//   * at a sphere or plane without bump, in a medium that does not absorb:
-//     the specular vertex (the roulette, Fresnel reflectance, the mirror
-//     and refracted rays, their offsets, Russian roulette: lanes.hpp), and
-//     local shading with opaque shadows, its shadow rays included (the
-//     albedo and Blinn-Phong's power lane by lane).
-// The rest of a vertex (absorption, transmissive shadows, blobs, bump,
-// tangent rays) is advance() of integrator.hpp, lane by lane; the rays and
-// throughputs stay in lanes between vertices. Every
-// lane computes what trace() computes, operation for operation, so a
-// packet's radiance is trace()'s: to the bit in a module that does not fuse
-// multiply-adds, within rounding in one that does (the compiler fuses the
-// lane code and the scalar code apart: tests/test_packet.py), and the pixel
-// sums its lanes in sample order.
+//   * every vertex, through the events that one path uses too, written
+//     once over the lane type (integrator.hpp, shapes/sphere.hpp): the
+//     surface's side, the specular vertex (the roulette, Fresnel
+//     reflectance, the mirror and refracted rays with their offsets,
+//     Russian roulette), and local shading with its shadow rays.
+// What stays lane by lane: a lane's media stack (absorption, the indices of
+// refraction, refraction in and out), its material's textures and bump,
+// touches, Phong's power, and the queries the lanes cannot answer together
+// (the object tree, blobs, transmissive shadows). advance() of
+// integrator.hpp is the same vertex for one path at a time. Every lane
+// computes what trace() computes, event for event, so a packet's radiance
+// is trace()'s: to the bit in a module that does not fuse multiply-adds,
+// within rounding in one that does (the compiler fuses the lane code and
+// the scalar code apart: tests/test_packet.py), and the pixel sums its
+// lanes in sample order.
 #pragma once
 
 #include "integrator.hpp"
