@@ -63,7 +63,7 @@ private:
             const int obj = s_.object_of(h);
             const Material& m = s_.materials[size_t(mat_of_[size_t(obj)])];
             if (touches(m, media, obj, cos_g)) {
-                r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
+                r.o = past_touch(h.p, r.d, h.scale);
                 continue;
             }
             const SurfaceSide side = surface_side(h, r.d, m);

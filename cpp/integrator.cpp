@@ -120,7 +120,7 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
         log([&] { return PathVertex{r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta}; });
         return false;
     }
-    if (media.absorbing()) beta *= vexp(-h.t * media.sigma());
+    absorb(beta, media, h.t);
     const Material& mat = scene.materials[scene.material_of(h)];
     const int obj = scene.object_of(h);
     const Real cos_g = dot(r.d, h.ng);
@@ -129,7 +129,7 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
         // it; continue past the touching point unchanged
         log([&] { return PathVertex{r.o, r.d, h.t, h.p, h.ng, obj, PathEvent::Touch, media.ior(),
                                     mat.dielectric() ? mat.ior : media.ior(), 0, beta}; });
-        r.o = h.p + (kOffsetRel * std::max(h.scale, max_abs(h.p))) * r.d;
+        r.o = past_touch(h.p, r.d, h.scale);
         return true;
     }
     const SurfaceSide side = surface_side(h, r.d, mat);

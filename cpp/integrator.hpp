@@ -139,6 +139,16 @@ inline bool touches(const Material& mat, const MediumStack& media, int obj, Real
     return cos_g == 0 || (cos_g > 0 && mat.dielectric() && media.find(obj) < 0);
 }
 
+// Where a ray that only touches a surface at p goes on from: just past the
+// point along its direction d, unchanged (scale: the hit's error scale).
+inline Vec3 past_touch(Vec3 p, Vec3 d, Real scale) { return p + (kOffsetRel * std::max(scale, max_abs(p))) * d; }
+
+// The throughput after a segment of length t through the innermost medium
+// (Beer-Lambert; unchanged outside absorbing media).
+inline void absorb(Color& beta, const MediumStack& media, Real t) {
+    if (media.absorbing()) beta *= vexp(-t * media.sigma());
+}
+
 // The indices of refraction of a dielectric interface: n1 the medium the ray
 // is in, n2 the one it is in after crossing (for overlapping volumes,
 // leaving an object that is not the innermost medium changes nothing).

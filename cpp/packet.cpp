@@ -256,12 +256,12 @@ LaneVertex classify(const Scene& scene, const PathState& st, PrimRef prim, Real 
     const int obj = scene.object_of(prim);
     if (st.media.absorbing()) {
         Color beta = s.at(lanes.beta, l);
-        beta *= vexp(-t * st.media.sigma());
+        absorb(beta, st.media, t);
         LaneHits::set(lanes.beta, l, beta);
     }
     if (touches(m, st.media, obj, cos_g)) {
-        const Vec3 d{lanes.r.dx[l], lanes.r.dy[l], lanes.r.dz[l]}, p = s.at(s.p, l);
-        lanes.r.set(l, {p + (kOffsetRel * std::max(s.scale[l], max_abs(p))) * d, d});
+        const Vec3 d{lanes.r.dx[l], lanes.r.dy[l], lanes.r.dz[l]};
+        lanes.r.set(l, {past_touch(s.at(s.p, l), d, s.scale[l]), d});
         return LaneVertex::Touch;
     }
     if (m.bump > 0) {  // surface_side()'s bump
