@@ -45,19 +45,29 @@ bool bounding_sphere(const Model& m, D3& center, double& radius) {
 
 // The march takes unit directions: a float module's direction is unit only
 // to float's rounding, so it is normalised here, and the distances are
-// converted (a double module's is unit to double's: len is 1 within an ulp).
+// converted. A double module's is unit to double's (|d|^2 within a few ulps
+// of 1): it is taken as it is, with no square root or division.
+namespace {
+double unit_scale(const Vec3& d) {
+    const double l2 = length_sq(d);
+    return std::fabs(l2 - 1) <= 8 * kUnitRoundoff ? 1.0 : std::sqrt(l2);
+}
+}  // namespace
+
 double intersect(const Model& m, const D3& o, const D3& d, double tmin, double tmax, Scratch& s) {
-    Vec3 dir = vec(d);
-    double len = length(dir);
-    double t = m.blob.intersect(Ray{vec(o), dir / len}, tmin * len, tmax * len, s.lists);
+    const Vec3 dir = vec(d);
+    const double len = unit_scale(dir);
+    if (len == 1) return m.blob.intersect(Ray{vec(o), dir}, tmin, tmax, s.lists);
+    const double t = m.blob.intersect(Ray{vec(o), dir / len}, tmin * len, tmax * len, s.lists);
     return t < kInf ? t / len : kInf;
 }
 
 Surface fill(const Model& m, const D3& o, const D3& d, double t) {
-    Vec3 dir = vec(d);
-    double len = length(dir);
+    const Vec3 dir = vec(d);
+    const double len = unit_scale(dir);
     Hit h;
-    m.blob.fill(Ray{vec(o), dir / len}, t * len, h);
+    if (len == 1) m.blob.fill(Ray{vec(o), dir}, t, h);
+    else m.blob.fill(Ray{vec(o), dir / len}, t * len, h);
     return {d3(h.p), d3(h.ng), d3(h.ns), h.scale, h.err};
 }
 

@@ -2,10 +2,10 @@
 // shapes/blob_model.hpp (why double there) behind the interface every shape
 // has (shapes/sphere.hpp), fed the module's rays and returning its hits. The
 // double Blob is compiled once per instruction set (shapes/blob_model.cpp)
-// for both precisions' modules; its march is a per-ray stage either way. The
-// double modules pay for the crossing (the ray widened, normalised and
-// copied at each query): double blob scenes render 5-20 % slower than when
-// they compiled the Blob inline (AVX2, AMD EPYC Zen 3).
+// for both precisions' modules; its march is a per-ray stage either way.
+// Rays that miss the bounding sphere are told so here, in the module's
+// precision, without crossing; a double module's unit directions cross
+// without being normalised again (blob_model.cpp).
 //
 // Error bound of the hit (float; in double every term below is zero or
 // double's own rounding). The march finds the crossing at t* in double; the
@@ -32,10 +32,31 @@ struct Blob {
     double threshold = 1;
     int material = 0;
     int object_id = 0;
+    // The bounding sphere in the module's precision, for a test before the
+    // crossing into the double Blob (most rays that ask miss it): its
+    // radius^2 grown to cover the test's rounding (below), or -1 if unbounded.
+    Vec3 bound_c;
+    Real bound_r2 = -1;
 
     Blob(blob_model::Spec&& spec, int material_, int object_id_)
         : model(blob_model::prepare(std::move(spec))), threshold(spec.threshold), material(material_),
-          object_id(object_id_) {}  // (prepare takes the spec's arrays; its numbers stay)
+          object_id(object_id_) {  // (prepare takes the spec's arrays; its numbers stay)
+        Real r;
+        if (bounding_sphere(bound_c, r)) bound_r2 = r * r;
+    }
+
+    // Whether the ray may meet the bounding sphere: its squared miss
+    // distance |oc - (oc.d) d|^2 computed in Real is within 16 u |oc|^2 of
+    // the exact one (a few roundings of terms at most |oc|^2, d unit to
+    // rounding), so the test passes every ray the exact one passes once
+    // twice that is added to r^2; the segment's ends are not tested (the march does).
+    bool may_meet(const Ray& r) const {
+        if (bound_r2 < 0) return true;
+        const Vec3 oc = r.o - bound_c;
+        const Real b = dot(oc, r.d);
+        const Real oc2 = dot(oc, oc);
+        return length_sq(oc - b * r.d) <= bound_r2 + 32 * kUnitRoundoff * (oc2 + bound_r2);
+    }
 
     // The double sphere, rounded to float and widened by two float ulps of
     // its magnitude, so that the rounded sphere still contains it.
@@ -50,6 +71,7 @@ struct Blob {
     }
 
     Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
+        if (!may_meet(r)) return kInf;
         double t = blob_model::intersect(*model, d3(r.o), d3(r.d), tmin, tmax, *thread.blob);
         return std::isfinite(t) ? Real(t) : kInf;
     }
