@@ -176,10 +176,12 @@ inline T interface_fresnel(const V& d, const V& ns_f, T n1, T n2, M dielectric, 
 
 // The mirror and the refracted direction, with the geometric normal as the
 // fallback where the shading normal would send the ray through the wrong
-// side; cos_t from interface_fresnel.
+// side; cos_t from interface_fresnel. (Lanes that pass one normal for both,
+// ng_f = ns_f, skip the fallback, which would give the same direction.)
 template <class V, class M>
 inline V mirror_direction(const V& d, const V& ng_f, const V& ns_f, M on) {
     const V r = reflect(d, ns_f);
+    if (&ng_f == &ns_f) return r;
     const auto wrong = on & (dot(r, ng_f) <= Real(0));
     return any_lane(wrong) ? select(wrong, reflect(d, ng_f), r) : r;
 }
@@ -187,6 +189,7 @@ template <class V, class T, class M>
 inline V refracted_direction(const V& d, const V& ng_f, const V& ns_f, T n1, T n2, T cos_t, M on) {
     const T eta = n1 / n2;
     const V t = refract(d, ns_f, eta, cos_t);
+    if (&ng_f == &ns_f) return t;
     const auto wrong = on & (dot(t, ng_f) >= Real(0));
     if (!any_lane(wrong)) return t;
     T ct;
@@ -236,6 +239,7 @@ template <class T, class V>
 inline mask_t<T> russian_roulette(V& beta, T u) {
     const T q = vmin(bc<T>(1), max_comp(beta));
     const mask_t<T> rr = q < Real(1);
+    if (!any_lane(rr)) return rr;  // (lossless paths: no division)
     const mask_t<T> ends = rr & (u >= q);
     beta = select(rr & mnot(ends), (Real(1.0) / q) * beta, beta);
     return ends;

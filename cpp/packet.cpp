@@ -403,6 +403,28 @@ struct Packet {
     void end(int l) { alive[l] = false; --n_alive; }
 };
 
+// The closest hits of the live lanes where each asks Scene::intersect (the
+// object tree, blobs), copied into `s` (out of line: inlined, it slowed the
+// lanes' own path by 2 %).
+LENTIS_NOINLINE void hits_by_lane(const Scene& scene, const Packet& pk, const LaneRays& r, ThreadScratch& scratch,
+                                  vreal& best, vmask& found, PrimRef* prim, VecN& ns, LaneHits& s) {
+    ns = s.ng = r.direction();  // (lanes that do not hit: defined values, not read)
+    s.p = r.origin();
+    for (int l = 0; l < kLanes; ++l) {
+        Hit h;
+        if (!pk.alive[l] || !scene.intersect(r.get(l), kInf, h, scratch)) continue;
+        found[l] = 0;
+        prim[l] = {h.kind, h.prim};
+        best[l] = h.t;
+        LaneHits::set(s.p, l, h.p);
+        LaneHits::set(s.ng, l, h.ng);
+        LaneHits::set(ns, l, h.ns);
+        s.scale[l] = h.scale;
+        s.err[l] = h.err;
+        s.bent |= !(h.ns.x == h.ng.x && h.ns.y == h.ng.y && h.ns.z == h.ng.z);
+    }
+}
+
 // The closest hits of the live lanes, and how each vertex is computed
 // (escaped lanes are ended, their directions kept for the environment).
 // Where closest_hits() answers, the hits are filled in lanes too; otherwise
@@ -419,20 +441,7 @@ void find_vertices(const Scene& scene, bool testable, Packet& pk, ThreadScratch&
         fill_lanes(scene, r, best, found, alive & (found >= 0), prim, s);
         ns = s.ng;  // (spheres and planes)
     } else {
-        ns = r.direction();
-        for (int l = 0; l < kLanes; ++l) {
-            Hit h;
-            if (!pk.alive[l] || !scene.intersect(r.get(l), kInf, h, scratch)) continue;
-            found[l] = 0;
-            prim[l] = {h.kind, h.prim};
-            best[l] = h.t;
-            LaneHits::set(s.p, l, h.p);
-            LaneHits::set(s.ng, l, h.ng);
-            LaneHits::set(ns, l, h.ns);
-            s.scale[l] = h.scale;
-            s.err[l] = h.err;
-            s.bent |= !(h.ns.x == h.ng.x && h.ns.y == h.ng.y && h.ns.z == h.ng.z);
-        }
+        hits_by_lane(scene, pk, r, scratch, best, found, prim, ns, s);
     }
     // surface_side() in lanes, the bump left to classify()
     const VecN d = r.direction();
