@@ -117,12 +117,18 @@ struct SurfaceSide {
     bool entering;
     Vec3 ng_f, ns_f;
 };
+// The face-forwarding, written once over the lane type (as the events below).
+template <class V, class M>
+inline void face_forward(const V& d, const V& ng, const V& ns, M& entering, V& ng_f, V& ns_f) {
+    entering = dot(d, ng) < Real(0);
+    ng_f = select(entering, ng, -ng);
+    ns_f = select(dot(ns, ng_f) >= Real(0), ns, -ns);
+}
 inline SurfaceSide surface_side(Vec3 ng, Vec3 ns, Vec3 p, Vec3 d, const Material& mat) {
-    const bool entering = dot(d, ng) < 0;
-    const Vec3 ng_f = entering ? ng : -ng;
-    Vec3 ns_f = dot(ns, ng_f) >= 0 ? ns : -ns;
-    if (mat.bump > 0) ns_f = bump_normal(ns_f, p, mat.bump, mat.bump_scale, mat.texture_frame);
-    return {entering, ng_f, ns_f};
+    SurfaceSide side;
+    face_forward(d, ng, ns, side.entering, side.ng_f, side.ns_f);
+    if (mat.bump > 0) side.ns_f = bump_normal(side.ns_f, p, mat.bump, mat.bump_scale, mat.texture_frame);
+    return side;
 }
 inline SurfaceSide surface_side(const Hit& h, Vec3 d, const Material& mat) { return surface_side(h.ng, h.ns, h.p, d, mat); }
 

@@ -446,9 +446,8 @@ void find_vertices(const Scene& scene, bool testable, Packet& pk, ThreadScratch&
     // surface_side() in lanes, the bump left to classify()
     const VecN d = r.direction();
     const vreal cos_g = dot(d, s.ng);
-    const vmask entering = cos_g < 0.0;
-    s.ng_f = select(entering, s.ng, -s.ng);
-    s.ns_f = s.bent ? select(dot(ns, s.ng_f) >= 0.0, ns, -ns) : s.ng_f;
+    vmask entering;
+    face_forward(d, s.ng, ns, entering, s.ng_f, s.ns_f);
     for (int l = 0; l < kLanes; ++l) {
         if (!pk.alive[l]) continue;
         if (found[l] < 0) {
