@@ -43,18 +43,17 @@ CODERMIND4_TARGET = 2.0
 #: where codermind4's time goes, measured (perf record, the AVX2 float module
 #: built with symbols, 1 thread, 320x240, 32 spp): why the target is missed
 CODERMIND4_PROFILE = (
-    "Profile of codermind4 in this kernel (perf, AVX2 float module, packets of 8, 1 thread, 320x240, "
-    "32 spp, AMD EPYC Zen 3, 2026-12-22; shares of the process's samples): the glass blob about 49 %, all "
-    "of it one ray at a time in double (shapes/blob_model.hpp): the zone march 34 % "
-    "(`Blob::intersect_zones`: each source's shell crossings, merged, and a quadratic solved per "
-    "segment), its bounding test and set-up 5.6 %, the call into the double Blob 5 % (the float ray "
-    "widened and normalised) and its hit fill 3.8 %, the true-field gradient 1.3 %; the object tree "
-    "(`Scene::intersect`, asked lane by lane in a blob scene) 6 %, the lanes' per-lane vertices "
-    "(`advance`: the blob's refractions, local shading with its shadow rays) 5.5 %, Perlin noise 5 %, "
-    "the packet loop 4 %, the Sobol samples 2.8 %. The packets help only the camera rays, samples and "
-    "vertices on spheres and planes, and 00db765's double march was already this one. Reaching 2x needs "
-    "the zone march in lanes (each zone shell is a quadratic in t, solved for the lanes that meet the "
-    "blob), and the blob's lanes' vertices in lanes.")
+    "Profile of codermind4 in this kernel (perf with call graphs, AVX2 float module, packets of 8, "
+    "1 thread, 320x240, 32 spp, AMD EPYC Zen 3, 2026-12-22, after every vertex moved into lanes; shares "
+    "of the render's samples): the closest hits 71 %, asked lane by lane because the scene has a blob "
+    "(`Scene::intersect`), and of those the glass blob 58 %, all of it one ray at a time in double "
+    "(shapes/blob_model.hpp): the zone march 43 % (`Blob::intersect_zones`: each source's shell "
+    "crossings 23 %, the walk over them with a quadratic solved per segment 15 %), its bounding test and "
+    "set-up 9 %, the call into the double Blob 6 %; the blob's hit fill with its true-field normal 9 %; "
+    "the shadow rays (`Scene::occluded`, lane by lane) 7 %; Perlin noise for the bump 8 %; local shading "
+    "7 %; the Sobol samples 4 %. Every vertex now runs in lanes, so what is left is the per-ray march: "
+    "reaching 2x needs the zone march in lanes (each zone shell is a quadratic in t, solved for the lanes "
+    "that meet the blob) or a march several times cheaper per ray.")
 
 # run in a fresh interpreter per kernel: prints samples/s at 1 and 2 threads
 PROBE = r"""
