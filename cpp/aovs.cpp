@@ -146,7 +146,7 @@ void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys,
     const Camera& cam = scene_.camera;
     const bool lens = cam.uses_lens();
     const uint64_t pixel = uint64_t(y) * cam.width + x;
-    PixelSum sum, even;
+    PixelSum sum(accum_ + pixel * 3), even = st_.accum_even ? PixelSum(st_.accum_even + pixel * 3) : PixelSum();
     double* a = aov_ + pixel * kAovChannels;
     keys.reset(st_.seed, pixel);
     for (uint32_t s = st_.sample_begin; s < st_.sample_end; ++s) {
@@ -170,8 +170,8 @@ void AovJob::sample_pixel(int x, int y, ThreadScratch& scratch, PixelKeys& keys,
         sum.add(c);
         if ((s & 1) == 0) even.add(c);
     }
-    sum.add_to(accum_ + pixel * 3);
-    if (st_.accum_even) even.add_to(st_.accum_even + pixel * 3);
+    sum.store(accum_ + pixel * 3);
+    if (st_.accum_even) even.store(st_.accum_even + pixel * 3);
 }
 
 void AovJob::work(ThreadScratch& scratch) {

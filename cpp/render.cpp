@@ -107,7 +107,7 @@ void RenderJob::work(ThreadScratch& scratch) {
             for (int x = x0; x < x1; ++x) {
                 const uint64_t pixel = uint64_t(y) * W + x;
                 if (st_.active && !st_.active[pixel]) continue;
-                PixelSum sum, even;
+                PixelSum sum(accum_ + pixel * 3), even = st_.accum_even ? PixelSum(st_.accum_even + pixel * 3) : PixelSum();
                 keys.reset(st_.seed, pixel);
                 for (uint32_t s0 = st_.sample_begin; s0 < st_.sample_end; s0 += kBatch) {
                     // a cancelled pass is discarded whole, so stop mid-pixel
@@ -125,8 +125,8 @@ void RenderJob::work(ThreadScratch& scratch) {
                         if (((s0 + l) & 1) == 0) even.add(c[l]);
                     }
                 }
-                sum.add_to(accum_ + pixel * 3);
-                if (st_.accum_even) even.add_to(st_.accum_even + pixel * 3);
+                sum.store(accum_ + pixel * 3);
+                if (st_.accum_even) even.store(st_.accum_even + pixel * 3);
             }
         }
         tile_done();

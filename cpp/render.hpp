@@ -91,13 +91,19 @@ private:
     std::atomic<bool> has_error_{false};
 };
 
-// A pixel's sum of sample radiances, in double whatever Real is: a float
-// sum over a pixel's samples would round differently for a pass of 4 and
-// two of 2, so progressive passes would not add up to one render.
+// A pixel's sum of sample radiances, in double whatever Real is, continued
+// from the sum already in the pass's buffer (`a`) and stored back: the
+// samples are added one by one in sample order whatever the passes, so a
+// pass of 4 and two of 2 (each started from the other's sum) give the same
+// bits. (Summing a pass on its own and adding that to the buffer groups the
+// samples by pass, and a double sum of float radiances rounds where their
+// magnitudes differ by more than 2^29: one pixel of codermind4 in float.)
 struct PixelSum {
     double r = 0, g = 0, b = 0;
+    PixelSum() = default;
+    explicit PixelSum(const double* a) : r(a[0]), g(a[1]), b(a[2]) {}
     void add(Color c) { r += c.x; g += c.y; b += c.z; }
-    void add_to(double* a) const { a[0] += r; a[1] += g; a[2] += b; }
+    void store(double* a) const { a[0] = r; a[1] = g; a[2] = b; }
 };
 
 class RenderJob : public TiledJob {

@@ -116,6 +116,23 @@ def test_cancel_from_callback_leaves_the_image(small):
     np.testing.assert_array_equal(r.image, lt.render(small, spp=4, seed=1, threads=2))
 
 
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_passes_continue_each_pixels_sum_in_sample_order(small, precision):
+    # cpp/render.hpp PixelSum: a pass adds its samples one by one to the sums
+    # already in the buffer, so passes of 1, 2 and 3 samples give the bits of
+    # one pass of 6 (grouped by pass, the double sums of float radiances of
+    # very different magnitudes round differently)
+    from lentis.render import build_core_scene
+    cs = build_core_scene(small.replace(precision=precision), "sobol")
+    shape = (small.height, small.width, 3)
+    whole, even_whole = np.zeros(shape), np.zeros(shape)
+    cs.render_pass(whole, sample_begin=0, sample_end=6, seed=1, threads=2, accum_even=even_whole)
+    parts, even_parts = np.zeros(shape), np.zeros(shape)
+    for b, e in ((0, 1), (1, 3), (3, 6)):
+        cs.render_pass(parts, sample_begin=b, sample_end=e, seed=1, threads=2, accum_even=even_parts)
+    assert whole.any() and parts.tobytes() == whole.tobytes() and even_parts.tobytes() == even_whole.tobytes()
+
+
 def test_exception_in_callback_propagates(small):
     base = _os_threads()
 

@@ -160,9 +160,11 @@ class Renderer:
             cb = progress
         elif progress is not False and progress is not None:
             v.fail("progress", "must be True, False, 'auto' or a callable(done, total)")
-        buf = np.zeros_like(self._sum)
-        even = np.zeros_like(self._even)
-        aov = None if self._aov is None else np.zeros_like(self._aov)
+        # the kernel continues each pixel's sums from these copies (sample by
+        # sample, so that passes add up to one render to the bit)
+        buf = self._sum.copy()
+        even = self._even.copy()
+        aov = None if self._aov is None else self._aov.copy()
         t0 = time.perf_counter()
         try:
             c0, k0 = int(counts.flat[0]), int(add.flat[0])
@@ -194,10 +196,10 @@ class Renderer:
                 bar.close()
         # only a completed step changes the image
         self.seconds += time.perf_counter() - t0
-        self._sum += buf
-        self._even += even
+        self._sum[...] = buf
+        self._even[...] = even
         if aov is not None:
-            self._aov += aov
+            self._aov[...] = aov
         self.pixel_spp += add
 
     def step(self, spp: int = 1, *, progress: Union[bool, str, Callable[[int, int], Any]] = False) -> "Renderer":
