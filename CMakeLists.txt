@@ -60,6 +60,12 @@ function(lentis_flags target isa real)
   endif()
   if(LENTIS_SANITIZE)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    # GCC 12's SLP vectoriser crashes (internal compiler error) on the
+    # AVX-512 float module's choose_specular under the sanitisers; the
+    # sanitised build checks memory and UB, not speed
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      target_compile_options(${target} PRIVATE -fno-tree-slp-vectorize)
+    endif()
   endif()
 endfunction()
 # the bindings of a precision (see above), compiled once for all its modules

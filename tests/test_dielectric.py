@@ -331,9 +331,19 @@ def test_max_depth_deficit_falls_monotonically(depth_deficits):
 # cap must be 128 to meet it. Fix: past rr_depth, roulette on depth as well as throughput (survive
 # with q = min(1, max_comp(beta)) * 0.95 past max_depth, weight 1/q), keeping
 # only a far guard (e.g. 4096) that truncates with negligible probability.
-def test_max_depth_default_deficit_below_1e3(depth_deficits):
+def test_max_depth_default_deficit_below_1e3(codermind4_module):
+    # A path trapped past the cap adds 0 instead of 1, so the deficit counts
+    # trapped paths: at the default cap about 2.5e-4 of them (343 blob
+    # pixels, 32 spp, three seeds: 0 to 5.5e-4), which 8 spp (2,744 paths,
+    # under one expected) cannot tell from 1e-3: 3 trapped paths in a module
+    # that rounds differently (the sanitised build) gave 1.1e-3. At 128 spp
+    # (about 44,000 paths, 11 expected) the standard error is about 8e-5.
     assert lt.Scene().max_depth == 1024
-    assert depth_deficits[lt.Scene().max_depth] < 1e-3
+    mask = lt.render_aovs(_blob_furnace(codermind4_module, 32), ("object",))["object"] == 0
+    img = lt.Renderer(_blob_furnace(codermind4_module, lt.Scene().max_depth), seed=3, threads=2).step(128).image
+    n_paths = int(mask.sum()) * 128
+    deficit = 1.0 - float(img[mask].mean())
+    assert n_paths > 30_000 and 0 <= deficit < 1e-3
 
 
 # --------------------------------------------------------------------------
