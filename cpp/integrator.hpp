@@ -1,4 +1,5 @@
-// integrator.hpp - the light transport of one path.
+// integrator.hpp - the light transport of one path, and the events of a
+// vertex written once over the lane type for the packet tracer too.
 //
 // Whitted-style transport made stochastic, as in the Codermind tutorial:
 // at each vertex one roulette (material.hpp) follows the mirror, refracts
@@ -287,8 +288,9 @@ inline void escape(PathState& st, const Color& env) {
 // One vertex of a path given the closest-hit query's answer (h is read only
 // when hit): absorption up to it, then the escape (the environment, or
 // `env` when the caller has evaluated it), or the roulette at the surface
-// and Russian roulette. False when the path ends there. The one definition
-// of a vertex, for trace() and for the packet tracer (packet.cpp).
+// and Russian roulette. False when the path ends there. The vertex of one
+// path (trace()); the packet tracer's lanes run the same events in the same
+// order (packet.cpp: packet_vertex).
 bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const VertexSamples& u,
              ThreadScratch& scratch, std::vector<PathVertex>* record = nullptr, const Color* env = nullptr);
 
