@@ -108,7 +108,7 @@ Scatter scatter(const Material& mat, const Hit& h, const Ray& r, const SurfaceSi
 }  // namespace
 
 bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const VertexSamples& u,
-             ThreadScratch& scratch, std::vector<PathVertex>* record, const Color* env) {
+             ThreadScratch& scratch, std::vector<PathVertex>* record) {
     const Options& opt = scene.options;
     Ray& r = st.r;
     Color& beta = st.beta;
@@ -116,7 +116,7 @@ bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const Ve
     // the path record, built only when asked for (a vertex is 200 bytes)
     auto log = [&](auto&& make) { if (record) record->push_back(make()); };
     if (!hit) {
-        escape(st, env ? *env : scene.env.eval(r.d));
+        escape(st, scene.env.eval(r.d));
         log([&] { return PathVertex{r.o, r.d, kInf, {}, {}, -1, PathEvent::Escape, media.ior(), media.ior(), 0, beta}; });
         return false;
     }

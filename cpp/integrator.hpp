@@ -286,13 +286,12 @@ inline void escape(PathState& st, const Color& env) {
 }
 
 // One vertex of a path given the closest-hit query's answer (h is read only
-// when hit): absorption up to it, then the escape (the environment, or
-// `env` when the caller has evaluated it), or the roulette at the surface
-// and Russian roulette. False when the path ends there. The vertex of one
+// when hit): absorption up to it, then the escape (the environment), or the
+// roulette at the surface and Russian roulette. False when the path ends there. The vertex of one
 // path (trace()); the packet tracer's lanes run the same events in the same
 // order (packet.cpp: packet_vertex).
 bool advance(const Scene& scene, PathState& st, bool hit, const Hit& h, const VertexSamples& u,
-             ThreadScratch& scratch, std::vector<PathVertex>* record = nullptr, const Color* env = nullptr);
+             ThreadScratch& scratch, std::vector<PathVertex>* record = nullptr);
 
 // Radiance along ray r; `record`, when given, receives the path's vertices.
 Color trace(const Scene& scene, Ray r, Sampler& sampler, ThreadScratch& scratch,
