@@ -29,6 +29,9 @@ inline vreal max_abs(const VecN& a) { return max_n(max_n(fabs_n(a.x), fabs_n(a.y
 inline vreal max_comp(const VecN& a) { return max_n(max_n(a.x, a.y), a.z); }
 template <>
 inline VecN splat3<VecN>(Vec3 v) { return {splat_n(v.x), splat_n(v.y), splat_n(v.z)}; }
+// lane l of a VecN, read and written
+inline Vec3 lane(const VecN& v, int l) { return {v.x[l], v.y[l], v.z[l]}; }
+inline void set_lane(VecN& v, int l, Vec3 a) { v.x[l] = a.x; v.y[l] = a.y; v.z[l] = a.z; }
 
 LENTIS_NAMESPACE_END
 

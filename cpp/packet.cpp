@@ -194,8 +194,6 @@ struct LaneHits {
         for (int l = 0; l < kLanes; ++l) m[l] = kind[l] == k ? -1 : 0;
         return m;
     }
-    Vec3 at(const VecN& v, int l) const { return {v.x[l], v.y[l], v.z[l]}; }
-    static void set(VecN& v, int l, Vec3 a) { v.x[l] = a.x; v.y[l] = a.y; v.z[l] = a.z; }
 };
 
 // Scene::fill_hit of the lanes `on` (their closest hits, from closest_hits():
@@ -255,17 +253,17 @@ LaneVertex classify(const Scene& scene, const PathState& st, PrimRef prim, Real 
     const Material& m = scene.materials[scene.material_of(prim)];
     const int obj = scene.object_of(prim);
     if (st.media.absorbing()) {
-        Color beta = s.at(lanes.beta, l);
+        Color beta = lane(lanes.beta, l);
         absorb(beta, st.media, t);
-        LaneHits::set(lanes.beta, l, beta);
+        set_lane(lanes.beta, l, beta);
     }
     if (touches(m, st.media, obj, cos_g)) {
         const Vec3 d{lanes.r.dx[l], lanes.r.dy[l], lanes.r.dz[l]};
-        lanes.r.set(l, {past_touch(s.at(s.p, l), d, s.scale[l]), d});
+        lanes.r.set(l, {past_touch(lane(s.p, l), d, s.scale[l]), d});
         return LaneVertex::Touch;
     }
     if (m.bump > 0) {  // surface_side()'s bump
-        LaneHits::set(s.ns_f, l, bump_normal(s.at(s.ns_f, l), s.at(s.p, l), m.bump, m.bump_scale, m.texture_frame));
+        set_lane(s.ns_f, l, bump_normal(lane(s.ns_f, l), lane(s.p, l), m.bump, m.bump_scale, m.texture_frame));
         s.bent = true;
     }
     s.object[l] = obj;
@@ -338,8 +336,8 @@ VecN local_shading(const Scene& scene, bool testable, const VecN& d, const LaneH
     for (int l = 0; l < kLanes; ++l) {
         if (!on[l]) continue;
         const Material& m = *s.mat[l];
-        LaneHits::set(albedo, l, m.albedo(s.at(s.p, l)));
-        LaneHits::set(specular, l, m.specular);
+        set_lane(albedo, l, m.albedo(lane(s.p, l)));
+        set_lane(specular, l, m.specular);
         shininess[l] = m.shininess;
         has_spec[l] = max_comp(m.specular) > 0 ? -1 : 0;
     }
@@ -356,7 +354,7 @@ VecN local_shading(const Scene& scene, bool testable, const VecN& d, const LaneH
             if (testable) return occluded(scene, o, dir, dist, lit);
             vmask b = {};
             for (int l = 0; l < kLanes; ++l)
-                if (lit[l]) b[l] = scene.occluded({s.at(o, l), s.at(dir, l)}, dist[l], scratch) ? -1 : 0;
+                if (lit[l]) b[l] = scene.occluded({lane(o, l), lane(dir, l)}, dist[l], scratch) ? -1 : 0;
             return b;
         };
         return shade_locally<vreal>(scene, s.p, s.ng_f, ns_f, d, o, albedo, specular, has_spec, on, blocked, phong);
@@ -364,7 +362,7 @@ VecN local_shading(const Scene& scene, bool testable, const VecN& d, const LaneH
     auto transmittance = [&](const VecN& dir, vreal dist, vmask lit) {
         VecN tr{zero, zero, zero};
         for (int l = 0; l < kLanes; ++l)
-            if (lit[l]) LaneHits::set(tr, l, shadow_transmittance(scene, s.at(o, l), s.at(dir, l), dist[l], st[l].media, scratch));
+            if (lit[l]) set_lane(tr, l, shadow_transmittance(scene, lane(o, l), lane(dir, l), dist[l], st[l].media, scratch));
         return tr;
     };
     return shade_locally<vreal>(scene, s.p, s.ng_f, ns_f, d, o, albedo, specular, has_spec, on, transmittance, phong);
@@ -416,9 +414,9 @@ LENTIS_NOINLINE void hits_by_lane(const Scene& scene, const Packet& pk, const La
         found[l] = 0;
         prim[l] = {h.kind, h.prim};
         best[l] = h.t;
-        LaneHits::set(s.p, l, h.p);
-        LaneHits::set(s.ng, l, h.ng);
-        LaneHits::set(ns, l, h.ns);
+        set_lane(s.p, l, h.p);
+        set_lane(s.ng, l, h.ng);
+        set_lane(ns, l, h.ns);
         s.scale[l] = h.scale;
         s.err[l] = h.err;
         s.bent |= !(h.ns.x == h.ng.x && h.ns.y == h.ng.y && h.ns.z == h.ng.z);
@@ -454,7 +452,7 @@ void find_vertices(const Scene& scene, bool testable, Packet& pk, ThreadScratch&
             // escaped: its direction waits in its lane for the one
             // environment lookup of the packet (trace_packet)
             pk.edx[l] = r.dx[l]; pk.edy[l] = r.dy[l]; pk.edz[l] = r.dz[l];
-            pk.st[l].beta = s.at(pk.lanes.beta, l);  // (all that escape() reads of the lane)
+            pk.st[l].beta = lane(pk.lanes.beta, l);  // (all that escape() reads of the lane)
             pk.escaped[l] = true;
             pk.end(l);
             continue;
@@ -490,7 +488,7 @@ void packet_vertex(const Scene& scene, bool testable, int depth, LaneSampler& sa
         const VecN c = local_shading(scene, testable, pk.lanes.r.direction(), s, shade, &pk.st[0], scratch);
         for (int l = 0; l < kLanes; ++l) {
             if (!shade[l]) continue;
-            pk.st[l].L += s.at(pk.lanes.beta, l) * s.at(c, l);
+            pk.st[l].L += lane(pk.lanes.beta, l) * lane(c, l);
             pk.end(l);
         }
     }
