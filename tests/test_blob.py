@@ -369,6 +369,107 @@ def _check_against_brute_force(blob, o, d, length, h):
     return te
 
 
+def _signed_cluster(rng, n, scale):
+    """n sources around the origin at `scale`, ~25 % of them negative (the
+    first positive), as centres and strengths."""
+    c = rng.normal(size=(n, 3)) * scale
+    s = rng.uniform(0.3, 2.0, size=n)
+    neg = rng.uniform(size=n) < 0.25
+    s[neg] *= -rng.uniform(0.2, 1.0, size=neg.sum())
+    s[0] = abs(s[0]) + 0.5
+    return c, s
+
+
+def _rays_out_and_in(rng, c, scale, m, reach):
+    """m rays at a cluster: from `reach` scales away towards a random
+    source, the first three from inside, next to one."""
+    u = rng.normal(size=(m, 3))
+    o = c.mean(axis=0) + reach * scale * u / np.linalg.norm(u, axis=1, keepdims=True)
+    target = c[rng.integers(0, len(c), size=m)] + rng.normal(size=(m, 3)) * 0.5 * scale
+    o[:3] = target[:3] + rng.normal(size=(3, 3)) * 0.1 * scale  # inside, near a source
+    target[:3] = o[:3] + rng.normal(size=(3, 3))
+    return o, target - o
+
+
+def _zone_field(c, s, radius, threshold, n, p):
+    """The zone approximation's field at points p (m, 3), from its
+    definition (docs/conventions.md): per source sign(s) g_n(y), y = T |p -
+    c|^2 / (|s| R^2), g_n the line through (n/k, k/n) for k = 2..n and (n, 0),
+    zero for y >= n and extended linearly below y = 1."""
+    q = p[:, None, :] - c[None]
+    y = threshold * np.einsum("mnk,mnk->mn", q, q) / (np.abs(s) * radius ** 2)
+    ky = n / np.arange(n, 0, -1)                        # 1, n/(n-1), ..., n (increasing)
+    kv = np.r_[np.arange(n, 1, -1) / n, 0.0]            # 1, (n-1)/n, ..., 2/n, 0
+    g = np.interp(y, ky, kv, right=0.0)
+    below = y < 1
+    g[below] = 1 + (y[below] - 1) * (kv[1] - kv[0]) / (ky[1] - ky[0])
+    return (np.sign(s) * g).sum(axis=1)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_zone_first_hit_matches_brute_force_with_signed_sources(seed):
+    # the zone march against its own field sampled densely and bisected:
+    # clusters of 2..30 signed sources (through the direct loop, the boxes,
+    # the merge of up to 8 sources' crossings and the sort of more), 3..37
+    # zones, rays from outside and from inside. The march's root is never
+    # late, never missing, and where it is earlier than the sampling it is a
+    # real crossing (the field 1 there).
+    rng = np.random.default_rng(300 + seed)
+    for _ in range(5):
+        n = int(rng.integers(2, 31))
+        zones = int(rng.choice([3, 10, 37]))
+        scale = 10.0 ** rng.uniform(-2, 2)
+        c, s = _signed_cluster(rng, n, scale)
+        T = rng.uniform(0.5, 2.0)
+        blob = lt.Blob(centers=c, radius=0.7 * scale, strengths=s, threshold=T, zones=zones)
+        m = 12
+        o, d = _rays_out_and_in(rng, c, scale, m, 8)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        te, _ = core(blob).intersect_many(o, d)
+        h, length, tol = 1e-3 * scale, 18 * scale, 1e-9 * scale
+        ts = np.arange(0.0, length, h)
+        for i in range(m):
+            f = _zone_field(c, s, blob.radius, T, zones, o[i] + ts[:, None] * d[i]) - 1
+            k = np.flatnonzero(np.sign(f[1:]) != np.sign(f[:-1]))
+            tb = math.inf
+            if k.size:
+                a, b = ts[k[0]], ts[k[0] + 1]
+                fa = f[k[0]]
+                for _ in range(80):
+                    mid = 0.5 * (a + b)
+                    fm = _zone_field(c, s, blob.radius, T, zones, (o[i] + mid * d[i])[None])[0] - 1
+                    a, b, fa = (mid, b, fm) if np.sign(fm) == np.sign(fa) else (a, mid, fa)
+                tb = 0.5 * (a + b)
+            if math.isfinite(tb):
+                assert te[i] <= tb + tol, (i, te[i], tb)
+            if math.isfinite(te[i]) and not abs(te[i] - tb) <= tol:
+                fe = _zone_field(c, s, blob.radius, T, zones, (o[i] + te[i] * d[i])[None])[0]
+                assert abs(fe - 1) <= 1e-9, (i, te[i], tb, fe)
+
+
+@pytest.mark.parametrize("zones", [2, 10, 64])
+def test_zone_rays_just_past_a_sphere_miss_and_just_inside_hit(zones):
+    # A single source is exactly the sphere y = 1 for any number of zones.
+    # Rays passing its centre at (1 +- 1e-7) R: the outer ones miss (the
+    # march's bound of the field along the ray, 1 - 2e-7 (n-1)/n, is below
+    # 1), the inner ones hit, where the sphere is.
+    rng = np.random.default_rng(zones)
+    R, centre = 3.0, np.array([0.5, -1.0, 2.0])
+    blob = lt.Blob(centers=[centre.tolist()], radius=R, zones=zones)
+    u = rng.normal(size=(40, 3))
+    d = u / np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(d, rng.normal(size=(40, 3)))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    for rel, hits in ((1 + 1e-7, False), (1 - 1e-7, True)):
+        o = centre + rel * R * v - 20 * d
+        t, _ = core(blob).intersect_many(o, d)
+        if hits:
+            expect = 20 - R * math.sqrt(1 - rel * rel)
+            assert np.allclose(t, expect, rtol=0, atol=1e-9 * 20), (t - expect)
+        else:
+            assert np.all(np.isinf(t)), t
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_exact_first_hit_matches_brute_force_with_signed_sources(seed):
     # random clusters with ~25 % negative sources, at scales 1e-3 .. 1e3,
@@ -377,20 +478,11 @@ def test_exact_first_hit_matches_brute_force_with_signed_sources(seed):
     for _ in range(4):
         n = int(rng.integers(2, 16))
         scale = 10.0 ** rng.uniform(-3, 3)
-        c = rng.normal(size=(n, 3)) * scale
-        s = rng.uniform(0.3, 2.0, size=n)
-        neg = rng.uniform(size=n) < 0.25
-        s[neg] *= -rng.uniform(0.2, 1.0, size=neg.sum())
-        s[0] = abs(s[0]) + 0.5
+        c, s = _signed_cluster(rng, n, scale)
         blob = lt.Blob(centers=c, radius=0.7 * scale, strengths=s, threshold=rng.uniform(0.5, 2.0),
                        method="exact")
-        m = 10
-        u = rng.normal(size=(m, 3))
-        o = c.mean(axis=0) + 6 * scale * u / np.linalg.norm(u, axis=1, keepdims=True)
-        target = c[rng.integers(0, n, size=m)] + rng.normal(size=(m, 3)) * 0.5 * scale
-        o[:3] = target[:3] + rng.normal(size=(3, 3)) * 0.1 * scale  # inside, near a source
-        target[:3] = o[:3] + rng.normal(size=(3, 3))
-        _check_against_brute_force(blob, o, target - o, 14 * scale, 2e-4 * scale)
+        o, d = _rays_out_and_in(rng, c, scale, 10, 6)
+        _check_against_brute_force(blob, o, d, 14 * scale, 2e-4 * scale)
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -168,6 +168,8 @@ struct Blob {
     // derived by prepare()
     std::vector<Real> knot_y;     // y at sphere j, j = 0..N-2 (N/(j+1))
     std::vector<Real> slope, icept;  // g_N = slope_j y + icept_j inside sphere j
+    std::vector<Real> dslope, dicept;  // their steps at sphere j (slope_j - slope_{j-1}, slope_{-1} = 0)
+    std::vector<Real> knot_pad;        // knot_y padded with -1 to whole vectors (no sphere there)
     std::vector<Real> inv_k;      // per source T/(|s_i| R^2): y = inv_k |p-c|^2
     std::vector<Real> w;          // per source s_i R^2 / T (normalised weight)
     SphereTree tree;                // over sources: outer zone spheres (zones) or points (exact)
@@ -180,6 +182,14 @@ struct Blob {
     std::vector<BlobNodeSide> side[2];          // exact: per sign, per tree node
     std::vector<Real> ex, ey, ez, ew, eaw;    // exact: centres, w, |w| in tree order (SoA)
 
+    // zones: the knots' crossings are found this many at a time (the module's vector)
+#if LENTIS_VECTOR_EXT
+    static constexpr size_t kKnotLanes = kLanes;
+#else
+    static constexpr size_t kKnotLanes = 1;
+#endif
+    // zones: blobs of at most this many sources test them all, without the boxes
+    static constexpr size_t kDirectSources = 8;
     // zones: up to this many sources' crossings are merged on the fly, more are sorted
     static constexpr size_t kMergeBlocks = 8;
     // exact: sources per tree leaf. The segment bounds cost node visits
@@ -247,6 +257,15 @@ struct Blob {
         knot_y = std::move(z.knot_y);
         slope = std::move(z.slope);
         icept = std::move(z.icept);
+        const size_t nk = knot_y.size();
+        dslope.resize(nk);
+        dicept.resize(nk);
+        for (size_t j = 0; j < nk; ++j) {
+            dslope[j] = slope[j] - (j ? slope[j - 1] : Real(0));
+            dicept[j] = icept[j] - (j ? icept[j - 1] : Real(0));
+        }
+        knot_pad = knot_y;
+        knot_pad.resize((nk + kKnotLanes - 1) / kKnotLanes * kKnotLanes, Real(-1));
     }
 
     // Per source: y = inv_k |p - c|^2 and the normalised weight w.
@@ -455,6 +474,12 @@ private:
     // goes (a tenth of codermind4's time went to a sort, then a fifth of the
     // march to merging and copying events past the first root).
     Real intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratch& scratch) const;
+
+    // How many of a source's spheres the ray crosses within (tmin, tmax),
+    // with their half chords sqrt(r_j^2 - perp2) in sq[0..]: the spheres
+    // are nested and their chords shrink inwards (monotone in rounding too),
+    // so the ones crossed in range are a prefix, found a vector at a time.
+    size_t crossed_knots(const ZoneSource& m, Real tmin, Real tmax, Real* sq) const;
 
     // The walk over the crossings in t order: the field's quadratic between
     // neighbouring crossings, its smallest root in (tmin, tmax) or kInf.

@@ -58,8 +58,9 @@ double intersect(const Model& m, const D3& o, const D3& d, double tmin, double t
     const Vec3 dir = vec(d);
     const double len = unit_scale(dir);
     if (len == 1) return m.blob.intersect(Ray{vec(o), dir}, tmin, tmax, s.lists);
-    const double t = m.blob.intersect(Ray{vec(o), dir / len}, tmin * len, tmax * len, s.lists);
-    return t < kInf ? t / len : kInf;
+    const double inv = 1 / len;  // (one division: the march needs d unit to rounding, not d / len exactly)
+    const double t = m.blob.intersect(Ray{vec(o), dir * inv}, tmin * len, tmax * len, s.lists);
+    return t < kInf ? t * inv : kInf;
 }
 
 Surface fill(const Model& m, const D3& o, const D3& d, double t) {

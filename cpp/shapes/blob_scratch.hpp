@@ -17,6 +17,13 @@ struct BlobEvent {
     Real a, b, c;
 };
 
+// zones: a source whose outer zone sphere the ray meets, seen along the ray
+// (y(t) = inv_k (t^2 + 2 bb t + cc), perp2 = cc - bb^2 its closest approach)
+struct ZoneSource {
+    Real bb, perp2, cc;
+    int i;
+};
+
 // exact: an entry of a segment bound (a tree node bounded as a whole)
 struct BlobBoundItem {
     Real err;  // the bound minus the node's monopole value: what opening may gain
@@ -43,7 +50,8 @@ struct BlobNear {
 
 struct BlobScratch {
     std::vector<BlobEvent> events;     // zones: shell crossings
-    std::vector<BlobEvent> exits;      // zones: one source's exit crossings
+    std::vector<Real> knot_sq;         // zones: one source's half chords, sphere by sphere
+    std::vector<ZoneSource> met;       // zones: the sources the ray meets
     std::vector<size_t> blocks;        // zones: where each source's sorted crossings start
     std::vector<BlobNear> near;        // exact: the near list of a window
     std::vector<int> bound_src;        // exact: the sources (tree order) of the nested segment bounds, level after level
