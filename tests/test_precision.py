@@ -16,6 +16,7 @@ import pytest
 import lentis as lt
 from lentis import _native
 from lentis import precision as P
+from lentis.render import build_core_scene
 from lentis.cli import main
 from lentis.render import build_core_scene, image_metadata, kernel_precision
 
@@ -421,6 +422,46 @@ def test_float_and_double_see_the_same_blob(method):
     rel = np.abs(f["depth"][on_blob] - d["depth"][on_blob]) / d["depth"][on_blob]
     assert rel.max() < 1e-5
     assert np.abs(f["normal"][on_blob] - d["normal"][on_blob]).max() < 1e-4
+
+
+@needs_float
+@pytest.mark.parametrize("zones", [2, 10, 64])
+def test_a_float_module_drops_no_ray_that_meets_a_small_zone_blob(zones):
+    # A float module tells rays past a small zone blob so before the double
+    # march, by the march's bound in float with a margin of 1e-4 of the
+    # threshold (cpp/shapes/blob_shape.hpp). A single source is the sphere of
+    # radius R: rays passing its centre at (1 - 1e-4) R reach a field of
+    # 1 + 2e-4 (n-1)/n and hit where the sphere is; at (1 + 1e-3) R they miss.
+    # On a signed cluster of up to 8 sources, the float module hits every
+    # ray the double kernel hits, at the same t to float's rounding.
+    rng = np.random.default_rng(zones)
+    R, centre = 3.0, np.array([0.5, -1.0, 2.0])
+    cores = {p: build_core_scene(lt.Scene(objects=[lt.Blob(centers=[centre.tolist()], radius=R, zones=zones)],
+                                          precision=p)) for p in ("float", "double")}
+    u = rng.normal(size=(200, 3))
+    d = u / np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(d, rng.normal(size=(200, 3)))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    for rel, hits in ((1 - 1e-4, True), (1 + 1e-3, False)):
+        o = centre + rel * R * v - 20 * d
+        t, _ = cores["float"].intersect_many(o, d)
+        if hits:
+            assert np.allclose(t, 20 - R * math.sqrt(1 - rel * rel), rtol=1e-5)
+        else:
+            assert np.all(np.isinf(t))
+    for n in (3, 8):
+        c = rng.normal(size=(n, 3))
+        s = rng.uniform(0.3, 2.0, size=n)
+        s[1] = -0.5
+        blob = lt.Blob(centers=c, strengths=s, radius=0.8, zones=zones)
+        dd = d.repeat(2, axis=0)
+        o = c[rng.integers(0, n, len(dd))] + rng.normal(size=(len(dd), 3)) - 6 * dd
+        tf, td = (build_core_scene(lt.Scene(objects=[blob], precision=p)).intersect_many(o, dd)[0]
+                  for p in ("float", "double"))
+        hit = np.isfinite(td)
+        assert hit.sum() > 100 and np.isfinite(tf[hit]).mean() > 0.99
+        both = hit & np.isfinite(tf)
+        assert np.allclose(tf[both], td[both], rtol=1e-4)
 
 
 @needs_float

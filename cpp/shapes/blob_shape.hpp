@@ -7,6 +7,25 @@
 // precision, without crossing; a double module's unit directions cross
 // without being normalised again (blob_model.cpp).
 //
+// In a float module, rays past a small zone blob (at most kFewSources
+// sources) are told so here too, before the crossing, by the zone march's
+// bound (blob_zones.hpp): each positive source's largest approximate share
+// over the ray's range, g_N at the range's point nearest the source, summed;
+// below 1 no point of the range is inside. (The crossing's widening and
+// normalising cost a float module more than this test, and most rays that
+// reach codermind4's glass blob end here; a double module crosses at once,
+// where the march's own bound is this one.) In the module's precision the
+// squared miss distance perp2 is computed within 16 u |oc|^2 of the exact
+// one (as in may_meet: roundings of terms at most |oc|^2, d unit to 3 u),
+// so it is lowered by 32 u |oc|^2, the distance along the ray to the range
+// by its roundings, and y = inv_k (along^2 + perp2) by 4 u more: g_N
+// decreases, so the share taken is at least the exact one. A share on the
+// wrong side of a knot by rounding is below g_N by ~u of it (g_N is convex,
+// its pieces extended lie under it), and the sum of at most kFewSources
+// shares rounds by ~kFewSources u: the ray is dropped only when the sum is
+// below 1 - 1e-4, far beyond both (float's u is 6e-8). Dropped rays are
+// rays the double march's own bound (margin 1e-9) also drops.
+//
 // Error bound of the hit (float; in double every term below is zero or
 // double's own rounding). The march finds the crossing at t* in double; the
 // shape table passes distances in Real, so the hit is filled at t = fl(t*),
@@ -18,8 +37,10 @@
 // 2^-18).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
+#include <vector>
 
 #include "blob_model.hpp"
 #include "hit.hpp"
@@ -37,10 +58,35 @@ struct Blob {
     // radius^2 grown to cover the test's rounding (below), or -1 if unbounded.
     Vec3 bound_c;
     Real bound_r2 = -1;
+    // a small zone blob's positive sources and zone table, for the bound of the header
+    static constexpr size_t kFewSources = 8;
+    struct FewSource {
+        Vec3 c;
+        Real inv_k;  // y = inv_k |p - c|^2
+    };
+    std::vector<FewSource> few;
+    std::vector<Real> knot_y, slope, icept;
+    int zones = 0;
 
-    Blob(blob_model::Spec&& spec, int material_, int object_id_)
-        : model(blob_model::prepare(std::move(spec))), threshold(spec.threshold), material(material_),
-          object_id(object_id_) {  // (prepare takes the spec's arrays; its numbers stay)
+    Blob(blob_model::Spec&& spec, int material_, int object_id_) : threshold(spec.threshold), material(material_),
+                                                                   object_id(object_id_) {
+        if (!kDouble && spec.method == BlobMethod::Zones && spec.centers.size() <= kFewSources) {
+            for (size_t i = 0; i < spec.centers.size(); ++i)
+                if (spec.strengths[i] > 0)
+                    few.push_back({real3(spec.centers[i]),
+                                   Real(spec.threshold / (spec.strengths[i] * spec.radius * spec.radius))});
+            // (a source sphere too small for float's range is the double march's alone)
+            if (!std::all_of(few.begin(), few.end(), [](const FewSource& f) { return std::isfinite(f.inv_k); }))
+                few.clear();
+            zones = spec.zones;
+            const blob_model::ZoneTable z = blob_model::zone_table(spec.zones);
+            for (size_t j = 0; j < z.knot_y.size(); ++j) {
+                knot_y.push_back(Real(z.knot_y[j]));
+                slope.push_back(Real(z.slope[j]));
+                icept.push_back(Real(z.icept[j]));
+            }
+        }
+        model = blob_model::prepare(std::move(spec));  // (takes the spec's arrays)
         Real r;
         if (bounding_sphere(bound_c, r)) bound_r2 = r * r;
     }
@@ -70,8 +116,32 @@ struct Blob {
         return true;
     }
 
+    // Whether r may meet a small zone blob within (tmin, tmax) (the header's
+    // bound), for the blobs that keep their sources here (out of line: the
+    // others, and every blob of a double module, pay one comparison).
+    LENTIS_NOINLINE bool may_enter(const Ray& r, Real tmin, Real tmax) const {
+        Real upper = 0;
+        for (const FewSource& f : few) {
+            const Vec3 oc = r.o - f.c;
+            const Real bb = dot(oc, r.d), oc2 = dot(oc, oc);
+            const Real perp2 = length_sq(oc - bb * r.d) - 32 * kUnitRoundoff * oc2;
+            // the distance along the ray from the closest approach -bb to
+            // [tmin, tmax], lowered by the roundings of bb (3 u |oc|, |oc|
+            // <= its 1-norm) and of the clamp and difference (2 u of the
+            // larger of |bb|, |t|)
+            const Real ts = std::min(std::max(-bb, tmin), tmax);
+            const Real oc1 = std::fabs(oc.x) + std::fabs(oc.y) + std::fabs(oc.z);
+            const Real off = std::fabs(ts + bb) - kUnitRoundoff * (3 * oc1 + 2 * std::max(std::fabs(bb), std::fabs(ts)));
+            const Real along2 = off > 0 ? off * off : Real(0);
+            const Real y = std::max(Real(0), (along2 + perp2) * f.inv_k * (1 - 4 * kUnitRoundoff));
+            const int j = blob_model::zone_index(knot_y, zones, y);  // (a NaN y was made 0 above: the largest share)
+            if (j >= 0) upper += slope[j] * y + icept[j];
+        }
+        return !(upper < Real(1 - 1e-4));
+    }
+
     Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
-        if (!may_meet(r)) return kInf;
+        if (!may_meet(r) || (!few.empty() && !may_enter(r, tmin, tmax))) return kInf;
         double t = blob_model::intersect(*model, d3(r.o), d3(r.d), tmin, tmax, *thread.blob);
         return std::isfinite(t) ? Real(t) : kInf;
     }
