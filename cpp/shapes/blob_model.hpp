@@ -59,24 +59,6 @@ inline ZoneTable zone_table(int N) {
     return z;
 }
 
-// The zone of normalised radius y: the innermost sphere containing it, the
-// last j with y < knot_y[j] (knot_y = N / (j + 1) decreasing), or -1 outside
-// all. In exact arithmetic j = ceil(N / y) - 2; the estimate floor(N / y) -
-// 1 differs from it by at most one (the roundings of N / y and of the knots,
-// and y on a knot), which the comparisons with the knots themselves settle.
-// For the double Blob and the module's own bound (shapes/blob_shape.hpp).
-template <class T>
-int zone_index(const std::vector<T>& knot_y, int N, T y) {
-    if (!(y < knot_y[0])) return -1;
-    const int last = int(knot_y.size()) - 1;
-    const T q = T(N) / y;  // > 1 (y < N), inf at y = 0
-    int j = q > T(last + 1) ? last : int(q) - 1;
-    if (j < 0) j = 0;
-    if (j < last && y < knot_y[j + 1]) ++j;
-    if (j > 0 && !(y < knot_y[j])) --j;
-    return j;
-}
-
 struct Model;    // a prepared double Blob
 struct Scratch;  // its per-thread lists (BlobScratch)
 struct ModelDeleter { void operator()(const Model* m) const; };

@@ -8,7 +8,7 @@
 // without being normalised again (blob_model.cpp).
 //
 // In a float module, rays past a small zone blob (at most kFewSources
-// sources) are told so here too, before the crossing, by the zone march's
+// sources, kFewZones zones) are told so here too, before the crossing, by the zone march's
 // bound (blob_zones.hpp): each positive source's largest approximate share
 // over the ray's range, g_N at the range's point nearest the source, summed;
 // below 1 no point of the range is inside. (The crossing's widening and
@@ -19,12 +19,13 @@
 // one (as in may_meet: roundings of terms at most |oc|^2, d unit to 3 u),
 // so it is lowered by 32 u |oc|^2, the distance along the ray to the range
 // by its roundings, and y = inv_k (along^2 + perp2) by 4 u more: g_N
-// decreases, so the share taken is at least the exact one. A share on the
-// wrong side of a knot by rounding is below g_N by ~u of it (g_N is convex,
-// its pieces extended lie under it), and the sum of at most kFewSources
-// shares rounds by ~kFewSources u: the ray is dropped only when the sum is
-// below 1 - 1e-4, far beyond both (float's u is 6e-8). Dropped rays are
-// rays the double march's own bound (margin 1e-9) also drops.
+// decreases, so the share taken is at least the exact one. g_N is convex,
+// so it is the largest of its pieces' lines and 0, found without the zone
+// (blobs of at most kFewZones zones); each line rounds by a few u of the
+// share, the sum of at most kFewSources shares by ~kFewSources u: the ray is
+// dropped only when the sum is below 1 - 1e-4, far beyond both (float's u
+// is 6e-8). Dropped rays are rays the double march's own bound (margin
+// 1e-9) also drops.
 //
 // Error bound of the hit (float; in double every term below is zero or
 // double's own rounding). The march finds the crossing at t* in double; the
@@ -39,6 +40,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <utility>
 #include <vector>
 
@@ -58,37 +60,50 @@ struct Blob {
     // radius^2 grown to cover the test's rounding (below), or -1 if unbounded.
     Vec3 bound_c;
     Real bound_r2 = -1;
-    // a small zone blob's positive sources and zone table, for the bound of the header
-    static constexpr size_t kFewSources = 8;
-    struct FewSource {
-        Vec3 c;
-        Real inv_k;  // y = inv_k |p - c|^2
-    };
-    std::vector<FewSource> few;
-    std::vector<Real> knot_y, slope, icept;
-    int zones = 0;
+    // a small zone blob's positive sources, SoA and padded to whole lanes
+    // (a pad's weight 0), and its zone table's lines, for the bound of the header
+    static constexpr size_t kFewSources = 8, kFewZones = 16;
+#if LENTIS_VECTOR_EXT
+    using FewT = vreal;
+#else
+    using FewT = Real;
+#endif
+    static constexpr size_t kFewLanes = sizeof(FewT) / sizeof(Real);
+    std::vector<Real> fx, fy, fz, fk, fw;  // centre, inv_k (y = inv_k |p - c|^2), weight 1 or 0
+    std::vector<Real> slope, icept;
 
     Blob(blob_model::Spec&& spec, int material_, int object_id_) : threshold(spec.threshold), material(material_),
                                                                    object_id(object_id_) {
-        if (!kDouble && spec.method == BlobMethod::Zones && spec.centers.size() <= kFewSources) {
-            for (size_t i = 0; i < spec.centers.size(); ++i)
-                if (spec.strengths[i] > 0)
-                    few.push_back({real3(spec.centers[i]),
-                                   Real(spec.threshold / (spec.strengths[i] * spec.radius * spec.radius))});
-            // (a source sphere too small for float's range is the double march's alone)
-            if (!std::all_of(few.begin(), few.end(), [](const FewSource& f) { return std::isfinite(f.inv_k); }))
-                few.clear();
-            zones = spec.zones;
-            const blob_model::ZoneTable z = blob_model::zone_table(spec.zones);
-            for (size_t j = 0; j < z.knot_y.size(); ++j) {
-                knot_y.push_back(Real(z.knot_y[j]));
-                slope.push_back(Real(z.slope[j]));
-                icept.push_back(Real(z.icept[j]));
-            }
-        }
+        if (!kDouble && spec.method == BlobMethod::Zones && spec.centers.size() <= kFewSources &&
+            spec.zones <= int(kFewZones))
+            keep_few(spec);
         model = blob_model::prepare(std::move(spec));  // (takes the spec's arrays)
         Real r;
         if (bounding_sphere(bound_c, r)) bound_r2 = r * r;
+    }
+
+    void keep_few(const blob_model::Spec& spec) {
+        for (size_t i = 0; i < spec.centers.size(); ++i) {
+            if (!(spec.strengths[i] > 0)) continue;
+            const Real k = Real(spec.threshold / (spec.strengths[i] * spec.radius * spec.radius));
+            if (!std::isfinite(k)) {  // a source sphere too small for float's range: the double march's alone
+                fx.clear();
+                return;
+            }
+            fx.push_back(Real(spec.centers[i][0]));
+            fy.push_back(Real(spec.centers[i][1]));
+            fz.push_back(Real(spec.centers[i][2]));
+            fk.push_back(k);
+            fw.push_back(1);
+        }
+        if (fx.empty()) return;
+        const size_t n = (fx.size() + kFewLanes - 1) / kFewLanes * kFewLanes;
+        for (auto* a : {&fx, &fy, &fz, &fk, &fw}) a->resize(n, Real(0));
+        const blob_model::ZoneTable z = blob_model::zone_table(spec.zones);
+        for (size_t j = 0; j < z.slope.size(); ++j) {
+            slope.push_back(Real(z.slope[j]));
+            icept.push_back(Real(z.icept[j]));
+        }
     }
 
     // Whether the ray may meet the bounding sphere: its squared miss
@@ -117,31 +132,49 @@ struct Blob {
     }
 
     // Whether r may meet a small zone blob within (tmin, tmax) (the header's
-    // bound), for the blobs that keep their sources here (out of line: the
-    // others, and every blob of a double module, pay one comparison).
+    // bound), for the blobs that keep their sources here, a lane a source
+    // (out of line: the others, and every blob of a double module, pay one
+    // comparison).
     LENTIS_NOINLINE bool may_enter(const Ray& r, Real tmin, Real tmax) const {
-        Real upper = 0;
-        for (const FewSource& f : few) {
-            const Vec3 oc = r.o - f.c;
-            const Real bb = dot(oc, r.d), oc2 = dot(oc, oc);
-            const Real perp2 = length_sq(oc - bb * r.d) - 32 * kUnitRoundoff * oc2;
+        using T = FewT;
+        const Real u = kUnitRoundoff;
+        T upper = bc<T>(0);
+        for (size_t q = 0; q < fx.size(); q += kFewLanes) {
+            const T ox = bc<T>(r.o.x) - few_at(fx, q), oy = bc<T>(r.o.y) - few_at(fy, q),
+                    oz = bc<T>(r.o.z) - few_at(fz, q);
+            const T bb = ox * r.d.x + oy * r.d.y + oz * r.d.z, oc2 = ox * ox + oy * oy + oz * oz;
+            const T px = ox - bb * r.d.x, py = oy - bb * r.d.y, pz = oz - bb * r.d.z;
+            const T perp2 = px * px + py * py + pz * pz - (32 * u) * oc2;
             // the distance along the ray from the closest approach -bb to
             // [tmin, tmax], lowered by the roundings of bb (3 u |oc|, |oc|
             // <= its 1-norm) and of the clamp and difference (2 u of the
             // larger of |bb|, |t|)
-            const Real ts = std::min(std::max(-bb, tmin), tmax);
-            const Real oc1 = std::fabs(oc.x) + std::fabs(oc.y) + std::fabs(oc.z);
-            const Real off = std::fabs(ts + bb) - kUnitRoundoff * (3 * oc1 + 2 * std::max(std::fabs(bb), std::fabs(ts)));
-            const Real along2 = off > 0 ? off * off : Real(0);
-            const Real y = std::max(Real(0), (along2 + perp2) * f.inv_k * (1 - 4 * kUnitRoundoff));
-            const int j = blob_model::zone_index(knot_y, zones, y);  // (a NaN y was made 0 above: the largest share)
-            if (j >= 0) upper += slope[j] * y + icept[j];
+            const T ts = vmin(vmax(-bb, bc<T>(tmin)), bc<T>(tmax));
+            const T oc1 = vfabs(ox) + vfabs(oy) + vfabs(oz);
+            const T off = vfabs(ts + bb) - u * (3 * oc1 + 2 * vmax(vfabs(bb), vfabs(ts)));
+            const T along2 = vsel(off > bc<T>(0), off * off, bc<T>(0));
+            // (a NaN y is made 0: the largest share)
+            const T y = vmax(bc<T>(0), (along2 + perp2) * few_at(fk, q) * (1 - 4 * u));
+            // g_N is convex (the interpolation of the convex 1/y, 0 past N
+            // with a kink down to it): the largest of its pieces' lines and 0
+            T g = bc<T>(0);
+            for (size_t j = 0; j < slope.size(); ++j) g = vmax(g, slope[j] * y + icept[j]);
+            upper += g * few_at(fw, q);
         }
-        return !(upper < Real(1 - 1e-4));
+        Real sum[kFewLanes], total = 0;
+        std::memcpy(sum, &upper, sizeof upper);
+        for (Real v : sum) total += v;
+        return !(total < Real(1 - 1e-4));
+    }
+
+    static FewT few_at(const std::vector<Real>& a, size_t q) {
+        FewT v;
+        std::memcpy(&v, &a[q], sizeof v);
+        return v;
     }
 
     Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
-        if (!may_meet(r) || (!few.empty() && !may_enter(r, tmin, tmax))) return kInf;
+        if (!may_meet(r) || (!fx.empty() && !may_enter(r, tmin, tmax))) return kInf;
         double t = blob_model::intersect(*model, d3(r.o), d3(r.d), tmin, tmax, *thread.blob);
         return std::isfinite(t) ? Real(t) : kInf;
     }

@@ -11,7 +11,21 @@
 
 LENTIS_NAMESPACE_BEGIN
 
-inline int Blob::zone_of(Real y) const { return blob_model::zone_index(knot_y, zones, y); }
+inline int Blob::zone_of(Real y) const {
+    if (!(y < knot_y[0])) return -1;
+    // knot_y is decreasing: the last j with y < knot_y[j]. With knot_y[j] =
+    // N / (j + 1) that is j = ceil(N / y) - 2 in exact arithmetic; the
+    // estimate floor(N / y) - 1 differs by at most one (the roundings of N /
+    // y and of the knots, and y on a knot), which the comparisons with the
+    // knots themselves then settle.
+    const int last = int(knot_y.size()) - 1;
+    const Real q = Real(zones) / y;  // > 1 (y < N), inf at y = 0
+    int j = q > Real(last + 1) ? last : int(q) - 1;
+    if (j < 0) j = 0;
+    if (j < last && y < knot_y[j + 1]) ++j;
+    if (j > 0 && !(y < knot_y[j])) --j;
+    return j;
+}
 
 inline Real Blob::zone_value(int i, Vec3 p) const {
     Real y = inv_k[i] * length_sq(p - centers[i]);
