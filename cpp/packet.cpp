@@ -87,10 +87,9 @@ struct LaneRays {
     VecN direction() const { return {dx, dy, dz}; }
 };
 
-// Scene::distance(p, r, tmax) in every lane, for the kinds lanes_testable()
-// admits (spheres and planes: a scene with any other kind asks
-// Scene::intersect lane by lane), through the shapes' own lane-generic
-// intersections (shapes/sphere.hpp).
+// Scene::distance(p, r, tmax) in every lane, for the kinds in_lanes()
+// admits (spheres and planes; closest_hits() asks blobs lane by lane),
+// through the shapes' own lane-generic intersections (shapes/sphere.hpp).
 vreal lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, vreal tmax) {
     if (p.kind == ShapeKind::Sphere) {
         const Sphere& s = scene.shapes.spheres[p.index];
@@ -101,15 +100,36 @@ vreal lane_distance(const Scene& scene, PrimRef p, const LaneRays& r, vreal tmax
                           tmax);
 }
 
-// Scene::intersect's choice in every lane (bounded list, then unbounded;
-// a later primitive wins only when strictly nearer): the distance, and the
-// position of the primitive in that order (-1: none).
-void closest_hits(const Scene& scene, const LaneRays& r, vreal& best, vmask& found) {
+// Whether a primitive's kind has a lane intersection (lane_distance).
+bool in_lanes(PrimRef p) { return p.kind == ShapeKind::Sphere || p.kind == ShapeKind::Plane; }
+
+// Scene::intersect's choice in every live lane, for the scenes whose bounded
+// primitives are tested in list order (lanes_direct()): the same primitives
+// in the same order with the same tmax (the nearest so far; a later
+// primitive wins only when strictly nearer). Spheres and planes are
+// intersected in lanes; a blob's bound (Blob::may_enter) is taken in lanes
+// and its march lane by lane, for the lanes the bound passes. The distance,
+// and the position of the primitive in that order (-1: none).
+// (kAllInLanes: every primitive is a sphere or a plane, lanes_testable())
+template <bool kAllInLanes>
+void closest_hits(const Scene& scene, const LaneRays& r, vmask alive, ThreadScratch& scratch, vreal& best,
+                  vmask& found) {
     best = splat_n(kInf);
     found = vmask{} - 1;
     int order = 0;
     auto test = [&](PrimRef p) {
-        const vreal t = lane_distance(scene, p, r, best);
+        vreal t = splat_n(kInf);
+        if (kAllInLanes || in_lanes(p)) {
+            t = lane_distance(scene, p, r, best);
+        } else if (p.kind == ShapeKind::Blob) {
+            const Blob& b = scene.shapes.blobs[p.index];
+            const vmask go = alive & b.may_enter(r.origin(), r.direction(), splat_n(0), best);
+            for (int l = 0; l < kLanes; ++l)
+                if (go[l]) t[l] = b.intersect_entered(r.get(l), 0, best[l], scratch);
+        } else {
+            for (int l = 0; l < kLanes; ++l)
+                if (alive[l]) t[l] = scene.distance(p, r.get(l), best[l], scratch);
+        }
         const vmask nearer = t < best;
         best = nearer ? t : best;
         found = nearer ? vmask{} + int(order) : found;
@@ -149,15 +169,17 @@ LaneRays camera_rays(const Camera& cam, bool lens, int x, int y, LaneSampler& sa
     return r;
 }
 
-// Whether closest_hits() answers the scene's closest-hit query: only
-// spheres and planes (by kind, so that a new shape is never taken for a
-// plane), with the bounded ones few enough that Scene::intersect tests them
-// in list order (so that ties resolve alike). Otherwise each lane asks
-// Scene::intersect (the object tree, blobs).
+// Whether closest_hits() answers the scene's closest-hit query: the bounded
+// primitives few enough that Scene::intersect tests them in list order (so
+// that ties resolve alike), not through the object tree. Otherwise each lane
+// asks Scene::intersect.
+bool lanes_direct(const Scene& scene) { return int(scene.bounded.size()) <= Scene::kDirect; }
+
+// Whether every primitive, besides, has a lane intersection (spheres and
+// planes, by kind, so that a new shape is never taken for a plane): then
+// opaque shadow rays are answered in lanes too (occluded()).
 bool lanes_testable(const Scene& scene) {
-    auto in_lanes = [](PrimRef p) { return p.kind == ShapeKind::Sphere || p.kind == ShapeKind::Plane; };
-    return int(scene.bounded.size()) <= Scene::kDirect &&
-           std::all_of(scene.bounded.begin(), scene.bounded.end(), in_lanes) &&
+    return lanes_direct(scene) && std::all_of(scene.bounded.begin(), scene.bounded.end(), in_lanes) &&
            std::all_of(scene.unbounded.begin(), scene.unbounded.end(), in_lanes);
 }
 
@@ -401,9 +423,45 @@ struct Packet {
     void end(int l) { alive[l] = false; --n_alive; }
 };
 
+// Lane l's hit h, copied into `s` (the shading normal into ns).
+void set_hit(int l, const Hit& h, VecN& ns, LaneHits& s) {
+    set_lane(s.p, l, h.p);
+    set_lane(s.ng, l, h.ng);
+    set_lane(ns, l, h.ns);
+    s.scale[l] = h.scale;
+    s.err[l] = h.err;
+    s.bent |= !(h.ns.x == h.ng.x && h.ns.y == h.ng.y && h.ns.z == h.ng.z);
+}
+
+// Scene::fill_hit of the lanes `on` one by one (the kinds without a lane
+// fill: blobs), at their closest hits from closest_hits().
+LENTIS_NOINLINE void fill_by_lane(const Scene& scene, const LaneRays& r, vreal t, const vmask& found, vmask on,
+                                  PrimRef* prim, VecN& ns, LaneHits& s) {
+    for (int l = 0; l < kLanes; ++l) {
+        if (!on[l]) continue;
+        Hit h;
+        scene.fill_hit(r.get(l), t[l], prim[l] = prim_at(scene, found[l]), h);
+        set_hit(l, h, ns, s);
+    }
+}
+
+// The closest hits of the live lanes of a scene closest_hits() answers
+// with blobs among its primitives: filled in lanes on spheres and planes,
+// lane by lane on the others (out of line, as hits_by_lane).
+LENTIS_NOINLINE void direct_hits(const Scene& scene, const LaneRays& r, vmask alive, ThreadScratch& scratch,
+                                 vreal& best, vmask& found, PrimRef* prim, VecN& ns, LaneHits& s) {
+    closest_hits<false>(scene, r, alive, scratch, best, found);
+    const vmask hit = alive & (found >= 0);
+    vmask other = {};
+    for (int l = 0; l < kLanes; ++l) other[l] = hit[l] && !in_lanes(prim_at(scene, found[l])) ? -1 : 0;
+    fill_lanes(scene, r, best, found, hit & ~other, prim, s);
+    ns = s.ng;  // (spheres and planes)
+    if (any_n(other)) fill_by_lane(scene, r, best, found, other, prim, ns, s);
+}
+
 // The closest hits of the live lanes where each asks Scene::intersect (the
-// object tree, blobs), copied into `s` (out of line: inlined, it slowed the
-// lanes' own path by 2 %).
+// object tree), copied into `s` (out of line: inlined, it slowed the lanes'
+// own path by 2 %).
 LENTIS_NOINLINE void hits_by_lane(const Scene& scene, const Packet& pk, const LaneRays& r, ThreadScratch& scratch,
                                   vreal& best, vmask& found, PrimRef* prim, VecN& ns, LaneHits& s) {
     ns = s.ng = r.direction();  // (lanes that do not hit: defined values, not read)
@@ -414,20 +472,17 @@ LENTIS_NOINLINE void hits_by_lane(const Scene& scene, const Packet& pk, const La
         found[l] = 0;
         prim[l] = {h.kind, h.prim};
         best[l] = h.t;
-        set_lane(s.p, l, h.p);
-        set_lane(s.ng, l, h.ng);
-        set_lane(ns, l, h.ns);
-        s.scale[l] = h.scale;
-        s.err[l] = h.err;
-        s.bent |= !(h.ns.x == h.ng.x && h.ns.y == h.ng.y && h.ns.z == h.ng.z);
+        set_hit(l, h, ns, s);
     }
 }
 
 // The closest hits of the live lanes, and how each vertex is computed
 // (escaped lanes are ended, their directions kept for the environment).
-// Where closest_hits() answers, the hits are filled in lanes too; otherwise
-// each lane asks Scene::intersect, and its hit is copied into `s`.
-void find_vertices(const Scene& scene, bool testable, Packet& pk, ThreadScratch& scratch, LaneHits& s) {
+// Where closest_hits() answers, the hits on spheres and planes are filled
+// in lanes too, the others lane by lane; otherwise each lane asks
+// Scene::intersect, and its hit is copied into `s`.
+void find_vertices(const Scene& scene, bool direct, bool testable, Packet& pk, ThreadScratch& scratch,
+                   LaneHits& s) {
     const LaneRays& r = pk.lanes.r;
     vreal best = splat_n(kInf);
     vmask found = vmask{} - 1, alive = {};
@@ -435,9 +490,11 @@ void find_vertices(const Scene& scene, bool testable, Packet& pk, ThreadScratch&
     PrimRef prim[kLanes];
     VecN ns;
     if (testable) {
-        closest_hits(scene, r, best, found);
+        closest_hits<true>(scene, r, alive, scratch, best, found);
         fill_lanes(scene, r, best, found, alive & (found >= 0), prim, s);
         ns = s.ng;  // (spheres and planes)
+    } else if (direct) {
+        direct_hits(scene, r, alive, scratch, best, found, prim, ns, s);
     } else {
         hits_by_lane(scene, pk, r, scratch, best, found, prim, ns, s);
     }
@@ -464,10 +521,10 @@ void find_vertices(const Scene& scene, bool testable, Packet& pk, ThreadScratch&
 
 // One vertex of every live lane, in lanes: the specular vertex, then local
 // shading (advance() of integrator.hpp, event for event).
-void packet_vertex(const Scene& scene, bool testable, int depth, LaneSampler& sampler, Packet& pk,
+void packet_vertex(const Scene& scene, bool direct, bool testable, int depth, LaneSampler& sampler, Packet& pk,
                    ThreadScratch& scratch) {
     LaneHits s;
-    find_vertices(scene, testable, pk, scratch, s);
+    find_vertices(scene, direct, testable, pk, scratch, s);
     // the vertex's two sample dimensions, consumed by every lane and drawn
     // for the lanes that hit something (a lane's dimensions depend only on
     // the depth; an escape draws nothing)
@@ -506,10 +563,10 @@ void trace_packet(const Scene& scene, int x, int y, uint32_t s0, int n, uint64_t
     Packet pk;
     pk.start(start, n);
     pk.lanes.r = camera_rays(scene.camera, scene.camera.uses_lens(), x, y, sampler);
-    const bool testable = lanes_testable(scene);
+    const bool direct = lanes_direct(scene), testable = lanes_testable(scene);
     for (int depth = 0; depth < scene.options.max_depth && pk.n_alive > 0; ++depth) {
         scratch.count_packet(depth, pk.n_alive);
-        packet_vertex(scene, testable, depth, sampler, pk, scratch);
+        packet_vertex(scene, direct, testable, depth, sampler, pk, scratch);
     }
     // The environment along every escaped path's last ray, in lanes, once a
     // packet: a path escapes at most once and its escape only adds to its

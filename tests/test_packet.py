@@ -161,10 +161,11 @@ def test_packets_under_an_adaptive_mask_and_odd_sample_ranges(module):
 @pytest.mark.parametrize("method", ["zones", "exact"])
 @pytest.mark.parametrize("module", PACKET_MODULES, ids=MODULE_IDS)
 def test_packets_whose_lanes_ask_the_scene(method, module):
-    # blobs, and more bounded objects than are tested in list order: each
-    # lane's closest hit is Scene::intersect's (the object tree). Blob scenes
-    # render in a module no wider than AVX2 by default (lentis._native.core_for);
-    # here in each packet module.
+    # blobs (a float module takes a small zone blob's bound in lanes and its
+    # march lane by lane), and more bounded objects than are tested in list
+    # order (each lane's closest hit is Scene::intersect's, the object
+    # tree). Blob scenes render in a module no wider than AVX2 by default
+    # (lentis._native.core_for); here in each packet module.
     blob = _scene(objects=[lt.Blob(centers=[(0, 0, 0), (1, 0, 0)], radius=0.8, method=method, material="glass"),
                            lt.Plane(point=(0, -1, 0), normal=(0, 1, 0), material="marble")])
     crowd = _scene(objects=[lt.Sphere(center=(0.6 * i - 3, 0, 0), radius=0.3, material=m)

@@ -40,7 +40,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <utility>
 #include <vector>
 
@@ -60,16 +59,15 @@ struct Blob {
     // radius^2 grown to cover the test's rounding (below), or -1 if unbounded.
     Vec3 bound_c;
     Real bound_r2 = -1;
-    // a small zone blob's positive sources, SoA and padded to whole lanes
-    // (a pad's weight 0), and its zone table's lines, for the bound of the header
+    // a small zone blob's positive sources and its zone table's lines, for
+    // the bound of the header
     static constexpr size_t kFewSources = 8, kFewZones = 16;
-#if LENTIS_VECTOR_EXT
-    using FewT = vreal;
-#else
-    using FewT = Real;
-#endif
-    static constexpr size_t kFewLanes = sizeof(FewT) / sizeof(Real);
-    std::vector<Real> fx, fy, fz, fk, fw;  // centre, inv_k (y = inv_k |p - c|^2), weight 1 or 0
+    static constexpr Real kFewMargin = 1e-4;
+    struct FewSource {
+        Vec3 c;
+        Real inv_k;  // y = inv_k |p - c|^2
+    };
+    std::vector<FewSource> few;
     std::vector<Real> slope, icept;
 
     Blob(blob_model::Spec&& spec, int material_, int object_id_) : threshold(spec.threshold), material(material_),
@@ -87,18 +85,11 @@ struct Blob {
             if (!(spec.strengths[i] > 0)) continue;
             const Real k = Real(spec.threshold / (spec.strengths[i] * spec.radius * spec.radius));
             if (!std::isfinite(k)) {  // a source sphere too small for float's range: the double march's alone
-                fx.clear();
+                few.clear();
                 return;
             }
-            fx.push_back(Real(spec.centers[i][0]));
-            fy.push_back(Real(spec.centers[i][1]));
-            fz.push_back(Real(spec.centers[i][2]));
-            fk.push_back(k);
-            fw.push_back(1);
+            few.push_back({real3(spec.centers[i]), k});
         }
-        if (fx.empty()) return;
-        const size_t n = (fx.size() + kFewLanes - 1) / kFewLanes * kFewLanes;
-        for (auto* a : {&fx, &fy, &fz, &fk, &fw}) a->resize(n, Real(0));
         const blob_model::ZoneTable z = blob_model::zone_table(spec.zones);
         for (size_t j = 0; j < z.slope.size(); ++j) {
             slope.push_back(Real(z.slope[j]));
@@ -131,52 +122,55 @@ struct Blob {
         return true;
     }
 
-    // Whether r may meet a small zone blob within (tmin, tmax) (the header's
-    // bound), for the blobs that keep their sources here, a lane a source
-    // (out of line: the others, and every blob of a double module, pay one
-    // comparison).
-    LENTIS_NOINLINE bool may_enter(const Ray& r, Real tmin, Real tmax) const {
-        using T = FewT;
+    // Whether rays o + t d, t in (tmin, tmax), may meet the blob by the
+    // header's bound (true for blobs that keep no sources here): for one ray
+    // (T = Real, V = Vec3) or a packet's lanes (vreal, VecN), the same
+    // operations in every lane.
+    template <class T, class V>
+    mask_t<T> may_enter(const V& o, const V& d, T tmin, T tmax) const {
+        if (few.empty()) return mnot(bc<T>(0) < bc<T>(0));
+        return mnot(few_bound(o, d, tmin, tmax) < bc<T>(1 - kFewMargin));
+    }
+
+    // the bound itself, rounded up (out of line: every blob of a double
+    // module, and blobs that keep no sources here, pay one comparison)
+    template <class T, class V>
+    LENTIS_NOINLINE T few_bound(const V& o, const V& d, T tmin, T tmax) const {
         const Real u = kUnitRoundoff;
         T upper = bc<T>(0);
-        for (size_t q = 0; q < fx.size(); q += kFewLanes) {
-            const T ox = bc<T>(r.o.x) - few_at(fx, q), oy = bc<T>(r.o.y) - few_at(fy, q),
-                    oz = bc<T>(r.o.z) - few_at(fz, q);
-            const T bb = ox * r.d.x + oy * r.d.y + oz * r.d.z, oc2 = ox * ox + oy * oy + oz * oz;
-            const T px = ox - bb * r.d.x, py = oy - bb * r.d.y, pz = oz - bb * r.d.z;
-            const T perp2 = px * px + py * py + pz * pz - (32 * u) * oc2;
+        for (const FewSource& f : few) {
+            const V oc = o - splat3<V>(f.c);
+            const T bb = dot(oc, d), oc2 = dot(oc, oc);
+            const V pv = oc - bb * d;
+            const T perp2 = dot(pv, pv) - (32 * u) * oc2;
             // the distance along the ray from the closest approach -bb to
             // [tmin, tmax], lowered by the roundings of bb (3 u |oc|, |oc|
             // <= its 1-norm) and of the clamp and difference (2 u of the
             // larger of |bb|, |t|)
-            const T ts = vmin(vmax(-bb, bc<T>(tmin)), bc<T>(tmax));
-            const T oc1 = vfabs(ox) + vfabs(oy) + vfabs(oz);
+            const T ts = vmin(vmax(-bb, tmin), tmax);
+            const T oc1 = vfabs(oc.x) + vfabs(oc.y) + vfabs(oc.z);
             const T off = vfabs(ts + bb) - u * (3 * oc1 + 2 * vmax(vfabs(bb), vfabs(ts)));
             const T along2 = vsel(off > bc<T>(0), off * off, bc<T>(0));
             // (a NaN y is made 0: the largest share)
-            const T y = vmax(bc<T>(0), (along2 + perp2) * few_at(fk, q) * (1 - 4 * u));
+            const T y = vmax(bc<T>(0), (along2 + perp2) * (f.inv_k * (1 - 4 * u)));
             // g_N is convex (the interpolation of the convex 1/y, 0 past N
             // with a kink down to it): the largest of its pieces' lines and 0
             T g = bc<T>(0);
             for (size_t j = 0; j < slope.size(); ++j) g = vmax(g, slope[j] * y + icept[j]);
-            upper += g * few_at(fw, q);
+            upper += g;
         }
-        Real sum[kFewLanes], total = 0;
-        std::memcpy(sum, &upper, sizeof upper);
-        for (Real v : sum) total += v;
-        return !(total < Real(1 - 1e-4));
+        return upper;
     }
 
-    static FewT few_at(const std::vector<Real>& a, size_t q) {
-        FewT v;
-        std::memcpy(&v, &a[q], sizeof v);
-        return v;
+    // The first crossing in (tmin, tmax) of a ray that may_enter() passed.
+    Real intersect_entered(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
+        if (!may_meet(r)) return kInf;
+        double t = blob_model::intersect(*model, d3(r.o), d3(r.d), tmin, tmax, *thread.blob);
+        return std::isfinite(t) ? Real(t) : kInf;
     }
 
     Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
-        if (!may_meet(r) || (!fx.empty() && !may_enter(r, tmin, tmax))) return kInf;
-        double t = blob_model::intersect(*model, d3(r.o), d3(r.d), tmin, tmax, *thread.blob);
-        return std::isfinite(t) ? Real(t) : kInf;
+        return may_enter(r.o, r.d, tmin, tmax) ? intersect_entered(r, tmin, tmax, thread) : kInf;
     }
 
     void fill(const Ray& r, Real t, Hit& h) const {
