@@ -44,16 +44,15 @@ CODERMIND4_TARGET = 2.0
 #: built with symbols, 1 thread, 320x240, 32 spp): why the target is missed
 CODERMIND4_PROFILE = (
     "Profile of codermind4 in this kernel (perf with call graphs, AVX2 float module, packets of 8, "
-    "1 thread, 320x240, 32 spp, AMD EPYC Zen 3, 2026-12-22, after every vertex moved into lanes; shares "
-    "of the render's samples): the closest hits 71 %, asked lane by lane because the scene has a blob "
-    "(`Scene::intersect`), and of those the glass blob 58 %, all of it one ray at a time in double "
-    "(shapes/blob_model.hpp): the zone march 43 % (`Blob::intersect_zones`: each source's shell "
-    "crossings 23 %, the walk over them with a quadratic solved per segment 15 %), its bounding test and "
-    "set-up 9 %, the call into the double Blob 6 %; the blob's hit fill with its true-field normal 9 %; "
-    "the shadow rays (`Scene::occluded`, lane by lane) 7 %; Perlin noise for the bump 8 %; local shading "
-    "7 %; the Sobol samples 4 %. Every vertex now runs in lanes, so what is left is the per-ray march: "
-    "reaching 2x needs the zone march in lanes (each zone shell is a quadratic in t, solved for the lanes "
-    "that meet the blob) or a march several times cheaper per ray.")
+    "1 thread, 320x240, 32 spp, AMD EPYC Zen 3, 2026-12-22, after the zone march's bound; shares of the "
+    "render thread's samples): the glass blob is 60 %, of which the double march of the rays its bound "
+    "passes 45 % (`Blob::intersect_zones` 36 %: the sources' shell crossings, their merge and the walk "
+    "over the segments, for about 0.6 rays a sample, 89 % of them hits; the crossing into the double "
+    "Blob with its bounding test 9 %), its hit fill with the true-field and zone normals 11 %, the "
+    "bound in float that drops 55 % of the rays reaching it 4 %; the closest hits of the other objects "
+    "in lanes and the fills 12 %; Perlin noise (bump, turbulence, marble) 9 %; the Sobol samples 4 %. "
+    "The march of a hit ray is one ray at a time in double: reaching 2x needs it in lanes (the rays a "
+    "packet sends to the blob in lockstep, each with its own crossings) or several times cheaper.")
 
 # run in a fresh interpreter per kernel: prints samples/s at 1 and 2 threads
 PROBE = r"""
