@@ -128,6 +128,31 @@ def test_the_memory_estimate_covers_what_a_render_uses():
     assert 60 < per_pixel <= _validate.RENDER_BYTES_PER_PIXEL
 
 
+ZONE_MEMORY = """
+    import lentis as lt, numpy as np
+    from lentis.render import build_core_scene
+    def peak():
+        return int(open("/proc/self/status").read().split("VmHWM:")[1].split()[0]) * 1024
+    n = 3000
+    c = np.zeros((n, 3)); c[:, 0] = np.linspace(-1, 1, n); c[:, 1] = 0.3
+    cs = build_core_scene(lt.Scene(objects=[lt.Blob(centers=c, radius=0.02, zones=4096)], precision="double"))
+    p0 = peak()
+    t, _ = cs.intersect_many(np.array([[-3.0, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]))
+    print(float(t[0]), (peak() - p0) / (1024 * 1024))
+"""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs /proc")
+@pytest.mark.skipif(SANITIZED, reason="AddressSanitizer's redzones inflate the peak memory")
+def test_a_zone_march_holds_what_its_ray_crosses_not_every_shell_of_every_source():
+    """A ray past 3000 sources of 4096 zones, 0.3 from their line: it meets
+    their outer spheres (radius 1.28) but crosses a few hundred shells each;
+    the march's list holds those, not 2 x 4095 a source (800 MB)."""
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(ZONE_MEMORY)], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert float(out[0]) > 0 and float(out[1]) < 100
+
+
 def test_limits_from_the_environment():
     code = "import lentis as lt; print(lt.limits.sources, lt.limits.file_bytes)"
     env = {**os.environ, "LENTIS_LIMIT_SOURCES": "5", "LENTIS_LIMIT_FILE_BYTES": "1e6"}

@@ -85,10 +85,21 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
     // grows from sphere to sphere), then the exits outwards, each with the
     // increments of the quadratic's coefficients it brings: inside sphere j
     // the share is sg (slope_j y + icept_j), y = k (t^2 + 2 bb t + cc).
-    // (ev only grows: its size is a capacity, n the crossings in it)
+    // (ev's size is a capacity, n the crossings in it. A few sources' fit
+    // in 2 (N - 1) each; more are counted first, since a ray along a line of
+    // many sources can cross 10^7 shells, and the list is then made that
+    // long at once, not grown by copies.)
     scratch.knot_sq.resize(knot_pad.size());
     Real* sq = scratch.knot_sq.data();
-    if (ev.size() < 2 * knot_y.size() * met.size()) ev.resize(2 * knot_y.size() * met.size());
+    size_t need = 2 * knot_y.size() * met.size();
+    if (met.size() > kMergeBlocks) {
+        need = 0;
+        for (const ZoneSource& m : met) need += 2 * crossed_knots(m, tmin, tmax, sq);
+    }
+    if (ev.size() < need) {
+        std::vector<BlobEvent>().swap(ev);
+        ev.resize(need);
+    }
     size_t n = 0;
     for (const ZoneSource& m : met) {
         const size_t J = crossed_knots(m, tmin, tmax, sq);
