@@ -466,6 +466,9 @@ private:
     // innermost zone sphere containing normalised radius y, or -1 outside all
     int zone_of(Real y) const;
 
+    // g_N at normalised radius y: the approximate 1/y, 0 outside every sphere
+    Real zone_g(Real y) const;
+    // source i's approximate share at p: sign(s_i) g_N(y_i)
     Real zone_value(int i, Vec3 p) const;
 
     // Crossings of one source's shells come out sorted: entries move inwards

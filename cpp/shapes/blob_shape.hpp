@@ -164,13 +164,12 @@ struct Blob {
 
     // The first crossing in (tmin, tmax) of a ray that may_enter() passed.
     Real intersect_entered(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
-        if (!may_meet(r)) return kInf;
-        double t = blob_model::intersect(*model, d3(r.o), d3(r.d), tmin, tmax, *thread.blob);
-        return std::isfinite(t) ? Real(t) : kInf;
+        return may_meet(r) ? cross(r, tmin, tmax, thread) : kInf;
     }
 
+    // (the bounding sphere first: it costs less than the bound)
     Real intersect(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
-        return may_enter(r.o, r.d, tmin, tmax) ? intersect_entered(r, tmin, tmax, thread) : kInf;
+        return may_meet(r) && may_enter(r.o, r.d, tmin, tmax) ? cross(r, tmin, tmax, thread) : kInf;
     }
 
     void fill(const Ray& r, Real t, Hit& h) const {
@@ -197,6 +196,11 @@ struct Blob {
     }
 
 private:
+    // the march in double (the crossing of the header)
+    Real cross(const Ray& r, Real tmin, Real tmax, ThreadScratch& thread) const {
+        double t = blob_model::intersect(*model, d3(r.o), d3(r.d), tmin, tmax, *thread.blob);
+        return std::isfinite(t) ? Real(t) : kInf;
+    }
     static blob_model::D3 d3(Vec3 a) { return {double(a.x), double(a.y), double(a.z)}; }
     static Vec3 real3(const blob_model::D3& a) { return {Real(a[0]), Real(a[1]), Real(a[2])}; }
 };

@@ -27,11 +27,13 @@ inline int Blob::zone_of(Real y) const {
     return j;
 }
 
+inline Real Blob::zone_g(Real y) const {
+    const int j = zone_of(y);
+    return j < 0 ? Real(0) : slope[j] * y + icept[j];
+}
+
 inline Real Blob::zone_value(int i, Vec3 p) const {
-    Real y = inv_k[i] * length_sq(p - centers[i]);
-    int j = zone_of(y);
-    if (j < 0) return 0;
-    return (strengths[i] > 0 ? Real(1) : Real(-1)) * (slope[j] * y + icept[j]);
+    return (strengths[i] > 0 ? Real(1) : Real(-1)) * zone_g(inv_k[i] * length_sq(p - centers[i]));
 }
 
 inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratch& scratch) const {
@@ -76,9 +78,7 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
     for (const ZoneSource& m : met) {
         if (strengths[m.i] < 0) continue;
         const Real ts = std::min(std::max(-m.bb, tmin), tmax);
-        const Real y = inv_k[m.i] * (sq(ts + m.bb) + m.perp2);
-        const int j = zone_of(y);
-        if (j >= 0) upper += slope[j] * y + icept[j];
+        upper += zone_g(inv_k[m.i] * (sq(ts + m.bb) + m.perp2));
     }
     if (upper < 1 - Real(1e-9)) return kInf;
     // Each source's crossings as a sorted block: the entries inwards (t0
@@ -90,11 +90,11 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
     // many sources can cross 10^7 shells, and the list is then made that
     // long at once, not grown by copies.)
     scratch.knot_sq.resize(knot_pad.size());
-    Real* sq = scratch.knot_sq.data();
+    Real* half = scratch.knot_sq.data();  // (a source's half chords)
     size_t need = 2 * knot_y.size() * met.size();
     if (met.size() > kMergeBlocks) {
         need = 0;
-        for (const ZoneSource& m : met) need += 2 * crossed_knots(m, tmin, tmax, sq);
+        for (const ZoneSource& m : met) need += 2 * crossed_knots(m, tmin, tmax, half);
     }
     if (ev.size() < need) {
         std::vector<BlobEvent>().swap(ev);
@@ -102,7 +102,7 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
     }
     size_t n = 0;
     for (const ZoneSource& m : met) {
-        const size_t J = crossed_knots(m, tmin, tmax, sq);
+        const size_t J = crossed_knots(m, tmin, tmax, half);
         if (J == 0) continue;
         const int i = m.i;
         const Real sg = strengths[i] > 0 ? 1.0 : -1.0, k = inv_k[i];
@@ -112,8 +112,8 @@ inline Real Blob::intersect_zones(const Ray& r, Real tmin, Real tmax, BlobScratc
         for (size_t j = 0; j < J; ++j) {
             const Real ds = sg * dslope[j], di = sg * dicept[j];
             const Real a = ds * k, b = a * 2 * m.bb, c = a * m.cc + di;
-            out[j] = {-m.bb - sq[j], a, b, c};
-            out[2 * J - 1 - j] = {-m.bb + sq[j], -a, -b, -c};
+            out[j] = {-m.bb - half[j], a, b, c};
+            out[2 * J - 1 - j] = {-m.bb + half[j], -a, -b, -c};
         }
         scratch.blocks.push_back(start);
     }
